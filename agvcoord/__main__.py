@@ -1,0 +1,3 @@
+from agvcoord.cli import main
+
+main()

@@ -1,0 +1,339 @@
+"""The ``agvcoord`` command line: each command parses, calls one library function, prints.
+
+Machine-readable output goes to stdout (or ``-o``), everything for people to stderr. Exit
+codes: 0 success, 1 bad input or another error the tool understands, 2 usage error, 3 the
+snapshot is infeasible (the result is still written).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+import tempfile
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+
+from agvcoord import __version__
+from agvcoord.errors import AgvcoordError, InputError
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INFEASIBLE = 0, 1, 2, 3
+
+app = typer.Typer(
+    name="agvcoord",
+    help=(
+        "Coordinate AGVs on a warehouse roadmap (Digani et al., Autonomous Robots 2019).\n\n"
+        "Offline, `precompute` finds which segments collide and cuts the roadmap into sectors. "
+        "Online, `solve` picks one constant speed per AGV and segment for the AGVs crossing a "
+        "sector, so that the sum of their crossing times is smallest and no two AGVs are ever "
+        "inside mutually colliding parts of their paths at once. `verify` checks a result "
+        "without trusting the solver.\n\n"
+        "Exit codes: 0 ok, 1 bad input or error, 2 usage error, 3 infeasible snapshot."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _console():
+    from agvcoord.report import stderr_console
+
+    return stderr_console()
+
+
+def _say(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def handle_errors(func: F) -> F:
+    """Turn agvcoord's exceptions into one line per problem and an exit code; the only place."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except typer.Exit:
+            raise
+        except InputError as exc:
+            for problem in exc.problems:
+                _say(f"error: {problem}")
+            raise typer.Exit(EXIT_ERROR) from None
+        except AgvcoordError as exc:
+            _say(f"error: {exc}")
+            raise typer.Exit(EXIT_ERROR) from None
+        except KeyboardInterrupt:
+            _say("interrupted")
+            raise typer.Exit(130) from None
+        except BrokenPipeError:
+            raise typer.Exit(EXIT_ERROR) from None
+        except Exception as exc:
+            if os.environ.get("AGVCOORD_DEBUG"):
+                traceback.print_exc()
+            _say(
+                f"error: internal error ({type(exc).__name__}: {exc}); this is a bug in agvcoord, "
+                "please report it with the input files (set AGVCOORD_DEBUG=1 for a traceback)"
+            )
+            raise typer.Exit(EXIT_ERROR) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _version(value: bool) -> None:
+    if value:
+        print(f"agvcoord {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    """Root options."""
+
+
+QuietOpt = Annotated[
+    bool, typer.Option("--quiet", "-q", help="Print nothing on stderr but errors.")
+]
+
+
+@app.command()
+@handle_errors
+def precompute(
+    roadmap: Annotated[
+        Path, typer.Argument(help="Roadmap file (YAML or JSON).", show_default=False)
+    ],
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "--output", "-o", help="Cache file to write [default: ROADMAP.agvcache.json beside it]."
+        ),
+    ] = None,
+    sectors: Annotated[
+        Path | None,
+        typer.Option(
+            "--sectors", help="Take the sectors from this file (a `sectors:` list) instead."
+        ),
+    ] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Validate a roadmap, compute collision sets, intersection areas and sectors; write the cache.
+
+    Prints a short report on stderr and a JSON summary on stdout.
+    """
+    from agvcoord.cache import default_cache_path
+    from agvcoord.files import read_roadmap, write_cache
+    from agvcoord.precompute import precompute as run_precompute
+
+    rm = read_roadmap(roadmap, sectors)
+    pre = run_precompute(rm)
+    target = output or default_cache_path(roadmap)
+    write_cache(pre, target, str(roadmap))
+    if not quiet:
+        from agvcoord.report import precompute_table
+
+        _console().print(precompute_table(pre, f"{roadmap} -> {target}"))
+    print(json.dumps({"roadmap": str(roadmap), "cache": str(target), **pre.summary()}))
+
+
+def _objective_check(value: str) -> str:
+    from agvcoord.problem import OBJECTIVES
+
+    if value not in OBJECTIVES:
+        raise typer.BadParameter(f"choose one of {', '.join(OBJECTIVES)}")
+    return value
+
+
+@app.command()
+@handle_errors
+def solve(
+    snapshot: Annotated[
+        str, typer.Argument(help="Snapshot file (JSON or YAML); - reads stdin.", show_default=False)
+    ],
+    cache: Annotated[
+        Path | None,
+        typer.Option(
+            "--cache",
+            "-c",
+            help="Cache from `precompute` [default: the one beside the roadmap, "
+            "else computed on the fly].",
+        ),
+    ] = None,
+    roadmap: Annotated[
+        Path | None,
+        typer.Option("--roadmap", "-r", help="Roadmap file, instead of the snapshot's `roadmap`."),
+    ] = None,
+    output: Annotated[str, typer.Option("--output", "-o", help="Result file; - is stdout.")] = "-",
+    table: Annotated[
+        bool,
+        typer.Option(
+            "--table", help="Print the velocity profiles as a table on stdout instead of JSON."
+        ),
+    ] = False,
+    objective: Annotated[
+        str,
+        typer.Option(
+            help="agv-time (sum of completion times) or clearing-time (the last one).",
+            callback=_objective_check,
+        ),
+    ] = "agv-time",
+    time_margin: Annotated[
+        float,
+        typer.Option(
+            "--time-margin", min=0.0, help="Least time between two AGVs' windows in a zone [s]."
+        ),
+    ] = 0.0,
+    time_limit: Annotated[
+        float, typer.Option("--time-limit", min=0.0, help="Time limit of the order search [s].")
+    ] = 10.0,
+    quiet: QuietOpt = False,
+) -> None:
+    """Solve one sector snapshot: speeds per AGV and segment, verified collision-free.
+
+    Writes the result JSON (exit 0), or an infeasible result with its reason and the AGVs at
+    fault (exit 3).
+    """
+    from agvcoord.coordination import SolveOptions, solve_snapshot
+    from agvcoord.documents import dumps_json, write_atomic
+    from agvcoord.result import result_to_dict
+
+    job = _read_job(snapshot, roadmap, cache, quiet)
+    options = SolveOptions(objective=objective, margin=time_margin, time_limit=time_limit)
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
+    data = result_to_dict(result)
+    data = {
+        "snapshot": snapshot,
+        "roadmap": str(job.roadmap_path),
+        "sector": job.snapshot.sector,
+        **data,
+    }
+    if table:
+        from rich.console import Console
+
+        from agvcoord.report import summary
+
+        Console(file=sys.stdout if output == "-" else None, highlight=False).print(summary(result))
+        if output != "-":
+            write_atomic(output, dumps_json(data))
+    else:
+        write_atomic(output, dumps_json(data))
+    if not quiet and not (table and output == "-"):
+        from agvcoord.report import status_line
+
+        _console().print(status_line(result))
+    if result.status == "infeasible":
+        raise typer.Exit(EXIT_INFEASIBLE)
+
+
+def _read_job(snapshot: str, roadmap: Path | None, cache: Path | None, quiet: bool):
+    from agvcoord.files import read_job
+
+    job = read_job(snapshot, roadmap, cache)
+    if job.cache_note and not quiet:
+        _say(f"note: {job.cache_note}")
+    return job
+
+
+@app.command()
+@handle_errors
+def verify(
+    snapshot: Annotated[
+        str, typer.Argument(help="Snapshot file the result answers.", show_default=False)
+    ],
+    result: Annotated[
+        str, typer.Argument(help="Result file to check; - reads stdin.", show_default=False)
+    ],
+    roadmap: Annotated[
+        Path | None,
+        typer.Option("--roadmap", "-r", help="Roadmap file, instead of the snapshot's `roadmap`."),
+    ] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Check a result without trusting the solver: path, speed bounds, times, separation.
+
+    The separation of every two AGVs is computed exactly at every instant (their distance
+    is piecewise the norm of a linear function of time). Prints a JSON report on stdout;
+    exit 0 when the result holds, 1 with one line per failed check when it does not.
+    """
+    from agvcoord.files import read_result
+    from agvcoord.verification import verify_result
+
+    if snapshot == "-" and result == "-":
+        raise typer.BadParameter("only one of SNAPSHOT and RESULT can be read from stdin")
+    job = _read_job(snapshot, roadmap, None, True)
+    parsed = read_result(result)
+    check = verify_result(job.snapshot, parsed)
+    print(json.dumps({"result": result, "status": parsed.status, **check.to_dict()}, indent=2))
+    if not quiet:
+        if check.passed and parsed.status != "infeasible":
+            sep = check.min_separation_delta
+            shown = "" if sep is None else f"; closest approach {sep:.4f} delta"
+            _say(f"ok: {parsed.status} result holds{shown}")
+        elif check.passed:
+            _say("ok: infeasible result with a reason; there is no schedule to check")
+    if not check.passed:
+        for problem in check.problems:
+            _say(f"error: {result}: {problem}")
+        raise typer.Exit(EXIT_ERROR)
+
+
+@app.command()
+@handle_errors
+def demo(
+    sample: Annotated[str, typer.Option(help="Bundled sample roadmap.")] = "crossing-4way",
+    snapshot: Annotated[str, typer.Option(help="Snapshot of that sample.")] = "four-cyclic",
+    list_samples: Annotated[bool, typer.Option("--list", help="List the bundled samples.")] = False,
+) -> None:
+    """Run the main job on a bundled sample: precompute, solve a snapshot, show the schedule.
+
+    The readable summary goes to stderr, the result JSON to stdout.
+    """
+    from agvcoord.coordination import solve_snapshot
+    from agvcoord.documents import dumps_json
+    from agvcoord.files import read_job, read_roadmap, write_cache
+    from agvcoord.precompute import precompute as run_precompute
+    from agvcoord.report import precompute_table, summary
+    from agvcoord.result import result_to_dict
+    from agvcoord.samples import sample_catalog, sample_path
+
+    if list_samples:
+        for name, snaps in sample_catalog().items():
+            print(f"{name}: {', '.join(snaps)}")
+        return
+    roadmap_file, snapshot_file = sample_path(sample, snapshot)
+    console = _console()
+    with tempfile.TemporaryDirectory(prefix="agvcoord-demo-") as tmp:
+        rm = read_roadmap(roadmap_file)
+        pre = run_precompute(rm)
+        cache_file = Path(tmp) / "roadmap.agvcache.json"
+        write_cache(pre, cache_file, str(roadmap_file))
+        console.print(precompute_table(pre, f"precompute {roadmap_file.name}"))
+        job = read_job(snapshot_file, roadmap_file, cache_file)
+    t0 = time.perf_counter()
+    result = solve_snapshot(job.snapshot, job.pre.css)
+    console.print(f"\nsolve {snapshot_file.name} ({time.perf_counter() - t0:.3f} s)")
+    console.print(summary(result))
+    sys.stdout.write(dumps_json(result_to_dict(result)))
+
+
+def main() -> None:
+    """Entry point of the ``agvcoord`` script."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

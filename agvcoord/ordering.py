@@ -1,0 +1,178 @@
+"""Orders of the conflict zones: who goes first, and which choices are free of cycles.
+
+Fixing an order for every zone turns the paper's non-convex disjunction (eq. 17) into linear
+constraints ``exit_first <= enter_second``. A choice of orders is only worth handing to a
+solver when the precedences it implies are free of cycles: every boundary time of an AGV grows
+strictly along its path, so a cycle such as four AGVs each yielding to the next at a crossing
+means ``t < t`` and has no schedule.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from agvcoord.snapshot import Snapshot
+from agvcoord.zones import Zone
+
+#: zone index -> index of the vehicle that goes first
+Orders = dict[int, int]
+
+
+@dataclass(frozen=True)
+class TimeZeroConflict:
+    """Two AGVs already inside the same conflict zone at time 0: no schedule exists."""
+
+    zone: Zone
+
+
+def forced_orders(zones: Iterable[Zone]) -> tuple[Orders, list[TimeZeroConflict]]:
+    """Orders that the start positions decide.
+
+    An AGV whose window starts at time 0 (it is already in the zone) must go first; two such
+    AGVs in one zone are a conflict at time 0.
+    """
+    forced: Orders = {}
+    conflicts: list[TimeZeroConflict] = []
+    for z in zones:
+        a_in, b_in = z.a_positions[0] == 0, z.b_positions[0] == 0
+        if a_in and b_in:
+            conflicts.append(TimeZeroConflict(z))
+        elif a_in:
+            forced[z.index] = z.a
+        elif b_in:
+            forced[z.index] = z.b
+    return forced, conflicts
+
+
+class PrecedenceGraph:
+    """Boundary times of every AGV as nodes; arcs ``u -> v`` mean ``t(u) <= t(v)``.
+
+    Node ``(i, b)`` is the time AGV ``i`` passes boundary ``b`` of its path (``b = 0`` is now,
+    ``b = k`` the end of path segment ``k - 1``); consecutive boundaries of one AGV are linked.
+    """
+
+    def __init__(self, sizes: list[int]) -> None:
+        self.base = np.concatenate(([0], np.cumsum([m + 1 for m in sizes]))).astype(int).tolist()
+        n = self.base[-1]
+        self.succ: list[list[int]] = [[] for _ in range(n)]
+        for i, m in enumerate(sizes):
+            for b in range(m):
+                self.succ[self.base[i] + b].append(self.base[i] + b + 1)
+
+    def node(self, vehicle: int, boundary: int) -> int:
+        return self.base[vehicle] + boundary
+
+    def reaches(self, src: int, dst: int) -> bool:
+        if src == dst:
+            return True
+        seen = {src}
+        stack = [src]
+        while stack:
+            cur = stack.pop()
+            for nxt in self.succ[cur]:
+                if nxt == dst:
+                    return True
+                if nxt not in seen:
+                    seen.add(nxt)
+                    stack.append(nxt)
+        return False
+
+    def add(self, src: int, dst: int) -> None:
+        self.succ[src].append(dst)
+
+    def remove(self, src: int, dst: int) -> None:
+        self.succ[src].remove(dst)
+
+
+def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """``((first, exit boundary), (second, enter boundary))`` of a zone order."""
+    second = zone.other(first)
+    return (first, zone.exit_boundary(first)), (second, zone.enter_boundary(second))
+
+
+def precedence_graph(
+    snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int]
+) -> PrecedenceGraph:
+    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles])
+    for zi, first in orders.items():
+        (f, fb), (s, sb) = order_arc(zones[zi], first)
+        graph.add(graph.node(f, fb), graph.node(s, sb))
+    return graph
+
+
+def creates_cycle(graph: PrecedenceGraph, zone: Zone, first: int) -> bool:
+    (f, fb), (s, sb) = order_arc(zone, first)
+    return graph.reaches(graph.node(s, sb), graph.node(f, fb))
+
+
+def is_acyclic(snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int]) -> bool:
+    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles])
+    for zi, first in orders.items():
+        if creates_cycle(graph, zones[zi], first):
+            return False
+        (f, fb), (s, sb) = order_arc(zones[zi], first)
+        graph.add(graph.node(f, fb), graph.node(s, sb))
+    return True
+
+
+def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
+    """Boundary times of every AGV driving alone at its top speed [s]."""
+    return [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
+
+
+def fcfs_orders(snapshot: Snapshot, zones: list[Zone]) -> Orders:
+    """First come, first served: in each zone, who would enter first at top speed goes first.
+
+    Ties go to the one that would leave first, then to the vehicle listed first. Forced
+    orders are kept. The result may be cyclic; see :func:`repair_orders`.
+    """
+    forced, _ = forced_orders(zones)
+    times = free_flow_times(snapshot)
+    orders: Orders = {}
+    for z in zones:
+        if z.index in forced:
+            orders[z.index] = forced[z.index]
+            continue
+        key_a = (times[z.a][z.enter_boundary(z.a)], times[z.a][z.exit_boundary(z.a)], z.a)
+        key_b = (times[z.b][z.enter_boundary(z.b)], times[z.b][z.exit_boundary(z.b)], z.b)
+        orders[z.index] = z.a if key_a <= key_b else z.b
+    return orders
+
+
+def repair_orders(snapshot: Snapshot, zones: list[Zone], preferred: Orders) -> Orders | None:
+    """A cycle-free choice of orders as close to ``preferred`` as a greedy pass gets.
+
+    Forced orders go in first; then the other zones in the order their first AGV would
+    arrive at top speed, each in its preferred direction unless that closes a cycle, in
+    which case the other way round. Returns None when some zone fits neither way, which
+    happens only when the forced orders already leave no room.
+    """
+    forced, conflicts = forced_orders(zones)
+    if conflicts:
+        return None
+    times = free_flow_times(snapshot)
+    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles])
+    out: Orders = {}
+
+    def arrival(z: Zone) -> float:
+        return float(min(times[z.a][z.enter_boundary(z.a)], times[z.b][z.enter_boundary(z.b)]))
+
+    ordered = sorted(zones, key=lambda z: (z.index not in forced, arrival(z), z.index))
+    for z in ordered:
+        choices = (
+            [forced[z.index]]
+            if z.index in forced
+            else [preferred[z.index], z.other(preferred[z.index])]
+        )
+        for first in choices:
+            if not creates_cycle(graph, z, first):
+                (f, fb), (s, sb) = order_arc(z, first)
+                graph.add(graph.node(f, fb), graph.node(s, sb))
+                out[z.index] = first
+                break
+        else:
+            return None
+    return out

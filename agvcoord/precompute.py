@@ -1,0 +1,97 @@
+"""Offline precomputation: collision sets, intersection areas and sectors of a roadmap."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agvcoord.collision import collision_pairs, collision_sets
+from agvcoord.errors import Problem, RoadmapError
+from agvcoord.roadmap import Roadmap, Sector
+from agvcoord.sectors import check_sectors, intersection_areas, partition_sectors
+
+
+@dataclass
+class Precomputed:
+    """What ``precompute`` derives from a roadmap; what the cache file stores.
+
+    Attributes
+    ----------
+    pairs
+        Colliding segment pairs as indices into ``segment_ids``, ``i < j``.
+    areas
+        Intersection areas as lists of segment indices.
+    sectors_source
+        ``"given"`` when the sectors came from the roadmap or a sectors file, else ``"computed"``.
+    """
+
+    roadmap_hash: str
+    delta: float
+    segment_ids: list[str]
+    pairs: np.ndarray
+    areas: list[list[int]]
+    sectors: list[Sector]
+    sectors_source: str
+    seconds: float = 0.0
+    _css: dict[str, frozenset[str]] | None = field(default=None, repr=False)
+
+    @property
+    def css(self) -> dict[str, frozenset[str]]:
+        """CSS(p) for every segment id (paper eq. 1)."""
+        if self._css is None:
+            self._css = collision_sets(self.segment_ids, map(tuple, self.pairs.tolist()))
+        return self._css
+
+    def sector_of(self) -> dict[str, str]:
+        return {sid: sec.id for sec in self.sectors for sid in sec.segments}
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "segments": len(self.segment_ids),
+            "collision_pairs": len(self.pairs),
+            "intersection_areas": len(self.areas),
+            "sectors": len(self.sectors),
+            "sectors_source": self.sectors_source,
+            "seconds": round(self.seconds, 6),
+        }
+
+
+def precompute(roadmap: Roadmap) -> Precomputed:
+    """Compute CSS, intersection areas and the sector partition (or check the given one).
+
+    Raises
+    ------
+    RoadmapError
+        When the roadmap gives sectors that break the partition rules.
+    """
+    start = time.perf_counter()
+    pairs = collision_pairs(roadmap)
+    areas = intersection_areas(roadmap, pairs)
+    if roadmap.sectors is not None:
+        violations = check_sectors(roadmap, roadmap.sectors, areas)
+        if violations:
+            raise RoadmapError(
+                [
+                    Problem(
+                        roadmap.source,
+                        f"sectors ({v.sector!r})" if v.sector else "sectors",
+                        v.message,
+                    )
+                    for v in violations
+                ]
+            )
+        sectors, source = list(roadmap.sectors), "given"
+    else:
+        sectors, source = partition_sectors(roadmap, areas), "computed"
+    return Precomputed(
+        roadmap_hash=roadmap.content_hash,
+        delta=roadmap.delta,
+        segment_ids=list(roadmap.segments),
+        pairs=pairs,
+        areas=areas,
+        sectors=sectors,
+        sectors_source=source,
+        seconds=time.perf_counter() - start,
+    )

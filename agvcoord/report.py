@@ -1,0 +1,103 @@
+"""Readable renderings of precompute reports and results (rich), for people on stderr."""
+
+from __future__ import annotations
+
+from rich.console import Console, Group
+from rich.table import Table
+from rich.text import Text
+
+from agvcoord.precompute import Precomputed
+from agvcoord.result import Result
+
+
+def precompute_table(pre: Precomputed, title: str) -> Table:
+    table = Table(title=title, show_header=False, title_justify="left")
+    table.add_column("what")
+    table.add_column("count", justify="right")
+    summary = pre.summary()
+    table.add_row("segments", str(summary["segments"]))
+    table.add_row("colliding segment pairs", str(summary["collision_pairs"]))
+    table.add_row("intersection areas", str(summary["intersection_areas"]))
+    table.add_row(f"sectors ({summary['sectors_source']})", str(summary["sectors"]))
+    table.add_row("time", f"{pre.seconds * 1000:.1f} ms")
+    return table
+
+
+def profile_table(result: Result) -> Table:
+    """Per AGV its segments with speed and enter/exit times."""
+    table = Table(title="Velocity profiles", title_justify="left")
+    for name, justify in (
+        ("AGV", "left"),
+        ("segment", "left"),
+        ("speed [m/s]", "right"),
+        ("enter [s]", "right"),
+        ("exit [s]", "right"),
+        ("bound", "left"),
+    ):
+        table.add_column(name, justify=justify)  # type: ignore[arg-type]
+    for veh in result.vehicles:
+        for k, seg in enumerate(veh.segments):
+            table.add_row(
+                veh.id if k == 0 else "",
+                seg.id,
+                f"{seg.velocity:.3f}",
+                f"{seg.enter:.3f}",
+                f"{seg.exit:.3f}",
+                seg.bound or "",
+            )
+        table.add_section()
+    return table
+
+
+def conflict_table(result: Result) -> Table:
+    table = Table(title="Conflict zones: who goes first", title_justify="left")
+    for name in ("zone", "AGVs", "first", "windows [s]", "slack [s]"):
+        table.add_column(name)
+    for c in result.conflicts:
+        second = c.vehicles[1] if c.first == c.vehicles[0] else c.vehicles[0]
+        w1, w2 = c.windows[c.first], c.windows[second]
+        windows = f"{c.first} {w1[0]:.2f}-{w1[1]:.2f}, {second} {w2[0]:.2f}-{w2[1]:.2f}"
+        slack = "" if c.slack is None else f"{c.slack:.3f}"
+        first = c.first + (" (forced)" if c.forced else "")
+        table.add_row(c.zone or "", " / ".join(c.vehicles), first, windows, slack)
+    return table
+
+
+def status_line(result: Result) -> Text:
+    extra = result.model_extra or {}
+    timings = extra.get("timings", {})
+    total_ms = 1000 * float(timings.get("total", 0.0))
+    style = {"optimal": "bold green", "feasible": "bold yellow", "infeasible": "bold red"}
+    text = Text()
+    text.append(result.status, style=style[result.status])
+    if result.status == "infeasible":
+        text.append(f": {result.reason}")
+    else:
+        check = extra.get("report", {}).get("verification", {})
+        sep = check.get("min_separation_delta")
+        text.append(
+            f"  AGV-Time {result.agv_time:.3f} s, clearing time {result.clearing_time:.3f} s"
+        )
+        if sep is not None:
+            text.append(f", closest approach {sep:.3f} delta")
+        text.append(", verified" if check.get("passed") else "")
+    solver = extra.get("solver", {})
+    text.append(
+        f"  ({len(result.vehicles) or '-'} AGVs, {len(result.conflicts)} zones, "
+        f"{solver.get('lp_solves', 0)} LPs, {total_ms:.1f} ms)"
+    )
+    return text
+
+
+def summary(result: Result) -> Group:
+    parts: list[Table | Text] = []
+    if result.vehicles:
+        parts.append(profile_table(result))
+    if result.conflicts:
+        parts.append(conflict_table(result))
+    parts.append(status_line(result))
+    return Group(*parts)
+
+
+def stderr_console() -> Console:
+    return Console(stderr=True, highlight=False)

@@ -1,0 +1,78 @@
+"""The result of ``solve`` (DESIGN.md section 4), as pydantic models for the schema and ``verify``.
+
+The required fields are those of DESIGN.md; the others report how the result was found and
+checked. Parsing allows unknown keys so that ``verify`` reads results of newer versions.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+_OPEN = ConfigDict(extra="allow", allow_inf_nan=False)
+
+Status = Literal["optimal", "feasible", "infeasible"]
+
+
+class SegmentTiming(BaseModel):
+    model_config = _OPEN
+    id: str
+    velocity: float = Field(gt=0, description="Constant speed on the segment [m/s].")
+    enter: float = Field(description="Time the AGV enters the segment [s] (0 on the first).")
+    exit: float = Field(description="Time the AGV leaves the segment [s].")
+    wait: float = Field(default=0.0, ge=0, description="Standing still at the segment's start [s].")
+    bound: Literal["v_min", "v_max"] | None = Field(
+        default=None, description="Which speed bound the velocity sits on, if any."
+    )
+
+
+class VehicleSchedule(BaseModel):
+    model_config = _OPEN
+    id: str
+    completion_time: float = Field(description="Exit time of the last segment [s].")
+    segments: list[SegmentTiming]
+
+
+class Conflict(BaseModel):
+    model_config = _OPEN
+    vehicles: list[str] = Field(min_length=2, max_length=2)
+    first: str
+    windows: dict[str, list[float]] = Field(description="[enter, exit] of each AGV [s].")
+    zone: str | None = None
+    segments: dict[str, list[str]] | None = Field(
+        default=None, description="The zone's path segments of each AGV."
+    )
+    slack: float | None = Field(default=None, description="Second's enter minus first's exit [s].")
+    forced: bool | None = Field(
+        default=None, description="True when the start positions decide it."
+    )
+
+
+class Fault(BaseModel):
+    model_config = _OPEN
+    vehicles: list[str]
+    zones: list[str]
+
+
+class Result(BaseModel):
+    """Result file (DESIGN.md section 4)."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False, title="Result")
+    status: Status
+    agv_time: float | None = Field(description="Sum of completion times [s] (paper eq. 5).")
+    clearing_time: float | None = Field(description="Largest completion time [s].")
+    vehicles: list[VehicleSchedule]
+    conflicts: list[Conflict]
+    reason: str | None = Field(default=None, description="Why there is no schedule (infeasible).")
+    at_fault: Fault | None = Field(
+        default=None, description="AGVs and zones that cause infeasibility."
+    )
+
+
+def result_to_dict(result: Result) -> dict[str, object]:
+    """JSON-ready dict: optional fields that are unset are left out, required ones kept."""
+    data = result.model_dump(mode="json", exclude_none=True)
+    for key in ("agv_time", "clearing_time"):
+        data.setdefault(key, None)
+    return data

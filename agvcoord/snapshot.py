@@ -1,0 +1,179 @@
+"""The snapshot: the AGVs of one sector at time 0 (DESIGN.md section 3).
+
+:func:`build_snapshot` checks a parsed snapshot against its roadmap and returns the
+:class:`Snapshot` the solver uses: for each AGV its path, the distance ``d`` still to travel on
+each path segment (the first one shortened by ``offset``) and the effective speed bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from agvcoord.documents import Document, validate
+from agvcoord.errors import Problem, SnapshotError
+from agvcoord.roadmap import Id, Roadmap
+
+_STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+class VehicleState(BaseModel):
+    model_config = _STRICT
+    id: Id
+    path: list[Id] = Field(min_length=1, description="Consecutive segment ids still to travel.")
+    offset: float = Field(
+        default=0.0,
+        ge=0,
+        description="Distance already travelled on the first segment [m], in [0, its length).",
+    )
+    v_min: float | None = Field(default=None, gt=0, description="Lower speed bound [m/s].")
+    v_max: float | None = Field(default=None, gt=0, description="Upper speed bound [m/s].")
+
+
+class SnapshotFile(BaseModel):
+    """Snapshot file (DESIGN.md section 3)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, title="Snapshot")
+    roadmap: str = Field(min_length=1, description="Roadmap file, relative to the snapshot file.")
+    sector: str | None = Field(default=None, min_length=1)
+    vehicles: list[VehicleState] = Field(min_length=1)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """One AGV of a snapshot.
+
+    Attributes
+    ----------
+    d
+        Distance still to travel on each path segment [m] (paper eq. 7).
+    v_lo, v_hi
+        Effective speed bounds on each path segment [m/s].
+    """
+
+    id: str
+    path: tuple[str, ...]
+    offset: float
+    d: np.ndarray
+    v_lo: np.ndarray
+    v_hi: np.ndarray
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    roadmap: Roadmap
+    sector: str | None
+    vehicles: tuple[Vehicle, ...]
+    source: str = "<snapshot>"
+
+    def vehicle(self, vid: str) -> Vehicle:
+        for v in self.vehicles:
+            if v.id == vid:
+                return v
+        raise KeyError(vid)
+
+
+def parse_snapshot(doc: Document) -> SnapshotFile:
+    return validate(SnapshotFile, doc, SnapshotError)
+
+
+def build_snapshot(
+    spec: SnapshotFile, doc: Document, roadmap: Roadmap, sector_ids: set[str] | None = None
+) -> Snapshot:
+    """Check a parsed snapshot against its roadmap; raise :class:`SnapshotError`."""
+    problems: list[Problem] = []
+    if spec.sector is not None and sector_ids is not None and spec.sector not in sector_ids:
+        problems.append(
+            doc.problem(
+                ("sector",),
+                (f"unknown sector {spec.sector!r}; the roadmap has {_choices(sorted(sector_ids))}"),
+            )
+        )
+    seen: set[str] = set()
+    vehicles: list[Vehicle] = []
+    for i, veh in enumerate(spec.vehicles):
+        loc = ("vehicles", i)
+        if veh.id in seen:
+            problems.append(doc.problem((*loc, "id"), f"duplicate vehicle id {veh.id!r}"))
+        seen.add(veh.id)
+        before = len(problems)
+        for k, sid in enumerate(veh.path):
+            if sid not in roadmap.segments:
+                problems.append(
+                    doc.problem((*loc, "path", k), (f"vehicle {veh.id!r}: unknown segment {sid!r}"))
+                )
+        if len(problems) > before:
+            continue
+        segs = [roadmap.segments[sid] for sid in veh.path]
+        for k in range(1, len(segs)):
+            if segs[k - 1].end != segs[k].start:
+                problems.append(
+                    doc.problem(
+                        (*loc, "path", k),
+                        (
+                            f"vehicle {veh.id!r}: segment {segs[k].id!r} starts at node {segs[k].start!r} "
+                            f"but the previous segment {segs[k - 1].id!r} ends at {segs[k - 1].end!r}; "
+                            "a path must be a chain of connected segments"
+                        ),
+                    )
+                )
+        if veh.offset >= segs[0].length:
+            problems.append(
+                doc.problem(
+                    (*loc, "offset"),
+                    (
+                        f"vehicle {veh.id!r}: offset {veh.offset} is outside the first segment "
+                        f"{segs[0].id!r}, whose length is {segs[0].length:.6g}; it must be in [0, length)"
+                    ),
+                )
+            )
+        v_lo = veh.v_min if veh.v_min is not None else roadmap.v_min
+        v_hi_default = veh.v_max if veh.v_max is not None else roadmap.v_max
+        if v_lo >= v_hi_default:
+            problems.append(
+                doc.problem(
+                    (*loc, "v_min" if veh.v_min is not None else "v_max"),
+                    (f"vehicle {veh.id!r}: v_min {v_lo} must be below v_max {v_hi_default}"),
+                )
+            )
+        highs = []
+        for k, seg in enumerate(segs):
+            hi = min(v_hi_default, seg.v_max) if seg.v_max is not None else v_hi_default
+            if hi < v_lo:
+                problems.append(
+                    doc.problem(
+                        (*loc, "path", k),
+                        (
+                            f"vehicle {veh.id!r}: segment {seg.id!r} allows at most {hi} m/s "
+                            f"(segment v_max {seg.v_max}), below the vehicle's v_min {v_lo}; "
+                            "lower the vehicle's v_min or raise the segment's v_max"
+                        ),
+                    )
+                )
+            highs.append(hi)
+        if len(problems) > before:
+            continue
+        d = np.array([seg.length for seg in segs], dtype=float)
+        d[0] -= veh.offset
+        vehicles.append(
+            Vehicle(
+                id=veh.id,
+                path=tuple(veh.path),
+                offset=veh.offset,
+                d=d,
+                v_lo=np.full(len(segs), v_lo),
+                v_hi=np.array(highs, dtype=float),
+            )
+        )
+    if problems:
+        raise SnapshotError(problems)
+    return Snapshot(roadmap, spec.sector, tuple(vehicles), doc.source)
+
+
+def _choices(names: list[str], limit: int = 8) -> str:
+    if not names:
+        return "no sectors"
+    shown = ", ".join(repr(n) for n in names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
