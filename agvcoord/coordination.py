@@ -28,7 +28,7 @@ from agvcoord.ordering import (
     is_acyclic,
     repair_orders,
 )
-from agvcoord.problem import LinearProgram, LPSolution, build_problem, solve_problem
+from agvcoord.problem import LinearProgram, LPSolution, build_problem, smooth_problem, solve_problem
 from agvcoord.result import Result
 from agvcoord.snapshot import Snapshot
 from agvcoord.verification import verify_result
@@ -36,6 +36,8 @@ from agvcoord.zones import Zone, build_zones
 
 #: Windows closer than this are taken as touching, not overlapping [s].
 OVERLAP_TOL = 1e-9
+#: Relative distance to a speed bound under which a speed is put on the bound.
+SNAP_RTOL = 1e-8
 
 
 @dataclass(frozen=True)
@@ -260,13 +262,20 @@ def solve_snapshot(
         return finish(_explain_infeasible(search, start_orders or fcfs, names))
 
     lp, sol = search.lp(search.best_orders)
+    if sol.status == "optimal":
+        smooth = smooth_problem(lp, sol.value)
+        search.lp_solves += 1
+        search.lp_seconds += smooth.seconds
+        if smooth.status == "optimal":
+            sol = smooth
     if sol.status != "optimal" or sol.x is None:
         raise SolverError(
             "the best order found is infeasible when solved again; "
             "numerical trouble in the linear program"
         )
     status = "optimal" if search.complete else "feasible"
-    result = _schedule(snapshot, zones, search.best_orders, forced, sol.x[: lp.n_phi], status)
+    phi = _snap_to_bounds(sol.x[: lp.n_phi], lp.lb[: lp.n_phi], lp.ub[: lp.n_phi])
+    result = _schedule(snapshot, zones, search.best_orders, forced, phi, status)
     if not search.complete:
         gap = (sol.value - search.bound) / max(abs(sol.value), 1e-12)
         report.update({"bound": search.bound, "gap": gap})
@@ -277,6 +286,16 @@ def solve_snapshot(
         raise SolverError("the schedule failed its own verification: " + "; ".join(check.problems))
     report["verification"] = check.to_dict()
     return finish(draft.model_dump(exclude_none=True))
+
+
+def _snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """Put values the interior-point solver left a hair inside a bound onto the bound.
+
+    Clarabel stops about 1e-9 short of active bounds; a speed of 1.4999999992 for a limit of
+    1.5 is the limit. The verification that follows judges the snapped schedule.
+    """
+    phi = np.where(np.isclose(phi, lb, rtol=SNAP_RTOL, atol=0.0), lb, phi)
+    return np.where(np.isclose(phi, ub, rtol=SNAP_RTOL, atol=0.0), ub, phi)
 
 
 def zone_name(zone: Zone) -> str:
@@ -303,8 +322,13 @@ def _infeasible(
 
 
 def _explain_infeasible(search: _Search, orders: Orders, names: list[str]) -> dict[str, Any]:
-    """Shrink one order's constraints to a set that alone conflicts with the speed bounds."""
+    """Shrink one order's constraints to a set that alone conflicts with the speed bounds.
+
+    A deletion filter: drop each precedence in turn and keep it dropped while the rest is
+    still infeasible. What is left is irreducible: each of its precedences is needed.
+    """
     zones, snapshot = search.zones, search.snapshot
+    forced, _ = forced_orders(zones)
     proven = search.complete
     keep = dict(orders)
     for zi in sorted(orders):
@@ -312,35 +336,47 @@ def _explain_infeasible(search: _Search, orders: Orders, names: list[str]) -> di
         _, sol = search.lp(trial)
         if sol.status == "infeasible":
             keep = trial
+    fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
+    slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]
     conflicting = []
     for zi, first in sorted(keep.items()):
         z = zones[zi]
         second = z.other(first)
+        earliest_exit = float(fastest[first][z.exit_boundary(first)])
+        latest_enter = float(slowest[second][z.enter_boundary(second)])
+        why = " (it is already inside)" if zi in forced else ""
         conflicting.append(
             {
                 "zone": zone_name(z),
                 "first": names[first],
                 "second": names[second],
+                "forced": zi in forced,
+                "earliest_exit_of_first": earliest_exit,
+                "latest_enter_of_second": latest_enter,
                 "constraint": (
-                    f"{names[first]} leaves {'/'.join(_zone_segments(snapshot, z, first))} "
-                    f"before {names[second]} enters "
-                    f"{'/'.join(_zone_segments(snapshot, z, second))}"
+                    f"{names[first]} goes first{why} and leaves "
+                    f"{'/'.join(_zone_segments(snapshot, z, first))} at {earliest_exit:.3g} s at "
+                    f"the earliest; {names[second]} enters "
+                    f"{'/'.join(_zone_segments(snapshot, z, second))} by {latest_enter:.3g} s at "
+                    "the latest, even at its v_min"
                 ),
             }
         )
-    involved = sorted({c["first"] for c in conflicting} | {c["second"] for c in conflicting})
-    scope = (
-        "every order of the conflict zones was tried"
-        if proven
-        else "the order search stopped at its limit before trying every order, so infeasibility "
-        "is not proven"
-    )
-    first_word = "no schedule exists" if proven else "no schedule was found"
+    firsts = sorted({c["first"] for c in conflicting})
+    seconds = sorted({c["second"] for c in conflicting})
+    involved = sorted(set(firsts) | set(seconds))
+    if proven:
+        head = "no schedule exists within the speed bounds (every order of the conflict zones was tried)"
+    else:
+        head = (
+            "no schedule was found within the speed bounds (the order search stopped at its "
+            "limit, so infeasibility is not proven)"
+        )
     detail = "; ".join(c["constraint"] for c in conflicting)
     reason = (
-        f"{first_word} within the speed bounds ({scope}); for the first-come order, "
-        f"these precedences cannot all hold at once: {detail}. Lower v_min of "
-        f"{', '.join(involved)} or let them start further away"
+        f"{head}; with the first-come order these precedences cannot all hold: {detail}. "
+        f"A lower v_min for {', '.join(seconds)} or a higher v_max for {', '.join(firsts)} "
+        "would help"
     )
     return _infeasible(
         reason,
@@ -375,9 +411,9 @@ def _schedule(
             velocity = 1.0 / float(phi[start + k])
             bound = (
                 "v_max"
-                if np.isclose(velocity, v.v_hi[k], rtol=1e-7)
+                if np.isclose(velocity, v.v_hi[k], rtol=SNAP_RTOL, atol=0.0)
                 else "v_min"
-                if np.isclose(velocity, v.v_lo[k], rtol=1e-7)
+                if np.isclose(velocity, v.v_lo[k], rtol=SNAP_RTOL, atol=0.0)
                 else None
             )
             seg: dict[str, Any] = {

@@ -44,6 +44,7 @@ class LinearProgram:
     offsets: np.ndarray
     n_phi: int
     objective: str
+    d: np.ndarray
 
 
 def variable_offsets(snapshot: Snapshot) -> np.ndarray:
@@ -129,6 +130,7 @@ def build_problem(
         offsets=offsets,
         n_phi=n_phi,
         objective=objective,
+        d=d_all,
     )
 
 
@@ -145,20 +147,60 @@ class LPSolution:
 
 def solve_problem(lp: LinearProgram) -> LPSolution:
     """Solve with clarabel through qpsolvers. Raise :class:`SolverError` unless solved or infeasible."""
-    import clarabel
-    import qpsolvers
-
     start = time.perf_counter()
     if lp.G.shape[0] == 0:
         # Only bounds, and the objective has no negative weight: everyone at top speed.
         x = lp.lb.copy()
         return LPSolution("optimal", x, float(lp.c @ x), time.perf_counter() - start, "bounds only")
     P = sp.csc_matrix((len(lp.c), len(lp.c)))
-    problem = qpsolvers.Problem(P, lp.c, lp.G, lp.h, lb=lp.lb, ub=lp.ub)
+    return _clarabel(P, lp.c, lp.G, lp.h, lp, start)
+
+
+#: Tighter than clarabel's defaults (1e-8): these programs are small and well scaled, and
+#: reported times should be right to about a nanosecond.
+CLARABEL_SETTINGS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+
+#: Relative loss of objective the smoothing step may take [-].
+SMOOTH_RTOL = 1e-9
+
+
+def smooth_problem(lp: LinearProgram, value: float) -> LPSolution:
+    """Among the optima of ``lp``, the schedule closest to top speed, weighted by distance.
+
+    An optimal linear program is often degenerate: an AGV that must lose two seconds before
+    a zone may lose them on any of the segments before it. This second stage picks the one
+    answer that spreads the slowdown evenly, minimising ``sum d (phi - phi_min)^2`` subject to
+    the same constraints and an objective within ``SMOOTH_RTOL`` of ``value``.
+    """
+    start = time.perf_counter()
+    n = len(lp.c)
+    weight = np.zeros(n)
+    weight[: lp.n_phi] = lp.d
+    P = sp.diags(2.0 * weight, format="csc")
+    q = -2.0 * weight * lp.lb
+    G = sp.vstack([lp.G, sp.csc_matrix(lp.c.reshape(1, -1))], format="csc")
+    h = np.append(lp.h, value + SMOOTH_RTOL * max(1.0, abs(value)))
+    return _clarabel(P, q, G, h, lp, start)
+
+
+def _clarabel(
+    P: sp.csc_matrix,
+    q: np.ndarray,
+    G: sp.csc_matrix,
+    h: np.ndarray,
+    lp: LinearProgram,
+    start: float,
+) -> LPSolution:
+    import clarabel
+    import qpsolvers
+
+    problem = qpsolvers.Problem(P, q, G, h, lb=lp.lb, ub=lp.ub)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            sol = qpsolvers.solve_problem(problem, solver="clarabel", verbose=False)
+            sol = qpsolvers.solve_problem(
+                problem, solver="clarabel", verbose=False, **CLARABEL_SETTINGS
+            )
         except Exception as exc:
             raise SolverError(f"clarabel failed: {exc}") from exc
     seconds = time.perf_counter() - start

@@ -1,0 +1,45 @@
+"""JSON Schemas of the file formats, generated from the pydantic models that read them."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from pydantic import BaseModel
+
+from agvcoord.result import Result
+from agvcoord.roadmap import RoadmapFile, SectorsFile
+from agvcoord.snapshot import SnapshotFile
+
+MODELS: dict[str, type[BaseModel]] = {
+    "roadmap": RoadmapFile,
+    "sectors": SectorsFile,
+    "snapshot": SnapshotFile,
+    "result": Result,
+}
+
+DESCRIPTIONS = {
+    "roadmap": "agvcoord roadmap: nodes, directed segments, the vehicle disc, optional sectors.",
+    "sectors": "agvcoord sectors file: the sector partition of a roadmap, given on its own.",
+    "snapshot": "agvcoord snapshot: the AGVs of one sector at time 0.",
+    "result": "agvcoord result of `solve`: speeds and times per AGV and segment, zone orders.",
+}
+
+
+def schema(name: str) -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of one file format."""
+    doc = MODELS[name].model_json_schema()
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": f"agvcoord/{name}.schema.json",
+        **doc,
+        "description": DESCRIPTIONS[name],
+    }
+
+
+def schema_text(name: str) -> str:
+    return json.dumps(schema(name), indent=2, sort_keys=False) + "\n"
+
+
+def schema_filename(name: str) -> str:
+    return f"{name}.schema.json"
