@@ -20,13 +20,15 @@ from typing import Any, TypeVar
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from agvcoord.errors import InputError, Problem
+from agvcoord.errors import AgvcoordError, InputError, Problem
 
 Location = tuple[int | str, ...]
 M = TypeVar("M", bound=BaseModel)
 
 #: Files larger than this are refused before parsing [bytes].
 MAX_DOCUMENT_BYTES = 64 * 1024 * 1024
+
+_TOO_DEEP = "the document is nested too deeply"
 
 
 @dataclass
@@ -103,17 +105,110 @@ def _duplicate_key(node: yaml.Node, loc: Location) -> tuple[Location, str, int] 
     return None
 
 
-def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
-            raise ValueError(f"duplicate key {key!r}")
-        out[key] = value
-    return out
+class _DuplicateKey(dict[str, Any]):
+    """Stands in for a JSON object with a repeated key until the object's location is known.
+
+    The json hooks see neither positions nor parents, so the parse goes on with placeholders
+    and :func:`_json_faults` finds where they ended up.
+    """
+
+    def __init__(self, key: str) -> None:
+        super().__init__()
+        self.key = key
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not a number JSON allows")
+@dataclass(frozen=True)
+class _BadConstant:
+    """Stands in for ``NaN``, ``Infinity`` or ``-Infinity``, which JSON does not allow."""
+
+    name: str
+
+
+def _json_faults(data: Any, loc: Location, out: list[tuple[Location, str]]) -> None:
+    if isinstance(data, _DuplicateKey):
+        out.append((loc, f"duplicate key {data.key!r}; each key may appear once"))
+    elif isinstance(data, _BadConstant):
+        out.append((loc, f"{data.name} is not a number JSON allows; write a finite number"))
+    elif isinstance(data, dict):
+        for key, value in data.items():
+            _json_faults(value, (*loc, key), out)
+    elif isinstance(data, list):
+        for i, item in enumerate(data):
+            _json_faults(item, (*loc, i), out)
+
+
+def _parse_json(text: str, source: str) -> Document:
+    placeholders = False
+
+    def pairs_hook(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        nonlocal placeholders
+        out: dict[str, Any] = {}
+        for key, value in pairs:
+            if key in out:
+                placeholders = True
+                return _DuplicateKey(key)
+            out[key] = value
+        return out
+
+    def constant_hook(name: str) -> _BadConstant:
+        nonlocal placeholders
+        placeholders = True
+        return _BadConstant(name)
+
+    try:
+        data = json.loads(text, object_pairs_hook=pairs_hook, parse_constant=constant_hook)
+        faults: list[tuple[Location, str]] = []
+        if placeholders:
+            _json_faults(data, (), faults)
+    except json.JSONDecodeError as exc:
+        raise InputError(
+            [Problem(source, f"line {exc.lineno} column {exc.colno}", f"not valid JSON: {exc.msg}")]
+        ) from exc
+    except RecursionError as exc:
+        raise InputError([Problem(source, "", f"not valid JSON: {_TOO_DEEP}")]) from exc
+    except ValueError as exc:
+        raise InputError([Problem(source, "", f"not valid JSON: {_value_error(exc)}")]) from exc
+    if faults:
+        raise InputError(
+            [
+                Problem(source, format_location(loc), f"not valid JSON: {what}")
+                for loc, what in faults
+            ]
+        )
+    return Document(data, source)
+
+
+def _yaml_problem(exc: yaml.YAMLError, text: str, source: str) -> Problem:
+    """One line for a PyYAML error, whose own text can span several lines."""
+    if isinstance(exc, yaml.MarkedYAMLError):
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1} column {mark.column + 1}" if mark else ""
+        return Problem(
+            source, where, f"not valid YAML: {exc.problem or exc.context or 'malformed'}"
+        )
+    if isinstance(exc, yaml.reader.ReaderError):
+        line = text.count("\n", 0, exc.position) + 1
+        column = exc.position - text.rfind("\n", 0, exc.position)
+        return Problem(
+            source,
+            f"line {line} column {column}",
+            f"not valid YAML: character #x{exc.character:04x} is not allowed ({exc.reason})",
+        )
+    return Problem(source, "", f"not valid YAML: {_one_line(exc)}")
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def _value_error(exc: ValueError) -> str:
+    """What a parser's ValueError (a value it could not convert) means for the user."""
+    text = _one_line(exc)
+    # Python refuses to convert huge integers (a denial-of-service guard); its hint is for
+    # programmers, not for whoever wrote the file.
+    if "integer string conversion" in text:
+        return f"an integer has more than {sys.get_int_max_str_digits()} digits"
+    return text
 
 
 def parse_text(text: str, source: str, fmt: str | None = None) -> Document:
@@ -129,23 +224,7 @@ def parse_text(text: str, source: str, fmt: str | None = None) -> Document:
     if fmt is None:
         fmt = "json" if text.lstrip()[:1] in "{[" else "yaml"
     if fmt == "json":
-        try:
-            data = json.loads(
-                text, object_pairs_hook=_reject_duplicates, parse_constant=_reject_constant
-            )
-        except json.JSONDecodeError as exc:
-            raise InputError(
-                [
-                    Problem(
-                        source,
-                        f"line {exc.lineno} column {exc.colno}",
-                        f"not valid JSON: {exc.msg}",
-                    )
-                ]
-            ) from exc
-        except (ValueError, RecursionError) as exc:
-            raise InputError([Problem(source, "", f"not valid JSON: {exc}")]) from exc
-        return Document(data, source)
+        return _parse_json(text, source)
     try:
         loader = _StrictLoader(text)
         try:
@@ -168,15 +247,16 @@ def parse_text(text: str, source: str, fmt: str | None = None) -> Document:
             data = loader.construct_document(node)
         finally:
             loader.dispose()
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f"line {mark.line + 1} column {mark.column + 1}" if mark else ""
-        what = exc.problem or exc.context or "malformed YAML"
-        raise InputError([Problem(source, where, f"not valid YAML: {what}")]) from exc
-    except (yaml.YAMLError, RecursionError) as exc:
-        raise InputError([Problem(source, "", f"not valid YAML: {exc}")]) from exc
-    lines: dict[Location, int] = {}
-    _line_map(node, (), lines)
+        lines: dict[Location, int] = {}
+        _line_map(node, (), lines)
+    except yaml.YAMLError as exc:
+        raise InputError([_yaml_problem(exc, text, source)]) from exc
+    except RecursionError as exc:
+        raise InputError([Problem(source, "", f"not valid YAML: {_TOO_DEEP}")]) from exc
+    except ValueError as exc:  # a constructor could not convert a scalar, e.g. a bad date
+        raise InputError(
+            [Problem(source, "", f"not valid YAML: cannot read a value: {_value_error(exc)}")]
+        ) from exc
     return Document(data, source, lines)
 
 
@@ -242,6 +322,9 @@ def _message(err: Any) -> str:
     if kind == "missing":
         return "required key is missing"
     msg: str = err["msg"]
+    if kind in ("model_type", "dict_type"):
+        # pydantic names the model class here, which means nothing to whoever wrote the file
+        msg = "Input should be a mapping of keys to values"
     if "input" in err and kind.endswith("_type"):
         got = err["input"]
         shown = repr(got) if not isinstance(got, (dict, list)) else type(got).__name__
@@ -262,17 +345,39 @@ def write_atomic(path: str | Path, text: str) -> None:
         return
     target = Path(path)
     directory = target.parent if str(target.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
+    except OSError as exc:
+        raise _write_error(target, exc) from exc
+    try:
+        # mkstemp makes the file private (0600); give it the mode a plain open() would.
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(text)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise _write_error(target, exc) from exc
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _write_error(target: Path, exc: OSError) -> AgvcoordError:
+    # An unwritable output (missing directory, a directory in the way, no permission) is
+    # the user's to fix, not a bug: say which file and why.
+    reason = exc.strerror or str(exc)
+    if isinstance(exc, FileNotFoundError):
+        reason += f" (the directory {str(target.parent)!r} must exist)"
+    return AgvcoordError(f"{target}: cannot write the file: {reason}")
 
 
 def dumps_json(data: Any) -> str:

@@ -131,23 +131,31 @@ def build_snapshot(
             )
         v_lo = veh.v_min if veh.v_min is not None else roadmap.v_min
         v_hi_default = veh.v_max if veh.v_max is not None else roadmap.v_max
+        # Say where a bound comes from: a default taken from the roadmap is not in this file.
+        lo_name = "v_min" if veh.v_min is not None else "the roadmap's vehicle.v_min"
         if v_lo >= v_hi_default:
+            hi_name = "v_max" if veh.v_max is not None else "the roadmap's vehicle.v_max"
             problems.append(
                 doc.problem(
                     (*loc, "v_min" if veh.v_min is not None else "v_max"),
-                    (f"vehicle {veh.id!r}: v_min {v_lo} must be below v_max {v_hi_default}"),
+                    (
+                        f"vehicle {veh.id!r}: {lo_name} {v_lo} must be below {hi_name} {v_hi_default}"
+                    ),
                 )
             )
+        lo_owner = "the vehicle's v_min" if veh.v_min is not None else lo_name
         highs = []
         for k, seg in enumerate(segs):
             hi = min(v_hi_default, seg.v_max) if seg.v_max is not None else v_hi_default
-            if hi < v_lo:
+            # Only the segment's own limit is reported here; a vehicle v_max below v_min
+            # was reported above, once, rather than again for every segment.
+            if seg.v_max is not None and seg.v_max < v_lo:
                 problems.append(
                     doc.problem(
                         (*loc, "path", k),
                         (
-                            f"vehicle {veh.id!r}: segment {seg.id!r} allows at most {hi} m/s "
-                            f"(segment v_max {seg.v_max}), below the vehicle's v_min {v_lo}; "
+                            f"vehicle {veh.id!r}: segment {seg.id!r} allows at most {seg.v_max} m/s "
+                            f"(its v_max), below {lo_owner} {v_lo}; "
                             "lower the vehicle's v_min or raise the segment's v_max"
                         ),
                     )
