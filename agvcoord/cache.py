@@ -14,7 +14,8 @@ from agvcoord.precompute import Precomputed
 from agvcoord.roadmap import Roadmap, Sector
 
 CACHE_FORMAT = "agvcoord-cache"
-CACHE_VERSION = 1
+#: 2 added ``sectors_hash``, the hash of a separate sectors file (``precompute --sectors``).
+CACHE_VERSION = 2
 
 
 def default_cache_path(roadmap_path: str | Path) -> Path:
@@ -31,6 +32,7 @@ def _checksum(payload: dict[str, Any]) -> str:
 def cache_to_dict(pre: Precomputed, roadmap_name: str | None = None) -> dict[str, Any]:
     payload: dict[str, Any] = {
         "roadmap_hash": pre.roadmap_hash,
+        "sectors_hash": pre.sectors_hash,
         "delta": pre.delta,
         "segments": pre.segment_ids,
         "collision_pairs": pre.pairs.tolist(),
@@ -52,23 +54,30 @@ def cache_to_text(pre: Precomputed, roadmap_name: str | None = None) -> str:
     return json.dumps(cache_to_dict(pre, roadmap_name), separators=(",", ":")) + "\n"
 
 
+def _again(source: str, what: str) -> CacheError:
+    return CacheError(f"{source}: {what}; run `agvcoord precompute` again to rebuild it")
+
+
 def cache_from_text(text: str, roadmap: Roadmap, source: str = "<cache>") -> Precomputed:
     """Parse a cache and check it belongs to ``roadmap``; raise :class:`CacheError` if not."""
     try:
         data = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
-        raise CacheError(
-            f"{source}: damaged cache (not valid JSON: {exc}); run `agvcoord precompute` again"
-        ) from exc
+        raise _again(source, f"damaged cache (not valid JSON: {exc})") from exc
     if not isinstance(data, dict) or data.get("format") != CACHE_FORMAT:
-        raise CacheError(f"{source}: not an agvcoord cache file")
-    if data.get("version") != CACHE_VERSION:
         raise CacheError(
-            f"{source}: cache format version {data.get('version')!r}, this agvcoord "
-            f"reads version {CACHE_VERSION}; run `agvcoord precompute` again"
+            f"{source}: not an agvcoord cache file; give a file written by "
+            "`agvcoord precompute`, or run it to write one"
+        )
+    if data.get("version") != CACHE_VERSION:
+        raise _again(
+            source,
+            f"cache format version {data.get('version')!r}, this agvcoord "
+            f"reads version {CACHE_VERSION}",
         )
     keys = (
         "roadmap_hash",
+        "sectors_hash",
         "delta",
         "segments",
         "collision_pairs",
@@ -79,34 +88,46 @@ def cache_from_text(text: str, roadmap: Roadmap, source: str = "<cache>") -> Pre
     try:
         payload = {k: data[k] for k in keys}
     except KeyError as exc:
-        raise CacheError(f"{source}: damaged cache (missing {exc.args[0]!r})") from exc
+        raise _again(source, f"damaged cache (missing {exc.args[0]!r})") from exc
     if data.get("checksum") != _checksum(payload):
-        raise CacheError(
-            f"{source}: damaged cache (checksum mismatch); run `agvcoord precompute` again"
+        raise _again(source, "damaged cache (checksum mismatch)")
+    # delta first: a changed diameter also changes the hash, and naming it says more.
+    if payload["delta"] != roadmap.delta:
+        raise _again(
+            source,
+            f"stale cache: computed for delta {payload['delta']}, the roadmap says {roadmap.delta}",
         )
     if payload["roadmap_hash"] != roadmap.content_hash:
-        raise CacheError(
-            f"{source}: stale cache: it was computed for another version of "
-            f"{roadmap.source}; run `agvcoord precompute` again"
+        raise _again(
+            source, f"stale cache: it was computed for another version of {roadmap.source}"
         )
-    if payload["delta"] != roadmap.delta:
-        raise CacheError(
-            f"{source}: stale cache: computed for delta {payload['delta']}, the roadmap "
-            f"says {roadmap.delta}"
+    # A roadmap read without a sectors file (as `solve` reads it) takes the cache's sectors.
+    if roadmap.sectors_hash is not None and payload["sectors_hash"] != roadmap.sectors_hash:
+        raise _again(
+            source,
+            f"stale cache: it was computed with other sectors than {roadmap.sectors_source}",
         )
     ids = list(roadmap.segments)
     if payload["segments"] != ids:
-        raise CacheError(f"{source}: damaged cache (its segment list differs from the roadmap's)")
-    pairs = np.asarray(payload["collision_pairs"], dtype=np.int64).reshape(-1, 2)
-    if len(pairs) and (pairs.min() < 0 or pairs.max() >= len(ids)):
-        raise CacheError(f"{source}: damaged cache (segment index out of range)")
+        raise _again(source, "damaged cache (its segment list differs from the roadmap's)")
+    # The checksum catches accidents; these catch a hand-edited file with a fresh checksum,
+    # which would otherwise fail far from here with an IndexError.
     try:
-        sectors = [Sector(s["id"], tuple(s["segments"])) for s in payload["sectors"]]
+        pairs = np.asarray(payload["collision_pairs"], dtype=np.int64).reshape(-1, 2)
         areas = [[int(m) for m in group] for group in payload["intersection_areas"]]
+        sectors = [Sector(str(s["id"]), tuple(s["segments"])) for s in payload["sectors"]]
     except (KeyError, TypeError, ValueError) as exc:
-        raise CacheError(f"{source}: damaged cache ({exc})") from exc
+        raise _again(source, f"damaged cache ({exc})") from exc
+    indices = [*pairs.ravel().tolist(), *(m for group in areas for m in group)]
+    if any(not 0 <= m < len(ids) for m in indices):
+        raise _again(source, "damaged cache (segment index out of range)")
+    known = set(ids)
+    unknown = [sid for sec in sectors for sid in sec.segments if sid not in known]
+    if unknown:
+        raise _again(source, f"damaged cache (sectors name unknown segment {unknown[0]!r})")
     return Precomputed(
         roadmap_hash=payload["roadmap_hash"],
+        sectors_hash=payload["sectors_hash"],
         delta=float(payload["delta"]),
         segment_ids=ids,
         pairs=pairs,

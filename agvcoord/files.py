@@ -6,12 +6,13 @@ library user can go from paths to objects in one call, as the command line does.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from agvcoord.cache import cache_from_text, cache_to_text, default_cache_path
 from agvcoord.documents import read_document, validate, write_atomic
-from agvcoord.errors import CacheError, ResultError
+from agvcoord.errors import CacheError, ResultError, SnapshotError
 from agvcoord.precompute import Precomputed, precompute
 from agvcoord.result import Result
 from agvcoord.roadmap import Roadmap, load_roadmap
@@ -60,8 +61,11 @@ def load_or_compute(
             try:
                 pre = cache_from_text(path.read_text(encoding="utf-8"), roadmap, str(path))
                 return CacheLookup(pre, path, "")
-            except (CacheError, OSError, UnicodeDecodeError) as exc:
+            except CacheError as exc:
                 note = f"{exc}; computing collision sets and sectors on the fly"
+                return CacheLookup(precompute(roadmap), None, note)
+            except (OSError, UnicodeDecodeError) as exc:
+                note = f"{path}: cannot read the cache ({exc}); computing collision sets and sectors on the fly"
                 return CacheLookup(precompute(roadmap), None, note)
     return CacheLookup(
         precompute(roadmap),
@@ -100,6 +104,17 @@ def read_job(
     roadmap_path = (
         Path(roadmap) if roadmap is not None else roadmap_path_of(snapshot_path, spec.roadmap)
     )
+    if roadmap is None and not os.path.lexists(roadmap_path):
+        # A path relative to the snapshot is easy to get wrong: point at the key that gave it.
+        raise SnapshotError(
+            [
+                doc.problem(
+                    ("roadmap",),
+                    f"roadmap file {str(roadmap_path)!r} does not exist; `roadmap` is a path "
+                    "relative to the directory of the snapshot file (the current one for stdin)",
+                )
+            ]
+        )
     rm = read_roadmap(roadmap_path)
     lookup = load_or_compute(rm, roadmap_path, cache)
     snapshot = build_snapshot(spec, doc, rm, {s.id for s in lookup.pre.sectors})

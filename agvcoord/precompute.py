@@ -28,6 +28,7 @@ class Precomputed:
     """
 
     roadmap_hash: str
+    sectors_hash: str | None
     delta: float
     segment_ids: list[str]
     pairs: np.ndarray
@@ -72,11 +73,13 @@ def precompute(roadmap: Roadmap) -> Precomputed:
     if roadmap.sectors is not None:
         violations = check_sectors(roadmap, roadmap.sectors, areas)
         if violations:
+            index = {sec.id: i for i, sec in enumerate(roadmap.sectors)}
+            origin = roadmap.sectors_source or roadmap.source
             raise RoadmapError(
                 [
                     Problem(
-                        roadmap.source,
-                        f"sectors ({v.sector!r})" if v.sector else "sectors",
+                        origin,
+                        f"sectors[{index[v.sector]}]" if v.sector in index else "sectors",
                         v.message,
                     )
                     for v in violations
@@ -87,6 +90,7 @@ def precompute(roadmap: Roadmap) -> Precomputed:
         sectors, source = partition_sectors(roadmap, areas), "computed"
     return Precomputed(
         roadmap_hash=roadmap.content_hash,
+        sectors_hash=roadmap.sectors_hash,
         delta=roadmap.delta,
         segment_ids=list(roadmap.segments),
         pairs=pairs,

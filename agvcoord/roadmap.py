@@ -7,6 +7,7 @@ and returns the :class:`Roadmap` the algorithms use.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from dataclasses import dataclass
@@ -130,13 +131,16 @@ class Roadmap:
     sectors: tuple[Sector, ...] | None
     content_hash: str
     source: str = "<roadmap>"
+    #: Hash and name of a separate sectors file, when the sectors came from one.
+    sectors_hash: str | None = None
+    sectors_source: str | None = None
 
     def segment_index(self) -> dict[str, int]:
         return {sid: i for i, sid in enumerate(self.segments)}
 
 
-def content_hash(spec: RoadmapFile) -> str:
-    """SHA-256 of the roadmap's canonical JSON: formatting and key order do not matter."""
+def content_hash(spec: BaseModel) -> str:
+    """SHA-256 of a document's canonical JSON: formatting and key order do not matter."""
     canonical = json.dumps(
         spec.model_dump(mode="json", by_alias=True), sort_keys=True, separators=(",", ":")
     )
@@ -147,20 +151,27 @@ def load_roadmap(doc: Document, sectors_doc: Document | None = None) -> Roadmap:
     """Validate a roadmap document (and optionally a separate sectors document)."""
     spec = validate(RoadmapFile, doc, RoadmapError)
     problems: list[Problem] = []
-    if sectors_doc is not None:
-        sectors_spec = validate(SectorsFile, sectors_doc, RoadmapError)
-        if spec.sectors is not None:
-            problems.append(
-                doc.problem(
-                    ("sectors",),
-                    (
-                        f"sectors are given both here and in {sectors_doc.source}; keep one of the two"
-                    ),
-                )
+    # The roadmap's own hash leaves a separate sectors file out, so that `solve`, which reads
+    # the roadmap alone, recognises a cache made with `precompute --sectors`.
+    own_hash = content_hash(spec)
+    if sectors_doc is None:
+        return build_roadmap(spec, doc, problems)
+    sectors_spec = validate(SectorsFile, sectors_doc, RoadmapError)
+    if spec.sectors is not None:
+        problems.append(
+            doc.problem(
+                ("sectors",),
+                f"sectors are given both here and in {sectors_doc.source}; keep one of the two",
             )
-        spec = spec.model_copy(update={"sectors": sectors_spec.sectors})
+        )
+    spec = spec.model_copy(update={"sectors": sectors_spec.sectors})
     roadmap = build_roadmap(spec, doc, problems, sectors_doc)
-    return roadmap
+    return dataclasses.replace(
+        roadmap,
+        content_hash=own_hash,
+        sectors_hash=content_hash(sectors_spec),
+        sectors_source=sectors_doc.source,
+    )
 
 
 def build_roadmap(
@@ -204,8 +215,10 @@ def build_roadmap(
         if missing:
             continue
         pts = np.array([nodes[seg.from_], *[tuple(p) for p in seg.via], nodes[seg.to]], dtype=float)
-        steps = np.hypot(*np.diff(pts, axis=0).T)
-        cumulative = np.concatenate(([0.0], np.cumsum(steps)))
+        # Overflow is reported as a problem just below, not as a RuntimeWarning on stderr.
+        with np.errstate(over="ignore", invalid="ignore"):
+            steps = np.hypot(*np.diff(pts, axis=0).T)
+            cumulative = np.concatenate(([0.0], np.cumsum(steps)))
         if not np.all(np.isfinite(cumulative)):
             problems.append(doc.problem(loc, f"segment {seg.id!r} has a length that overflows"))
             continue
@@ -227,21 +240,21 @@ def build_roadmap(
 
     sectors = None
     if spec.sectors is not None:
+        # A sectors file holds the same `sectors:` list, so locations read the same in both.
         sector_doc = sectors_doc if sectors_doc is not None else doc
-        base: tuple[str, ...] = () if sectors_doc is not None else ("sectors",)
         sectors = []
         seen: set[str] = set()
         for i, sec in enumerate(spec.sectors):
             if sec.id in seen:
                 problems.append(
-                    sector_doc.problem((*base, i, "id"), f"duplicate sector id {sec.id!r}")
+                    sector_doc.problem(("sectors", i, "id"), f"duplicate sector id {sec.id!r}")
                 )
             seen.add(sec.id)
             for k, sid in enumerate(sec.segments):
                 if sid not in segments and not any(s.id == sid for s in spec.segments):
                     problems.append(
                         sector_doc.problem(
-                            (*base, i, "segments", k),
+                            ("sectors", i, "segments", k),
                             (f"sector {sec.id!r} names segment {sid!r}, which is not in segments"),
                         )
                     )

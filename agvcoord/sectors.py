@@ -1,8 +1,8 @@
 """Lanes, intersection areas and the sector partition (paper section 2, eq. 2).
 
 A *lane* is a maximal chain of segments through nodes where the roadmap does not branch
-(nodes with at most two distinct neighbours), together with the reverse segments of a
-two-way lane. Consecutive segments of a lane share a node and so collide; that is expected
+(nodes where segments of at most two distinct geometries meet), together with the reverse
+segments of a two-way lane. Consecutive segments of a lane share a node and so collide; that is expected
 and does not make an intersection. A segment is in an *intersection area* when it collides
 with a segment of another lane; an area is a cluster of such segments connected by
 collisions. A *sector* holds at most one area, every segment lies in exactly one sector, and
@@ -35,24 +35,35 @@ class _UnionFind:
             self.parent[max(ra, rb)] = min(ra, rb)
 
 
+def _shape(points: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """The geometry of a segment, the same for both directions of a two-way lane."""
+    forward = tuple((float(x), float(y)) for x, y in points)
+    return min(forward, forward[::-1])
+
+
 def lane_labels(roadmap: Roadmap) -> list[int]:
-    """A lane label per segment (index order of ``roadmap.segments``)."""
+    """A lane label per segment (index order of ``roadmap.segments``).
+
+    Branching is judged by geometry, not by node ids: two routes between the same two nodes
+    (a bypass, two aisles) branch where they part, while the two segments of a two-way lane
+    have the same geometry and are one lane.
+    """
     segs = list(roadmap.segments.values())
-    neighbours: dict[str, set[str]] = {}
+    shapes = [_shape(seg.points) for seg in segs]
+    ways: dict[str, set[tuple[tuple[float, float], ...]]] = {}
     at_node: dict[str, list[int]] = {}
-    by_ends: dict[frozenset[str], list[int]] = {}
+    by_shape: dict[tuple[tuple[float, float], ...], list[int]] = {}
     for i, seg in enumerate(segs):
-        neighbours.setdefault(seg.start, set()).add(seg.end)
-        neighbours.setdefault(seg.end, set()).add(seg.start)
-        at_node.setdefault(seg.start, []).append(i)
-        at_node.setdefault(seg.end, []).append(i)
-        by_ends.setdefault(frozenset((seg.start, seg.end)), []).append(i)
+        for node in (seg.start, seg.end):
+            ways.setdefault(node, set()).add(shapes[i])
+            at_node.setdefault(node, []).append(i)
+        by_shape.setdefault(shapes[i], []).append(i)
     uf = _UnionFind(len(segs))
     for node, members in at_node.items():
-        if len(neighbours[node]) <= 2:
+        if len(ways[node]) <= 2:
             for m in members[1:]:
                 uf.union(members[0], m)
-    for members in by_ends.values():
+    for members in by_shape.values():
         for m in members[1:]:
             uf.union(members[0], m)
     return [uf.find(i) for i in range(len(segs))]
