@@ -62,7 +62,9 @@ def handle_errors(func: F) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
-        except typer.Exit:
+        except (typer.Exit, typer.Abort, typer.BadParameter):
+            # A usage error found inside a command is the framework's to print, with the
+            # usage line and exit code 2; it is not an internal error.
             raise
         except InputError as exc:
             for problem in exc.problems:
@@ -115,12 +117,15 @@ QuietOpt = Annotated[
 @handle_errors
 def precompute(
     roadmap: Annotated[
-        Path, typer.Argument(help="Roadmap file (YAML or JSON).", show_default=False)
+        Path,
+        typer.Argument(help="Roadmap file (YAML or JSON).", show_default=False, metavar="ROADMAP"),
     ],
     output: Annotated[
         Path | None,
         typer.Option(
-            "--output", "-o", help="Cache file to write [default: ROADMAP.agvcache.json beside it]."
+            "--output",
+            "-o",
+            help="Cache file to write (default: ROADMAP.agvcache.json beside the roadmap).",
         ),
     ] = None,
     sectors: Annotated[
@@ -146,7 +151,9 @@ def precompute(
     if not quiet:
         from agvcoord.report import precompute_table
 
-        _console().print(precompute_table(pre, f"{roadmap} -> {target}"))
+        console = _console()
+        console.print(f"precompute {roadmap} -> {target}", soft_wrap=True)
+        console.print(precompute_table(pre))
     print(json.dumps({"roadmap": str(roadmap), "cache": str(target), **pre.summary()}))
 
 
@@ -162,15 +169,20 @@ def _objective_check(value: str) -> str:
 @handle_errors
 def solve(
     snapshot: Annotated[
-        str, typer.Argument(help="Snapshot file (JSON or YAML); - reads stdin.", show_default=False)
+        str,
+        typer.Argument(
+            help="Snapshot file (JSON or YAML); - reads stdin.",
+            show_default=False,
+            metavar="SNAPSHOT",
+        ),
     ],
     cache: Annotated[
         Path | None,
         typer.Option(
             "--cache",
             "-c",
-            help="Cache from `precompute` [default: the one beside the roadmap, "
-            "else computed on the fly].",
+            help="Cache from `precompute`. Without it, the cache beside the roadmap is used "
+            "when current, else everything is computed on the fly.",
         ),
     ] = None,
     roadmap: Annotated[
@@ -234,7 +246,7 @@ def solve(
     if not quiet and not (table and output == "-"):
         from agvcoord.report import status_line
 
-        _console().print(status_line(result))
+        _console().print(status_line(result), soft_wrap=True)
     if result.status == "infeasible":
         raise typer.Exit(EXIT_INFEASIBLE)
 
@@ -252,10 +264,16 @@ def _read_job(snapshot: str, roadmap: Path | None, cache: Path | None, quiet: bo
 @handle_errors
 def verify(
     snapshot: Annotated[
-        str, typer.Argument(help="Snapshot file the result answers.", show_default=False)
+        str,
+        typer.Argument(
+            help="Snapshot file the result answers.", show_default=False, metavar="SNAPSHOT"
+        ),
     ],
     result: Annotated[
-        str, typer.Argument(help="Result file to check; - reads stdin.", show_default=False)
+        str,
+        typer.Argument(
+            help="Result file to check; - reads stdin.", show_default=False, metavar="RESULT"
+        ),
     ],
     roadmap: Annotated[
         Path | None,
@@ -321,13 +339,47 @@ def demo(
         pre = run_precompute(rm)
         cache_file = Path(tmp) / "roadmap.agvcache.json"
         write_cache(pre, cache_file, str(roadmap_file))
-        console.print(precompute_table(pre, f"precompute {roadmap_file.name}"))
+        console.print(f"precompute {sample}/{roadmap_file.name}", soft_wrap=True)
+        console.print(precompute_table(pre))
         job = read_job(snapshot_file, roadmap_file, cache_file)
     t0 = time.perf_counter()
     result = solve_snapshot(job.snapshot, job.pre.css)
-    console.print(f"\nsolve {snapshot_file.name} ({time.perf_counter() - t0:.3f} s)")
-    console.print(summary(result))
+    console.print(f"\nsolve {sample}/{snapshot_file.name} ({time.perf_counter() - t0:.3f} s)")
+    console.print(summary(result), soft_wrap=True)
     sys.stdout.write(dumps_json(result_to_dict(result)))
+    if result.status == "infeasible":
+        raise typer.Exit(EXIT_INFEASIBLE)
+
+
+@app.command()
+@handle_errors
+def schema(
+    name: Annotated[
+        str | None,
+        typer.Argument(
+            help="roadmap, sectors, snapshot or result.", show_default=False, metavar="[NAME]"
+        ),
+    ] = None,
+    write: Annotated[
+        Path | None,
+        typer.Option("--write", help="Write every schema as NAME.schema.json into this folder."),
+    ] = None,
+) -> None:
+    """Print the JSON Schema of a file format, or write all of them with --write DIR."""
+    from agvcoord.documents import write_atomic
+    from agvcoord.schemas import MODELS, schema_filename, schema_text
+
+    if write is not None:
+        if name is not None:
+            raise typer.BadParameter("give either NAME or --write, not both")
+        write.mkdir(parents=True, exist_ok=True)
+        for each in MODELS:
+            write_atomic(write / schema_filename(each), schema_text(each))
+            _say(f"wrote {write / schema_filename(each)}")
+        return
+    if name not in MODELS:
+        raise typer.BadParameter(f"choose one of {', '.join(MODELS)}", param_hint="NAME")
+    sys.stdout.write(schema_text(name))
 
 
 def main() -> None:

@@ -191,6 +191,7 @@ def solve_snapshot(
     fcfs = fcfs_orders(snapshot, zones)
     fcfs_cyclic = not is_acyclic(snapshot, zones, fcfs)
     report: dict[str, Any] = {
+        "vehicles": len(snapshot.vehicles),
         "zones": len(zones),
         "forced_orders": len(forced),
         "fcfs_cyclic": fcfs_cyclic,
@@ -338,7 +339,7 @@ def _explain_infeasible(search: _Search, orders: Orders, names: list[str]) -> di
             keep = trial
     fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
     slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]
-    conflicting = []
+    conflicting: list[dict[str, Any]] = []
     for zi, first in sorted(keep.items()):
         z = zones[zi]
         second = z.other(first)
@@ -362,8 +363,8 @@ def _explain_infeasible(search: _Search, orders: Orders, names: list[str]) -> di
                 ),
             }
         )
-    firsts = sorted({c["first"] for c in conflicting})
-    seconds = sorted({c["second"] for c in conflicting})
+    firsts: list[str] = sorted({c["first"] for c in conflicting})
+    seconds: list[str] = sorted({c["second"] for c in conflicting})
     involved = sorted(set(firsts) | set(seconds))
     if proven:
         head = "no schedule exists within the speed bounds (every order of the conflict zones was tried)"

@@ -16,6 +16,7 @@ import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -158,7 +159,7 @@ def solve_problem(lp: LinearProgram) -> LPSolution:
 
 #: Tighter than clarabel's defaults (1e-8): these programs are small and well scaled, and
 #: reported times should be right to about a nanosecond.
-CLARABEL_SETTINGS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+CLARABEL_SETTINGS: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 
 #: Relative loss of objective the smoothing step may take [-].
 SMOOTH_RTOL = 1e-9

@@ -10,8 +10,8 @@ from agvcoord.precompute import Precomputed
 from agvcoord.result import Result
 
 
-def precompute_table(pre: Precomputed, title: str) -> Table:
-    table = Table(title=title, show_header=False, title_justify="left")
+def precompute_table(pre: Precomputed) -> Table:
+    table = Table(show_header=False)
     table.add_column("what")
     table.add_column("count", justify="right")
     summary = pre.summary()

@@ -33,7 +33,8 @@ def summarise(path: Path) -> dict[str, object]:
 
 def golden() -> dict[str, object]:
     return {
-        f"{p.parent.name}/{p.stem}": summarise(p) for p in sorted((ROOT / "samples").glob("*/*.json"))
+        f"{p.parent.name}/{p.stem}": summarise(p)
+        for p in sorted((ROOT / "samples").glob("*/*.json"))
     }
 
 

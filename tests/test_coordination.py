@@ -111,7 +111,10 @@ def test_fcfs_is_cyclic_at_the_four_way_crossing(load_job):
     result = solve_snapshot(snapshot, job.pre.css)
     assert result.status == "optimal"
     assert result.model_extra["report"]["fcfs_cyclic"] is True
-    chosen = {z.index: [v.id for v in snapshot.vehicles].index(c.first) for z, c in zip(zones, result.conflicts, strict=True)}
+    chosen = {
+        z.index: [v.id for v in snapshot.vehicles].index(c.first)
+        for z, c in zip(zones, result.conflicts, strict=True)
+    }
     assert is_acyclic(snapshot, zones, chosen)
     assert verify_result(snapshot, result).passed
 
@@ -193,7 +196,11 @@ def test_speed_bounds_make_it_infeasible(load_job):
 
 
 def test_windows_never_overlap_in_any_sample_result(load_job):
-    for sample, snap in [("crossing-4way", "four-cyclic"), ("tjunction", "three-movements"), ("merge", "three")]:
+    for sample, snap in [
+        ("crossing-4way", "four-cyclic"),
+        ("tjunction", "three-movements"),
+        ("merge", "three"),
+    ]:
         job = load_job(sample, snap)
         result = solve_snapshot(job.snapshot, job.pre.css)
         for c in result.conflicts:

@@ -14,7 +14,9 @@ REGENERATE = "python tests/make_golden.py"
 
 def test_every_sample_has_a_golden_answer():
     names = {f"{p.parent.name}/{p.stem}" for p in sample_snapshots()}
-    assert names == set(GOLDEN), f"samples and golden answers differ; regenerate with `{REGENERATE}`"
+    assert names == set(GOLDEN), (
+        f"samples and golden answers differ; regenerate with `{REGENERATE}`"
+    )
 
 
 def test_samples_cover_the_cases_the_docs_promise():

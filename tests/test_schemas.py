@@ -31,7 +31,9 @@ def validator(name):
     return jsonschema.Draft202012Validator(doc)
 
 
-@pytest.mark.parametrize("roadmap", sorted(SAMPLES.glob("*/roadmap.yaml")), ids=lambda p: p.parent.name)
+@pytest.mark.parametrize(
+    "roadmap", sorted(SAMPLES.glob("*/roadmap.yaml")), ids=lambda p: p.parent.name
+)
 def test_sample_roadmaps_follow_the_schema(roadmap):
     validator("roadmap").validate(yaml.safe_load(roadmap.read_text()))
 
@@ -45,7 +47,10 @@ def test_sample_snapshots_and_results_follow_the_schemas(snapshot):
 
 
 def test_schema_rejects_unknown_keys():
-    doc = {"vehicle": {"diameter": 1, "v_min": 0.1, "v_max": 1}, "nodes": [{"id": "A", "x": 0, "y": 0}],
-           "segments": [{"id": "s", "from": "A", "to": "A", "colour": "red"}]}
+    doc = {
+        "vehicle": {"diameter": 1, "v_min": 0.1, "v_max": 1},
+        "nodes": [{"id": "A", "x": 0, "y": 0}],
+        "segments": [{"id": "s", "from": "A", "to": "A", "colour": "red"}],
+    }
     with pytest.raises(jsonschema.ValidationError):
         validator("roadmap").validate(doc)

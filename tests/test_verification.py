@@ -89,13 +89,17 @@ def test_conservative_zones_are_not_collisions(solved):
 def test_a_collision_is_caught(tmp_path):
     # east 10.5 m from the point (1.5, -1.5) where it crosses north's lane, north too.
     snap = tmp_path / "meet.json"
-    snap.write_text(json.dumps({
-        "roadmap": str(SAMPLES / "crossing-4way" / "roadmap.yaml"),
-        "vehicles": [
-            {"id": "east", "path": ["e1", "e2", "e3", "e4", "e5"], "offset": 3.0},
-            {"id": "north", "path": ["n1", "n2", "n3", "n4", "n5"], "offset": 0.0},
-        ],
-    }))
+    snap.write_text(
+        json.dumps(
+            {
+                "roadmap": str(SAMPLES / "crossing-4way" / "roadmap.yaml"),
+                "vehicles": [
+                    {"id": "east", "path": ["e1", "e2", "e3", "e4", "e5"], "offset": 3.0},
+                    {"id": "north", "path": ["n1", "n2", "n3", "n4", "n5"], "offset": 0.0},
+                ],
+            }
+        )
+    )
     job = read_job(snap)
     data = solve_snapshot(job.snapshot, job.pre.css).model_dump()
     assert check(job.snapshot, data).passed
@@ -138,7 +142,10 @@ def test_unallowed_wait_is_caught(solved):
     outcome = check(snapshot, data)
     assert any("waiting was not allowed" in p for p in outcome.problems)
     # With waiting allowed the times are consistent again (the rest shifts by the wait).
-    assert not any("waiting" in p for p in verify_result(snapshot, Result.model_validate(data), allow_wait=True).problems)
+    assert not any(
+        "waiting" in p
+        for p in verify_result(snapshot, Result.model_validate(data), allow_wait=True).problems
+    )
 
 
 def test_missing_and_foreign_vehicles_are_caught(solved):
@@ -157,7 +164,13 @@ def test_wrong_path_is_caught(solved):
 
 def test_infeasible_needs_a_reason(solved):
     snapshot, _ = solved
-    data = {"status": "infeasible", "agv_time": None, "clearing_time": None, "vehicles": [], "conflicts": []}
+    data = {
+        "status": "infeasible",
+        "agv_time": None,
+        "clearing_time": None,
+        "vehicles": [],
+        "conflicts": [],
+    }
     assert not check(snapshot, data).passed
     data["reason"] = "because"
     assert check(snapshot, data).passed

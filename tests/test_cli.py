@@ -1,0 +1,164 @@
+"""The command line: exit codes, stdout for machines, stderr for people."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+from conftest import SAMPLES
+from typer.testing import CliRunner
+
+from agvcoord.cli import app
+
+runner = CliRunner()
+
+
+def run(*args, input=None):
+    return runner.invoke(app, [str(a) for a in args], input=input)
+
+
+@pytest.fixture
+def crossing(tmp_path):
+    """A copy of the crossing sample in a scratch folder, so caches land there."""
+    target = tmp_path / "crossing"
+    shutil.copytree(SAMPLES / "crossing-4way", target)
+    return target
+
+
+def test_precompute_writes_cache_and_reports(crossing):
+    result = run("precompute", crossing / "roadmap.yaml")
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["segments"] == 20
+    assert summary["intersection_areas"] == 1
+    assert summary["sectors"] == 1
+    assert (crossing / "roadmap.agvcache.json").is_file()
+    assert "colliding segment pairs" in result.stderr
+
+
+def test_solve_uses_cache_silently_and_verifies(crossing):
+    assert run("precompute", crossing / "roadmap.yaml").exit_code == 0
+    result = run("solve", crossing / "two-crossing.json")
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["status"] == "optimal"
+    assert data["report"]["verification"]["passed"] is True
+    assert data["report"]["verification"]["min_separation_delta"] >= 1.0
+    assert "on the fly" not in result.stderr
+    assert "optimal" in result.stderr
+
+
+def test_solve_without_cache_says_so(crossing):
+    result = run("solve", crossing / "two-crossing.json")
+    assert result.exit_code == 0
+    assert "on the fly" in result.stderr
+    assert json.loads(result.stdout)["status"] == "optimal"
+
+
+def test_solve_to_file_then_verify(crossing, tmp_path):
+    out = tmp_path / "result.json"
+    result = run("solve", crossing / "four-cyclic.json", "-o", out, "--quiet")
+    assert result.exit_code == 0
+    assert result.stdout == "" and result.stderr == ""
+    check = run("verify", crossing / "four-cyclic.json", out)
+    assert check.exit_code == 0, check.stderr
+    report = json.loads(check.stdout)
+    assert report["passed"] is True
+    assert "ok: optimal result holds" in check.stderr
+
+
+def test_solve_reads_stdin(crossing):
+    text = (
+        (crossing / "two-crossing.json")
+        .read_text()
+        .replace('"roadmap.yaml"', json.dumps(str(crossing / "roadmap.yaml")))
+    )
+    result = run("solve", "-", input=text)
+    assert result.exit_code == 0, result.stderr
+    assert json.loads(result.stdout)["status"] == "optimal"
+
+
+def test_infeasible_exits_3_and_still_writes_the_result(crossing, tmp_path):
+    out = tmp_path / "r.json"
+    result = run("solve", crossing / "too-slow-to-clear.json", "-o", out)
+    assert result.exit_code == 3
+    data = json.loads(out.read_text())
+    assert data["status"] == "infeasible"
+    assert data["reason"]
+    assert sorted(data["at_fault"]["vehicles"]) == ["east", "south"]
+    assert "infeasible" in result.stderr
+    assert run("verify", crossing / "too-slow-to-clear.json", out).exit_code == 0
+
+
+def test_verify_fails_a_tampered_result(crossing, tmp_path):
+    out = tmp_path / "r.json"
+    assert run("solve", crossing / "two-crossing.json", "-o", out, "-q").exit_code == 0
+    data = json.loads(out.read_text())
+    data["vehicles"][0]["segments"][0]["velocity"] = 9.0
+    out.write_text(json.dumps(data))
+    check = run("verify", crossing / "two-crossing.json", out)
+    assert check.exit_code == 1
+    assert json.loads(check.stdout)["passed"] is False
+    assert "velocity 9 outside" in check.stderr
+
+
+def test_table_output(crossing):
+    result = run("solve", crossing / "two-crossing.json", "--table")
+    assert result.exit_code == 0
+    assert "Velocity profiles" in result.stdout
+    assert "who goes first" in result.stdout
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(result.stdout)
+
+
+def test_objective_and_margin_options(crossing):
+    result = run(
+        "solve",
+        crossing / "two-crossing.json",
+        "--objective",
+        "clearing-time",
+        "--time-margin",
+        "0.5",
+    )
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["options"] == {
+        "objective": "clearing-time",
+        "time_margin": 0.5,
+        "allow_wait": False,
+    }
+
+
+def test_demo_prints_summary_and_json():
+    result = run("demo")
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["status"] == "optimal"
+    assert len(data["vehicles"]) == 4
+    assert "Velocity profiles" in result.stderr
+    assert "who goes first" in result.stderr
+
+
+def test_demo_lists_samples():
+    result = run("demo", "--list")
+    assert result.exit_code == 0
+    assert "crossing-4way: " in result.stdout and "merge: " in result.stdout
+
+
+def test_help_and_version():
+    assert run("--help").exit_code == 0
+    assert "Exit codes" in run("--help").stdout
+    assert run("--version").stdout.startswith("agvcoord ")
+    for command in ("precompute", "solve", "verify", "demo"):
+        assert run(command, "--help").exit_code == 0
+
+
+def test_module_entry_point_runs():
+    proc = subprocess.run(
+        [sys.executable, "-m", "agvcoord", "--version"], capture_output=True, text=True, check=False
+    )
+    assert proc.returncode == 0
+    assert proc.stdout.startswith("agvcoord ")
