@@ -15,6 +15,7 @@ import tempfile
 import time
 import traceback
 from collections.abc import Callable
+from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -24,6 +25,25 @@ from agvcoord import __version__
 from agvcoord.errors import AgvcoordError, InputError
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INFEASIBLE = 0, 1, 2, 3
+
+
+class Method(str, Enum):
+    auto = "auto"
+    exact = "exact"
+    heuristic = "heuristic"
+    paper = "paper"
+    bnb = "bnb"
+
+
+class Objective(str, Enum):
+    agv_time = "agv-time"
+    clearing_time = "clearing-time"
+
+
+class ZoneModel(str, Enum):
+    pair = "pair"
+    segment = "segment"
+
 
 app = typer.Typer(
     name="agvcoord",
@@ -157,14 +177,6 @@ def precompute(
     print(json.dumps({"roadmap": str(roadmap), "cache": str(target), **pre.summary()}))
 
 
-def _objective_check(value: str) -> str:
-    from agvcoord.problem import OBJECTIVES
-
-    if value not in OBJECTIVES:
-        raise typer.BadParameter(f"choose one of {', '.join(OBJECTIVES)}")
-    return value
-
-
 @app.command()
 @handle_errors
 def solve(
@@ -196,13 +208,32 @@ def solve(
             "--table", help="Print the velocity profiles as a table on stdout instead of JSON."
         ),
     ] = False,
-    objective: Annotated[
-        str,
+    method: Annotated[
+        Method,
         typer.Option(
-            help="agv-time (sum of completion times) or clearing-time (the last one).",
-            callback=_objective_check,
+            help="Order search: exact (MILP, HiGHS; proves the optimum), heuristic (fast local "
+            "improvement), paper (the paper's non-convex program by SLSQP), bnb (our own branch "
+            "and bound), auto (exact, else the better of exact's and the heuristic's best).",
         ),
-    ] = "agv-time",
+    ] = Method.auto,
+    objective: Annotated[
+        Objective,
+        typer.Option(help="agv-time (sum of completion times) or clearing-time (the last one)."),
+    ] = Objective.agv_time,
+    allow_wait: Annotated[
+        bool,
+        typer.Option(
+            "--allow-wait",
+            help="Let AGVs stand still at the start of segments outside every conflict zone.",
+        ),
+    ] = False,
+    zones: Annotated[
+        ZoneModel,
+        typer.Option(
+            help="pair: one window per conflict zone of two AGVs (the paper's); segment: one per "
+            "pair of colliding segments, so an AGV may follow another along a lane.",
+        ),
+    ] = ZoneModel.pair,
     time_margin: Annotated[
         float,
         typer.Option(
@@ -210,8 +241,15 @@ def solve(
         ),
     ] = 0.0,
     time_limit: Annotated[
-        float, typer.Option("--time-limit", min=0.0, help="Time limit of the order search [s].")
+        float, typer.Option("--time-limit", min=0.001, help="Time limit of the order search [s].")
     ] = 10.0,
+    diagnose: Annotated[
+        bool,
+        typer.Option(
+            "--diagnose/--no-diagnose",
+            help="On an infeasible snapshot, find an irreducible core and what would fix it.",
+        ),
+    ] = True,
     quiet: QuietOpt = False,
 ) -> None:
     """Solve one sector snapshot: speeds per AGV and segment, verified collision-free.
@@ -224,7 +262,15 @@ def solve(
     from agvcoord.result import result_to_dict
 
     job = _read_job(snapshot, roadmap, cache, quiet)
-    options = SolveOptions(objective=objective, margin=time_margin, time_limit=time_limit)
+    options = SolveOptions(
+        method=method.value,
+        objective=objective.value,
+        margin=time_margin,
+        allow_wait=allow_wait,
+        zones=zones.value,
+        time_limit=time_limit,
+        diagnose=diagnose,
+    )
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     data = result_to_dict(result)
     data = {

@@ -1,18 +1,26 @@
-"""Solving one sector snapshot: conflict zones, orders, the linear program, the result.
+"""Solving one sector snapshot: conflict zones, an order search, the program, the result.
 
-The orders are searched by branch and bound over the linear programs: a node fixes the
-orders of some zones and solves the program without the others, a relaxation whose value
-bounds every completion below it. Where the relaxed schedule already keeps the windows of
-every open zone apart it is a valid schedule; otherwise the most overlapping zone is branched
-on, both ways, skipping a way that closes a precedence cycle. When the search ends, the best
-schedule is proven optimal (or the snapshot proven infeasible) for the model; when the node
-or time limit stops it first, the best schedule is reported as ``feasible`` with its bound.
+The order in which AGVs pass each conflict zone is the combinatorial part of the problem;
+once it is fixed, the rest is a linear program in ``phi = 1/v``. The methods:
+
+- ``exact``: a mixed-integer program, one binary per zone, solved by HiGHS
+  (:mod:`agvcoord.milp`): ``optimal`` only when proven, else ``feasible`` with bound and gap.
+- ``bnb``: an exact branch and bound of our own over the linear programs
+  (:mod:`agvcoord.branch_and_bound`), an independent check of ``exact``.
+- ``heuristic``: good starting orders, then local improvement (:mod:`agvcoord.heuristic`).
+- ``paper``: the paper's non-convex program (eqs. 17, 36) solved locally by SLSQP
+  (:mod:`agvcoord.paper`), as the reference the others are measured against.
+- ``auto`` (default): ``exact`` within the time limit; when it cannot prove the optimum,
+  the better of its best and the heuristic's.
+
+Whatever the method, the schedule of the chosen orders is solved by clarabel, smoothed among
+its optima, and checked by :func:`agvcoord.verification.verify_result`; nothing that fails
+the check is reported as a schedule.
 """
 
 from __future__ import annotations
 
-import heapq
-import itertools
+import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -23,142 +31,122 @@ import numpy as np
 from agvcoord.errors import SolverError
 from agvcoord.ordering import (
     Orders,
+    SearchOutcome,
     fcfs_orders,
     forced_orders,
     is_acyclic,
     repair_orders,
 )
-from agvcoord.problem import LinearProgram, LPSolution, build_problem, smooth_problem, solve_problem
+from agvcoord.problem import (
+    OBJECTIVES,
+    Variables,
+    build_problem,
+    build_variables,
+    smooth_problem,
+    solve_problem,
+)
 from agvcoord.result import Result
 from agvcoord.snapshot import Snapshot
 from agvcoord.verification import verify_result
-from agvcoord.zones import Zone, build_zones
+from agvcoord.zones import ZONE_MODELS, Zone, build_zones, window
 
-#: Windows closer than this are taken as touching, not overlapping [s].
-OVERLAP_TOL = 1e-9
+METHODS = ("auto", "exact", "heuristic", "paper", "bnb")
+
 #: Relative distance to a speed bound under which a speed is put on the bound.
 SNAP_RTOL = 1e-8
 
 
 @dataclass(frozen=True)
 class SolveOptions:
-    """Options of :func:`solve_snapshot`.
+    """Options of :func:`solve_snapshot` (the same names as ``agvcoord solve``).
 
     Parameters
     ----------
+    method
+        ``auto``, ``exact``, ``heuristic``, ``paper`` or ``bnb`` (see the module docstring).
     objective
-        ``"agv-time"`` (sum of completion times, paper eq. 5) or ``"clearing-time"``.
+        ``agv-time`` (sum of completion times, paper eq. 5) or ``clearing-time``.
     margin
         Least time between the windows of two AGVs in a zone [s].
-    node_limit
-        Largest number of linear programs the order search may solve.
+    allow_wait
+        Let AGVs stand still at the start of segments outside every zone.
+    zones
+        ``pair`` (one window per zone of a pair, DESIGN.md) or ``segment`` (one window per
+        pair of colliding segments).
     time_limit
         Wall-clock limit of the order search [s].
+    node_limit
+        Largest number of linear programs ``bnb`` may solve.
+    diagnose
+        On an infeasible snapshot, look for an irreducible core and fixes (costs extra
+        searches, at most about ``time_limit``).
     """
 
+    method: str = "auto"
     objective: str = "agv-time"
     margin: float = 0.0
-    node_limit: int = 20000
+    allow_wait: bool = False
+    zones: str = "pair"
     time_limit: float = 10.0
+    node_limit: int = 20000
+    diagnose: bool = True
+
+    def __post_init__(self) -> None:
+        for name, value, choices in (
+            ("method", self.method, METHODS),
+            ("objective", self.objective, OBJECTIVES),
+            ("zones", self.zones, ZONE_MODELS),
+        ):
+            if value not in choices:
+                raise ValueError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
+        if not (self.margin >= 0 and np.isfinite(self.margin)):
+            raise ValueError(f"margin must be a finite number >= 0, not {self.margin!r}")
+        if not self.time_limit > 0:
+            raise ValueError(f"time_limit must be > 0, not {self.time_limit!r}")
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "method": self.method,
+            "objective": self.objective,
+            "time_margin": self.margin,
+            "allow_wait": self.allow_wait,
+            "zones": self.zones,
+            "time_limit": self.time_limit,
+        }
 
 
 @dataclass
-class _Search:
+class _Job:
+    """One call of :func:`solve_snapshot`: its inputs, derived objects and bookkeeping."""
+
     snapshot: Snapshot
-    zones: list[Zone]
+    css: Mapping[str, frozenset[str]]
     options: SolveOptions
+    zones: list[Zone]
+    variables: Variables
+    forced: Orders
+    report: dict[str, Any]
+    started: float
+    timings: dict[str, float] = field(default_factory=dict)
+    searches: list[dict[str, Any]] = field(default_factory=list)
     lp_solves: int = 0
-    lp_seconds: float = 0.0
-    best_value: float = np.inf
-    best_orders: Orders | None = None
-    nodes: int = 0
-    complete: bool = True
-    bound: float = np.inf
-    log: list[str] = field(default_factory=list)
 
-    def lp(self, orders: Mapping[int, int]) -> tuple[LinearProgram, LPSolution]:
-        lp = build_problem(
-            self.snapshot, self.zones, orders, self.options.objective, self.options.margin
-        )
-        sol = solve_problem(lp)
-        self.lp_solves += 1
-        self.lp_seconds += sol.seconds
-        return lp, sol
+    @property
+    def names(self) -> list[str]:
+        return [v.id for v in self.snapshot.vehicles]
 
-
-def boundary_times(snapshot: Snapshot, phi: np.ndarray) -> list[np.ndarray]:
-    """``T_i(b)`` for every AGV and path boundary, from ``phi`` [s]."""
-    out = []
-    start = 0
-    for v in snapshot.vehicles:
-        m = len(v.path)
-        out.append(np.concatenate(([0.0], np.cumsum(v.d * phi[start : start + m]))))
-        start += m
-    return out
-
-
-def window(zone: Zone, vehicle: int, times: list[np.ndarray]) -> tuple[float, float]:
-    t = times[vehicle]
-    return float(t[zone.enter_boundary(vehicle)]), float(t[zone.exit_boundary(vehicle)])
-
-
-def _overlap(zone: Zone, times: list[np.ndarray]) -> float:
-    sa, ea = window(zone, zone.a, times)
-    sb, eb = window(zone, zone.b, times)
-    return min(ea, eb) - max(sa, sb)
-
-
-def _implied_first(zone: Zone, times: list[np.ndarray]) -> int:
-    sa, _ = window(zone, zone.a, times)
-    sb, _ = window(zone, zone.b, times)
-    return zone.a if sa <= sb else zone.b
-
-
-def _branch_and_bound(search: _Search, root: Orders) -> None:
-    zones, snapshot = search.zones, search.snapshot
-    margin = search.options.margin
-    deadline = time.perf_counter() + search.options.time_limit
-    counter = itertools.count()
-    heap: list[tuple[float, int, Orders, int]] = []
-
-    def evaluate(orders: Orders) -> None:
-        _, sol = search.lp(orders)
-        search.nodes += 1
-        if sol.status != "optimal" or sol.x is None:
-            return
-        if sol.value >= search.best_value - 1e-9 * max(1.0, abs(search.best_value)):
-            return
-        times = boundary_times(snapshot, sol.x[: sum(len(v.path) for v in snapshot.vehicles)])
-        open_zones = [z for z in zones if z.index not in orders]
-        worst, pick = -np.inf, -1
-        for z in open_zones:
-            ov = _overlap(z, times) + margin
-            if ov > OVERLAP_TOL and ov > worst:
-                worst, pick = ov, z.index
-        if pick < 0:
-            full = dict(orders)
-            for z in open_zones:
-                full[z.index] = _implied_first(z, times)
-            search.best_value, search.best_orders = sol.value, full
-            return
-        heapq.heappush(heap, (sol.value, next(counter), orders, pick))
-
-    evaluate(root)
-    while heap:
-        value, _, orders, pick = heapq.heappop(heap)
-        if value >= search.best_value - 1e-9 * max(1.0, abs(search.best_value)):
-            continue
-        if search.nodes >= search.options.node_limit or time.perf_counter() > deadline:
-            search.complete = False
-            search.bound = min(value, min((h[0] for h in heap), default=np.inf))
-            search.log.append("order search stopped by its node or time limit")
-            return
-        zone = zones[pick]
-        for first in (zone.a, zone.b):
-            child = {**orders, pick: first}
-            if is_acyclic(snapshot, zones, child):
-                evaluate(child)
-    search.bound = search.best_value
+    def finish(self, result: dict[str, Any]) -> Result:
+        result.setdefault("report", {}).update(self.report)
+        result["objective"] = self.options.objective
+        result["options"] = self.options.summary()
+        result["solver"] = {
+            "method": self.options.method,
+            "lp": "clarabel (via qpsolvers)",
+            "searches": self.searches,
+            "lp_solves": self.lp_solves + sum(int(s.get("lp_solves", 0)) for s in self.searches),
+        }
+        result["timings"] = {**self.timings, "total": time.perf_counter() - self.started}
+        return Result.model_validate(result)
 
 
 def solve_snapshot(
@@ -174,119 +162,133 @@ def solve_snapshot(
     Returns
     -------
     A :class:`Result` whose ``status`` is ``optimal`` (proven for the model), ``feasible``
-    (valid, optimality not proven within the limits) or ``infeasible`` (with a reason).
+    (verified, optimality not proven) or ``infeasible`` (with a reason; proven or not is in
+    ``report.infeasibility_proven``).
 
     Raises
     ------
     SolverError
-        When the solver fails, or its schedule does not pass verification.
+        When the solver fails, or a schedule it claims does not pass verification.
     """
     options = options or SolveOptions()
-    t_start = time.perf_counter()
-    zones = build_zones(snapshot, dict(css))
-    t_zones = time.perf_counter()
-    names = [v.id for v in snapshot.vehicles]
-    search = _Search(snapshot, zones, options)
+    started = time.perf_counter()
+    zones = build_zones(snapshot, css, options.zones)
+    variables = build_variables(snapshot, zones, options.allow_wait, options.margin)
     forced, conflicts = forced_orders(zones)
     fcfs = fcfs_orders(snapshot, zones)
-    fcfs_cyclic = not is_acyclic(snapshot, zones, fcfs)
     report: dict[str, Any] = {
         "vehicles": len(snapshot.vehicles),
         "zones": len(zones),
         "forced_orders": len(forced),
-        "fcfs_cyclic": fcfs_cyclic,
+        "fcfs_cyclic": not is_acyclic(snapshot, zones, fcfs),
     }
-
-    def finish(result: dict[str, Any]) -> Result:
-        result.setdefault("report", {}).update(report)
-        result["objective"] = options.objective
-        result["options"] = {
-            "objective": options.objective,
-            "time_margin": options.margin,
-            "allow_wait": False,
-        }
-        result["solver"] = {
-            "lp": "clarabel (via qpsolvers)",
-            "order_search": "branch and bound",
-            "lp_solves": search.lp_solves,
-            "nodes": search.nodes,
-            "complete": search.complete,
-        }
-        result["timings"] = {
-            "zones": t_zones - t_start,
-            "lp": search.lp_seconds,
-            "total": time.perf_counter() - t_start,
-        }
-        return Result.model_validate(result)
+    job = _Job(snapshot, css, options, zones, variables, forced, report, started)
+    job.timings["zones"] = time.perf_counter() - started
+    names = job.names
 
     if conflicts:
-        pairs = sorted({(names[c.zone.a], names[c.zone.b]) for c in conflicts})
-        zone_ids = [zone_name(c.zone) for c in conflicts]
         described = "; ".join(
             f"{names[c.zone.a]} on {snapshot.vehicles[c.zone.a].path[0]} and {names[c.zone.b]} "
             f"on {snapshot.vehicles[c.zone.b].path[0]} ({zone_name(c.zone)})"
             for c in conflicts
         )
-        return finish(
+        hint = _segment_model_hint(job)
+        vehicles = sorted(
+            {names[c.zone.a] for c in conflicts} | {names[c.zone.b] for c in conflicts}
+        )
+        return job.finish(
             _infeasible(
-                f"already in conflict at time 0: {described}; both AGVs are inside the same conflict "
-                "zone, so neither can go first (the default model has no schedule for this)",
-                sorted({v for p in pairs for v in p}),
-                zone_ids,
+                f"already in conflict at time 0: {described}; both AGVs are inside the same "
+                f"conflict zone, so neither can go first and no choice of speeds helps{hint}",
+                vehicles,
+                [zone_name(c.zone) for c in conflicts],
                 proven=True,
             )
         )
-
     if not is_acyclic(snapshot, zones, forced):
-        zone_ids = [zone_name(zones[z]) for z in sorted(forced)]
         involved = sorted({names[zones[z].a] for z in forced} | {names[zones[z].b] for z in forced})
-        return finish(
+        return job.finish(
             _infeasible(
-                "the AGVs already inside conflict zones must each go first, and those precedences "
-                "form a cycle",
+                "the AGVs already inside conflict zones must each go first, and those "
+                "precedences form a cycle",
                 involved,
-                zone_ids,
+                [zone_name(zones[z]) for z in sorted(forced)],
                 proven=True,
             )
         )
+    if options.method == "paper":
+        return _solve_paper(job)
 
-    start_orders = repair_orders(snapshot, zones, fcfs)
-    if start_orders is not None:
-        _, sol = search.lp(start_orders)
-        if sol.status == "optimal":
-            search.best_value, search.best_orders = sol.value, start_orders
-            report["start_order_value"] = sol.value
-    _branch_and_bound(search, dict(forced))
-    t_search = time.perf_counter()
+    outcome = _search(job)
+    job.timings["search"] = time.perf_counter() - started - job.timings["zones"]
+    if outcome.orders is None:
+        return job.finish(
+            _explain_infeasible(job, outcome, repair_orders(snapshot, zones, fcfs) or fcfs)
+        )
+    status = "optimal" if outcome.status == "optimal" else "feasible"
+    if status == "feasible" and np.isfinite(outcome.bound):
+        report.update({"bound": outcome.bound, "gap": outcome.gap})
+    x = _schedule_of(job, outcome.orders)
+    return _verified(job, _schedule(job, outcome.orders, x, status))
 
-    if search.best_orders is None:
-        return finish(_explain_infeasible(search, start_orders or fcfs, names))
 
-    lp, sol = search.lp(search.best_orders)
-    if sol.status == "optimal":
-        smooth = smooth_problem(lp, sol.value)
-        search.lp_solves += 1
-        search.lp_seconds += smooth.seconds
-        if smooth.status == "optimal":
-            sol = smooth
+def _search(job: _Job) -> SearchOutcome:
+    from agvcoord.branch_and_bound import solve_branch_and_bound
+    from agvcoord.heuristic import solve_heuristic
+    from agvcoord.milp import solve_milp
+
+    o = job.options
+    args = (job.snapshot, job.zones)
+    outcomes: list[SearchOutcome] = []
+    if o.method in ("exact", "auto"):
+        outcomes.append(
+            solve_milp(*args, job.forced, job.variables, o.objective, o.margin, o.time_limit)
+        )
+    if o.method == "bnb":
+        start = repair_orders(job.snapshot, job.zones, fcfs_orders(job.snapshot, job.zones))
+        outcomes.append(
+            solve_branch_and_bound(
+                *args,
+                job.forced,
+                job.variables,
+                o.objective,
+                o.margin,
+                o.time_limit,
+                o.node_limit,
+                start,
+            )
+        )
+    if o.method == "heuristic" or (
+        o.method == "auto" and outcomes[0].status not in ("optimal", "infeasible")
+    ):
+        outcomes.append(solve_heuristic(*args, job.variables, o.objective, o.margin, o.time_limit))
+    job.searches.extend(out.summary() for out in outcomes)
+    found = [out for out in outcomes if out.orders is not None]
+    if not found:
+        proven = next((out for out in outcomes if out.status == "infeasible"), None)
+        return proven or outcomes[-1]
+    best = min(found, key=lambda out: out.value)
+    bound = max((out.bound for out in outcomes), default=-np.inf)
+    return dataclasses.replace(best, bound=max(best.bound, bound))
+
+
+def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
+    """The smoothed optimal solution of the linear program for these orders."""
+    o = job.options
+    lp = build_problem(job.snapshot, job.zones, orders, o.objective, o.margin, job.variables)
+    sol = solve_problem(lp)
+    job.lp_solves += 1
     if sol.status != "optimal" or sol.x is None:
         raise SolverError(
-            "the best order found is infeasible when solved again; "
-            "numerical trouble in the linear program"
+            "the orders found have no schedule when their linear program is solved again; "
+            "numerical trouble between the order search and the linear program"
         )
-    status = "optimal" if search.complete else "feasible"
-    phi = _snap_to_bounds(sol.x[: lp.n_phi], lp.lb[: lp.n_phi], lp.ub[: lp.n_phi])
-    result = _schedule(snapshot, zones, search.best_orders, forced, phi, status)
-    if not search.complete:
-        gap = (sol.value - search.bound) / max(abs(sol.value), 1e-12)
-        report.update({"bound": search.bound, "gap": gap})
-    report["search_seconds"] = t_search - t_zones
-    draft = finish(result)
-    check = verify_result(snapshot, draft)
-    if not check.passed:
-        raise SolverError("the schedule failed its own verification: " + "; ".join(check.problems))
-    report["verification"] = check.to_dict()
-    return finish(draft.model_dump(exclude_none=True))
+    job.lp_solves += 1
+    try:
+        smooth = smooth_problem(lp, sol.value)
+    except SolverError:
+        return sol.x  # smoothing is a nicety; the optimal solution stands without it
+    return smooth.x if smooth.status == "optimal" and smooth.x is not None else sol.x
 
 
 def _snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
@@ -297,6 +299,78 @@ def _snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarr
     """
     phi = np.where(np.isclose(phi, lb, rtol=SNAP_RTOL, atol=0.0), lb, phi)
     return np.where(np.isclose(phi, ub, rtol=SNAP_RTOL, atol=0.0), ub, phi)
+
+
+def _verified(job: _Job, result: dict[str, Any]) -> Result:
+    draft = job.finish(result)
+    check = verify_result(job.snapshot, draft, allow_wait=job.options.allow_wait)
+    if not check.passed:
+        raise SolverError("the schedule failed its own verification: " + "; ".join(check.problems))
+    job.report["verification"] = check.to_dict()
+    return job.finish(draft.model_dump(exclude_none=True))
+
+
+def _solve_paper(job: _Job) -> Result:
+    from agvcoord.paper import solve_paper
+
+    o = job.options
+    # The paper has no waiting; its program is in the speeds alone.
+    variables = build_variables(job.snapshot, job.zones, False, o.margin)
+    job = dataclasses.replace(job, variables=variables)
+    out = solve_paper(job.snapshot, job.zones, variables, o.objective, o.margin)
+    job.searches.append(
+        {
+            "method": "paper",
+            "status": "feasible" if out.x is not None else "unknown",
+            "seconds": out.seconds,
+            "iterations": out.iterations,
+            "detail": out.message,
+        }
+    )
+    job.timings["search"] = out.seconds
+    if out.x is None:
+        return job.finish(
+            _infeasible(
+                f"the paper's method (SLSQP from the all-fastest start) found no schedule: "
+                f"{out.message}; infeasibility is not proven (try --method exact)",
+                job.names,
+                [],
+                proven=False,
+            )
+        )
+    times = variables.times(out.x)
+    orders = {
+        z.index: (z.a if window(z, z.a, times)[0] <= window(z, z.b, times)[0] else z.b)
+        for z in job.zones
+    }
+    result = _schedule(job, orders, out.x, "feasible")
+    draft = job.finish(result)
+    check = verify_result(job.snapshot, draft)
+    if not check.passed:
+        return job.finish(
+            _infeasible(
+                "the paper's method (SLSQP) returned speeds that fail verification ("
+                + "; ".join(check.problems[:3])
+                + "); infeasibility is not proven (try --method exact)",
+                job.names,
+                [],
+                proven=False,
+            )
+        )
+    job.report["verification"] = check.to_dict()
+    return job.finish(draft.model_dump(exclude_none=True))
+
+
+def _segment_model_hint(job: _Job) -> str:
+    if job.options.zones != "pair":
+        return ""
+    finer = build_zones(job.snapshot, job.css, "segment")
+    _, conflicts = forced_orders(finer)
+    if conflicts:
+        return ""
+    return (
+        "; the finer model (--zones segment) has no conflict at time 0 here and may give a schedule"
+    )
 
 
 def zone_name(zone: Zone) -> str:
@@ -322,19 +396,24 @@ def _infeasible(
     }
 
 
-def _explain_infeasible(search: _Search, orders: Orders, names: list[str]) -> dict[str, Any]:
-    """Shrink one order's constraints to a set that alone conflicts with the speed bounds.
+def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> dict[str, Any]:
+    """Why there is no schedule: a core of AGVs and zones, precedences that conflict, fixes.
 
-    A deletion filter: drop each precedence in turn and keep it dropped while the rest is
-    still infeasible. What is left is irreducible: each of its precedences is needed.
+    For the first-come order, a deletion filter drops each precedence in turn and keeps it
+    dropped while the rest is still infeasible: what is left is irreducible. With
+    ``diagnose`` the exact search then finds an irreducible set of AGVs and zones over all
+    orders, and numbers that would fix it (:mod:`agvcoord.diagnosis`).
     """
-    zones, snapshot = search.zones, search.snapshot
-    forced, _ = forced_orders(zones)
-    proven = search.complete
+    snapshot, zones, o = job.snapshot, job.zones, job.options
+    names = job.names
+    proven = outcome.status == "infeasible"
     keep = dict(orders)
     for zi in sorted(orders):
         trial = {z: f for z, f in keep.items() if z != zi}
-        _, sol = search.lp(trial)
+        sol = solve_problem(
+            build_problem(snapshot, zones, trial, o.objective, o.margin, job.variables)
+        )
+        job.lp_solves += 1
         if sol.status == "infeasible":
             keep = trial
     fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
@@ -345,17 +424,17 @@ def _explain_infeasible(search: _Search, orders: Orders, names: list[str]) -> di
         second = z.other(first)
         earliest_exit = float(fastest[first][z.exit_boundary(first)])
         latest_enter = float(slowest[second][z.enter_boundary(second)])
-        why = " (it is already inside)" if zi in forced else ""
+        inside = " (it is already inside)" if zi in job.forced else ""
         conflicting.append(
             {
                 "zone": zone_name(z),
                 "first": names[first],
                 "second": names[second],
-                "forced": zi in forced,
+                "forced": zi in job.forced,
                 "earliest_exit_of_first": earliest_exit,
                 "latest_enter_of_second": latest_enter,
                 "constraint": (
-                    f"{names[first]} goes first{why} and leaves "
+                    f"{names[first]} goes first{inside} and leaves "
                     f"{'/'.join(_zone_segments(snapshot, z, first))} at {earliest_exit:.3g} s at "
                     f"the earliest; {names[second]} enters "
                     f"{'/'.join(_zone_segments(snapshot, z, second))} by {latest_enter:.3g} s at "
@@ -363,29 +442,42 @@ def _explain_infeasible(search: _Search, orders: Orders, names: list[str]) -> di
                 ),
             }
         )
-    firsts: list[str] = sorted({c["first"] for c in conflicting})
-    seconds: list[str] = sorted({c["second"] for c in conflicting})
-    involved = sorted(set(firsts) | set(seconds))
+    firsts = sorted({str(c["first"]) for c in conflicting})
+    seconds = sorted({str(c["second"]) for c in conflicting})
+    involved = sorted(set(firsts) | set(seconds)) or names
     if proven:
-        head = "no schedule exists within the speed bounds (every order of the conflict zones was tried)"
+        head = f"no schedule exists ({outcome.method} search: every order of the conflict zones is infeasible)"
     else:
         head = (
-            "no schedule was found within the speed bounds (the order search stopped at its "
-            "limit, so infeasibility is not proven)"
+            f"no schedule was found ({outcome.method} search stopped before it could prove "
+            "infeasibility)"
         )
-    detail = "; ".join(c["constraint"] for c in conflicting)
-    reason = (
-        f"{head}; with the first-come order these precedences cannot all hold: {detail}. "
-        f"A lower v_min for {', '.join(seconds)} or a higher v_max for {', '.join(firsts)} "
-        "would help"
-    )
-    return _infeasible(
-        reason,
-        involved,
-        [c["zone"] for c in conflicting],
-        proven,
-        {"conflicting_constraints": conflicting},
-    )
+    detail = "; ".join(str(c["constraint"]) for c in conflicting)
+    reason = f"{head}; with the first-come order these precedences cannot all hold: {detail}"
+    extra: dict[str, Any] = {"conflicting_constraints": conflicting}
+    if o.diagnose:
+        from agvcoord.diagnosis import Setting, diagnose
+
+        setting = Setting(o.objective, o.margin, o.allow_wait, o.zones, min(2.0, o.time_limit))
+        found = diagnose(snapshot, job.css, setting, budget=o.time_limit)
+        extra["diagnosis"] = found
+        if found.get("proven"):
+            proven = True
+            involved = list(found["vehicles"])
+            reason = (
+                f"no schedule exists: {', '.join(involved)} cannot all pass their "
+                f"{len(found['zones'])} shared zone(s) within their speed bounds (an irreducible "
+                f"core); {detail}"
+            )
+            fixes = [f["text"] for f in found["fixes"]]
+            reason += (
+                (". What would fix it: " + "; ".join(fixes))
+                if fixes
+                else (". No change of v_min, waiting or zone model alone fixes it")
+            )
+    if not o.diagnose or "fixes" not in extra.get("diagnosis", {}):
+        reason += f". A lower v_min for {', '.join(seconds)} or a higher v_max for {', '.join(firsts)} would help"
+    return _infeasible(reason, involved, [str(c["zone"]) for c in conflicting], proven, extra)
 
 
 def _zone_segments(snapshot: Snapshot, zone: Zone, vehicle: int) -> list[str]:
@@ -393,23 +485,21 @@ def _zone_segments(snapshot: Snapshot, zone: Zone, vehicle: int) -> list[str]:
     return [path[k] for k in zone.positions(vehicle)]
 
 
-def _schedule(
-    snapshot: Snapshot,
-    zones: list[Zone],
-    orders: Orders,
-    forced: Orders,
-    phi: np.ndarray,
-    status: str,
-) -> dict[str, Any]:
-    times = boundary_times(snapshot, phi)
-    names = [v.id for v in snapshot.vehicles]
+def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str, Any]:
+    snapshot, zones, variables = job.snapshot, job.zones, job.variables
+    x = x.copy()
+    n_phi = variables.n_phi
+    x[:n_phi] = _snap_to_bounds(x[:n_phi], variables.lb[:n_phi], variables.ub[:n_phi])
+    times = variables.times(x)
+    phi = x[:n_phi]
+    names = job.names
     vehicles = []
-    start = 0
     for i, v in enumerate(snapshot.vehicles):
-        m = len(v.path)
+        base = int(variables.offsets[i])
+        waits = variables.waits(x, i)
         segs = []
         for k, sid in enumerate(v.path):
-            velocity = 1.0 / float(phi[start + k])
+            velocity = 1.0 / float(phi[base + k])
             bound = (
                 "v_max"
                 if np.isclose(velocity, v.v_hi[k], rtol=SNAP_RTOL, atol=0.0)
@@ -422,12 +512,11 @@ def _schedule(
                 "velocity": velocity,
                 "enter": float(times[i][k]),
                 "exit": float(times[i][k + 1]),
-                "wait": 0.0,
+                "wait": float(waits[k]) if waits[k] > 1e-9 else 0.0,
             }
             if bound:
                 seg["bound"] = bound
             segs.append(seg)
-        start += m
         vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segs})
     conflicts = []
     for z in zones:
@@ -445,10 +534,10 @@ def _schedule(
                     names[z.b]: _zone_segments(snapshot, z, z.b),
                 },
                 "slack": w_second[0] - w_first[1],
-                "forced": z.index in forced,
+                "forced": z.index in job.forced,
             }
         )
-    completions = [float(times[i][-1]) for i in range(len(vehicles))]
+    completions = [float(t[-1]) for t in times]
     return {
         "status": status,
         "agv_time": float(sum(completions)),

@@ -176,3 +176,45 @@ def repair_orders(snapshot: Snapshot, zones: list[Zone], preferred: Orders) -> O
         else:
             return None
     return out
+
+
+@dataclass(frozen=True)
+class SearchOutcome:
+    """What an order search found.
+
+    ``status`` is ``optimal`` (proven best orders), ``feasible`` (orders with a schedule, not
+    proven best), ``infeasible`` (proven: no orders have a schedule) or ``unknown`` (nothing
+    found, nothing proven). ``bound`` is a proven lower bound on the objective (``-inf`` when
+    the method proves none).
+    """
+
+    method: str
+    status: str
+    orders: Orders | None
+    value: float
+    bound: float
+    seconds: float
+    lp_solves: int = 0
+    detail: str = ""
+
+    @property
+    def gap(self) -> float:
+        if not np.isfinite(self.value) or not np.isfinite(self.bound):
+            return float("inf")
+        return max(0.0, (self.value - self.bound) / max(abs(self.value), 1e-12))
+
+    def summary(self) -> dict[str, object]:
+        out: dict[str, object] = {
+            "method": self.method,
+            "status": self.status,
+            "seconds": self.seconds,
+            "lp_solves": self.lp_solves,
+        }
+        if np.isfinite(self.value):
+            out["value"] = self.value
+        if np.isfinite(self.bound):
+            out["bound"] = self.bound
+            out["gap"] = self.gap
+        if self.detail:
+            out["detail"] = self.detail
+        return out

@@ -1,12 +1,13 @@
 """The linear program of one sector for a fixed choice of zone orders (paper eqs. 9-11, 14).
 
 Variables are ``phi = 1/v``, one per (AGV, path segment) (eq. 9), bounded by the inverse speed
-bounds (eq. 11). The time AGV ``i`` passes boundary ``b`` of its path is linear in ``phi``:
-``T_i(b) = sum_{k<b} d_ik phi_ik``. For a zone where ``f`` goes first and ``s`` second the
+bounds (eq. 11), and, when waiting is allowed, one wait per segment outside every zone. The
+time AGV ``i`` passes boundary ``b`` of its path is linear in them:
+``T_i(b) = sum_{k<b} (w_ik + d_ik phi_ik)``. For a zone where ``f`` goes first and ``s`` second the
 paper's disjointness of windows (eq. 14) becomes ``T_f(exit) + margin <= T_s(enter)``.
 
 The objective is the AGV-Time ``sum d phi`` (eq. 5; the paper's eq. 10 prints a minus sign,
-a typo that would maximise travel time) or the clearing time, the largest completion time,
+a typo that would maximise travel time), plus the waits, or the clearing time, the largest completion time,
 through one extra variable ``z`` with ``T_i(M_i) <= z``.
 """
 
@@ -29,11 +30,110 @@ OBJECTIVES = ("agv-time", "clearing-time")
 
 
 @dataclass(frozen=True)
+class Variables:
+    """The columns of every program of a snapshot, and the times they imply.
+
+    ``x[:n_phi]`` is ``phi``, vehicle ``i`` owning ``x[offsets[i]:offsets[i + 1]]``; then one
+    wait [s] per ``(vehicle, position)`` in ``wait_cols`` when waiting is allowed. The time
+    AGV ``i`` passes boundary ``b`` of its path is ``T_i(b) = sum_{k<b} (w_ik + d_ik phi_ik)``.
+    """
+
+    offsets: np.ndarray
+    n_phi: int
+    wait_cols: dict[tuple[int, int], int]
+    d: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.n_phi + len(self.wait_cols)
+
+    def time_row(self, vehicle: int, boundary: int) -> tuple[list[int], list[float]]:
+        """Columns and coefficients of ``T_vehicle(boundary)``."""
+        cols: list[int] = []
+        vals: list[float] = []
+        base = int(self.offsets[vehicle])
+        for k in range(boundary):
+            cols.append(base + k)
+            vals.append(float(self.d[base + k]))
+            col = self.wait_cols.get((vehicle, k))
+            if col is not None:
+                cols.append(col)
+                vals.append(1.0)
+        return cols, vals
+
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        return x[: self.n_phi]
+
+    def waits(self, x: np.ndarray, vehicle: int) -> np.ndarray:
+        m = int(self.offsets[vehicle + 1] - self.offsets[vehicle])
+        out = np.zeros(m)
+        for k in range(m):
+            col = self.wait_cols.get((vehicle, k))
+            if col is not None:
+                out[k] = max(0.0, float(x[col]))
+        return out
+
+    def times(self, x: np.ndarray) -> list[np.ndarray]:
+        """``T_i(b)`` for every AGV and boundary of its path [s]."""
+        out = []
+        for i in range(len(self.offsets) - 1):
+            lo, hi = int(self.offsets[i]), int(self.offsets[i + 1])
+            steps = self.d[lo:hi] * x[lo:hi] + self.waits(x, i)
+            out.append(np.concatenate(([0.0], np.cumsum(steps))))
+        return out
+
+
+def waitable_positions(snapshot: Snapshot, zones: list[Zone]) -> list[list[int]]:
+    """Per AGV, the path positions outside every zone: where it may stand still safely.
+
+    Standing at the start of such a segment is standing on it, and it collides with no
+    segment of any other AGV's path, so every other AGV stays farther than ``delta`` away.
+    """
+    busy: list[set[int]] = [set() for _ in snapshot.vehicles]
+    for z in zones:
+        busy[z.a].update(z.a_positions)
+        busy[z.b].update(z.b_positions)
+    return [
+        [k for k in range(len(v.path)) if k not in busy[i]] for i, v in enumerate(snapshot.vehicles)
+    ]
+
+
+def horizon(snapshot: Snapshot, zones: list[Zone], margin: float) -> float:
+    """An upper bound on every time of an optimal schedule [s].
+
+    One AGV after the other, each at its slowest, is always a schedule when waiting is
+    allowed, and no optimal schedule ends later than it.
+    """
+    return float(sum(np.sum(v.d / v.v_lo) for v in snapshot.vehicles) + margin * (len(zones) + 1))
+
+
+def build_variables(
+    snapshot: Snapshot, zones: list[Zone], allow_wait: bool = False, margin: float = 0.0
+) -> Variables:
+    offsets = np.concatenate(([0], np.cumsum([len(v.path) for v in snapshot.vehicles]))).astype(int)
+    n_phi = int(offsets[-1])
+    d = np.concatenate([v.d for v in snapshot.vehicles])
+    lb = np.concatenate([1.0 / v.v_hi for v in snapshot.vehicles])
+    ub = np.concatenate([1.0 / v.v_lo for v in snapshot.vehicles])
+    wait_cols: dict[tuple[int, int], int] = {}
+    if allow_wait:
+        for i, positions in enumerate(waitable_positions(snapshot, zones)):
+            for k in positions:
+                wait_cols[(i, k)] = n_phi + len(wait_cols)
+        cap = horizon(snapshot, zones, margin)
+        lb = np.concatenate((lb, np.zeros(len(wait_cols))))
+        ub = np.concatenate((ub, np.full(len(wait_cols), cap)))
+    return Variables(offsets, n_phi, wait_cols, d, lb, ub)
+
+
+@dataclass(frozen=True)
 class LinearProgram:
     """``min c x  s.t.  G x <= h,  lb <= x <= ub``; row ``r`` of ``G`` is zone ``row_zone[r]``.
 
-    ``x[:n_phi]`` is ``phi``; vehicle ``i`` owns ``x[offsets[i]:offsets[i + 1]]``. With the
-    clearing-time objective ``x[n_phi]`` is ``z``; its rows have ``row_zone == -1``.
+    The columns are those of ``variables``; with the clearing-time objective one more,
+    ``z``, the largest completion time, whose rows have ``row_zone == -1``.
     """
 
     c: np.ndarray
@@ -42,29 +142,35 @@ class LinearProgram:
     lb: np.ndarray
     ub: np.ndarray
     row_zone: np.ndarray
-    offsets: np.ndarray
-    n_phi: int
+    variables: Variables
     objective: str
-    d: np.ndarray
+
+    @property
+    def n_phi(self) -> int:
+        return self.variables.n_phi
+
+    @property
+    def d(self) -> np.ndarray:
+        return self.variables.d
 
 
-def variable_offsets(snapshot: Snapshot) -> np.ndarray:
-    return np.concatenate(([0], np.cumsum([len(v.path) for v in snapshot.vehicles]))).astype(int)
+def objective_vector(variables: Variables, objective: str) -> np.ndarray:
+    """AGV-Time ``sum d phi + sum w`` (eq. 5) over the columns, or ``z`` for clearing time."""
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {OBJECTIVES}, not {objective!r}")
+    if objective == "clearing-time":
+        c = np.zeros(variables.n + 1)
+        c[-1] = 1.0
+        return c
+    return np.concatenate((variables.d, np.ones(len(variables.wait_cols))))
 
 
-def _time_row(
-    snapshot: Snapshot,
-    offsets: np.ndarray,
-    vehicle: int,
-    boundary: int,
-    sign: float,
-    cols: list[int],
-    vals: list[float],
-) -> None:
-    d = snapshot.vehicles[vehicle].d
-    for k in range(boundary):
-        cols.append(int(offsets[vehicle] + k))
-        vals.append(sign * float(d[k]))
+def order_row(variables: Variables, zone: Zone, first: int) -> tuple[list[int], list[float]]:
+    """Coefficients of ``T_first(exit) - T_second(enter)``, which must be ``<= -margin``."""
+    second = zone.other(first)
+    cols, vals = variables.time_row(first, zone.exit_boundary(first))
+    c2, v2 = variables.time_row(second, zone.enter_boundary(second))
+    return cols + c2, vals + [-v for v in v2]
 
 
 def build_problem(
@@ -73,6 +179,7 @@ def build_problem(
     orders: Mapping[int, int],
     objective: str = "agv-time",
     margin: float = 0.0,
+    variables: Variables | None = None,
 ) -> LinearProgram:
     """Build the linear program for the given orders (zone index -> first vehicle index).
 
@@ -80,47 +187,36 @@ def build_problem(
     ----------
     margin
         Least time between the window of the first and the second AGV of a zone [s].
+    variables
+        The columns (see :func:`build_variables`); by default, speeds only, no waiting.
     """
-    if objective not in OBJECTIVES:
-        raise ValueError(f"objective must be one of {OBJECTIVES}, not {objective!r}")
-    offsets = variable_offsets(snapshot)
-    n_phi = int(offsets[-1])
-    d_all = np.concatenate([v.d for v in snapshot.vehicles])
-    lb = np.concatenate([1.0 / v.v_hi for v in snapshot.vehicles])
-    ub = np.concatenate([1.0 / v.v_lo for v in snapshot.vehicles])
+    variables = variables or build_variables(snapshot, zones)
+    c = objective_vector(variables, objective)
+    lb, ub = variables.lb, variables.ub
     rows: list[int] = []
     cols: list[int] = []
     vals: list[float] = []
     h: list[float] = []
     row_zone: list[int] = []
     for zi, first in sorted(orders.items()):
-        zone = zones[zi]
-        second = zone.other(first)
-        start = len(cols)
-        _time_row(snapshot, offsets, first, zone.exit_boundary(first), 1.0, cols, vals)
-        _time_row(snapshot, offsets, second, zone.enter_boundary(second), -1.0, cols, vals)
-        rows.extend([len(h)] * (len(cols) - start))
+        rc, rv = order_row(variables, zones[zi], first)
+        cols += rc
+        vals += rv
+        rows.extend([len(h)] * len(rc))
         h.append(-margin)
         row_zone.append(zi)
-    n = n_phi
     if objective == "clearing-time":
-        n = n_phi + 1
+        z = variables.n
         for i, v in enumerate(snapshot.vehicles):
-            start = len(cols)
-            _time_row(snapshot, offsets, i, len(v.path), 1.0, cols, vals)
-            cols.append(n_phi)
-            vals.append(-1.0)
-            rows.extend([len(h)] * (len(cols) - start))
+            rc, rv = variables.time_row(i, len(v.path))
+            cols += [*rc, z]
+            vals += [*rv, -1.0]
+            rows.extend([len(h)] * (len(rc) + 1))
             h.append(0.0)
             row_zone.append(-1)
-        c = np.zeros(n)
-        c[n_phi] = 1.0
-        worst = float(max(np.sum(v.d / v.v_lo) for v in snapshot.vehicles))
         lb = np.append(lb, 0.0)
-        ub = np.append(ub, worst)
-    else:
-        c = d_all
-    G = sp.csc_matrix((vals, (rows, cols)), shape=(len(h), n))
+        ub = np.append(ub, horizon(snapshot, zones, margin) * len(snapshot.vehicles))
+    G = sp.csc_matrix((vals, (rows, cols)), shape=(len(h), len(c)))
     return LinearProgram(
         c=c,
         G=G,
@@ -128,10 +224,8 @@ def build_problem(
         lb=lb,
         ub=ub,
         row_zone=np.array(row_zone, dtype=int),
-        offsets=offsets,
-        n_phi=n_phi,
+        variables=variables,
         objective=objective,
-        d=d_all,
     )
 
 
@@ -177,6 +271,7 @@ def smooth_problem(lp: LinearProgram, value: float) -> LPSolution:
     n = len(lp.c)
     weight = np.zeros(n)
     weight[: lp.n_phi] = lp.d
+    weight[lp.n_phi : lp.variables.n] = 1.0  # waits: as little as the optimum allows
     P = sp.diags(2.0 * weight, format="csc")
     q = -2.0 * weight * lp.lb
     G = sp.vstack([lp.G, sp.csc_matrix(lp.c.reshape(1, -1))], format="csc")
@@ -196,22 +291,48 @@ def _clarabel(
     import qpsolvers
 
     problem = qpsolvers.Problem(P, q, G, h, lb=lp.lb, ub=lp.ub)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            sol = qpsolvers.solve_problem(
-                problem, solver="clarabel", verbose=False, **CLARABEL_SETTINGS
+    # Tight tolerances first; where clarabel cannot reach them ("almost" solved), its
+    # default ones, which are still far below what verification tolerates.
+    for settings in (CLARABEL_SETTINGS, {}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                sol = qpsolvers.solve_problem(problem, solver="clarabel", verbose=False, **settings)
+            except Exception as exc:
+                raise SolverError(f"clarabel failed: {exc}") from exc
+        status = sol.extras.get("status")
+        if sol.found and sol.x is not None:
+            x = np.clip(sol.x, lp.lb, lp.ub)
+            return LPSolution(
+                "optimal", x, float(lp.c @ x), time.perf_counter() - start, str(status)
             )
-        except Exception as exc:
-            raise SolverError(f"clarabel failed: {exc}") from exc
-    seconds = time.perf_counter() - start
-    status = sol.extras.get("status")
-    if sol.found and sol.x is not None:
-        x = np.clip(sol.x, lp.lb, lp.ub)
-        return LPSolution("optimal", x, float(lp.c @ x), seconds, str(status))
-    if status in (
-        clarabel.SolverStatus.PrimalInfeasible,
-        clarabel.SolverStatus.AlmostPrimalInfeasible,
-    ):
-        return LPSolution("infeasible", None, float("inf"), seconds, str(status))
+        if status == clarabel.SolverStatus.PrimalInfeasible:
+            return LPSolution(
+                "infeasible", None, float("inf"), time.perf_counter() - start, str(status)
+            )
     raise SolverError(f"clarabel stopped with status {status}; the schedule is not trusted")
+
+
+#: Largest slack of a softened order row [s]: finite, since clarabel takes bounds as rows.
+ELASTIC_CAP = 1e6
+
+
+def elastic(lp: LinearProgram, weight: float) -> LinearProgram:
+    """The same program with every order row softened by a slack costing ``weight`` per second.
+
+    Always feasible; the slacks measure by how much a choice of orders misses. The heuristic
+    uses it to move from an infeasible choice of orders towards a feasible one.
+    """
+    order_rows = np.flatnonzero(lp.row_zone >= 0)
+    k = len(order_rows)
+    S = sp.csc_matrix((-np.ones(k), (order_rows, np.arange(k))), shape=(lp.G.shape[0], k))
+    return LinearProgram(
+        c=np.concatenate((lp.c, np.full(k, weight))),
+        G=sp.hstack([lp.G, S], format="csc"),
+        h=lp.h,
+        lb=np.concatenate((lp.lb, np.zeros(k))),
+        ub=np.concatenate((lp.ub, np.full(k, ELASTIC_CAP))),
+        row_zone=lp.row_zone,
+        variables=lp.variables,
+        objective=lp.objective,
+    )

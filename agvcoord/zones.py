@@ -9,7 +9,10 @@ the two windows must be disjoint (eq. 14), so one of the two goes first.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+
+import numpy as np
 
 from agvcoord.snapshot import Snapshot
 
@@ -43,7 +46,7 @@ class Zone:
 
 
 def pair_zones(
-    path_a: tuple[str, ...], path_b: tuple[str, ...], css: dict[str, frozenset[str]]
+    path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
 ) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
     """Components of the bipartite collision graph of two paths, ordered by position on ``a``."""
     na = len(path_a)
@@ -72,12 +75,49 @@ def pair_zones(
     return sorted(((tuple(a), tuple(b)) for a, b in groups.values()), key=lambda ab: ab[0][0])
 
 
-def build_zones(snapshot: Snapshot, css: dict[str, frozenset[str]]) -> list[Zone]:
-    """All conflict zones of a snapshot, pair by pair in vehicle order."""
+def segment_zones(
+    path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
+) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """One zone per pair of path positions whose segments are the same or collide."""
+    out: list[tuple[tuple[int, ...], tuple[int, ...]]] = []
+    for k, sa in enumerate(path_a):
+        near = css.get(sa, frozenset())
+        for m, sb in enumerate(path_b):
+            if sb == sa or sb in near:
+                out.append(((k,), (m,)))
+    return out
+
+
+ZONE_MODELS = ("pair", "segment")
+
+
+def build_zones(
+    snapshot: Snapshot, css: Mapping[str, frozenset[str]], model: str = "pair"
+) -> list[Zone]:
+    """All conflict zones of a snapshot, pair by pair in vehicle order.
+
+    Parameters
+    ----------
+    model
+        ``"pair"``: the components of the bipartite collision graph of two paths (the
+        paper's one window per pair, DESIGN.md section 1). ``"segment"``: one zone per pair
+        of colliding segments, which is still sound (two AGVs are never on colliding
+        segments at once) and lets an AGV follow another along a lane instead of waiting
+        until the one ahead has left the whole shared stretch.
+    """
+    if model not in ZONE_MODELS:
+        raise ValueError(f"zone model must be one of {ZONE_MODELS}, not {model!r}")
+    finder = pair_zones if model == "pair" else segment_zones
     zones: list[Zone] = []
     vehicles = snapshot.vehicles
     for a in range(len(vehicles)):
         for b in range(a + 1, len(vehicles)):
-            for pa, pb in pair_zones(vehicles[a].path, vehicles[b].path, css):
+            for pa, pb in finder(vehicles[a].path, vehicles[b].path, css):
                 zones.append(Zone(len(zones), a, b, pa, pb))
     return zones
+
+
+def window(zone: Zone, vehicle: int, times: list[np.ndarray]) -> tuple[float, float]:
+    """``[enter, exit]`` of ``vehicle`` in ``zone`` given its boundary times [s]."""
+    t = times[vehicle]
+    return float(t[zone.enter_boundary(vehicle)]), float(t[zone.exit_boundary(vehicle)])

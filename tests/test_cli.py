@@ -125,11 +125,9 @@ def test_objective_and_margin_options(crossing):
     )
     assert result.exit_code == 0, result.stderr
     data = json.loads(result.stdout)
-    assert data["options"] == {
-        "objective": "clearing-time",
-        "time_margin": 0.5,
-        "allow_wait": False,
-    }
+    assert data["options"]["objective"] == "clearing-time"
+    assert data["options"]["time_margin"] == 0.5
+    assert data["options"]["allow_wait"] is False
 
 
 def test_demo_prints_summary_and_json():

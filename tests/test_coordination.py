@@ -7,9 +7,9 @@ import itertools
 import numpy as np
 import pytest
 
-from agvcoord.coordination import SolveOptions, boundary_times, solve_snapshot
+from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.ordering import fcfs_orders, forced_orders, is_acyclic, repair_orders
-from agvcoord.problem import build_problem, solve_problem
+from agvcoord.problem import build_problem, build_variables, solve_problem
 from agvcoord.verification import verify_result
 from agvcoord.zones import build_zones
 
@@ -192,7 +192,14 @@ def test_speed_bounds_make_it_infeasible(load_job):
     assert constraint["earliest_exit_of_first"] == pytest.approx(15.0)
     assert constraint["latest_enter_of_second"] == pytest.approx(0.5)
     assert sorted(result.at_fault.vehicles) == ["east", "south"]
-    assert "lower v_min for south" in result.reason
+    # The diagnosis: south must not reach s3 before 15 s, so v_min <= 0.5 / 15 m/s.
+    diagnosis = report["diagnosis"]
+    assert diagnosis["proven"] is True
+    assert sorted(diagnosis["vehicles"]) == ["east", "south"]
+    (fix,) = [f for f in diagnosis["fixes"] if f.get("vehicle") == "south"]
+    assert 0.5 / 15 * (1 - 1e-3) <= fix["v_min"] <= 0.5 / 15
+    assert any(f.get("option") == "--allow-wait" for f in diagnosis["fixes"])
+    assert "south with v_min at most 0.0333 m/s" in result.reason
 
 
 def test_windows_never_overlap_in_any_sample_result(load_job):
@@ -212,5 +219,6 @@ def test_windows_never_overlap_in_any_sample_result(load_job):
 def test_boundary_times_are_cumulative(load_job):
     job = load_job("crossing-4way", "two-crossing")
     phi = np.concatenate([1.0 / v.v_hi for v in job.snapshot.vehicles])
-    times = boundary_times(job.snapshot, phi)
+    variables = build_variables(job.snapshot, build_zones(job.snapshot, job.pre.css))
+    times = variables.times(phi)
     assert times[0] == pytest.approx([0, 4, 6, 7.3333333, 9.3333333, 14.6666667], rel=1e-6)
