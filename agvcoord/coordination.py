@@ -54,6 +54,8 @@ METHODS = ("auto", "exact", "heuristic", "paper", "bnb")
 
 #: Relative distance to a speed bound under which a speed is put on the bound.
 SNAP_RTOL = 1e-8
+#: Waits shorter than this are taken as none [s].
+WAIT_TOL = 1e-7
 
 
 @dataclass(frozen=True)
@@ -490,6 +492,8 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
     x = x.copy()
     n_phi = variables.n_phi
     x[:n_phi] = _snap_to_bounds(x[:n_phi], variables.lb[:n_phi], variables.ub[:n_phi])
+    wait_cols = slice(n_phi, variables.n)
+    x[wait_cols] = np.where(x[wait_cols] < WAIT_TOL, 0.0, x[wait_cols])  # solver dust, not a wait
     times = variables.times(x)
     phi = x[:n_phi]
     names = job.names
@@ -512,7 +516,7 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
                 "velocity": velocity,
                 "enter": float(times[i][k]),
                 "exit": float(times[i][k + 1]),
-                "wait": float(waits[k]) if waits[k] > 1e-9 else 0.0,
+                "wait": float(waits[k]),
             }
             if bound:
                 seg["bound"] = bound

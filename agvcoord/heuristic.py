@@ -1,11 +1,14 @@
 """A fast order search: good cycle-free starting orders, then local improvement.
 
-Starting points are the repaired first-come order and priority orders (everyone yields to
-the AGVs that reach their first zone earlier). Each is scored by the linear program with its
-order constraints softened (:func:`agvcoord.problem.elastic`), so that an infeasible choice
-still says how far it is from feasible. Then single zones are flipped, first improvement
-accepted, until a whole pass changes nothing or the time is up. Nothing is proven here: the
-result is ``feasible`` at best, unless no zone's order was free to choose.
+Starting points are the repaired first-come order and a priority order (everyone yields to
+the AGVs that reach their first zone earlier). Orders are scored without an LP solver: with
+the orders fixed the program is a system of difference constraints whose least solution is
+optimal (:mod:`agvcoord.timing`), found by longest paths in a fraction of a millisecond; an
+infeasible choice is scored by how much earlier than now the AGVs would have had to start.
+Then classes of zones whose orders must agree (:func:`agvcoord.ordering.zone_classes`) are
+flipped one at a time, first improvement accepted, until a whole pass changes nothing or
+the time is up. Nothing is proven here: the result is ``feasible`` at best, unless no order
+was free to choose.
 """
 
 from __future__ import annotations
@@ -17,22 +20,16 @@ import numpy as np
 from agvcoord.ordering import (
     Orders,
     SearchOutcome,
-    creates_cycle,
     fcfs_orders,
     forced_orders,
     free_flow_times,
-    is_acyclic,
-    precedence_graph,
     repair_orders,
+    zone_classes,
 )
-from agvcoord.problem import Variables, build_problem, elastic, solve_problem
+from agvcoord.problem import Variables, waitable_positions
 from agvcoord.snapshot import Snapshot
+from agvcoord.timing import ConstraintGraph, objective_value
 from agvcoord.zones import Zone
-
-#: Cost of one second of violated order constraint, in seconds of objective.
-PENALTY = 1e4
-#: Total slack below which a choice of orders counts as feasible [s].
-FEASIBLE_SLACK = 1e-7
 
 
 def priority_orders(snapshot: Snapshot, zones: list[Zone], forced: Orders) -> Orders | None:
@@ -42,12 +39,8 @@ def priority_orders(snapshot: Snapshot, zones: list[Zone], forced: Orders) -> Or
     for z in zones:
         for v in (z.a, z.b):
             first_zone[v] = min(first_zone[v], float(times[v][z.enter_boundary(v)]))
-    rank = {
-        v: r
-        for r, v in enumerate(
-            sorted(range(len(snapshot.vehicles)), key=lambda v: (first_zone[v], v))
-        )
-    }
+    ranked = sorted(range(len(snapshot.vehicles)), key=lambda v: (first_zone[v], v))
+    rank = {v: r for r, v in enumerate(ranked)}
     preferred = {z.index: (z.a if rank[z.a] < rank[z.b] else z.b) for z in zones}
     preferred.update(forced)
     return repair_orders(snapshot, zones, preferred)
@@ -65,24 +58,37 @@ def solve_heuristic(
     start = time.perf_counter()
     deadline = start + time_limit
     forced, conflicts = forced_orders(zones)
-    solves = 0
-
-    def score(orders: Orders) -> tuple[float, float]:
-        """(total slack, objective) of the softened program for these orders."""
-        nonlocal solves
-        lp = build_problem(snapshot, zones, orders, objective, margin, variables)
-        soft = elastic(lp, PENALTY)
-        sol = solve_problem(soft)
-        solves += 1
-        if sol.x is None:  # cannot happen for an elastic program, but never trust it
-            return np.inf, np.inf
-        slack = float(np.sum(sol.x[len(lp.c) :]))
-        return slack, float(lp.c @ sol.x[: len(lp.c)])
-
-    if conflicts:
+    classes = zone_classes(zones, forced)
+    if conflicts or classes is None:
         return SearchOutcome(
             "heuristic", "unknown", None, np.inf, -np.inf, time.perf_counter() - start
         )
+    waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
+    graph = ConstraintGraph.of(snapshot, zones, waitable)
+    evaluations = 0
+
+    def score(orders: Orders) -> tuple[float, float]:
+        """(how far from feasible, objective) of these orders."""
+        nonlocal evaluations
+        evaluations += 1
+        t, violation = graph.earliest(orders, margin)
+        if t is None:
+            return violation, np.inf
+        return 0.0, objective_value(graph.times(t, snapshot), objective)
+
+    members: dict[int, list[Zone]] = {}
+    for z in zones:
+        members.setdefault(classes.label[z.index], []).append(z)
+
+    def consistent(orders: Orders) -> Orders:
+        """Give every zone the order its class's fixed value demands."""
+        out = dict(orders)
+        for c, fixed in enumerate(classes.fixed):
+            if fixed is not None:
+                for z in members[c]:
+                    out[z.index] = z.a if fixed == 1 else z.b
+        return out
+
     candidates = [
         repair_orders(snapshot, zones, fcfs_orders(snapshot, zones)),
         priority_orders(snapshot, zones, forced),
@@ -90,45 +96,44 @@ def solve_heuristic(
     best: Orders | None = None
     best_key = (np.inf, np.inf)
     for cand in candidates:
-        if cand is None or (best is not None and cand == best):
+        if cand is None:
             continue
+        cand = consistent(cand)
         key = score(cand)
         if _better(key, best_key):
             best, best_key = cand, key
+    free = [c for c, fixed in enumerate(classes.fixed) if fixed is None]
     passes = 0
-    free = [z for z in zones if z.index not in forced]
     improved = best is not None
     while improved and time.perf_counter() < deadline:
         improved = False
         passes += 1
-        for z in free:
+        for c in free:
             if time.perf_counter() >= deadline:
                 break
             assert best is not None
-            current = best[z.index]
-            trial = {**best, z.index: z.other(current)}
-            graph = precedence_graph(
-                snapshot, zones, {k: v for k, v in best.items() if k != z.index}
-            )
-            if creates_cycle(graph, z, trial[z.index]):
-                continue
+            # A class flips as one: its zones are a in all or b in all.
+            a_first = best[members[c][0].index] == members[c][0].a
+            trial = dict(best)
+            for z in members[c]:
+                trial[z.index] = z.b if a_first else z.a
             key = score(trial)
             if _better(key, best_key):
                 best, best_key, improved = trial, key, True
     seconds = time.perf_counter() - start
-    detail = f"{passes} improvement passes"
-    if best is None or best_key[0] > FEASIBLE_SLACK or not is_acyclic(snapshot, zones, best):
-        return SearchOutcome("heuristic", "unknown", None, np.inf, -np.inf, seconds, solves, detail)
-    # With no order left to choose, the one linear program is the whole problem.
+    detail = f"{passes} improvement passes, {evaluations} orders scored by longest paths"
+    if best is None or best_key[0] > 0.0:
+        return SearchOutcome("heuristic", "unknown", None, np.inf, -np.inf, seconds, 0, detail)
+    # With no order left to choose, the one program is the whole problem: proven.
     status = "optimal" if not free else "feasible"
     bound = best_key[1] if not free else -np.inf
-    return SearchOutcome("heuristic", status, best, best_key[1], bound, seconds, solves, detail)
+    return SearchOutcome("heuristic", status, best, best_key[1], bound, seconds, 0, detail)
 
 
 def _better(new: tuple[float, float], old: tuple[float, float]) -> bool:
     """Less violation first; then a lower objective by more than round-off."""
-    if new[0] < old[0] - FEASIBLE_SLACK:
+    if new[0] < old[0] - 1e-12:
         return True
-    if new[0] > old[0] + FEASIBLE_SLACK:
+    if new[0] > old[0] + 1e-12:
         return False
     return new[1] < old[1] - 1e-9 * max(1.0, abs(old[1]))

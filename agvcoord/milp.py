@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from agvcoord.documents import stdout_to_stderr
-from agvcoord.ordering import Orders, SearchOutcome
+from agvcoord.ordering import Orders, SearchOutcome, zone_classes
 from agvcoord.problem import Variables, horizon, objective_vector, order_row
 from agvcoord.snapshot import Snapshot
 from agvcoord.zones import Zone
@@ -42,6 +42,25 @@ def _time_bounds(
     return early, late
 
 
+def _pareto(rows: list[tuple[int, int, Zone]]) -> list[Zone]:
+    """Zones whose order row is not implied by another's: ``(exit of first, enter of second)``.
+
+    With the same order, ``T_f(exit) <= T_s(enter)`` for a later exit and an earlier enter
+    implies it for an earlier exit and a later enter: only the extremes need a row.
+    """
+    keep = []
+    for ex, en, z in rows:
+        if not any((ex2 >= ex and en2 <= en) and (ex2, en2) != (ex, en) for ex2, en2, _ in rows):
+            keep.append(z)
+    seen: set[tuple[int, int]] = set()
+    out = []
+    for z, (ex, en) in ((z, (ex, en)) for ex, en, z in rows if z in keep):
+        if (ex, en) not in seen:
+            seen.add((ex, en))
+            out.append(z)
+    return out
+
+
 def solve_milp(
     snapshot: Snapshot,
     zones: list[Zone],
@@ -55,17 +74,30 @@ def solve_milp(
     from scipy.optimize import Bounds, LinearConstraint, milp
 
     start = time.perf_counter()
+    classes = zone_classes(zones, forced)
+    if classes is None:
+        return SearchOutcome(
+            "exact",
+            "infeasible",
+            None,
+            np.inf,
+            np.inf,
+            time.perf_counter() - start,
+            0,
+            "the forced orders contradict each other",
+        )
     cap = horizon(snapshot, zones, margin)
     early, late = _time_bounds(snapshot, variables, cap)
     c_cont = objective_vector(variables, objective)
     n_cont = len(c_cont)
-    free = [z for z in zones if z.index not in forced]
-    n = n_cont + len(free)
+    free_classes = [c for c, f in enumerate(classes.fixed) if f is None]
+    column = {c: n_cont + j for j, c in enumerate(free_classes)}
+    n = n_cont + len(free_classes)
     lb = np.concatenate(
-        (variables.lb, [0.0] if objective == "clearing-time" else [], np.zeros(len(free)))
+        (variables.lb, [0.0] if objective == "clearing-time" else [], np.zeros(len(free_classes)))
     )
     ub_z = [cap * len(snapshot.vehicles)] if objective == "clearing-time" else []
-    ub = np.concatenate((variables.ub, ub_z, np.ones(len(free))))
+    ub = np.concatenate((variables.ub, ub_z, np.ones(len(free_classes))))
     rows: list[int] = []
     cols: list[int] = []
     vals: list[float] = []
@@ -77,27 +109,47 @@ def solve_milp(
         vals.extend(rv)
         rhs.append(bound)
 
-    for zi, first in forced.items():
-        rc, rv = order_row(variables, zones[zi], first)
-        add(rc, rv, -margin)
-    for j, z in enumerate(free):
-        y = n_cont + j
-        big_ab = max(
-            0.0, late[z.a][z.exit_boundary(z.a)] - early[z.b][z.enter_boundary(z.b)] + margin
-        )
-        big_ba = max(
-            0.0, late[z.b][z.exit_boundary(z.b)] - early[z.a][z.enter_boundary(z.a)] + margin
-        )
-        rc, rv = order_row(variables, z, z.a)
-        add([*rc, y], [*rv, big_ab], big_ab - margin)
-        rc, rv = order_row(variables, z, z.b)
-        add([*rc, y], [*rv, -big_ba], -margin)
+    members: dict[int, list[Zone]] = {}
+    for z in zones:
+        members.setdefault(classes.label[z.index], []).append(z)
+    for c, group in members.items():
+        fixed = classes.fixed[c]
+        for side in ("a", "b"):
+            if fixed is not None and fixed != (1 if side == "a" else 0):
+                continue
+            firsts = [getattr(z, side) for z in group]
+            needed = _pareto(
+                [
+                    (z.exit_boundary(f), z.enter_boundary(z.other(f)), z)
+                    for z, f in zip(group, firsts, strict=True)
+                ]
+            )
+            for z in needed:
+                first = getattr(z, side)
+                second = z.other(first)
+                rc, rv = order_row(variables, z, first)
+                if fixed is not None:
+                    add(rc, rv, -margin)
+                    continue
+                big = max(
+                    0.0,
+                    late[first][z.exit_boundary(first)]
+                    - early[second][z.enter_boundary(second)]
+                    + margin,
+                )
+                if side == "a":  # binding when y = 1
+                    add([*rc, column[c]], [*rv, big], big - margin)
+                else:  # binding when y = 0
+                    add([*rc, column[c]], [*rv, -big], -margin)
+    for later, earlier in classes.edges:
+        if later in column and earlier in column:
+            add([column[later], column[earlier]], [1.0, -1.0], 0.0)
     if objective == "clearing-time":
         for i, v in enumerate(snapshot.vehicles):
             rc, rv = variables.time_row(i, len(v.path))
             add([*rc, variables.n], [*rv, -1.0], 0.0)
-    c = np.concatenate((c_cont, np.zeros(len(free))))
-    integrality = np.concatenate((np.zeros(n_cont), np.ones(len(free))))
+    c_vec = np.concatenate((c_cont, np.zeros(len(free_classes))))
+    integrality = np.concatenate((np.zeros(n_cont), np.ones(len(free_classes))))
     constraints = []
     if rhs:
         A = sp.csr_matrix((vals, (rows, cols)), shape=(len(rhs), n))
@@ -105,7 +157,7 @@ def solve_milp(
     options = {"time_limit": max(time_limit, 1e-3), "mip_rel_gap": MIP_REL_GAP, "disp": False}
     with stdout_to_stderr():
         res = milp(
-            c,
+            c_vec,
             integrality=integrality,
             bounds=Bounds(lb, ub),
             constraints=constraints,
@@ -114,11 +166,17 @@ def solve_milp(
     seconds = time.perf_counter() - start
     bound = getattr(res, "mip_dual_bound", None)
     bound = float(bound) if bound is not None and np.isfinite(bound) else -np.inf
-    message = str(res.message)
+    message = f"{res.message} ({len(zones)} zones, {len(free_classes)} binaries)"
     if res.x is not None and res.status in (0, 1):
-        orders: Orders = dict(forced)
-        for j, z in enumerate(free):
-            orders[z.index] = z.a if res.x[n_cont + j] > 0.5 else z.b
+        orders: Orders = {}
+        for z in zones:
+            cls = classes.label[z.index]
+            y = (
+                classes.fixed[cls]
+                if classes.fixed[cls] is not None
+                else int(res.x[column[cls]] > 0.5)
+            )
+            orders[z.index] = z.a if y == 1 else z.b
         if res.status == 0:
             return SearchOutcome(
                 "exact", "optimal", orders, float(res.fun), float(res.fun), seconds, 0, message

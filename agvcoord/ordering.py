@@ -13,6 +13,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from agvcoord.snapshot import Snapshot
 from agvcoord.zones import Zone
@@ -218,3 +219,89 @@ class SearchOutcome:
         if self.detail:
             out["detail"] = self.detail
         return out
+
+
+def implications(zones: list[Zone]) -> list[tuple[Zone, Zone]]:
+    """Pairs ``(z2, z1)`` of zones of the same two AGVs where ``a`` first in ``z2`` forces ``a``
+    first in ``z1``.
+
+    ``b`` first in ``z1`` and ``a`` first in ``z2`` close the cycle
+    ``T_a(exit z2) <= T_b(enter z2) <= T_b(exit z1) <= T_a(enter z1) <= T_a(exit z2)`` whenever
+    ``b`` enters ``z2`` before it leaves ``z1`` and ``a`` enters ``z1`` before it leaves ``z2``,
+    and it is strict (infeasible) when one of the two is strictly before. HiGHS would find
+    this by branching; said as constraints, the relaxation is much tighter, above all for
+    the segment model, where two AGVs on one lane share many zones.
+    """
+    by_pair: dict[tuple[int, int], list[Zone]] = {}
+    for z in zones:
+        by_pair.setdefault((z.a, z.b), []).append(z)
+    out = []
+    for group in by_pair.values():
+        for z1 in group:
+            for z2 in group:
+                if z1 is z2:
+                    continue
+                b_side = z2.enter_boundary(z2.b) - z1.exit_boundary(z1.b)
+                a_side = z1.enter_boundary(z1.a) - z2.exit_boundary(z2.a)
+                if b_side <= 0 and a_side <= 0 and (b_side < 0 or a_side < 0):
+                    out.append((z2, z1))
+    return out
+
+
+@dataclass(frozen=True)
+class ZoneClasses:
+    """Zones whose orders must agree, merged: one binary per class.
+
+    ``label[z]`` is the class of zone ``z``; ``edges`` are implications between classes
+    (``y_later <= y_earlier``), and ``fixed[c]`` is 1 (``a`` first), 0 or None (free).
+    """
+
+    label: list[int]
+    fixed: list[int | None]
+    edges: list[tuple[int, int]]
+
+
+def zone_classes(zones: list[Zone], forced: Orders) -> ZoneClasses | None:
+    """Strongly connected implications share one binary; None when forced orders contradict.
+
+    When ``a`` first in ``z2`` forces it in ``z1`` and ``a`` first in ``z1`` forces it in
+    ``z2``, the two zones have the same order in every schedule: one binary serves both. Two
+    AGVs following each other along a lane share dozens of segment zones and one order.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    pairs = implications(zones)
+    n = len(zones)
+    if n == 0:
+        return ZoneClasses([], [], [])
+    graph = sp.csr_matrix(
+        (np.ones(len(pairs)), ([z2.index for z2, _ in pairs], [z1.index for _, z1 in pairs])),
+        shape=(n, n),
+    )
+    count, label = connected_components(graph, directed=True, connection="strong")
+    fixed: list[int | None] = [None] * count
+    for zi, first in forced.items():
+        value = 1 if first == zones[zi].a else 0
+        c = int(label[zi])
+        if fixed[c] is not None and fixed[c] != value:
+            return None
+        fixed[c] = value
+    edges = sorted(
+        {(int(label[z2.index]), int(label[z1.index])) for z2, z1 in pairs}
+        - {(c, c) for c in range(count)}
+    )
+    # Propagate fixed values along implications: y_later = 1 forces y_earlier = 1, and
+    # y_earlier = 0 forces y_later = 0.
+    changed = True
+    while changed:
+        changed = False
+        for later, earlier in edges:
+            if fixed[later] == 1 and fixed[earlier] != 1:
+                if fixed[earlier] == 0:
+                    return None
+                fixed[earlier], changed = 1, True
+            if fixed[earlier] == 0 and fixed[later] != 0:
+                if fixed[later] == 1:
+                    return None
+                fixed[later], changed = 0, True
+    return ZoneClasses([int(x) for x in label], fixed, edges)

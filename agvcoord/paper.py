@@ -71,15 +71,19 @@ def solve_paper(
     exit_b = np.array([_dense_row(variables, z.b, z.exit_boundary(z.b), n) for z in zones]).reshape(
         -1, n
     )
-    alpha_diff = (exit_a + enter_a) - (exit_b + enter_b)
-    beta_sum = (exit_a - enter_a) + (exit_b - enter_b)
+    # Scaled by a time squared so that constraints and objective are of one magnitude; SLSQP
+    # is sensitive to that.
+    t_scale = max(1.0, float(np.max([np.sum(v.d / v.v_hi) for v in snapshot.vehicles])))
+    alpha_diff = ((exit_a + enter_a) - (exit_b + enter_b)) / t_scale
+    beta_sum = ((exit_a - enter_a) + (exit_b - enter_b)) / t_scale
+    two_margin = 2 * margin / t_scale
 
     def separation(x: np.ndarray) -> np.ndarray:  # eq. 17, >= 0 when feasible
-        return (alpha_diff @ x) ** 2 - (beta_sum @ x + 2 * margin) ** 2
+        return (alpha_diff @ x) ** 2 - (beta_sum @ x + two_margin) ** 2
 
     def separation_jac(x: np.ndarray) -> np.ndarray:
         da = alpha_diff @ x
-        db = beta_sum @ x + 2 * margin
+        db = beta_sum @ x + two_margin
         return 2 * da[:, None] * alpha_diff - 2 * db[:, None] * beta_sum
 
     constraints = []
@@ -112,11 +116,13 @@ def solve_paper(
             bounds=bounds,
             constraints=constraints,
             method="SLSQP",
-            options={"maxiter": max_iter, "ftol": 1e-12},
+            options={"maxiter": max_iter, "ftol": 1e-9},
         )
     seconds = time.perf_counter() - start
     x = np.clip(res.x, lb, ub)
-    ok = bool(res.success) and (not zones or float(np.min(separation(x))) >= -1e-7)
+    # SLSQP may stop at its precision limit ("positive directional derivative") on a point
+    # that satisfies every constraint; such a point is its answer too. Verification decides.
+    ok = not zones or float(np.min(separation(x))) >= -1e-9
     return PaperOutcome(
         x if ok else None, float(c @ x) if ok else np.inf, int(res.nit), seconds, str(res.message)
     )

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from agvcoord.documents import stdout_to_stderr
 from agvcoord.errors import SolverError
 from agvcoord.snapshot import Snapshot
 from agvcoord.zones import Zone
@@ -241,14 +242,37 @@ class LPSolution:
 
 
 def solve_problem(lp: LinearProgram) -> LPSolution:
-    """Solve with clarabel through qpsolvers. Raise :class:`SolverError` unless solved or infeasible."""
+    """Solve with clarabel through qpsolvers; HiGHS's simplex when clarabel cannot converge.
+
+    Raises :class:`SolverError` unless one of the two solves it or proves it infeasible.
+    """
     start = time.perf_counter()
     if lp.G.shape[0] == 0:
         # Only bounds, and the objective has no negative weight: everyone at top speed.
         x = lp.lb.copy()
         return LPSolution("optimal", x, float(lp.c @ x), time.perf_counter() - start, "bounds only")
     P = sp.csc_matrix((len(lp.c), len(lp.c)))
-    return _clarabel(P, lp.c, lp.G, lp.h, lp, start)
+    try:
+        return _clarabel(P, lp.c, lp.G, lp.h, lp, start)
+    except SolverError as first:
+        return _highs_lp(lp, start, first)
+
+
+def _highs_lp(lp: LinearProgram, start: float, cause: SolverError) -> LPSolution:
+    """The same linear program by HiGHS (dual simplex), a second opinion for hard cases."""
+    from scipy.optimize import linprog
+
+    with stdout_to_stderr():
+        res = linprog(
+            lp.c, A_ub=lp.G, b_ub=lp.h, bounds=np.column_stack((lp.lb, lp.ub)), method="highs"
+        )
+    seconds = time.perf_counter() - start
+    if res.status == 0 and res.x is not None:
+        x = np.clip(res.x, lp.lb, lp.ub)
+        return LPSolution("optimal", x, float(lp.c @ x), seconds, f"HiGHS after clarabel: {cause}")
+    if res.status == 2:
+        return LPSolution("infeasible", None, float("inf"), seconds, "HiGHS: infeasible")
+    raise SolverError(f"{cause}; HiGHS could not solve it either: {res.message}") from cause
 
 
 #: Tighter than clarabel's defaults (1e-8): these programs are small and well scaled, and

@@ -9,7 +9,6 @@ is exact, not sampled.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,6 +35,16 @@ class Motion:
 
     def end_time(self) -> float:
         return float(self.t1[-1]) if len(self.t1) else 0.0
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """Positions at many times, shape ``(len(times), 2)``; clamped outside the motion."""
+        if len(self.t0) == 0:
+            return np.zeros((len(times), 2))
+        knots_t = np.concatenate((self.t0[:1], self.t1))
+        knots = np.concatenate((self.p0[:1], self.p1))
+        return np.column_stack(
+            (np.interp(times, knots_t, knots[:, 0]), np.interp(times, knots_t, knots[:, 1]))
+        )
 
     def position(self, t: float) -> np.ndarray:
         k = int(np.clip(np.searchsorted(self.t1, t), 0, len(self.t1) - 1))
@@ -107,24 +116,25 @@ def motion_of(
 
 
 def min_distance(a: Motion, b: Motion) -> tuple[float, float]:
-    """Smallest distance of two motions while both exist, and when it happens [m], [s]."""
+    """Smallest distance of two motions while both exist, and when it happens [m], [s].
+
+    Between consecutive breakpoints of either motion both move linearly, so the relative
+    position is ``r0 + w u`` for ``u`` in ``[0, 1]`` and its smallest norm is at
+    ``u = clip(-r0.w / w.w)``: exact, and vectorised over all intervals.
+    """
     horizon = min(a.end_time(), b.end_time())
     times = np.unique(np.concatenate(([0.0, horizon], a.t0, a.t1, b.t0, b.t1)))
     times = times[(times >= 0.0) & (times <= horizon)]
-    best, best_t = np.inf, 0.0
+    r = a.positions(times) - b.positions(times)
     if len(times) == 1:
-        gap = float(np.linalg.norm(a.position(0.0) - b.position(0.0)))
-        return gap, 0.0
-    for lo, hi in itertools.pairwise(times):
-        r0 = a.position(lo) - b.position(lo)
-        r1 = a.position(hi) - b.position(hi)
-        w = r1 - r0
-        ww = float(w @ w)
-        u = 0.0 if ww == 0.0 else float(np.clip(-(r0 @ w) / ww, 0.0, 1.0))
-        gap = float(np.linalg.norm(r0 + w * u))
-        if gap < best:
-            best, best_t = gap, float(lo + (hi - lo) * u)
-    return best, best_t
+        return float(np.linalg.norm(r[0])), 0.0
+    r0, w = r[:-1], r[1:] - r[:-1]
+    ww = np.einsum("ij,ij->i", w, w)
+    rw = np.einsum("ij,ij->i", r0, w)
+    u = np.where(ww > 0, np.clip(-rw / np.where(ww > 0, ww, 1.0), 0.0, 1.0), 0.0)
+    gaps = np.linalg.norm(r0 + w * u[:, None], axis=1)
+    k = int(np.argmin(gaps))
+    return float(gaps[k]), float(times[k] + (times[k + 1] - times[k]) * u[k])
 
 
 def verify_result(

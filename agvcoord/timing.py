@@ -1,0 +1,135 @@
+"""The program of fixed orders as difference constraints, solved by longest paths.
+
+With the orders fixed, every constraint of the linear program relates two boundary times:
+
+    T_i(b+1) - T_i(b) >= d_ib / v_max      (not faster than the top speed)
+    T_i(b+1) - T_i(b) <= d_ib / v_min      (not slower than v_min; absent where waiting is allowed)
+    T_s(enter) - T_f(exit) >= margin       (the second enters after the first has left)
+    T_i(0) = 0
+
+A system of difference constraints has a least solution whenever it has one (the longest
+paths from time 0 in its constraint graph), and the least solution is earliest in every
+time at once, so it minimises the AGV-Time and the clearing time alike. Bellman-Ford finds it,
+or a positive cycle that proves the orders infeasible, in a few vectorised passes: no LP
+solver, no tolerance. The heuristic scores orders with it; the schedule that is reported
+still comes from the linear program.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from agvcoord.ordering import Orders
+from agvcoord.snapshot import Snapshot
+from agvcoord.zones import Zone
+
+
+@dataclass(frozen=True)
+class ConstraintGraph:
+    """Arcs ``src -> dst`` with weight ``w`` meaning ``T[dst] >= T[src] + w``.
+
+    Node ``base[i] + b`` is boundary ``b`` of AGV ``i``. The arcs of zone orders are added
+    per call of :meth:`earliest`, from ``ends``: per zone ``a``, ``b``, the exit node of ``a``
+    and of ``b``, the enter node of ``a`` and of ``b``.
+    """
+
+    base: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    w: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    size: int
+
+    @classmethod
+    def of(
+        cls, snapshot: Snapshot, zones: list[Zone], waitable: list[list[int]] | None = None
+    ) -> ConstraintGraph:
+        sizes = [len(v.path) + 1 for v in snapshot.vehicles]
+        base = np.concatenate(([0], np.cumsum(sizes)))[:-1].astype(int)
+        src: list[int] = []
+        dst: list[int] = []
+        w: list[float] = []
+        for i, v in enumerate(snapshot.vehicles):
+            may_wait = set(waitable[i]) if waitable is not None else set()
+            for k in range(len(v.path)):
+                a, b = int(base[i] + k), int(base[i] + k + 1)
+                src.append(a)
+                dst.append(b)
+                w.append(float(v.d[k] / v.v_hi[k]))
+                if k not in may_wait:
+                    src.append(b)
+                    dst.append(a)
+                    w.append(-float(v.d[k] / v.v_lo[k]))
+        ends = np.array(
+            [
+                (
+                    z.a,
+                    z.b,
+                    base[z.a] + z.exit_boundary(z.a),
+                    base[z.b] + z.exit_boundary(z.b),
+                    base[z.a] + z.enter_boundary(z.a),
+                    base[z.b] + z.enter_boundary(z.b),
+                )
+                for z in zones
+            ],
+            dtype=int,
+        ).reshape(-1, 6)
+        return cls(
+            base,
+            np.array(src, dtype=int),
+            np.array(dst, dtype=int),
+            np.array(w),
+            base.copy(),
+            ends,
+            int(sum(sizes)),
+        )
+
+    def earliest(self, orders: Orders, margin: float = 0.0) -> tuple[np.ndarray | None, float]:
+        """The least times for these orders, or None, and how far from feasible they are.
+
+        The second value is 0 for feasible orders; otherwise the total time by which AGVs
+        would have had to start before now (infinite when the orders close a cycle).
+        """
+        if orders:
+            zi = np.fromiter(orders.keys(), dtype=int, count=len(orders))
+            first = np.fromiter(orders.values(), dtype=int, count=len(orders))
+            ends = self.ends
+            a_first = first == ends[zi, 0]
+            # (exit node of the first, enter node of the second) for each ordered zone
+            extra_src = np.where(a_first, ends[zi, 2], ends[zi, 3])
+            extra_dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
+        else:
+            extra_src = extra_dst = np.zeros(0, dtype=int)
+        src = np.concatenate((self.src, extra_src))
+        dst = np.concatenate((self.dst, extra_dst))
+        w = np.concatenate((self.w, np.full(len(extra_src), margin)))
+        n = self.size
+        t = np.full(n, -np.inf)
+        t[self.starts] = 0.0
+        for _ in range(n + 1):
+            cand = t[src] + w
+            new = t.copy()
+            np.maximum.at(new, dst, cand)
+            if np.array_equal(new, t):
+                break
+            t = new
+        else:
+            return None, np.inf  # still rising after n passes: a positive cycle
+        late_start = float(np.sum(np.maximum(t[self.starts], 0.0)))
+        if late_start > 1e-12:
+            return None, late_start
+        return t, 0.0
+
+    def times(self, t: np.ndarray, snapshot: Snapshot) -> list[np.ndarray]:
+        return [
+            t[self.base[i] : self.base[i] + len(v.path) + 1]
+            for i, v in enumerate(snapshot.vehicles)
+        ]
+
+
+def objective_value(times: list[np.ndarray], objective: str) -> float:
+    completions = [float(t[-1]) for t in times]
+    return sum(completions) if objective == "agv-time" else max(completions)

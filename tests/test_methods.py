@@ -1,0 +1,217 @@
+"""The order-search methods, waiting, the segment zone model and the diagnosis."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+from conftest import SAMPLES, sample_snapshots
+
+from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.ordering import is_acyclic
+from agvcoord.problem import build_problem, build_variables, solve_problem
+from agvcoord.verification import verify_result
+from agvcoord.zones import build_zones
+
+FEASIBLE_SAMPLES = [
+    ("crossing-4way", "two-crossing"),
+    ("crossing-4way", "four-cyclic"),
+    ("tjunction", "left-turn-and-straight"),
+    ("tjunction", "three-movements"),
+    ("merge", "simultaneous"),
+    ("merge", "three"),
+]
+
+
+def enumerate_best(
+    snapshot, css, objective="agv-time", zones_model="pair", allow_wait=False, margin=0.0
+):
+    """Best LP value over every cycle-free order, by brute force; inf when none is feasible."""
+    zones = build_zones(snapshot, css, zones_model)
+    variables = build_variables(snapshot, zones, allow_wait, margin)
+    best = np.inf
+    for choice in itertools.product(*[(z.a, z.b) for z in zones]):
+        orders = {z.index: f for z, f in zip(zones, choice, strict=True)}
+        if not is_acyclic(snapshot, zones, orders):
+            continue
+        sol = solve_problem(build_problem(snapshot, zones, orders, objective, margin, variables))
+        if sol.status == "optimal":
+            best = min(best, sol.value)
+    return best
+
+
+def value_of(result, objective):
+    return result.agv_time if objective == "agv-time" else result.clearing_time
+
+
+@pytest.mark.parametrize(("sample", "snapshot"), FEASIBLE_SAMPLES)
+@pytest.mark.parametrize("method", ["exact", "bnb"])
+@pytest.mark.parametrize("objective", ["agv-time", "clearing-time"])
+def test_exact_methods_match_brute_force(load_job, sample, snapshot, method, objective):
+    job = load_job(sample, snapshot)
+    result = solve_snapshot(
+        job.snapshot, job.pre.css, SolveOptions(method=method, objective=objective)
+    )
+    assert result.status == "optimal"
+    assert value_of(result, objective) == pytest.approx(
+        enumerate_best(job.snapshot, job.pre.css, objective), rel=1e-7
+    )
+    assert verify_result(job.snapshot, result).passed
+
+
+@pytest.mark.parametrize(("sample", "snapshot"), FEASIBLE_SAMPLES)
+def test_exact_with_waiting_and_segment_zones_matches_brute_force(load_job, sample, snapshot):
+    job = load_job(sample, snapshot)
+    options = SolveOptions(method="exact", zones="segment", allow_wait=True)
+    zones = build_zones(job.snapshot, job.pre.css, "segment")
+    if len(zones) > 10:
+        pytest.skip("too many segment zones to enumerate")
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
+    best = enumerate_best(job.snapshot, job.pre.css, zones_model="segment", allow_wait=True)
+    assert result.agv_time == pytest.approx(best, rel=1e-7)
+    assert verify_result(job.snapshot, result, allow_wait=True).passed
+
+
+@pytest.mark.parametrize(("sample", "snapshot"), FEASIBLE_SAMPLES)
+@pytest.mark.parametrize("method", ["heuristic", "paper"])
+def test_local_methods_are_valid_and_never_beat_exact(load_job, sample, snapshot, method):
+    job = load_job(sample, snapshot)
+    exact = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact"))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method=method))
+    if method == "paper" and result.status == "infeasible":
+        # A local solver may get stuck; it must then say that nothing is proven.
+        assert result.model_extra["report"]["infeasibility_proven"] is False
+        return
+    assert result.status in ("feasible", "optimal")
+    assert result.agv_time >= exact.agv_time * (1 - 1e-7)
+    assert verify_result(job.snapshot, result).passed
+    if method == "paper":
+        assert result.status == "feasible"  # SLSQP proves nothing
+
+
+def test_heuristic_finds_the_optimum_where_fcfs_is_cyclic(load_job):
+    job = load_job("crossing-4way", "four-cyclic")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="heuristic"))
+    assert result.status == "feasible"
+    assert result.agv_time == pytest.approx(220 / 3, rel=1e-7)
+
+
+def test_paper_method_reproduces_the_hand_optimum(load_job):
+    job = load_job("crossing-4way", "two-crossing")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="paper"))
+    assert result.status == "feasible"
+    assert result.agv_time == pytest.approx(92 / 3, rel=1e-6)
+
+
+def test_waiting_makes_the_blocked_snapshot_feasible(load_job):
+    job = load_job("crossing-4way", "too-slow-to-clear")
+    assert solve_snapshot(job.snapshot, job.pre.css).status == "infeasible"
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(allow_wait=True))
+    assert result.status == "optimal"
+    south = next(v for v in result.vehicles if v.id == "south")
+    # south (v_min 1.0, 0.5 m from its zone) stands on s2 until east has left at 15 s.
+    assert south.segments[0].wait == pytest.approx(14.5, abs=1e-6)
+    assert all(s.wait == 0.0 for s in south.segments[1:])
+    assert result.conflicts[0].windows["south"][0] == pytest.approx(15.0, abs=1e-6)
+    assert verify_result(job.snapshot, result).passed  # the result records allow_wait
+
+
+def test_waits_only_outside_zones(load_job):
+    job = load_job("crossing-4way", "four-cyclic")
+    zones = build_zones(job.snapshot, job.pre.css)
+    variables = build_variables(job.snapshot, zones, allow_wait=True)
+    for vehicle, position in variables.wait_cols:
+        assert all(position not in z.positions(vehicle) for z in zones if vehicle in (z.a, z.b))
+
+
+def test_only_the_segment_model_lets_the_follower_follow(load_job):
+    job = load_job("crossing-4way", "follower")
+    pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+    assert pair.status == "infeasible"
+    fixes = pair.model_extra["report"]["diagnosis"]["fixes"]
+    assert any(f.get("option") == "--zones segment" for f in fixes)
+    segment = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="segment"))
+    assert segment.status == "optimal"
+    check = verify_result(job.snapshot, segment)
+    assert check.passed and check.min_separation >= job.snapshot.roadmap.delta
+
+
+def test_time_zero_conflict_hints_at_the_segment_model(tmp_path):
+    snap = tmp_path / "s.json"
+    snap.write_text(
+        json.dumps(
+            {
+                "roadmap": str(SAMPLES / "crossing-4way" / "roadmap.yaml"),
+                "vehicles": [
+                    {"id": "leader", "path": ["e3", "e4", "e5"], "offset": 0.0},
+                    {"id": "follower", "path": ["e1", "e2", "e3", "e4", "e5"], "offset": 0.0},
+                ],
+            }
+        )
+    )
+    from agvcoord.files import read_job
+
+    job = read_job(snap)
+    # Not at time 0 in either model: e1 and e3 do not collide. Both models solve it.
+    assert solve_snapshot(job.snapshot, job.pre.css).status == "optimal"
+    job2 = read_job(SAMPLES / "merge" / "follower.json")
+    result = solve_snapshot(job2.snapshot, job2.pre.css)
+    assert "already in conflict at time 0" in result.reason
+
+
+def test_margin_diagnosis_finds_the_largest_margin(load_job):
+    job = load_job("crossing-4way", "two-crossing")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1000.0))
+    assert result.status == "infeasible"
+    fixes = result.model_extra["report"]["diagnosis"]["fixes"]
+    (margin_fix,) = [f for f in fixes if f.get("option") == "--time-margin"]
+    # north first: east may enter e3 at most at 9 m / 0.2 m/s = 45 s; north leaves at 22/3 s.
+    assert margin_fix["value"] == pytest.approx(45 - 22 / 3, rel=1e-4)
+    assert margin_fix["value"] <= 45 - 22 / 3
+    ok = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=margin_fix["value"]))
+    assert ok.status == "optimal"
+
+
+def test_auto_reports_what_it_searched(load_job):
+    job = load_job("tjunction", "three-movements")
+    result = solve_snapshot(job.snapshot, job.pre.css)
+    searches = result.model_extra["solver"]["searches"]
+    assert searches[0]["method"] == "exact" and searches[0]["status"] == "optimal"
+
+
+def test_time_limit_stops_bnb_honestly(load_job):
+    job = load_job("crossing-4way", "four-cyclic")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="bnb", node_limit=2))
+    assert result.status in ("feasible", "infeasible")
+    if result.status == "feasible":
+        report = result.model_extra["report"]
+        assert report["bound"] <= result.agv_time + 1e-9
+    else:
+        assert result.model_extra["report"]["infeasibility_proven"] is False
+
+
+@pytest.mark.parametrize("path", sample_snapshots(), ids=lambda p: f"{p.parent.name}/{p.stem}")
+def test_every_method_on_every_sample_is_honest(path):
+    from agvcoord.files import read_job
+
+    job = read_job(path)
+    exact = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact", diagnose=False))
+    for method in ("heuristic", "paper", "bnb"):
+        result = solve_snapshot(
+            job.snapshot, job.pre.css, SolveOptions(method=method, diagnose=False)
+        )
+        if result.status != "infeasible":
+            assert exact.status == "optimal", f"{method} found a schedule that exact missed"
+            assert result.agv_time >= exact.agv_time * (1 - 1e-7)
+            assert verify_result(job.snapshot, result).passed
+
+
+def test_options_are_checked():
+    with pytest.raises(ValueError, match="method"):
+        SolveOptions(method="magic")
+    with pytest.raises(ValueError, match="zones"):
+        SolveOptions(zones="lanes")
+    with pytest.raises(ValueError, match="margin"):
+        SolveOptions(margin=-1.0)

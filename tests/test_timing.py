@@ -1,0 +1,78 @@
+"""Longest paths over difference constraints give the linear program's optimum exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SAMPLES
+
+from agvcoord.files import read_roadmap
+from agvcoord.ordering import fcfs_orders, repair_orders
+from agvcoord.precompute import precompute
+from agvcoord.problem import build_problem, build_variables, solve_problem, waitable_positions
+from agvcoord.scenarios import random_snapshot
+from agvcoord.timing import ConstraintGraph, objective_value
+from agvcoord.zones import build_zones
+
+
+@pytest.fixture(scope="module")
+def crossing_turns():
+    roadmap = read_roadmap(SAMPLES / "crossing-turns" / "roadmap.yaml")
+    return roadmap, precompute(roadmap)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_least_solution_equals_the_lp_optimum(crossing_turns, seed):
+    roadmap, pre = crossing_turns
+    rng = np.random.default_rng(seed)
+    checked = 0
+    for trial in range(8):
+        snapshot = random_snapshot(roadmap, pre, int(rng.integers(2, 7)), rng)
+        zones = build_zones(snapshot, pre.css, "segment" if trial % 2 else "pair")
+        allow_wait = trial % 3 == 0
+        variables = build_variables(snapshot, zones, allow_wait)
+        graph = ConstraintGraph.of(
+            snapshot, zones, waitable_positions(snapshot, zones) if allow_wait else None
+        )
+        base = repair_orders(snapshot, zones, fcfs_orders(snapshot, zones))
+        if base is None:
+            continue
+        for _ in range(3):
+            orders = {z: (zones[z].other(f) if rng.random() < 0.2 else f) for z, f in base.items()}
+            for objective in ("agv-time", "clearing-time"):
+                lp = solve_problem(
+                    build_problem(snapshot, zones, orders, objective, 0.3, variables)
+                )
+                t, violation = graph.earliest(orders, 0.3)
+                if lp.status == "optimal":
+                    assert t is not None and violation == 0.0
+                    value = objective_value(graph.times(t, snapshot), objective)
+                    assert value == pytest.approx(lp.value, rel=1e-7)
+                else:
+                    assert t is None and violation > 0
+                checked += 1
+    assert checked > 0
+
+
+def test_least_times_respect_every_constraint(crossing_turns):
+    roadmap, pre = crossing_turns
+    rng = np.random.default_rng(42)
+    snapshot = random_snapshot(roadmap, pre, 5, rng)
+    zones = build_zones(snapshot, pre.css)
+    orders = repair_orders(snapshot, zones, fcfs_orders(snapshot, zones))
+    graph = ConstraintGraph.of(snapshot, zones)
+    t, _ = graph.earliest(orders, 0.5)
+    if t is None:
+        pytest.skip("this draw is infeasible")
+    times = graph.times(t, snapshot)
+    for v, ti in zip(snapshot.vehicles, times, strict=True):
+        steps = np.diff(ti)
+        assert ti[0] == 0.0
+        assert np.all(steps >= v.d / v.v_hi - 1e-12) and np.all(steps <= v.d / v.v_lo + 1e-12)
+    for zi, first in orders.items():
+        z = zones[zi]
+        second = z.other(first)
+        assert (
+            times[first][z.exit_boundary(first)] + 0.5
+            <= times[second][z.enter_boundary(second)] + 1e-12
+        )
