@@ -132,6 +132,7 @@ class _Job:
     timings: dict[str, float] = field(default_factory=dict)
     searches: list[dict[str, Any]] = field(default_factory=list)
     lp_solves: int = 0
+    schedule_by: str = "clarabel (via qpsolvers), smoothed among the optima"
 
     @property
     def names(self) -> list[str]:
@@ -143,7 +144,7 @@ class _Job:
         result["options"] = self.options.summary()
         result["solver"] = {
             "method": self.options.method,
-            "lp": "clarabel (via qpsolvers)",
+            "schedule": self.schedule_by,
             "searches": self.searches,
             "lp_solves": self.lp_solves + sum(int(s.get("lp_solves", 0)) for s in self.searches),
         }
@@ -230,8 +231,41 @@ def solve_snapshot(
     status = "optimal" if outcome.status == "optimal" else "feasible"
     if status == "feasible" and np.isfinite(outcome.bound):
         report.update({"bound": outcome.bound, "gap": outcome.gap})
-    x = _schedule_of(job, outcome.orders)
+    if outcome.method == "heuristic":
+        x = _least_schedule(job, outcome.orders)
+        job.schedule_by = "longest paths (the least solution of the orders' difference constraints)"
+    else:
+        x = _schedule_of(job, outcome.orders)
     return _verified(job, _schedule(job, outcome.orders, x, status))
+
+
+def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
+    """The columns of the earliest schedule of these orders, which is optimal for them.
+
+    Where waiting is allowed, an AGV that must lose time on a segment first drives at its
+    v_min there and stands still for the rest.
+    """
+    from agvcoord.problem import waitable_positions
+    from agvcoord.timing import ConstraintGraph
+
+    snapshot, variables = job.snapshot, job.variables
+    waitable = waitable_positions(snapshot, job.zones) if variables.wait_cols else None
+    graph = ConstraintGraph.of(snapshot, job.zones, waitable)
+    t, _ = graph.earliest(orders, job.options.margin)
+    if t is None:
+        raise SolverError("the heuristic's orders have no schedule when solved again")
+    x = np.zeros(variables.n)
+    for i, times in enumerate(graph.times(t, snapshot)):
+        v = snapshot.vehicles[i]
+        base = int(variables.offsets[i])
+        steps = np.diff(times)
+        for k in range(len(v.path)):
+            phi = min(steps[k] / v.d[k], 1.0 / v.v_lo[k])
+            x[base + k] = min(max(phi, 1.0 / v.v_hi[k]), 1.0 / v.v_lo[k])
+            col = variables.wait_cols.get((i, k))
+            if col is not None:
+                x[col] = max(0.0, steps[k] - v.d[k] * x[base + k])
+    return x
 
 
 def _search(job: _Job) -> SearchOutcome:
@@ -318,7 +352,7 @@ def _solve_paper(job: _Job) -> Result:
     o = job.options
     # The paper has no waiting; its program is in the speeds alone.
     variables = build_variables(job.snapshot, job.zones, False, o.margin)
-    job = dataclasses.replace(job, variables=variables)
+    job = dataclasses.replace(job, variables=variables, schedule_by="SLSQP (the paper's eq. 36)")
     out = solve_paper(job.snapshot, job.zones, variables, o.objective, o.margin)
     job.searches.append(
         {

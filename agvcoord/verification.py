@@ -36,6 +36,13 @@ class Motion:
     def end_time(self) -> float:
         return float(self.t1[-1]) if len(self.t1) else 0.0
 
+    def bounding_box(self) -> np.ndarray:
+        """``[xmin, ymin, xmax, ymax]`` of every position the motion takes [m]."""
+        if len(self.t0) == 0:
+            return np.array([np.inf, np.inf, -np.inf, -np.inf])
+        pts = np.concatenate((self.p0, self.p1))
+        return np.concatenate((pts.min(axis=0), pts.max(axis=0)))
+
     def positions(self, times: np.ndarray) -> np.ndarray:
         """Positions at many times, shape ``(len(times), 2)``; clamped outside the motion."""
         if len(self.t0) == 0:
@@ -113,6 +120,13 @@ def motion_of(
     return Motion(
         np.array(t0), np.array(t1), np.array(p0).reshape(-1, 2), np.array(p1).reshape(-1, 2)
     )
+
+
+def _box_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """Distance between two axis-aligned boxes ``[xmin, ymin, xmax, ymax]`` (0 if they meet)."""
+    dx = max(0.0, a[0] - b[2], b[0] - a[2])
+    dy = max(0.0, a[1] - b[3], b[1] - a[3])
+    return float(np.hypot(dx, dy))
 
 
 def min_distance(a: Motion, b: Motion) -> tuple[float, float]:
@@ -229,9 +243,15 @@ def verify_result(
     delta = snapshot.roadmap.delta
     out = Verification(passed=False, problems=problems)
     ids = list(motions)
+    boxes = {vid: m.bounding_box() for vid, m in motions.items()}
     for a in range(len(ids)):
         for b in range(a + 1, len(ids)):
-            gap, when = min_distance(motions[ids[a]], motions[ids[b]])
+            # Two AGVs whose whole motions stay in boxes farther apart than delta need no
+            # closer look; the box gap is a lower bound of their distance.
+            gap = _box_gap(boxes[ids[a]], boxes[ids[b]])
+            when = 0.0
+            if gap <= 2 * delta or out.min_separation is None or gap < out.min_separation:
+                gap, when = min_distance(motions[ids[a]], motions[ids[b]])
             if out.min_separation is None or gap < out.min_separation:
                 out.min_separation, out.closest_pair, out.closest_time = gap, (ids[a], ids[b]), when
             if gap < delta * (1 - SEPARATION_RTOL):

@@ -41,12 +41,18 @@ def main() -> None:
         rm = read_roadmap(roadmap)
         pre = precompute(rm)
         seconds = median_seconds(lambda rm=rm: precompute(rm), args.repeat)
-        print(f"{roadmap.parent.name:<16} {len(rm.segments):>8} {len(pre.pairs):>6} {seconds * 1e3:>16.3f}")
-    print(f"\n{'snapshot':<38} {'AGVs':>4} {'zones':>5} {'status':<10} {'AGV-Time [s]':>12} {'LPs':>4} {'solve [ms]':>10}")
+        print(
+            f"{roadmap.parent.name:<16} {len(rm.segments):>8} {len(pre.pairs):>6} {seconds * 1e3:>16.3f}"
+        )
+    print(
+        f"\n{'snapshot':<38} {'AGVs':>4} {'zones':>5} {'status':<10} {'AGV-Time [s]':>12} {'LPs':>4} {'solve [ms]':>10}"
+    )
     for path in sorted(SAMPLES.glob("*/*.json")):
         job = read_job(path)
         result = solve_snapshot(job.snapshot, job.pre.css)
-        seconds = median_seconds(lambda job=job: solve_snapshot(job.snapshot, job.pre.css), args.repeat)
+        seconds = median_seconds(
+            lambda job=job: solve_snapshot(job.snapshot, job.pre.css), args.repeat
+        )
         extra = result.model_extra or {}
         agv_time = "-" if result.agv_time is None else f"{result.agv_time:.3f}"
         print(
