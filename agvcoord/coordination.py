@@ -443,14 +443,17 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
     snapshot, zones, o = job.snapshot, job.zones, job.options
     names = job.names
     proven = outcome.status == "infeasible"
+    from agvcoord.problem import waitable_positions
+    from agvcoord.timing import ConstraintGraph
+
+    # Feasibility of fixed orders is a question of difference constraints: longest paths
+    # answer it exactly and far faster than an LP solver, which matters with hundreds of zones.
+    waitable = waitable_positions(snapshot, zones) if job.variables.wait_cols else None
+    graph = ConstraintGraph.of(snapshot, zones, waitable)
     keep = dict(orders)
     for zi in sorted(orders):
         trial = {z: f for z, f in keep.items() if z != zi}
-        sol = solve_problem(
-            build_problem(snapshot, zones, trial, o.objective, o.margin, job.variables)
-        )
-        job.lp_solves += 1
-        if sol.status == "infeasible":
+        if graph.earliest(trial, o.margin)[0] is None:
             keep = trial
     fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
     slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]

@@ -131,7 +131,7 @@ def diagnose(
         fixes.append(
             {
                 "option": "--allow-wait",
-                "text": "allowing AGVs to wait outside the zones gives a schedule",
+                "text": "allowing AGVs to wait outside the zones (--allow-wait) gives a schedule",
             }
         )
     if (
@@ -142,7 +142,7 @@ def diagnose(
         fixes.append(
             {
                 "option": "--zones segment",
-                "text": "the finer zone model (one window per pair of colliding segments) gives a schedule",
+                "text": "the finer zone model (--zones segment: one window per pair of colliding segments) gives a schedule",
             }
         )
     if setting.margin > 0 and time.perf_counter() < deadline:
@@ -156,7 +156,7 @@ def diagnose(
                 {
                     "option": "--time-margin",
                     "value": best,
-                    "text": f"a time margin of at most {best:.3g} s gives a schedule",
+                    "text": f"a time margin (--time-margin) of at most {_down(best)} s gives a schedule",
                 }
             )
     for k in keep:
@@ -175,7 +175,7 @@ def diagnose(
                 {
                     "vehicle": names[k],
                     "v_min": best,
-                    "text": f"{names[k]} with v_min at most {best:.3g} m/s (now {current:.3g}) gives a schedule",
+                    "text": f"{names[k]} with v_min at most {_down(best)} m/s (now {current:.3g}) gives a schedule",
                 }
             )
     out: dict[str, Any] = {
@@ -187,6 +187,14 @@ def diagnose(
     if incomplete:
         out["incomplete"] = incomplete
     return out
+
+
+def _down(x: float, digits: int = 3) -> str:
+    """``x`` rounded down to ``digits`` significant digits: a number said is one that works."""
+    if x <= 0 or not np.isfinite(x):
+        return f"{x:g}"
+    scale = 10.0 ** (np.floor(np.log10(x)) - (digits - 1))
+    return f"{np.floor(x / scale) * scale:.{digits}g}"
 
 
 def _largest(ok: Any, lo: float, hi: float, geometric: bool = False) -> float | None:

@@ -82,11 +82,18 @@ def status_line(result: Result) -> Text:
             text.append(f", closest approach {sep:.3f} delta")
         text.append(", verified" if check.get("passed") else "")
     solver = extra.get("solver", {})
+    report = extra.get("report", {})
+    vehicles = int(report.get("vehicles", len(result.vehicles)))
+    zones = int(report.get("zones", len(result.conflicts)))
     text.append(
-        f"  ({len(result.vehicles) or '-'} AGVs, {len(result.conflicts)} zones, "
-        f"{solver.get('lp_solves', 0)} LPs, {total_ms:.1f} ms)"
+        f"  ({_count(vehicles, 'AGV')}, {_count(zones, 'zone')}, "
+        f"{solver.get('method', '?')} search, {total_ms:.1f} ms)"
     )
     return text
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def summary(result: Result) -> Group:

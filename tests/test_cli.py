@@ -160,3 +160,50 @@ def test_module_entry_point_runs():
     )
     assert proc.returncode == 0
     assert proc.stdout.startswith("agvcoord ")
+
+
+@pytest.mark.parametrize("method", ["exact", "heuristic", "paper", "bnb", "auto"])
+def test_every_method_from_the_cli(crossing, method, tmp_path):
+    out = tmp_path / "r.json"
+    result = run("solve", crossing / "two-crossing.json", "--method", method, "-o", out, "-q")
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert data["solver"]["method"] == method
+    assert data["agv_time"] == pytest.approx(92 / 3, rel=1e-6)
+    assert data["status"] == ("feasible" if method in ("heuristic", "paper") else "optimal")
+    assert run("verify", crossing / "two-crossing.json", out).exit_code == 0
+
+
+def test_allow_wait_from_the_cli_and_verify_reads_it(crossing, tmp_path):
+    out = tmp_path / "r.json"
+    assert run("solve", crossing / "too-slow-to-clear.json", "-o", out, "-q").exit_code == 3
+    result = run("solve", crossing / "too-slow-to-clear.json", "--allow-wait", "-o", out, "-q")
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert data["options"]["allow_wait"] is True
+    assert max(s["wait"] for v in data["vehicles"] for s in v["segments"]) > 0
+    assert run("verify", crossing / "too-slow-to-clear.json", out).exit_code == 0
+
+
+def test_zones_segment_from_the_cli(crossing):
+    pair = run("solve", crossing / "follower.json")
+    assert pair.exit_code == 3
+    assert "--zones segment" in json.loads(pair.stdout)["reason"]
+    segment = run("solve", crossing / "follower.json", "--zones", "segment")
+    assert segment.exit_code == 0, segment.stderr
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--method", "magic"], ["--zones", "lanes"], ["--objective", "speed"], ["--time-limit", "0"]],
+)
+def test_bad_option_values_are_usage_errors(crossing, args):
+    result = run("solve", crossing / "two-crossing.json", *args)
+    assert result.exit_code == 2
+    assert "Traceback" not in result.stderr
+
+
+def test_no_diagnose_skips_the_core(crossing):
+    result = run("solve", crossing / "too-slow-to-clear.json", "--no-diagnose")
+    assert result.exit_code == 3
+    assert "diagnosis" not in json.loads(result.stdout)["report"]
