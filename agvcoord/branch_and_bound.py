@@ -1,11 +1,14 @@
-"""An exact order search of our own: branch and bound over the linear programs.
+"""An exact order search of our own: branch and bound over difference constraints.
 
-A node fixes the orders of some zones and solves the program without the others: a
-relaxation whose value bounds every schedule below it. Where the relaxed schedule already
-keeps the windows of every open zone apart, it is a valid schedule; otherwise the most
-overlapping zone is branched on, both ways, skipping a way that closes a precedence cycle.
-Best-first, so that when the node or time limit stops it the smallest open value is a bound.
-It needs no MILP solver and serves as an independent check of :mod:`agvcoord.milp`.
+A node fixes the orders of some classes of zones (zones whose orders must agree share one
+decision, :func:`agvcoord.ordering.zone_classes`) and leaves the others out. What remains is
+a system of difference constraints whose least solution, found by longest paths
+(:mod:`agvcoord.timing`), is optimal for it: a relaxation, so its value bounds every schedule
+below the node, and it costs a fraction of a millisecond, not an LP solve. Where the least
+solution already keeps the windows of every open class apart, it is a valid schedule;
+otherwise the class with the largest overlap is branched on, both ways. Best-first, seeded
+with the heuristic's orders, so that when the node or time limit stops it the smallest open
+bound is a proven lower bound.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ import time
 
 import numpy as np
 
-from agvcoord.ordering import Orders, SearchOutcome, is_acyclic
-from agvcoord.problem import Variables, build_problem, solve_problem
+from agvcoord.ordering import Orders, SearchOutcome, zone_classes
+from agvcoord.problem import Variables, waitable_positions
 from agvcoord.snapshot import Snapshot
+from agvcoord.timing import ConstraintGraph, objective_value
 from agvcoord.zones import Zone, window
 
 #: Windows closer than this are taken as touching, not overlapping [s].
@@ -33,76 +37,100 @@ def solve_branch_and_bound(
     objective: str = "agv-time",
     margin: float = 0.0,
     time_limit: float = 10.0,
-    node_limit: int = 20000,
+    node_limit: int = 200_000,
     incumbent: Orders | None = None,
 ) -> SearchOutcome:
     """Best orders of all zones (``forced`` ones fixed); ``incumbent`` seeds the bound."""
     start = time.perf_counter()
     deadline = start + time_limit
-    counter = itertools.count()
-    heap: list[tuple[float, int, Orders, int]] = []
-    best_value, best_orders = np.inf, None
+    classes = zone_classes(zones, forced)
+    if classes is None:
+        return SearchOutcome(
+            "exact", "infeasible", None, np.inf, np.inf, time.perf_counter() - start
+        )
+    waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
+    graph = ConstraintGraph.of(snapshot, zones, waitable)
+    members: dict[int, list[Zone]] = {}
+    for z in zones:
+        members.setdefault(classes.label[z.index], []).append(z)
     nodes = 0
 
-    def solve(orders: Orders):
+    def orders_of(decided: dict[int, int]) -> Orders:
+        """Zone orders of decided classes (1: each zone's ``a`` first, 0: its ``b``)."""
+        return {z.index: (z.a if y == 1 else z.b) for c, y in decided.items() for z in members[c]}
+
+    def evaluate(decided: dict[int, int]) -> tuple[float, list[np.ndarray]] | None:
         nonlocal nodes
         nodes += 1
-        return solve_problem(build_problem(snapshot, zones, orders, objective, margin, variables))
+        t, _ = graph.earliest(orders_of(decided), margin)
+        if t is None:
+            return None
+        times = graph.times(t, snapshot)
+        return objective_value(times, objective), times
+
+    best_value, best_orders = np.inf, None
+    if incumbent is not None:
+        t, _ = graph.earliest(incumbent, margin)
+        if t is not None:
+            best_value = objective_value(graph.times(t, snapshot), objective)
+            best_orders = dict(incumbent)
 
     def prune(value: float) -> bool:
         return value >= best_value - 1e-9 * max(1.0, abs(best_value))
 
-    if incumbent is not None:
-        sol = solve(incumbent)
-        if sol.status == "optimal":
-            best_value, best_orders = sol.value, dict(incumbent)
-
-    def evaluate(orders: Orders) -> None:
-        nonlocal best_value, best_orders
-        sol = solve(orders)
-        if sol.status != "optimal" or sol.x is None or prune(sol.value):
-            return
-        times = variables.times(sol.x)
-        worst, pick = -np.inf, -1
-        open_zones = [z for z in zones if z.index not in orders]
-        for z in open_zones:
-            sa, ea = window(z, z.a, times)
-            sb, eb = window(z, z.b, times)
-            overlap = min(ea, eb) - max(sa, sb) + margin
-            if overlap > OVERLAP_TOL and overlap > worst:
-                worst, pick = overlap, z.index
-        if pick < 0:
-            full = dict(orders)
-            for z in open_zones:
-                full[z.index] = z.a if window(z, z.a, times)[0] <= window(z, z.b, times)[0] else z.b
-            best_value, best_orders = sol.value, full
-            return
-        heapq.heappush(heap, (sol.value, next(counter), orders, pick))
-
-    evaluate(dict(forced))
+    counter = itertools.count()
+    heap: list[tuple[float, int, dict[int, int], list[np.ndarray]]] = []
+    root = {c: int(y) for c, y in enumerate(classes.fixed) if y is not None}
+    found = evaluate(root)
+    if found is not None:
+        heapq.heappush(heap, (found[0], next(counter), root, found[1]))
+    open_classes = [c for c, y in enumerate(classes.fixed) if y is None]
     while heap:
-        value, _, orders, pick = heapq.heappop(heap)
+        value, _, decided, times = heapq.heappop(heap)
         if prune(value):
             continue
         if nodes >= node_limit or time.perf_counter() > deadline:
             bound = min(value, best_value)
             status = "feasible" if best_orders is not None else "unknown"
             return SearchOutcome(
-                "bnb",
+                "exact",
                 status,
                 best_orders,
                 best_value,
                 bound,
                 time.perf_counter() - start,
-                nodes,
-                "stopped by its node or time limit",
+                0,
+                f"stopped by its node or time limit after {nodes} nodes",
             )
-        zone = zones[pick]
-        for first in (zone.a, zone.b):
-            child = {**orders, pick: first}
-            if is_acyclic(snapshot, zones, child):
-                evaluate(child)
+        worst, pick, implied = -np.inf, -1, {}
+        for c in open_classes:
+            if c in decided:
+                continue
+            overlap_a = overlap_b = -np.inf  # how far each order is from holding in the class
+            for z in members[c]:
+                sa, ea = window(z, z.a, times)
+                sb, eb = window(z, z.b, times)
+                overlap_a = max(overlap_a, ea + margin - sb)  # a first needs ea + m <= sb
+                overlap_b = max(overlap_b, eb + margin - sa)
+            need = min(overlap_a, overlap_b)
+            if need > OVERLAP_TOL:
+                if need > worst:
+                    worst, pick = need, c
+            else:
+                implied[c] = 1 if overlap_a <= overlap_b else 0
+        if pick < 0:
+            # Every open class already holds one way: a schedule of this node's value.
+            best_value, best_orders = value, orders_of({**decided, **implied})
+            continue
+        for y in (1, 0):
+            child = {**decided, pick: y}
+            found = evaluate(child)
+            if found is not None and not prune(found[0]):
+                heapq.heappush(heap, (found[0], next(counter), child, found[1]))
     seconds = time.perf_counter() - start
+    detail = f"{nodes} nodes, {len(open_classes)} open classes"
     if best_orders is None:
-        return SearchOutcome("bnb", "infeasible", None, np.inf, np.inf, seconds, nodes)
-    return SearchOutcome("bnb", "optimal", best_orders, best_value, best_value, seconds, nodes)
+        return SearchOutcome("exact", "infeasible", None, np.inf, np.inf, seconds, 0, detail)
+    return SearchOutcome(
+        "exact", "optimal", best_orders, best_value, best_value, seconds, 0, detail
+    )

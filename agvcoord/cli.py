@@ -30,9 +30,9 @@ EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INFEASIBLE = 0, 1, 2, 3
 class Method(str, Enum):
     auto = "auto"
     exact = "exact"
+    milp = "milp"
     heuristic = "heuristic"
     paper = "paper"
-    bnb = "bnb"
 
 
 class Objective(str, Enum):
@@ -211,9 +211,10 @@ def solve(
     method: Annotated[
         Method,
         typer.Option(
-            help="Order search: exact (MILP, HiGHS; proves the optimum), heuristic (fast local "
-            "improvement), paper (the paper's non-convex program by SLSQP), bnb (our own branch "
-            "and bound), auto (exact, else the better of exact's and the heuristic's best).",
+            help="Order search: exact (our branch and bound; proves the optimum), milp (the same "
+            "as a MILP solved by HiGHS), heuristic (fast local improvement), paper (the paper's "
+            "non-convex program by SLSQP), auto (exact, else the better of exact's and the "
+            "heuristic's best).",
         ),
     ] = Method.auto,
     objective: Annotated[

@@ -3,10 +3,11 @@
 The order in which AGVs pass each conflict zone is the combinatorial part of the problem;
 once it is fixed, the rest is a linear program in ``phi = 1/v``. The methods:
 
-- ``exact``: a mixed-integer program, one binary per zone, solved by HiGHS
-  (:mod:`agvcoord.milp`): ``optimal`` only when proven, else ``feasible`` with bound and gap.
-- ``bnb``: an exact branch and bound of our own over the linear programs
-  (:mod:`agvcoord.branch_and_bound`), an independent check of ``exact``.
+- ``exact``: a branch and bound of our own over classes of zones, each node's relaxation
+  solved by longest paths (:mod:`agvcoord.branch_and_bound`): ``optimal`` only when proven,
+  else ``feasible`` with bound and gap.
+- ``milp``: the same problem as a mixed-integer program solved by HiGHS
+  (:mod:`agvcoord.milp`): an independent exact method, slower here.
 - ``heuristic``: good starting orders, then local improvement (:mod:`agvcoord.heuristic`).
 - ``paper``: the paper's non-convex program (eqs. 17, 36) solved locally by SLSQP
   (:mod:`agvcoord.paper`), as the reference the others are measured against.
@@ -50,7 +51,7 @@ from agvcoord.snapshot import Snapshot
 from agvcoord.verification import verify_result
 from agvcoord.zones import ZONE_MODELS, Zone, build_zones, window
 
-METHODS = ("auto", "exact", "heuristic", "paper", "bnb")
+METHODS = ("auto", "exact", "milp", "heuristic", "paper")
 
 #: Relative distance to a speed bound under which a speed is put on the bound.
 SNAP_RTOL = 1e-8
@@ -65,7 +66,7 @@ class SolveOptions:
     Parameters
     ----------
     method
-        ``auto``, ``exact``, ``heuristic``, ``paper`` or ``bnb`` (see the module docstring).
+        ``auto``, ``exact``, ``milp``, ``heuristic`` or ``paper`` (see the module docstring).
     objective
         ``agv-time`` (sum of completion times, paper eq. 5) or ``clearing-time``.
     margin
@@ -78,7 +79,7 @@ class SolveOptions:
     time_limit
         Wall-clock limit of the order search [s].
     node_limit
-        Largest number of linear programs ``bnb`` may solve.
+        Largest number of nodes ``exact`` may explore.
     diagnose
         On an infeasible snapshot, look for an irreducible core and fixes (costs extra
         searches, at most about ``time_limit``).
@@ -90,7 +91,7 @@ class SolveOptions:
     allow_wait: bool = False
     zones: str = "pair"
     time_limit: float = 10.0
-    node_limit: int = 20000
+    node_limit: int = 200_000
     diagnose: bool = True
 
     def __post_init__(self) -> None:
@@ -276,12 +277,15 @@ def _search(job: _Job) -> SearchOutcome:
     o = job.options
     args = (job.snapshot, job.zones)
     outcomes: list[SearchOutcome] = []
-    if o.method in ("exact", "auto"):
+    if o.method == "milp":
         outcomes.append(
             solve_milp(*args, job.forced, job.variables, o.objective, o.margin, o.time_limit)
         )
-    if o.method == "bnb":
-        start = repair_orders(job.snapshot, job.zones, fcfs_orders(job.snapshot, job.zones))
+    if o.method in ("exact", "auto"):
+        # A quick heuristic incumbent lets the branch and bound prune from the start.
+        seed = solve_heuristic(
+            *args, job.variables, o.objective, o.margin, min(1.0, o.time_limit / 10)
+        )
         outcomes.append(
             solve_branch_and_bound(
                 *args,
@@ -291,11 +295,11 @@ def _search(job: _Job) -> SearchOutcome:
                 o.margin,
                 o.time_limit,
                 o.node_limit,
-                start,
+                seed.orders,
             )
         )
     if o.method == "heuristic" or (
-        o.method == "auto" and outcomes[0].status not in ("optimal", "infeasible")
+        o.method == "auto" and outcomes[-1].status not in ("optimal", "infeasible")
     ):
         outcomes.append(solve_heuristic(*args, job.variables, o.objective, o.margin, o.time_limit))
     job.searches.extend(out.summary() for out in outcomes)

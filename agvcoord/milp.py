@@ -1,4 +1,4 @@
-"""The exact order search as a mixed-integer linear program, solved by HiGHS (scipy).
+"""The order search as a mixed-integer linear program, solved by HiGHS (scipy): ``--method milp``.
 
 One binary ``y_z`` per zone whose order the start positions leave open: ``y_z = 1`` puts the
 zone's vehicle ``a`` first. With big-M constants taken from the earliest and latest times each
@@ -77,7 +77,7 @@ def solve_milp(
     classes = zone_classes(zones, forced)
     if classes is None:
         return SearchOutcome(
-            "exact",
+            "milp",
             "infeasible",
             None,
             np.inf,
@@ -179,11 +179,9 @@ def solve_milp(
             orders[z.index] = z.a if y == 1 else z.b
         if res.status == 0:
             return SearchOutcome(
-                "exact", "optimal", orders, float(res.fun), float(res.fun), seconds, 0, message
+                "milp", "optimal", orders, float(res.fun), float(res.fun), seconds, 0, message
             )
-        return SearchOutcome(
-            "exact", "feasible", orders, float(res.fun), bound, seconds, 0, message
-        )
+        return SearchOutcome("milp", "feasible", orders, float(res.fun), bound, seconds, 0, message)
     if res.status == 2:
-        return SearchOutcome("exact", "infeasible", None, np.inf, np.inf, seconds, 0, message)
-    return SearchOutcome("exact", "unknown", None, np.inf, bound, seconds, 0, message)
+        return SearchOutcome("milp", "infeasible", None, np.inf, np.inf, seconds, 0, message)
+    return SearchOutcome("milp", "unknown", None, np.inf, bound, seconds, 0, message)

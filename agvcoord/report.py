@@ -24,27 +24,27 @@ def precompute_table(pre: Precomputed) -> Table:
 
 
 def profile_table(result: Result) -> Table:
-    """Per AGV its segments with speed and enter/exit times."""
+    """Per AGV its segments with speed, enter/exit times and, where any AGV waits, waits."""
+    waits = any(seg.wait > 0 for veh in result.vehicles for seg in veh.segments)
     table = Table(title="Velocity profiles", title_justify="left")
-    for name, justify in (
+    columns = [
         ("AGV", "left"),
         ("segment", "left"),
         ("speed [m/s]", "right"),
         ("enter [s]", "right"),
-        ("exit [s]", "right"),
-        ("bound", "left"),
-    ):
+    ]
+    if waits:
+        columns.append(("wait [s]", "right"))
+    columns += [("exit [s]", "right"), ("bound", "left")]
+    for name, justify in columns:
         table.add_column(name, justify=justify)  # type: ignore[arg-type]
     for veh in result.vehicles:
         for k, seg in enumerate(veh.segments):
-            table.add_row(
-                veh.id if k == 0 else "",
-                seg.id,
-                f"{seg.velocity:.3f}",
-                f"{seg.enter:.3f}",
-                f"{seg.exit:.3f}",
-                seg.bound or "",
-            )
+            cells = [veh.id if k == 0 else "", seg.id, f"{seg.velocity:.3f}", f"{seg.enter:.3f}"]
+            if waits:
+                cells.append(f"{seg.wait:.3f}" if seg.wait > 0 else "")
+            cells += [f"{seg.exit:.3f}", seg.bound or ""]
+            table.add_row(*cells)
         table.add_section()
     return table
 

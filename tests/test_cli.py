@@ -162,7 +162,7 @@ def test_module_entry_point_runs():
     assert proc.stdout.startswith("agvcoord ")
 
 
-@pytest.mark.parametrize("method", ["exact", "heuristic", "paper", "bnb", "auto"])
+@pytest.mark.parametrize("method", ["exact", "milp", "heuristic", "paper", "auto"])
 def test_every_method_from_the_cli(crossing, method, tmp_path):
     out = tmp_path / "r.json"
     result = run("solve", crossing / "two-crossing.json", "--method", method, "-o", out, "-q")

@@ -47,7 +47,7 @@ def value_of(result, objective):
 
 
 @pytest.mark.parametrize(("sample", "snapshot"), FEASIBLE_SAMPLES)
-@pytest.mark.parametrize("method", ["exact", "bnb"])
+@pytest.mark.parametrize("method", ["exact", "milp"])
 @pytest.mark.parametrize("objective", ["agv-time", "clearing-time"])
 def test_exact_methods_match_brute_force(load_job, sample, snapshot, method, objective):
     job = load_job(sample, snapshot)
@@ -181,9 +181,9 @@ def test_auto_reports_what_it_searched(load_job):
     assert searches[0]["method"] == "exact" and searches[0]["status"] == "optimal"
 
 
-def test_time_limit_stops_bnb_honestly(load_job):
+def test_node_limit_stops_exact_honestly(load_job):
     job = load_job("crossing-4way", "four-cyclic")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="bnb", node_limit=2))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact", node_limit=1))
     assert result.status in ("feasible", "infeasible")
     if result.status == "feasible":
         report = result.model_extra["report"]
@@ -198,7 +198,7 @@ def test_every_method_on_every_sample_is_honest(path):
 
     job = read_job(path)
     exact = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact", diagnose=False))
-    for method in ("heuristic", "paper", "bnb"):
+    for method in ("heuristic", "paper", "milp"):
         result = solve_snapshot(
             job.snapshot, job.pre.css, SolveOptions(method=method, diagnose=False)
         )
@@ -215,3 +215,29 @@ def test_options_are_checked():
         SolveOptions(zones="lanes")
     with pytest.raises(ValueError, match="margin"):
         SolveOptions(margin=-1.0)
+
+
+@pytest.mark.parametrize("zones_model", ["pair", "segment"])
+def test_two_exact_methods_agree_on_random_snapshots(zones_model):
+    """Our branch and bound and HiGHS's MILP are independent; they must prove the same optimum."""
+    from agvcoord.files import read_roadmap
+    from agvcoord.precompute import precompute
+    from agvcoord.scenarios import random_snapshot
+
+    roadmap = read_roadmap(SAMPLES / "crossing-turns" / "roadmap.yaml")
+    pre = precompute(roadmap)
+    agreed = 0
+    for run in range(12):
+        rng = np.random.default_rng([7, run])
+        snapshot = random_snapshot(roadmap, pre, 2 + run % 6, rng)
+        results = {
+            m: solve_snapshot(
+                snapshot, pre.css, SolveOptions(method=m, zones=zones_model, diagnose=False)
+            )
+            for m in ("exact", "milp")
+        }
+        assert results["exact"].status == results["milp"].status
+        if results["exact"].status == "optimal":
+            assert results["exact"].agv_time == pytest.approx(results["milp"].agv_time, rel=1e-6)
+            agreed += 1
+    assert agreed >= 4
