@@ -255,8 +255,7 @@ def solve(
 ) -> None:
     """Solve one sector snapshot: speeds per AGV and segment, verified collision-free.
 
-    Writes the result JSON (exit 0), or an infeasible result with its reason and the AGVs at
-    fault (exit 3).
+    Writes the result JSON (exit 0), or an infeasible result with its reason and the AGVs at fault (exit 3).
     """
     from agvcoord.coordination import SolveOptions, solve_snapshot
     from agvcoord.documents import dumps_json, write_atomic
@@ -330,9 +329,7 @@ def verify(
 ) -> None:
     """Check a result without trusting the solver: path, speed bounds, times, separation.
 
-    The separation of every two AGVs is computed exactly at every instant (their distance
-    is piecewise the norm of a linear function of time). Prints a JSON report on stdout;
-    exit 0 when the result holds, 1 with one line per failed check when it does not.
+    The separation of every two AGVs is computed exactly at every instant (their distance is piecewise the norm of a linear function of time). Prints a JSON report on stdout; exit 0 when the result holds, 1 with one line per failed check when it does not.
     """
     from agvcoord.files import read_result
     from agvcoord.verification import verify_result
