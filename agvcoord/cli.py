@@ -33,6 +33,7 @@ class Method(str, Enum):
     milp = "milp"
     heuristic = "heuristic"
     paper = "paper"
+    negotiated = "negotiated"
 
 
 class Objective(str, Enum):
@@ -214,7 +215,8 @@ def solve(
             help="Order search: exact (our branch and bound; proves the optimum), milp (the same "
             "as a MILP solved by HiGHS), heuristic (fast local improvement), paper (the paper's "
             "non-convex program by SLSQP), auto (exact, else the better of exact's and the "
-            "heuristic's best).",
+            "heuristic's best), negotiated (the strategy the paper compares with: full speed, "
+            "stops at zone entrances by optimised priorities).",
         ),
     ] = Method.auto,
     objective: Annotated[
@@ -244,6 +246,9 @@ def solve(
     time_limit: Annotated[
         float, typer.Option("--time-limit", min=0.001, help="Time limit of the order search [s].")
     ] = 10.0,
+    seed: Annotated[
+        int, typer.Option(help="Seed of the negotiated strategy's random priority restarts.")
+    ] = 0,
     diagnose: Annotated[
         bool,
         typer.Option(
@@ -270,6 +275,7 @@ def solve(
         zones=zones.value,
         time_limit=time_limit,
         diagnose=diagnose,
+        seed=seed,
     )
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     data = result_to_dict(result)
@@ -424,6 +430,129 @@ def schema(
     if name not in MODELS:
         raise typer.BadParameter(f"choose one of {', '.join(MODELS)}", param_hint="NAME")
     sys.stdout.write(schema_text(name))
+
+
+bench_app = typer.Typer(
+    help="Studies that rerun the paper's experiments on the bundled samples.",
+    no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+app.add_typer(bench_app, name="bench")
+
+
+def _int_range(text: str) -> list[int]:
+    try:
+        if ".." in text:
+            lo, hi = text.split("..")
+            values = list(range(int(lo), int(hi) + 1))
+        else:
+            values = [int(x) for x in text.split(",")]
+    except ValueError as exc:
+        raise typer.BadParameter("give a range like 2..11 or a list like 2,5,8") from exc
+    if not values or min(values) < 1:
+        raise typer.BadParameter("give at least one AGV count, each at least 1")
+    return values
+
+
+@bench_app.command("intersections")
+@handle_errors
+def bench_intersections(
+    runs: Annotated[
+        int, typer.Option(min=1, help="Random runs per intersection and AGV count.")
+    ] = 10,
+    agvs: Annotated[str, typer.Option(help="AGV counts: a range 2..11 or a list 2,5,8.")] = "2..11",
+    seed: Annotated[
+        int, typer.Option(help="Seed of the random paths (the same for both strategies).")
+    ] = 1,
+    jobs: Annotated[int, typer.Option(min=1, help="Parallel worker processes.")] = 1,
+    out: Annotated[
+        Path, typer.Option(help="Folder for runs.csv, summary.json and the figures.")
+    ] = Path("intersection-study"),
+    zones: Annotated[
+        ZoneModel,
+        typer.Option(
+            help="Zone model of both strategies (pair has no schedules for dense traffic)."
+        ),
+    ] = ZoneModel.segment,
+    quick: Annotated[
+        bool,
+        typer.Option("--quick", help="3 runs of 2, 4 and 6 AGVs: a check in well under a minute."),
+    ] = False,
+    time_limit: Annotated[
+        float, typer.Option("--time-limit", min=0.001, help="Per solve [s].")
+    ] = 10.0,
+    intersections: Annotated[
+        str | None,
+        typer.Option(help="Comma-separated samples (default: the four of the study)."),
+    ] = None,
+) -> None:
+    """The paper's intersection study (section 5.1): optimized against negotiated strategy.
+
+    For every intersection, AGV count and run, random paths through the junction are drawn (the same for both strategies) and solved by the default method and by the negotiated strategy. Writes OUT/runs.csv, OUT/summary.json and the figures OUT/fig7_clearing_time.png, OUT/fig11_waiting_time.png and OUT/fig12_calculation_time.png; prints a table with the t-test of Table 1 on stderr.
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from agvcoord.report import study_table
+    from agvcoord.study import (
+        INTERSECTIONS,
+        plot_figures,
+        run_study,
+        summarize,
+        write_rows,
+        write_summary,
+    )
+
+    counts = [2, 4, 6] if quick else _int_range(agvs)
+    runs = 3 if quick else runs
+    names = [n.strip() for n in intersections.split(",")] if intersections else list(INTERSECTIONS)
+    unknown = [n for n in names if n not in INTERSECTIONS]
+    if unknown:
+        raise typer.BadParameter(
+            f"unknown intersection {unknown[0]!r}; choose from {', '.join(INTERSECTIONS)}"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    console = _console()
+    started = time.perf_counter()
+    with Progress(
+        TextColumn("[progress.description]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeRemainingColumn(),
+        console=console,
+    ) as bar:
+        task = bar.add_task("intersection study", total=len(names) * len(counts) * runs)
+        rows = run_study(
+            names,
+            counts,
+            runs,
+            seed,
+            zones.value,
+            time_limit,
+            jobs,
+            progress=lambda done, total: bar.update(task, completed=done),
+        )
+    summary = summarize(rows)
+    meta = {
+        "runs": runs,
+        "agvs": counts,
+        "seed": seed,
+        "zones": zones.value,
+        "jobs": jobs,
+        "intersections": names,
+        "seconds": time.perf_counter() - started,
+        "version": __version__,
+    }
+    write_rows(rows, out / "runs.csv")
+    write_summary(summary, meta, out / "summary.json")
+    figures = plot_figures(rows, summary, out)
+    console.print(study_table(summary))
+    for path in [out / "runs.csv", out / "summary.json", *figures]:
+        _say(f"wrote {path}")
+    print(
+        json.dumps(
+            {"out": str(out), "rows": len(rows), "groups": len(summary), "seconds": meta["seconds"]}
+        )
+    )
 
 
 def main() -> None:

@@ -13,6 +13,8 @@ once it is fixed, the rest is a linear program in ``phi = 1/v``. The methods:
   (:mod:`agvcoord.paper`), as the reference the others are measured against.
 - ``auto`` (default): ``exact`` within the time limit; when it cannot prove the optimum,
   the better of its best and the heuristic's.
+- ``negotiated``: not the paper's method but the one it is compared with: full speed, stops
+  at zone entrances by priority, priorities optimised by a search (:mod:`agvcoord.negotiation`).
 
 Whatever the method, the schedule of the chosen orders is solved by clarabel, smoothed among
 its optima, and checked by :func:`agvcoord.verification.verify_result`; nothing that fails
@@ -51,7 +53,7 @@ from agvcoord.snapshot import Snapshot
 from agvcoord.verification import verify_result
 from agvcoord.zones import ZONE_MODELS, Zone, build_zones, window
 
-METHODS = ("auto", "exact", "milp", "heuristic", "paper")
+METHODS = ("auto", "exact", "milp", "heuristic", "paper", "negotiated")
 
 #: Relative distance to a speed bound under which a speed is put on the bound.
 SNAP_RTOL = 1e-8
@@ -66,7 +68,8 @@ class SolveOptions:
     Parameters
     ----------
     method
-        ``auto``, ``exact``, ``milp``, ``heuristic`` or ``paper`` (see the module docstring).
+        ``auto``, ``exact``, ``milp``, ``heuristic``, ``paper`` or ``negotiated`` (see the
+        module docstring).
     objective
         ``agv-time`` (sum of completion times, paper eq. 5) or ``clearing-time``.
     margin
@@ -83,6 +86,8 @@ class SolveOptions:
     diagnose
         On an infeasible snapshot, look for an irreducible core and fixes (costs extra
         searches, at most about ``time_limit``).
+    seed
+        Seed of the random restarts of the negotiated strategy's priority search.
     """
 
     method: str = "auto"
@@ -93,6 +98,7 @@ class SolveOptions:
     time_limit: float = 10.0
     node_limit: int = 200_000
     diagnose: bool = True
+    seed: int = 0
 
     def __post_init__(self) -> None:
         for name, value, choices in (
@@ -115,6 +121,7 @@ class SolveOptions:
             "allow_wait": self.allow_wait,
             "zones": self.zones,
             "time_limit": self.time_limit,
+            "seed": self.seed,
         }
 
 
@@ -134,6 +141,8 @@ class _Job:
     searches: list[dict[str, Any]] = field(default_factory=list)
     lp_solves: int = 0
     schedule_by: str = "clarabel (via qpsolvers), smoothed among the optima"
+    #: The negotiated strategy stands still by design, whatever the allow_wait option says.
+    stands_still: bool = False
 
     @property
     def names(self) -> list[str]:
@@ -143,6 +152,8 @@ class _Job:
         result.setdefault("report", {}).update(self.report)
         result["objective"] = self.options.objective
         result["options"] = self.options.summary()
+        if self.stands_still:
+            result["options"]["allow_wait"] = True
         result["solver"] = {
             "method": self.options.method,
             "schedule": self.schedule_by,
@@ -222,6 +233,8 @@ def solve_snapshot(
         )
     if options.method == "paper":
         return _solve_paper(job)
+    if options.method == "negotiated":
+        return _solve_negotiated(job)
 
     outcome = _search(job)
     job.timings["search"] = time.perf_counter() - started - job.timings["zones"]
@@ -396,6 +409,111 @@ def _solve_paper(job: _Job) -> Result:
                 [],
                 proven=False,
             )
+        )
+    job.report["verification"] = check.to_dict()
+    return job.finish(draft.model_dump(exclude_none=True))
+
+
+def _solve_negotiated(job: _Job) -> Result:
+    """The negotiated strategy: top speed, stops at zone entrances, priorities searched."""
+    from agvcoord.negotiation import search_priorities
+
+    o = job.options
+    snapshot, zones, names = job.snapshot, job.zones, job.names
+    job = dataclasses.replace(
+        job, schedule_by="event-driven negotiation by priority", stands_still=True
+    )
+    found = search_priorities(
+        snapshot, zones, o.objective, o.margin, o.seed, time_limit=o.time_limit
+    )
+    job.searches.append(
+        {
+            "method": "negotiated",
+            "status": "feasible" if found.best.finished else "unknown",
+            "seconds": found.seconds,
+            "runs": found.runs,
+            "deadlocks": found.deadlocks,
+            "priority": [
+                names[i] for i in sorted(range(len(names)), key=lambda i: found.best.rank[i])
+            ],
+        }
+    )
+    job.timings["search"] = found.seconds
+    run = found.best
+    if not run.finished:
+        stuck = [names[i] for i in run.deadlock]
+        return job.finish(
+            _infeasible(
+                f"deadlock: {', '.join(stuck)} wait for each other under every priority order "
+                f"tried ({found.runs} runs); an AGV already inside a zone goes first there, and "
+                "here that leaves no order in which everyone can finish",
+                stuck,
+                [],
+                proven=False,
+            )
+        )
+    vehicles = []
+    for i, v in enumerate(snapshot.vehicles):
+        segs = []
+        for k, sid in enumerate(v.path):
+            wait = float(run.depart[i][k] - run.arrive[i][k])
+            segs.append(
+                {
+                    "id": sid,
+                    "velocity": float(v.v_hi[k]),
+                    "enter": float(run.arrive[i][k]),
+                    "exit": float(run.arrive[i][k + 1]),
+                    "wait": wait if wait > WAIT_TOL else 0.0,
+                    "bound": "v_max",
+                }
+            )
+        vehicles.append({"id": v.id, "completion_time": float(run.arrive[i][-1]), "segments": segs})
+    conflicts = []
+    for z in zones:
+        first = run.orders[z.index]
+        second = z.other(first)
+
+        def occupied(i: int, z: Zone = z) -> list[float]:
+            # From driving into the zone (after any wait at its entrance) to leaving it.
+            return [
+                float(run.depart[i][z.enter_boundary(i)]),
+                float(run.arrive[i][z.exit_boundary(i)]),
+            ]
+
+        w_first, w_second = occupied(first), occupied(second)
+        conflicts.append(
+            {
+                "zone": zone_name(z),
+                "vehicles": [names[z.a], names[z.b]],
+                "first": names[first],
+                "windows": {names[first]: w_first, names[second]: w_second},
+                "segments": {
+                    names[z.a]: _zone_segments(snapshot, z, z.a),
+                    names[z.b]: _zone_segments(snapshot, z, z.b),
+                },
+                "slack": w_second[0] - w_first[1],
+                "forced": z.index in job.forced,
+            }
+        )
+    done = run.completion()
+    waits = run.waits()
+    job.report["waiting"] = {
+        "total": float(sum(float(w.sum()) for w in waits)),
+        "worst": float(max(float(w.sum()) for w in waits)),
+        "per_vehicle": {names[i]: float(w.sum()) for i, w in enumerate(waits)},
+    }
+    result = {
+        "status": "feasible",
+        "agv_time": float(sum(done)),
+        "clearing_time": float(max(done)),
+        "vehicles": vehicles,
+        "conflicts": conflicts,
+    }
+    draft = job.finish(result)
+    check = verify_result(snapshot, draft)
+    if not check.passed:
+        raise SolverError(
+            "the negotiated schedule failed verification: " + "; ".join(check.problems)
         )
     job.report["verification"] = check.to_dict()
     return job.finish(draft.model_dump(exclude_none=True))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from rich.console import Console, Group
 from rich.table import Table
 from rich.text import Text
@@ -106,5 +108,46 @@ def summary(result: Result) -> Group:
     return Group(*parts)
 
 
+def study_table(summary: list[dict[str, object]]) -> Table:
+    """The intersection study per junction and AGV count, like the paper's Table 1."""
+    table = Table(
+        title="Intersection study: clearing time \\[s], mean ± std over the runs both strategies solved",
+        title_justify="left",
+    )
+    for name, justify in (
+        ("intersection", "left"),
+        ("AGVs", "right"),
+        ("runs", "right"),
+        ("optimized", "right"),
+        ("negotiated", "right"),
+        ("neg. worst wait", "right"),
+        ("neg. avg wait", "right"),
+        ("opt. calc \\[ms]", "right"),
+        ("h", "right"),
+    ):
+        table.add_column(name, justify=justify)  # type: ignore[arg-type]
+
+    def ms(mean: object, std: object) -> str:
+        return "-" if mean is None else f"{mean:.1f} ± {std:.1f}"
+
+    for e in summary:
+        table.add_row(
+            str(e["intersection"]),
+            str(e["n_agvs"]),
+            f"{e['both_solved']}/{e['runs']}",
+            ms(e["optimized_clearing_mean"], e["optimized_clearing_std"]),
+            ms(e["negotiated_clearing_mean"], e["negotiated_clearing_std"]),
+            "-" if e["negotiated_worst_wait"] is None else f"{e['negotiated_worst_wait']:.1f}",
+            "-" if e["negotiated_avg_wait"] is None else f"{e['negotiated_avg_wait']:.1f}",
+            "-"
+            if e["optimized_calc_mean"] is None
+            else f"{1e3 * float(e['optimized_calc_mean']):.1f}",  # type: ignore[arg-type]
+            "-" if e["t_test_h"] is None else str(e["t_test_h"]),
+        )
+    return table
+
+
 def stderr_console() -> Console:
-    return Console(stderr=True, highlight=False)
+    # Not a terminal (a log file, a CI job): wide enough that tables do not fold.
+    width = None if sys.stderr.isatty() else 160
+    return Console(stderr=True, highlight=False, width=width)

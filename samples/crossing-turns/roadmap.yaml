@@ -1,4 +1,4 @@
-# Four-way crossing with turning lanes, written by tools/make_crossing_turns.py.
+# Four-way crossing with turning lanes, written by tools/make_intersections.py.
 # Inbound lanes <arm>_in1..8 (2 m each), through the box straight (three segments),
 # right (one) or left (two); outbound lanes <arm>_out1..8. Arms: w, s, e, n.
 name: crossing-turns

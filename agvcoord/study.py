@@ -1,0 +1,359 @@
+"""The paper's intersection study (section 5.1), as a function: both strategies, many runs.
+
+For every intersection sample, number of AGVs and run, one snapshot of AGVs converging on the
+junction is drawn (the same for both strategies) and solved by the optimized strategy (the
+default method) and by the negotiated one. The rows go to ``runs.csv``; the summary per
+intersection and AGV count (mean and standard deviation of the clearing time of each
+strategy, the negotiated worst and average wait, the optimized calculation time, and the
+result ``h`` of a two-sample t-test at the 5% level, as in the paper's Table 1) to
+``summary.json``; the figures like the paper's Figs. 7, 11 and 12 to PNG files.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import statistics
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.documents import write_atomic
+from agvcoord.errors import AgvcoordError
+
+#: The four junctions of the study, in order of complexity.
+INTERSECTIONS = ("plain-crossing", "crossing-turns", "t-junction", "double-lane")
+STRATEGIES = ("optimized", "negotiated")
+COLUMNS = (
+    "intersection",
+    "n_agvs",
+    "run",
+    "strategy",
+    "status",
+    "clearing_time",
+    "agv_time",
+    "worst_wait",
+    "avg_wait",
+    "calc_time",
+)
+
+
+@dataclass(frozen=True)
+class StudyRow:
+    """One strategy on one snapshot. Times in seconds; waits are totals per AGV."""
+
+    intersection: str
+    n_agvs: int
+    run: int
+    strategy: str
+    status: str
+    clearing_time: float | None
+    agv_time: float | None
+    worst_wait: float | None
+    avg_wait: float | None
+    calc_time: float
+    wait_share_avg: float | None = None
+    wait_share_worst: float | None = None
+
+
+@dataclass(frozen=True)
+class Case:
+    intersection: str
+    n_agvs: int
+    run: int
+    seed: int
+    zones: str
+    time_limit: float
+
+
+_LOADED: dict[str, Any] = {}
+
+
+def _load(intersection: str) -> Any:
+    """Roadmap and precomputation of a sample, once per process."""
+    if intersection not in _LOADED:
+        from agvcoord.files import read_roadmap
+        from agvcoord.precompute import precompute
+        from agvcoord.samples import samples_dir
+        from agvcoord.scenarios import random_snapshot
+
+        roadmap = read_roadmap(samples_dir() / intersection / "roadmap.yaml")
+        pre = precompute(roadmap)
+        # One solve of each strategy first, so that no run is charged for imports.
+        warm = random_snapshot(roadmap, pre, 2, np.random.default_rng(0))
+        for method in ("auto", "negotiated"):
+            solve_snapshot(warm, pre.css, SolveOptions(method=method, diagnose=False))
+        _LOADED[intersection] = (roadmap, pre)
+    return _LOADED[intersection]
+
+
+def run_case(case: Case) -> list[StudyRow]:
+    """Both strategies on the case's snapshot; no rows when the AGVs do not fit the junction."""
+    from agvcoord.scenarios import random_snapshot
+
+    roadmap, pre = _load(case.intersection)
+    rng = np.random.default_rng(
+        [case.seed, INTERSECTIONS.index(case.intersection), case.n_agvs, case.run]
+    )
+    try:
+        snapshot = random_snapshot(roadmap, pre, case.n_agvs, rng)
+    except AgvcoordError:
+        return []
+    rows = []
+    for strategy in STRATEGIES:
+        method = "negotiated" if strategy == "negotiated" else "auto"
+        options = SolveOptions(
+            method=method,
+            zones=case.zones,
+            time_limit=case.time_limit,
+            diagnose=False,
+            seed=case.run,
+        )
+        start = time.perf_counter()
+        result = solve_snapshot(snapshot, pre.css, options)
+        calc = time.perf_counter() - start
+        waits = worst = avg = share_avg = share_worst = None
+        if result.status != "infeasible":
+            waits = [sum(s.wait for s in v.segments) for v in result.vehicles]
+            shares = [
+                w / v.completion_time
+                for w, v in zip(waits, result.vehicles, strict=True)
+                if v.completion_time > 0
+            ]
+            worst, avg = max(waits), statistics.fmean(waits)
+            share_avg, share_worst = statistics.fmean(shares), max(shares)
+        rows.append(
+            StudyRow(
+                case.intersection,
+                case.n_agvs,
+                case.run,
+                strategy,
+                result.status,
+                result.clearing_time,
+                result.agv_time,
+                worst,
+                avg,
+                calc,
+                share_avg,
+                share_worst,
+            )
+        )
+    return rows
+
+
+def run_study(
+    intersections: Iterable[str],
+    agvs: Iterable[int],
+    runs: int,
+    seed: int = 1,
+    zones: str = "segment",
+    time_limit: float = 10.0,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[StudyRow]:
+    """All cases, in parallel processes when ``jobs > 1``; ``progress(done, total)`` per case."""
+    cases = [
+        Case(name, n, r, seed, zones, time_limit)
+        for name in intersections
+        for n in agvs
+        for r in range(runs)
+    ]
+    rows: list[StudyRow] = []
+    if jobs <= 1:
+        for k, case in enumerate(cases):
+            rows.extend(run_case(case))
+            if progress:
+                progress(k + 1, len(cases))
+        return rows
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for k, part in enumerate(pool.map(run_case, cases, chunksize=2)):
+            rows.extend(part)
+            if progress:
+                progress(k + 1, len(cases))
+    return rows
+
+
+def _mean_std(values: list[float]) -> tuple[float | None, float | None]:
+    if not values:
+        return None, None
+    return statistics.fmean(values), (statistics.stdev(values) if len(values) > 1 else 0.0)
+
+
+def summarize(rows: list[StudyRow]) -> list[dict[str, Any]]:
+    """One entry per intersection and AGV count (see the module docstring)."""
+    from scipy.stats import ttest_ind
+
+    groups: dict[tuple[str, int], list[StudyRow]] = {}
+    for row in rows:
+        groups.setdefault((row.intersection, row.n_agvs), []).append(row)
+    out = []
+    for (name, n), group in sorted(
+        groups.items(),
+        key=lambda kv: (
+            INTERSECTIONS.index(kv[0][0]) if kv[0][0] in INTERSECTIONS else 99,
+            kv[0][1],
+        ),
+    ):
+        by = {s: {r.run: r for r in group if r.strategy == s} for s in STRATEGIES}
+        both = [
+            run
+            for run in by["optimized"]
+            if run in by["negotiated"]
+            and by["optimized"][run].status != "infeasible"
+            and by["negotiated"][run].status != "infeasible"
+        ]
+        entry: dict[str, Any] = {
+            "intersection": name,
+            "n_agvs": n,
+            "runs": len(by["optimized"]),
+            "both_solved": len(both),
+        }
+        for s in STRATEGIES:
+            solved = [r for r in by[s].values() if r.status != "infeasible"]
+            entry[f"{s}_solved"] = len(solved)
+            mean, std = _mean_std([float(by[s][run].clearing_time or 0.0) for run in both])
+            entry[f"{s}_clearing_mean"], entry[f"{s}_clearing_std"] = mean, std
+            entry[f"{s}_calc_mean"] = (
+                statistics.fmean([r.calc_time for r in by[s].values()]) if by[s] else None
+            )
+        negotiated = [by["negotiated"][run] for run in both]
+        entry["negotiated_worst_wait"] = max(
+            (r.worst_wait or 0.0 for r in negotiated), default=None
+        )
+        entry["negotiated_avg_wait"] = (
+            statistics.fmean([r.avg_wait or 0.0 for r in negotiated]) if negotiated else None
+        )
+        entry["negotiated_wait_share_avg"] = (
+            statistics.fmean([r.wait_share_avg or 0.0 for r in negotiated]) if negotiated else None
+        )
+        entry["negotiated_wait_share_worst"] = max(
+            (r.wait_share_worst or 0.0 for r in negotiated), default=None
+        )
+        a = [float(by["optimized"][run].clearing_time or 0.0) for run in both]
+        b = [float(by["negotiated"][run].clearing_time or 0.0) for run in both]
+        h, p = None, None
+        if len(both) >= 2 and (np.std(a) > 0 or np.std(b) > 0):
+            # MATLAB's ttest2 (pooled variance), as the paper's Table 1 reports h at 5%.
+            test = ttest_ind(a, b, equal_var=True)
+            p = float(test.pvalue)
+            h = int(p < 0.05) if math.isfinite(p) else None
+        elif len(both) >= 2:
+            h, p = 0, 1.0
+        entry["t_test_h"], entry["t_test_p"] = h, p
+        out.append(entry)
+    return out
+
+
+def write_rows(rows: list[StudyRow], path: Path) -> None:
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for row in rows:
+        data = asdict(row)
+        writer.writerow(
+            [
+                ""
+                if data[c] is None
+                else (f"{data[c]:.6g}" if isinstance(data[c], float) else data[c])
+                for c in COLUMNS
+            ]
+        )
+    write_atomic(path, buffer.getvalue())
+
+
+def write_summary(summary: list[dict[str, Any]], meta: dict[str, Any], path: Path) -> None:
+    write_atomic(path, json.dumps({**meta, "groups": summary}, indent=2) + "\n")
+
+
+def plot_figures(rows: list[StudyRow], summary: list[dict[str, Any]], out: Path) -> list[Path]:
+    """Figs. 7, 11 and 12 of the paper, from our runs, as PNG files in ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in INTERSECTIONS if any(e["intersection"] == n for e in summary)]
+    paths = []
+    colours = {"optimized": "tab:blue", "negotiated": "tab:orange"}
+
+    fig, axes = plt.subplots(
+        1, max(1, len(names)), figsize=(4.2 * max(1, len(names)), 3.8), squeeze=False
+    )
+    for ax, name in zip(axes[0], names, strict=False):
+        entries = [e for e in summary if e["intersection"] == name and e["both_solved"]]
+        for s in STRATEGIES:
+            xs = [e["n_agvs"] for e in entries]
+            ys = [e[f"{s}_clearing_mean"] for e in entries]
+            es = [e[f"{s}_clearing_std"] for e in entries]
+            ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, label=s, color=colours[s])
+        ax.set_title(name)
+        ax.set_xlabel("number of AGVs")
+        ax.set_ylabel("clearing time [s]")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.suptitle("Clearing time against the number of AGVs (cf. paper Fig. 7)")
+    fig.tight_layout()
+    paths.append(_save(fig, out / "fig7_clearing_time.png"))
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    for name in names:
+        pts = [
+            (float(r.clearing_time or 0.0), float(r.avg_wait or 0.0), float(r.worst_wait or 0.0))
+            for r in rows
+            if r.intersection == name and r.strategy == "negotiated" and r.status != "infeasible"
+        ]
+        if pts:
+            ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=14, label=f"{name}: average")
+            ax.scatter(
+                [p[0] for p in pts], [p[2] for p in pts], s=14, marker="x", label=f"{name}: worst"
+            )
+    ax.set_xlabel("clearing time of the negotiated strategy [s]")
+    ax.set_ylabel("waiting time per AGV [s]")
+    ax.set_title("Negotiated strategy: waiting against clearing time (cf. Fig. 11)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    paths.append(_save(fig, out / "fig11_waiting_time.png"))
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    for name in names:
+        entries = [e for e in summary if e["intersection"] == name]
+        ax.plot(
+            [e["n_agvs"] for e in entries],
+            [1e3 * e["optimized_calc_mean"] for e in entries],
+            marker="o",
+            label=name,
+        )
+    ax.set_yscale("log")
+    ax.set_xlabel("number of AGVs")
+    ax.set_ylabel("calculation time of the optimized strategy [ms]")
+    ax.set_title("Optimized strategy: calculation time (cf. Fig. 12)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    paths.append(_save(fig, out / "fig12_calculation_time.png"))
+    return paths
+
+
+def _save(fig: Any, path: Path) -> Path:
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    plt.close(fig)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(buffer.getvalue())
+    tmp.replace(path)
+    return path

@@ -1,0 +1,126 @@
+# T-junction with merge and diverge, written by tools/make_intersections.py: a main road
+# west-east and a stem to the south; every movement that does not lead north.
+name: t-junction
+vehicle: {diameter: 1.0, v_min: 0.2, v_max: 1.5}
+nodes:
+  - {id: WI0, x: -20.0000, y: -1.5000}
+  - {id: WI1, x: -18.0000, y: -1.5000}
+  - {id: WI2, x: -16.0000, y: -1.5000}
+  - {id: WI3, x: -14.0000, y: -1.5000}
+  - {id: WI4, x: -12.0000, y: -1.5000}
+  - {id: WI5, x: -10.0000, y: -1.5000}
+  - {id: WI6, x: -8.0000, y: -1.5000}
+  - {id: WI7, x: -6.0000, y: -1.5000}
+  - {id: WI8, x: -4.0000, y: -1.5000}
+  - {id: WS1, x: -1.0000, y: -1.5000}
+  - {id: WS2, x: 1.0000, y: -1.5000}
+  - {id: WS3, x: 4.0000, y: -1.5000}
+  - {id: WR, x: -1.5000, y: -4.0000}
+  - {id: SI0, x: 1.5000, y: -20.0000}
+  - {id: SI1, x: 1.5000, y: -18.0000}
+  - {id: SI2, x: 1.5000, y: -16.0000}
+  - {id: SI3, x: 1.5000, y: -14.0000}
+  - {id: SI4, x: 1.5000, y: -12.0000}
+  - {id: SI5, x: 1.5000, y: -10.0000}
+  - {id: SI6, x: 1.5000, y: -8.0000}
+  - {id: SI7, x: 1.5000, y: -6.0000}
+  - {id: SI8, x: 1.5000, y: -4.0000}
+  - {id: SL1, x: -0.1109, y: -0.1109}
+  - {id: SL2, x: -4.0000, y: 1.5000}
+  - {id: EI0, x: 20.0000, y: 1.5000}
+  - {id: EI1, x: 18.0000, y: 1.5000}
+  - {id: EI2, x: 16.0000, y: 1.5000}
+  - {id: EI3, x: 14.0000, y: 1.5000}
+  - {id: EI4, x: 12.0000, y: 1.5000}
+  - {id: EI5, x: 10.0000, y: 1.5000}
+  - {id: EI6, x: 8.0000, y: 1.5000}
+  - {id: EI7, x: 6.0000, y: 1.5000}
+  - {id: EI8, x: 4.0000, y: 1.5000}
+  - {id: ES1, x: 1.0000, y: 1.5000}
+  - {id: ES2, x: -1.0000, y: 1.5000}
+  - {id: EL1, x: 0.1109, y: -0.1109}
+  - {id: WO1, x: -6.0000, y: 1.5000}
+  - {id: WO2, x: -8.0000, y: 1.5000}
+  - {id: WO3, x: -10.0000, y: 1.5000}
+  - {id: WO4, x: -12.0000, y: 1.5000}
+  - {id: WO5, x: -14.0000, y: 1.5000}
+  - {id: WO6, x: -16.0000, y: 1.5000}
+  - {id: WO7, x: -18.0000, y: 1.5000}
+  - {id: WO8, x: -20.0000, y: 1.5000}
+  - {id: SO1, x: -1.5000, y: -6.0000}
+  - {id: SO2, x: -1.5000, y: -8.0000}
+  - {id: SO3, x: -1.5000, y: -10.0000}
+  - {id: SO4, x: -1.5000, y: -12.0000}
+  - {id: SO5, x: -1.5000, y: -14.0000}
+  - {id: SO6, x: -1.5000, y: -16.0000}
+  - {id: SO7, x: -1.5000, y: -18.0000}
+  - {id: SO8, x: -1.5000, y: -20.0000}
+  - {id: EO1, x: 6.0000, y: -1.5000}
+  - {id: EO2, x: 8.0000, y: -1.5000}
+  - {id: EO3, x: 10.0000, y: -1.5000}
+  - {id: EO4, x: 12.0000, y: -1.5000}
+  - {id: EO5, x: 14.0000, y: -1.5000}
+  - {id: EO6, x: 16.0000, y: -1.5000}
+  - {id: EO7, x: 18.0000, y: -1.5000}
+  - {id: EO8, x: 20.0000, y: -1.5000}
+segments:
+  - {id: w_in1, from: WI0, to: WI1}
+  - {id: w_in2, from: WI1, to: WI2}
+  - {id: w_in3, from: WI2, to: WI3}
+  - {id: w_in4, from: WI3, to: WI4}
+  - {id: w_in5, from: WI4, to: WI5}
+  - {id: w_in6, from: WI5, to: WI6}
+  - {id: w_in7, from: WI6, to: WI7}
+  - {id: w_in8, from: WI7, to: WI8}
+  - {id: w_straight1, from: WI8, to: WS1}
+  - {id: w_straight2, from: WS1, to: WS2}
+  - {id: w_straight3, from: WS2, to: WS3}
+  - {id: w_right, from: WI8, to: WR, via: [[-3.3530, -1.5852], [-2.7500, -1.8349], [-2.2322, -2.2322], [-1.8349, -2.7500], [-1.5852, -3.3530]]}
+  - {id: s_in1, from: SI0, to: SI1}
+  - {id: s_in2, from: SI1, to: SI2}
+  - {id: s_in3, from: SI2, to: SI3}
+  - {id: s_in4, from: SI3, to: SI4}
+  - {id: s_in5, from: SI4, to: SI5}
+  - {id: s_in6, from: SI5, to: SI6}
+  - {id: s_in7, from: SI6, to: SI7}
+  - {id: s_in8, from: SI7, to: SI8}
+  - {id: s_right, from: SI8, to: WS3, via: [[1.5852, -3.3530], [1.8349, -2.7500], [2.2322, -2.2322], [2.7500, -1.8349], [3.3530, -1.5852]]}
+  - {id: s_left1, from: SI8, to: SL1, via: [[1.3943, -2.9270], [1.0813, -1.8952], [0.5731, -0.9444]]}
+  - {id: s_left2, from: SL1, to: SL2, via: [[-0.9444, 0.5731], [-1.8952, 1.0813], [-2.9270, 1.3943]]}
+  - {id: e_in1, from: EI0, to: EI1}
+  - {id: e_in2, from: EI1, to: EI2}
+  - {id: e_in3, from: EI2, to: EI3}
+  - {id: e_in4, from: EI3, to: EI4}
+  - {id: e_in5, from: EI4, to: EI5}
+  - {id: e_in6, from: EI5, to: EI6}
+  - {id: e_in7, from: EI6, to: EI7}
+  - {id: e_in8, from: EI7, to: EI8}
+  - {id: e_straight1, from: EI8, to: ES1}
+  - {id: e_straight2, from: ES1, to: ES2}
+  - {id: e_straight3, from: ES2, to: SL2}
+  - {id: e_left1, from: EI8, to: EL1, via: [[2.9270, 1.3943], [1.8952, 1.0813], [0.9444, 0.5731]]}
+  - {id: e_left2, from: EL1, to: WR, via: [[-0.5731, -0.9444], [-1.0813, -1.8952], [-1.3943, -2.9270]]}
+  - {id: w_out1, from: SL2, to: WO1}
+  - {id: w_out2, from: WO1, to: WO2}
+  - {id: w_out3, from: WO2, to: WO3}
+  - {id: w_out4, from: WO3, to: WO4}
+  - {id: w_out5, from: WO4, to: WO5}
+  - {id: w_out6, from: WO5, to: WO6}
+  - {id: w_out7, from: WO6, to: WO7}
+  - {id: w_out8, from: WO7, to: WO8}
+  - {id: s_out1, from: WR, to: SO1}
+  - {id: s_out2, from: SO1, to: SO2}
+  - {id: s_out3, from: SO2, to: SO3}
+  - {id: s_out4, from: SO3, to: SO4}
+  - {id: s_out5, from: SO4, to: SO5}
+  - {id: s_out6, from: SO5, to: SO6}
+  - {id: s_out7, from: SO6, to: SO7}
+  - {id: s_out8, from: SO7, to: SO8}
+  - {id: e_out1, from: WS3, to: EO1}
+  - {id: e_out2, from: EO1, to: EO2}
+  - {id: e_out3, from: EO2, to: EO3}
+  - {id: e_out4, from: EO3, to: EO4}
+  - {id: e_out5, from: EO4, to: EO5}
+  - {id: e_out6, from: EO5, to: EO6}
+  - {id: e_out7, from: EO6, to: EO7}
+  - {id: e_out8, from: EO7, to: EO8}

@@ -1,0 +1,110 @@
+"""The negotiated strategy: cases whose outcome is derived by hand, deadlocks, the search."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from conftest import SAMPLES
+
+from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.files import read_job
+from agvcoord.negotiation import arrival_rank, search_priorities, simulate
+from agvcoord.verification import verify_result
+from agvcoord.zones import build_zones
+
+# two-crossing (see test_coordination): east 22 m with its zone after 9 m, north 22 m with its
+# zone from 6 m to 11 m, both at 1.5 m/s. north first: east arrives at its zone at 6 s,
+# stands until north leaves at 22/3 s: it waits 4/3 s, AGV-Time 44/3 + 48/3 = 92/3.
+# east first: north arrives at 4 s and stands until east leaves at 14/1.5 s: waits 16/3 s.
+
+
+def test_priority_decides_who_stands_and_for_how_long(load_job):
+    job = load_job("crossing-4way", "two-crossing")
+    zones = build_zones(job.snapshot, job.pre.css)
+    east, north = 0, 1
+    north_first = simulate(job.snapshot, zones, (1, 0))
+    assert north_first.finished
+    assert north_first.waits()[east].tolist() == pytest.approx([0, 0, 4 / 3, 0, 0])
+    assert north_first.waits()[north].sum() == 0
+    assert north_first.value("agv-time") == pytest.approx(92 / 3)
+    east_first = simulate(job.snapshot, zones, (0, 1))
+    assert east_first.waits()[north].tolist() == pytest.approx([0, 16 / 3, 0, 0, 0])
+    assert east_first.value("agv-time") == pytest.approx(104 / 3)
+    assert east_first.value("clearing-time") == pytest.approx(44 / 3 + 16 / 3)
+
+
+def test_search_finds_the_better_priority(load_job):
+    job = load_job("crossing-4way", "two-crossing")
+    zones = build_zones(job.snapshot, job.pre.css)
+    found = search_priorities(job.snapshot, zones, seed=3)
+    assert found.value == pytest.approx(92 / 3)
+    assert found.best.rank == (1, 0)  # north ahead of east
+
+
+def test_negotiated_result_waits_at_full_speed_and_verifies(load_job):
+    job = load_job("crossing-4way", "two-crossing")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="negotiated"))
+    assert result.status == "feasible"
+    assert result.agv_time == pytest.approx(92 / 3)
+    east = next(v for v in result.vehicles if v.id == "east")
+    assert all(s.velocity == pytest.approx(1.5) for s in east.segments)
+    assert east.segments[2].wait == pytest.approx(4 / 3)
+    assert result.model_extra["options"]["allow_wait"] is True
+    assert result.model_extra["report"]["waiting"]["total"] == pytest.approx(4 / 3)
+    assert verify_result(job.snapshot, result).passed
+
+
+def test_an_agv_inside_a_zone_goes_first_whatever_its_priority(load_job):
+    job = load_job("crossing-4way", "too-slow-to-clear")  # east is inside at time 0, at 0.3 m/s
+    zones = build_zones(job.snapshot, job.pre.css)
+    run = simulate(job.snapshot, zones, (1, 0))  # south has the higher priority, yet waits
+    assert run.finished
+    # east leaves e2/e3 at (2.5 + 2) / 0.3 = 15 s; south is 0.5 m / 1.5 m/s from s3.
+    assert run.waits()[1][1] == pytest.approx(15 - 0.5 / 1.5)  # at the start of s3
+
+
+def test_deadlock_is_reported_not_run_forever(tmp_path):
+    # With segment zones, main is inside (m2 beside b2) and goes first there; if branch had
+    # priority in the zones downstream, branch would wait at b2 for main to leave m2 while
+    # main waits at x1 for branch to leave b2.
+    snap = tmp_path / "s.json"
+    snap.write_text(
+        json.dumps(
+            {
+                "roadmap": str(SAMPLES / "merge" / "roadmap.yaml"),
+                "vehicles": [
+                    {"id": "main", "path": ["m2", "x1", "x2"], "offset": 1.0},
+                    {"id": "branch", "path": ["b1", "b2", "x1", "x2"], "offset": 0.0},
+                ],
+            }
+        )
+    )
+    job = read_job(snap)
+    zones = build_zones(job.snapshot, job.pre.css, "segment")
+    stuck = simulate(job.snapshot, zones, (1, 0))
+    assert not stuck.finished
+    assert sorted(stuck.deadlock) == [0, 1]
+    assert stuck.value("agv-time") == float("inf")
+    # The priority search steps around it: main first works.
+    found = search_priorities(job.snapshot, zones)
+    assert found.best.finished and found.deadlocks >= 0
+    result = solve_snapshot(
+        job.snapshot, job.pre.css, SolveOptions(method="negotiated", zones="segment")
+    )
+    assert result.status == "feasible"
+    assert verify_result(job.snapshot, result).passed
+
+
+def test_arrival_rank_is_first_come_first_served(load_job):
+    job = load_job("crossing-4way", "two-crossing")
+    zones = build_zones(job.snapshot, job.pre.css)
+    assert arrival_rank(job.snapshot, zones) == (1, 0)  # north reaches its zone at 4 s, east at 6 s
+
+
+def test_search_is_deterministic_for_a_seed(load_job):
+    job = load_job("crossing-4way", "four-cyclic")
+    zones = build_zones(job.snapshot, job.pre.css)
+    a = search_priorities(job.snapshot, zones, seed=5)
+    b = search_priorities(job.snapshot, zones, seed=5)
+    assert a.best.rank == b.best.rank and a.value == b.value
