@@ -12,7 +12,7 @@ its priority. :func:`simulate` runs this protocol event by event; a run in which
 unfinished AGV waits for another that cannot move is a deadlock, reported with the AGVs that
 wait for each other, never run forever. :func:`search_priorities` climbs over priority
 orders (swaps of two AGVs, first improvement, seeded random restarts) for the smallest
-objective.
+objective; from a deadlocked order it climbs towards fewer AGVs left stuck.
 """
 
 from __future__ import annotations
@@ -48,6 +48,10 @@ class NegotiatedRun:
 
     def completion(self) -> list[float]:
         return [float(a[-1]) for a in self.arrive]
+
+    def key(self, objective: str) -> tuple[int, float]:
+        """For comparing runs: fewer AGVs left in a deadlock first, then the objective."""
+        return len(self.deadlock), self.value(objective)
 
     def value(self, objective: str) -> float:
         if not self.finished:
@@ -181,3 +185,9 @@ def search_priorities(
         if time.perf_counter() >= deadline:
             break
     return PrioritySearch(best, best.value(objective), runs, deadlocks, time.perf_counter() - start)
+
+
+def _better(new: tuple[int, float], old: tuple[int, float]) -> bool:
+    if new[0] != old[0]:
+        return new[0] < old[0]
+    return new[1] < old[1] - 1e-9 * max(1.0, abs(old[1])) if np.isfinite(new[1]) else False
