@@ -84,24 +84,11 @@ class PrecedenceGraph:
     def add(self, src: int, dst: int) -> None:
         self.succ[src].append(dst)
 
-    def remove(self, src: int, dst: int) -> None:
-        self.succ[src].remove(dst)
-
 
 def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]:
     """``((first, exit boundary), (second, enter boundary))`` of a zone order."""
     second = zone.other(first)
     return (first, zone.exit_boundary(first)), (second, zone.enter_boundary(second))
-
-
-def precedence_graph(
-    snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int]
-) -> PrecedenceGraph:
-    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles])
-    for zi, first in orders.items():
-        (f, fb), (s, sb) = order_arc(zones[zi], first)
-        graph.add(graph.node(f, fb), graph.node(s, sb))
-    return graph
 
 
 def creates_cycle(graph: PrecedenceGraph, zone: Zone, first: int) -> bool:

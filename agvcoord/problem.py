@@ -335,28 +335,3 @@ def _clarabel(
                 "infeasible", None, float("inf"), time.perf_counter() - start, str(status)
             )
     raise SolverError(f"clarabel stopped with status {status}; the schedule is not trusted")
-
-
-#: Largest slack of a softened order row [s]: finite, since clarabel takes bounds as rows.
-ELASTIC_CAP = 1e6
-
-
-def elastic(lp: LinearProgram, weight: float) -> LinearProgram:
-    """The same program with every order row softened by a slack costing ``weight`` per second.
-
-    Always feasible; the slacks measure by how much a choice of orders misses. The heuristic
-    uses it to move from an infeasible choice of orders towards a feasible one.
-    """
-    order_rows = np.flatnonzero(lp.row_zone >= 0)
-    k = len(order_rows)
-    S = sp.csc_matrix((-np.ones(k), (order_rows, np.arange(k))), shape=(lp.G.shape[0], k))
-    return LinearProgram(
-        c=np.concatenate((lp.c, np.full(k, weight))),
-        G=sp.hstack([lp.G, S], format="csc"),
-        h=lp.h,
-        lb=np.concatenate((lp.lb, np.zeros(k))),
-        ub=np.concatenate((lp.ub, np.full(k, ELASTIC_CAP))),
-        row_zone=lp.row_zone,
-        variables=lp.variables,
-        objective=lp.objective,
-    )

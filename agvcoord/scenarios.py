@@ -110,14 +110,3 @@ def random_snapshot(
         f"could not place {n_agvs} AGVs in sector {chosen.id!r} without a conflict at time 0 "
         f"in {max_tries} draws; the sector's approaches are too short for so many"
     )
-
-
-def snapshot_document(snapshot: Snapshot, roadmap_path: str) -> dict[str, Any]:
-    """The snapshot file of a snapshot, e.g. to save a random one."""
-    return {
-        "roadmap": roadmap_path,
-        "sector": snapshot.sector,
-        "vehicles": [
-            {"id": v.id, "path": list(v.path), "offset": v.offset} for v in snapshot.vehicles
-        ],
-    }

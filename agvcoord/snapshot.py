@@ -68,12 +68,6 @@ class Snapshot:
     vehicles: tuple[Vehicle, ...]
     source: str = "<snapshot>"
 
-    def vehicle(self, vid: str) -> Vehicle:
-        for v in self.vehicles:
-            if v.id == vid:
-                return v
-        raise KeyError(vid)
-
 
 def parse_snapshot(doc: Document) -> SnapshotFile:
     return validate(SnapshotFile, doc, SnapshotError)

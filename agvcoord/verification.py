@@ -53,12 +53,6 @@ class Motion:
             (np.interp(times, knots_t, knots[:, 0]), np.interp(times, knots_t, knots[:, 1]))
         )
 
-    def position(self, t: float) -> np.ndarray:
-        k = int(np.clip(np.searchsorted(self.t1, t), 0, len(self.t1) - 1))
-        span = self.t1[k] - self.t0[k]
-        u = 0.0 if span <= 0 else float(np.clip((t - self.t0[k]) / span, 0.0, 1.0))
-        return self.p0[k] + (self.p1[k] - self.p0[k]) * u
-
 
 @dataclass
 class Verification:
