@@ -20,9 +20,9 @@ import numpy as np
 from agvcoord.ordering import (
     Orders,
     SearchOutcome,
+    arrival_rank,
     fcfs_orders,
     forced_orders,
-    free_flow_times,
     repair_orders,
     zone_classes,
 )
@@ -34,13 +34,7 @@ from agvcoord.zones import Zone
 
 def priority_orders(snapshot: Snapshot, zones: list[Zone], forced: Orders) -> Orders | None:
     """Everyone yields to the AGVs that reach their first zone earlier at top speed."""
-    times = free_flow_times(snapshot)
-    first_zone = [np.inf] * len(snapshot.vehicles)
-    for z in zones:
-        for v in (z.a, z.b):
-            first_zone[v] = min(first_zone[v], float(times[v][z.enter_boundary(v)]))
-    ranked = sorted(range(len(snapshot.vehicles)), key=lambda v: (first_zone[v], v))
-    rank = {v: r for r, v in enumerate(ranked)}
+    rank = arrival_rank(snapshot, zones)
     preferred = {z.index: (z.a if rank[z.a] < rank[z.b] else z.b) for z in zones}
     preferred.update(forced)
     return repair_orders(snapshot, zones, preferred)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agvcoord.ordering import Orders, forced_orders, free_flow_times
+from agvcoord.ordering import Orders, arrival_rank, forced_orders
 from agvcoord.snapshot import Snapshot
 from agvcoord.zones import Zone
 
@@ -112,20 +112,6 @@ def simulate(
                 moving = True
     stuck = tuple(i for i, v in enumerate(snapshot.vehicles) if at[i] < len(v.path))
     return NegotiatedRun(tuple(rank), orders, arrive, depart, stuck)
-
-
-def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
-    """Priorities by who reaches its first zone first at top speed (first come, first served)."""
-    times = free_flow_times(snapshot)
-    first = [np.inf] * len(snapshot.vehicles)
-    for z in zones:
-        for v in (z.a, z.b):
-            first[v] = min(first[v], float(times[v][z.enter_boundary(v)]))
-    order = sorted(range(len(snapshot.vehicles)), key=lambda v: (first[v], v))
-    rank = [0] * len(order)
-    for r, v in enumerate(order):
-        rank[v] = r
-    return tuple(rank)
 
 
 @dataclass(frozen=True)

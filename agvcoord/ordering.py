@@ -111,6 +111,20 @@ def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
     return [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
 
 
+def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
+    """Priorities by who reaches its first zone first at top speed (first come, first served)."""
+    times = free_flow_times(snapshot)
+    first = [np.inf] * len(snapshot.vehicles)
+    for z in zones:
+        for v in (z.a, z.b):
+            first[v] = min(first[v], float(times[v][z.enter_boundary(v)]))
+    order = sorted(range(len(snapshot.vehicles)), key=lambda v: (first[v], v))
+    rank = [0] * len(order)
+    for r, v in enumerate(order):
+        rank[v] = r
+    return tuple(rank)
+
+
 def fcfs_orders(snapshot: Snapshot, zones: list[Zone]) -> Orders:
     """First come, first served: in each zone, who would enter first at top speed goes first.
 
