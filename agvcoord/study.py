@@ -306,16 +306,29 @@ def plot_figures(rows: list[StudyRow], summary: list[dict[str, Any]], out: Path)
     paths.append(_save(fig, out / "fig7_clearing_time.png"))
 
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    for name in names:
+    palette = plt.get_cmap("tab10")
+    for k, name in enumerate(names):
         pts = [
             (float(r.clearing_time or 0.0), float(r.avg_wait or 0.0), float(r.worst_wait or 0.0))
             for r in rows
             if r.intersection == name and r.strategy == "negotiated" and r.status != "infeasible"
         ]
         if pts:
-            ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=14, label=f"{name}: average")
+            colour = palette(k)
             ax.scatter(
-                [p[0] for p in pts], [p[2] for p in pts], s=14, marker="x", label=f"{name}: worst"
+                [p[0] for p in pts],
+                [p[1] for p in pts],
+                s=14,
+                color=colour,
+                label=f"{name}: average",
+            )
+            ax.scatter(
+                [p[0] for p in pts],
+                [p[2] for p in pts],
+                s=16,
+                marker="x",
+                color=colour,
+                label=f"{name}: worst",
             )
     ax.set_xlabel("clearing time of the negotiated strategy [s]")
     ax.set_ylabel("waiting time per AGV [s]")
