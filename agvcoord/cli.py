@@ -432,6 +432,157 @@ def schema(
     sys.stdout.write(schema_text(name))
 
 
+class Strategy(str, Enum):
+    optimized = "optimized"
+    negotiated = "negotiated"
+
+
+@app.command()
+@handle_errors
+def simulate(
+    roadmap: Annotated[
+        Path, typer.Argument(help="Roadmap file.", show_default=False, metavar="ROADMAP")
+    ],
+    tasks: Annotated[
+        Path,
+        typer.Argument(
+            help="Tasks file: AGVs with start nodes, tasks, stations.",
+            show_default=False,
+            metavar="TASKS",
+        ),
+    ],
+    strategy: Annotated[
+        Strategy, typer.Option(help="optimized (Algorithm 1) or negotiated.")
+    ] = Strategy.optimized,
+    method: Annotated[
+        Method, typer.Option(help="Solve method of the optimized strategy.")
+    ] = Method.auto,
+    allow_wait: Annotated[
+        bool, typer.Option("--allow-wait", help="Plans may let AGVs wait outside the zones.")
+    ] = False,
+    zones: Annotated[
+        ZoneModel, typer.Option(help="Zone model of the sector plans (segment lets AGVs follow).")
+    ] = ZoneModel.segment,
+    step: Annotated[float, typer.Option(min=0.01, max=1.0, help="Time step [s].")] = 0.1,
+    seed: Annotated[int, typer.Option(help="Seed of --random-tasks.")] = 0,
+    random_tasks_n: Annotated[
+        int | None,
+        typer.Option(
+            "--random-tasks",
+            min=1,
+            help="Draw this many random tasks between the file's stations instead.",
+        ),
+    ] = None,
+    agvs: Annotated[int | None, typer.Option(min=1, help="Use only the file's first AGVs.")] = None,
+    trace: Annotated[
+        Path | None, typer.Option(help="Write positions at every step as JSON lines.")
+    ] = None,
+    output: Annotated[str, typer.Option("--output", "-o", help="Summary file; - is stdout.")] = "-",
+    quiet: QuietOpt = False,
+) -> None:
+    """Simulate a whole warehouse: tasks along shortest paths, sectors re-planned as AGVs come and go (the paper's Algorithm 1), or the negotiated strategy.
+
+    Writes a JSON summary (completion times, total_time, AGV-Time, waiting, re-solves); exit 0 when every task is done, 3 when the run stopped in a deadlock, 1 on an error (a separation breach is one, and says where).
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from agvcoord.coordination import SolveOptions
+    from agvcoord.documents import dumps_json, read_document, write_atomic
+    from agvcoord.files import load_or_compute, read_roadmap
+    from agvcoord.simulation import simulate_warehouse
+    from agvcoord.tasks import load_tasks, random_tasks
+
+    rm = read_roadmap(roadmap)
+    pre = load_or_compute(rm, roadmap).pre
+    job = load_tasks(read_document(tasks), rm)
+    if random_tasks_n is not None:
+        job = random_tasks(job, random_tasks_n, np.random.default_rng(seed), agvs)
+    elif agvs is not None:
+        job = dataclasses.replace(job, agvs=dict(list(job.agvs.items())[:agvs]))
+    options = SolveOptions(
+        method=method.value if method != Method.negotiated else "auto",
+        zones=zones.value,
+        allow_wait=allow_wait,
+        diagnose=False,
+        time_limit=2.0,
+    )
+    from rich.progress import BarColumn, Progress, TextColumn
+
+    console = _console()
+    trace_tmp = trace.with_name(f".{trace.name}.tmp") if trace is not None else None
+    handle = trace_tmp.open("w", encoding="utf-8") if trace_tmp is not None else None
+    try:
+        with Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total} tasks"),
+            console=console,
+            disable=quiet,
+        ) as bar:
+            task_bar = bar.add_task(f"simulate ({strategy.value})", total=len(job.tasks))
+            result = simulate_warehouse(
+                rm,
+                pre,
+                job,
+                strategy.value,
+                options,
+                step,
+                handle,
+                progress=lambda done, total: bar.update(task_bar, completed=done),
+            )
+            bar.update(task_bar, completed=result.tasks_done)
+    finally:
+        if handle is not None:
+            handle.close()
+    if trace is not None and trace_tmp is not None:
+        trace_tmp.replace(trace)
+    summary = {"roadmap": str(roadmap), "tasks": str(tasks), **result.to_dict()}
+    write_atomic(output, dumps_json(summary))
+    if not quiet:
+        state = "finished" if summary["finished"] else f"deadlock: {', '.join(result.deadlock)}"
+        _say(
+            f"{strategy.value}: {state}; total time {result.total_time:.1f} s, AGV-Time {result.agv_time:.1f} s, "
+            f"{result.tasks_done}/{result.tasks_total} tasks, waiting {sum(result.waiting.values()):.1f} s, "
+            f"{result.resolves} re-solves ({result.resolve_seconds:.2f} s), closest approach "
+            f"{result.min_separation:.3f} m"
+        )
+    if not summary["finished"]:
+        raise typer.Exit(EXIT_INFEASIBLE)
+
+
+@app.command("verify-trace")
+@handle_errors
+def verify_trace(
+    roadmap: Annotated[
+        Path,
+        typer.Argument(help="Roadmap file (for delta).", show_default=False, metavar="ROADMAP"),
+    ],
+    trace: Annotated[
+        Path,
+        typer.Argument(help="Trace of `simulate --trace`.", show_default=False, metavar="TRACE"),
+    ],
+) -> None:
+    """Check a simulation trace: every two AGVs at least delta apart at every step.
+
+    Prints a JSON report; exit 0 when it holds, 1 when two AGVs come too close or a line is not a trace line.
+    """
+    from agvcoord.files import read_roadmap
+    from agvcoord.traces import check_trace
+
+    rm = read_roadmap(roadmap)
+    report = check_trace(trace, rm.delta)
+    print(json.dumps(report, indent=2))
+    if not report["passed"]:
+        for problem in report["problems"]:
+            _say(f"error: {trace}: {problem}")
+        raise typer.Exit(EXIT_ERROR)
+    _say(
+        f"ok: {report['steps']} steps, closest approach {report['min_separation']:.4f} m (delta {rm.delta} m)"
+    )
+
+
 bench_app = typer.Typer(
     help="Studies that rerun the paper's experiments on the bundled samples.",
     no_args_is_help=True,
@@ -553,6 +704,114 @@ def bench_intersections(
             {"out": str(out), "rows": len(rows), "groups": len(summary), "seconds": meta["seconds"]}
         )
     )
+
+
+@bench_app.command("warehouse")
+@handle_errors
+def bench_warehouse(
+    agvs: Annotated[
+        str, typer.Option(help="AGV counts: a range 8..20 or a list 8,14,20.")
+    ] = "8..20",
+    runs: Annotated[int, typer.Option(min=1, help="Random task sets per AGV count.")] = 10,
+    seed: Annotated[
+        int, typer.Option(help="Seed of the random tasks (the same for both strategies).")
+    ] = 1,
+    tasks_per_agv: Annotated[
+        int, typer.Option("--tasks-per-agv", min=1, help="Random tasks per AGV.")
+    ] = 2,
+    jobs: Annotated[int, typer.Option(min=1, help="Parallel worker processes.")] = 1,
+    out: Annotated[
+        Path, typer.Option(help="Folder for runs.csv, summary.json and the figure.")
+    ] = Path("warehouse-study"),
+    quick: Annotated[bool, typer.Option("--quick", help="2 runs of 8 and 14 AGVs.")] = False,
+) -> None:
+    """The paper's whole-warehouse comparison (section 5.2): both strategies on the same random tasks in samples/warehouse.
+
+    Writes OUT/runs.csv, OUT/summary.json (with the t-test per AGV count, as in Table 1) and OUT/fig10_total_time.png; prints a table on stderr.
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.table import Table
+
+    from agvcoord.study import (
+        plot_warehouse,
+        run_warehouse_study,
+        summarize_warehouse,
+        write_summary,
+        write_warehouse_rows,
+    )
+
+    counts = [8, 14] if quick else _int_range(agvs)
+    runs = 2 if quick else runs
+    out.mkdir(parents=True, exist_ok=True)
+    console = _console()
+    started = time.perf_counter()
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeRemainingColumn(),
+        console=console,
+    ) as bar:
+        task = bar.add_task("warehouse study", total=len(counts) * runs)
+        rows = run_warehouse_study(
+            counts,
+            runs,
+            seed,
+            tasks_per_agv,
+            jobs=jobs,
+            progress=lambda done, total: bar.update(task, completed=done),
+        )
+    summary = summarize_warehouse(rows)
+    meta = {
+        "runs": runs,
+        "agvs": counts,
+        "seed": seed,
+        "tasks_per_agv": tasks_per_agv,
+        "jobs": jobs,
+        "seconds": time.perf_counter() - started,
+        "version": __version__,
+    }
+    write_warehouse_rows(rows, out / "runs.csv")
+    write_summary(summary, meta, out / "summary.json")
+    figure = plot_warehouse(summary, out)
+    table = Table(
+        title="Whole warehouse: total time \\[s], mean ± std over runs both finished",
+        title_justify="left",
+    )
+    for name in (
+        "AGVs",
+        "runs",
+        "optimized",
+        "negotiated",
+        "opt. waiting",
+        "neg. waiting",
+        "deadlocks opt/neg",
+        "h",
+    ):
+        table.add_column(name, justify="right")
+    for e in summary:
+
+        def ms(s: str, e: dict[str, Any] = e) -> str:
+            return (
+                "-"
+                if e[f"{s}_total_mean"] is None
+                else f"{e[f'{s}_total_mean']:.1f} ± {e[f'{s}_total_std']:.1f}"
+            )
+
+        table.add_row(
+            str(e["n_agvs"]),
+            f"{e['both_finished']}/{e['runs']}",
+            ms("optimized"),
+            ms("negotiated"),
+            "-" if e["optimized_waiting_mean"] is None else f"{e['optimized_waiting_mean']:.1f}",
+            "-" if e["negotiated_waiting_mean"] is None else f"{e['negotiated_waiting_mean']:.1f}",
+            f"{e['optimized_deadlocks']}/{e['negotiated_deadlocks']}",
+            "-" if e["t_test_h"] is None else str(e["t_test_h"]),
+        )
+    console.print(table)
+    for path in [out / "runs.csv", out / "summary.json", figure]:
+        _say(f"wrote {path}")
+    print(json.dumps({"out": str(out), "rows": len(rows), "seconds": meta["seconds"]}))
 
 
 def main() -> None:

@@ -10,12 +10,14 @@ from pydantic import BaseModel
 from agvcoord.result import Result
 from agvcoord.roadmap import RoadmapFile, SectorsFile
 from agvcoord.snapshot import SnapshotFile
+from agvcoord.tasks import TasksFile
 
 MODELS: dict[str, type[BaseModel]] = {
     "roadmap": RoadmapFile,
     "sectors": SectorsFile,
     "snapshot": SnapshotFile,
     "result": Result,
+    "tasks": TasksFile,
 }
 
 DESCRIPTIONS = {
@@ -23,6 +25,7 @@ DESCRIPTIONS = {
     "sectors": "agvcoord sectors file: the sector partition of a roadmap, given on its own.",
     "snapshot": "agvcoord snapshot: the AGVs of one sector at time 0.",
     "result": "agvcoord result of `solve`: speeds and times per AGV and segment, zone orders.",
+    "tasks": "agvcoord tasks file of `simulate`: AGVs with start nodes, pick-and-drop tasks, stations.",
 }
 
 

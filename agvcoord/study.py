@@ -370,3 +370,177 @@ def _save(fig: Any, path: Path) -> Path:
     tmp.write_bytes(buffer.getvalue())
     tmp.replace(path)
     return path
+
+
+# --- the whole-warehouse study (section 5.2, Fig. 10, Table 1) ---------------------------
+
+WAREHOUSE_COLUMNS = (
+    "n_agvs",
+    "run",
+    "strategy",
+    "finished",
+    "total_time",
+    "agv_time",
+    "waiting_time",
+    "tasks_done",
+    "resolves",
+    "resolve_seconds",
+    "guard_stops",
+    "min_separation",
+    "wall_seconds",
+)
+
+
+@dataclass(frozen=True)
+class WarehouseCase:
+    n_agvs: int
+    run: int
+    seed: int
+    tasks_per_agv: int
+    step: float
+
+
+def run_warehouse_case(case: WarehouseCase) -> list[dict[str, Any]]:
+    """Both strategies on the same random tasks in the sample warehouse."""
+    from agvcoord.documents import read_document
+    from agvcoord.samples import samples_dir
+    from agvcoord.simulation import simulate_warehouse
+    from agvcoord.tasks import load_tasks, random_tasks
+
+    key = "warehouse"
+    if key not in _LOADED:
+        from agvcoord.files import read_roadmap
+        from agvcoord.precompute import precompute
+
+        roadmap = read_roadmap(samples_dir() / "warehouse" / "roadmap.yaml")
+        base = load_tasks(read_document(samples_dir() / "warehouse" / "tasks.yaml"), roadmap)
+        _LOADED[key] = (roadmap, precompute(roadmap), base)
+    roadmap, pre, base = _LOADED[key]
+    rng = np.random.default_rng([case.seed, case.n_agvs, case.run])
+    tasks = random_tasks(base, case.tasks_per_agv * case.n_agvs, rng, case.n_agvs)
+    rows = []
+    for strategy in STRATEGIES:
+        result = simulate_warehouse(roadmap, pre, tasks, strategy, step=case.step).to_dict()
+        rows.append(
+            {
+                "n_agvs": case.n_agvs,
+                "run": case.run,
+                **{k: result[k] for k in WAREHOUSE_COLUMNS if k in result},
+            }
+        )
+    return rows
+
+
+def run_warehouse_study(
+    agvs: Iterable[int],
+    runs: int,
+    seed: int = 1,
+    tasks_per_agv: int = 2,
+    step: float = 0.1,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    cases = [WarehouseCase(n, r, seed, tasks_per_agv, step) for n in agvs for r in range(runs)]
+    rows: list[dict[str, Any]] = []
+    if jobs <= 1:
+        for k, case in enumerate(cases):
+            rows.extend(run_warehouse_case(case))
+            if progress:
+                progress(k + 1, len(cases))
+        return rows
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for k, part in enumerate(pool.map(run_warehouse_case, cases)):
+            rows.extend(part)
+            if progress:
+                progress(k + 1, len(cases))
+    return rows
+
+
+def summarize_warehouse(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per AGV count: total time of each strategy (mean, std over runs both finished), t-test."""
+    from scipy.stats import ttest_ind
+
+    out = []
+    for n in sorted({r["n_agvs"] for r in rows}):
+        group = [r for r in rows if r["n_agvs"] == n]
+        by = {s: {r["run"]: r for r in group if r["strategy"] == s} for s in STRATEGIES}
+        both = [
+            run
+            for run in by["optimized"]
+            if run in by["negotiated"]
+            and by["optimized"][run]["finished"]
+            and by["negotiated"][run]["finished"]
+        ]
+        entry: dict[str, Any] = {
+            "n_agvs": n,
+            "runs": len(by["optimized"]),
+            "both_finished": len(both),
+        }
+        for s in STRATEGIES:
+            entry[f"{s}_finished"] = sum(1 for r in by[s].values() if r["finished"])
+            entry[f"{s}_deadlocks"] = sum(1 for r in by[s].values() if r.get("deadlock"))
+            values = [float(by[s][run]["total_time"]) for run in both]
+            entry[f"{s}_total_mean"], entry[f"{s}_total_std"] = _mean_std(values)
+            entry[f"{s}_waiting_mean"] = (
+                statistics.fmean([float(by[s][run]["waiting_time"]) for run in both])
+                if both
+                else None
+            )
+        a = [float(by["optimized"][run]["total_time"]) for run in both]
+        b = [float(by["negotiated"][run]["total_time"]) for run in both]
+        h = p = None
+        if len(both) >= 2 and (np.std(a) > 0 or np.std(b) > 0):
+            test = ttest_ind(a, b, equal_var=True)
+            p = float(test.pvalue)
+            h = int(p < 0.05) if math.isfinite(p) else None
+        entry["t_test_h"], entry["t_test_p"] = h, p
+        out.append(entry)
+    return out
+
+
+def write_warehouse_rows(rows: list[dict[str, Any]], path: Path) -> None:
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(WAREHOUSE_COLUMNS)
+    for row in rows:
+        writer.writerow(
+            [
+                ""
+                if row.get(c) is None
+                else (f"{row[c]:.6g}" if isinstance(row[c], float) else row[c])
+                for c in WAREHOUSE_COLUMNS
+            ]
+        )
+    write_atomic(path, buffer.getvalue())
+
+
+def plot_warehouse(summary: list[dict[str, Any]], out: Path) -> Path:
+    """Total time against the number of AGVs, mean and standard deviation (cf. Fig. 10)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    entries = [e for e in summary if e["both_finished"]]
+    for s, colour in (("optimized", "tab:blue"), ("negotiated", "tab:orange")):
+        ax.errorbar(
+            [e["n_agvs"] for e in entries],
+            [e[f"{s}_total_mean"] for e in entries],
+            yerr=[e[f"{s}_total_std"] for e in entries],
+            marker="o",
+            capsize=3,
+            label=s,
+            color=colour,
+        )
+    ax.set_xlabel("number of AGVs")
+    ax.set_ylabel("total time to finish every task [s]")
+    ax.set_title("Whole warehouse: total time (cf. paper Fig. 10)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return _save(fig, out / "fig10_total_time.png")

@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent / "samples"
 ARMS = ["w", "s", "e", "n"]  # where an inbound lane comes from; each the previous rotated
 REACH, STEP = 20.0, 2.0
@@ -44,6 +46,7 @@ class Builder:
     def __init__(self) -> None:
         self.nodes: dict[tuple[float, float], str] = {}
         self.segments: list[str] = []
+        self.sectors: list[str] = []
 
     def node(self, p: tuple[float, float], name: str) -> str:
         return self.nodes.setdefault(p, name)
@@ -72,6 +75,9 @@ class Builder:
         lines += [f"  - {{id: {n}, x: {x:.4f}, y: {y:.4f}}}" for (x, y), n in self.nodes.items()]
         lines.append("segments:")
         lines += self.segments
+        if self.sectors:
+            lines.append("sectors:")
+            lines += self.sectors
         target = ROOT / name / "roadmap.yaml"
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -139,6 +145,102 @@ def main() -> None:
         "west-east and a stem to the south; every movement that does not lead north.",
     ])
     double_lane()
+    warehouse()
+
+
+
+
+def warehouse() -> None:
+    """A warehouse like the paper's Fig. 6: four racks, a 3 x 3 grid of junctions between them.
+
+    Every road is two one-way lanes 3 m apart, so that AGVs meet only at junctions; a junction
+    has the movements of the templates above (straight, right, left) for the arms it has.
+    """
+    xs, ys = (0.0, 30.0, 60.0), (0.0, 24.0, 48.0)
+    box, off = 4.0, 1.5
+    b = Builder()
+
+    def world(p: tuple[float, float], q: int, c: tuple[float, float]) -> tuple[float, float]:
+        x, y = rotate(p, q)
+        return (round(x + c[0], 6) + 0.0, round(y + c[1], 6) + 0.0)
+
+    def seg(sid: str, pts: list[tuple[float, float]], names: tuple[str, str]) -> None:
+        a, z = b.node(pts[0], names[0]), b.node(pts[-1], names[1])
+        via = ", ".join(f"[{x:.4f}, {y:.4f}]" for x, y in pts[1:-1])
+        b.segments.append(f"  - {{id: {sid}, from: {a}, to: {z}" + (f", via: [{via}]" if via else "") + "}")
+
+    def arms_of(i: int, j: int) -> set[str]:
+        arms = set()
+        if i > 0:
+            arms.add("w")
+        if i < 2:
+            arms.add("e")
+        if j > 0:
+            arms.add("s")
+        if j < 2:
+            arms.add("n")
+        return arms
+
+    for i, cx in enumerate(xs):
+        for j, cy in enumerate(ys):
+            c = (cx, cy)
+            jid = f"J{i + 1}{j + 1}"
+            arms = arms_of(i, j)
+            for arm in arms:
+                q = ARMS.index(arm)
+                entry = f"{jid}{arm.upper()}I"
+                straight, right, left = ARMS[(q + 2) % 4], ARMS[(q + 1) % 4], ARMS[(q + 3) % 4]
+                if straight in arms:
+                    cuts = [-box, -1.0, 1.0, box]
+                    for k in range(3):
+                        seg(f"{jid}_{arm}_straight{k + 1}", [world((cuts[k], -off), q, c), world((cuts[k + 1], -off), q, c)],
+                            (entry if k == 0 else f"{jid}{arm.upper()}S{k}",
+                             f"{jid}{arm.upper()}S{k + 1}" if k < 2 else f"{jid}{straight.upper()}O"))
+                if right in arms:
+                    seg(f"{jid}_{arm}_right", [world(p, q, c) for p in arc((-box, -box), box - off, math.pi / 2, 0.0, 6)],
+                        (entry, f"{jid}{right.upper()}O"))
+                if left in arms:
+                    pts = [world(p, q, c) for p in arc((-box, box), box + off, -math.pi / 2, 0.0, 8)]
+                    seg(f"{jid}_{arm}_left1", pts[:5], (entry, f"{jid}{arm.upper()}L1"))
+                    seg(f"{jid}_{arm}_left2", pts[4:], (f"{jid}{arm.upper()}L1", f"{jid}{left.upper()}O"))
+    # Lanes between neighbouring junctions, in 2 m segments, named after their two junctions.
+    for i in range(3):
+        for j in range(3):
+            for di, dj in ((1, 0), (0, 1)):
+                if i + di > 2 or j + dj > 2:
+                    continue
+                a, z = (xs[i], ys[j]), (xs[i + di], ys[j + dj])
+                ida, idz = f"J{i + 1}{j + 1}", f"J{i + 1 + di}{j + 1 + dj}"
+                for src, dst, sa, sz in ((a, z, ida, idz), (z, a, idz, ida)):
+                    dx, dy = np.sign(dst[0] - src[0]), np.sign(dst[1] - src[1])
+                    nx, ny = dy, -dx  # right-hand side of the direction of travel
+                    p0 = (src[0] + dx * box + nx * off, src[1] + dy * box + ny * off)
+                    p1 = (dst[0] - dx * box + nx * off, dst[1] - dy * box + ny * off)
+                    length = abs(p1[0] - p0[0]) + abs(p1[1] - p0[1])
+                    steps = round(length / STEP)
+                    pts = [(round(p0[0] + (p1[0] - p0[0]) * k / steps, 6) + 0.0, round(p0[1] + (p1[1] - p0[1]) * k / steps, 6) + 0.0) for k in range(steps + 1)]
+                    for k in range(steps):
+                        seg(f"{sa}{sz}_{k + 1}", [pts[k], pts[k + 1]], (f"{sa}{sz}N{k}", f"{sa}{sz}N{k + 1}"))
+    # Nine sectors, one around each junction: every segment joins the junction nearest to
+    # its midpoint, so the lanes between two junctions are cut halfway.
+    coords = {v: k for k, v in b.nodes.items()}
+    cells: dict[str, list[str]] = {}
+    for line in b.segments:
+        sid = line.split("id: ")[1].split(",")[0]
+        a = coords[line.split("from: ")[1].split(",")[0]]
+        z = coords[line.split("to: ")[1].split(",")[0].rstrip("}")]
+        mx, my = (a[0] + z[0]) / 2, (a[1] + z[1]) / 2
+        i = min(range(3), key=lambda k: abs(xs[k] - mx))
+        j = min(range(3), key=lambda k: abs(ys[k] - my))
+        cells.setdefault(f"S{i + 1}{j + 1}", []).append(sid)
+    b.sectors = [f"  - {{id: {name}, segments: [{', '.join(ids)}]}}" for name, ids in sorted(cells.items())]
+    b.write("warehouse", [
+        "A warehouse like the paper's Fig. 6, written by tools/make_intersections.py: four racks",
+        "between a 3 x 3 grid of junctions J11..J33 (x 0, 30, 60 m; y 0, 24, 48 m), every road two",
+        "one-way lanes 3 m apart in 2 m segments <from><to>_<k>, junction movements",
+        "J<ij>_<arm>_straight1..3, _right, _left1..2; nine sectors S11..S33, one per junction",
+        "(the corner ones hold no intersection area: their two turns do not meet).",
+    ])
 
 
 if __name__ == "__main__":

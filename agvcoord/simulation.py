@@ -1,0 +1,418 @@
+"""Whole-warehouse simulation: tasks, sectors and the paper's Algorithm 1 (section 4).
+
+Time advances in steps of ``step`` seconds. Every AGV follows the shortest path of its task
+(to the pick node, then to the drop node; then the next free task, first come first served).
+
+- ``optimized`` strategy (Algorithm 1): each sector with an intersection area keeps the queue
+  of AGVs in the sector whose remaining path there crosses the area; whenever that queue
+  changes, the sector's snapshot (every AGV in the sector, from its current position, on its
+  remaining path in the sector) is solved again and the new speeds (and waits, with
+  ``allow_wait``) are applied. Outside planned sectors AGVs drive at their top speed.
+- ``negotiated`` strategy: top speed; an intersection area is a resource held by one AGV at a
+  time, granted first come first served; the others stand at its entrance.
+
+Under both, a guard keeps every AGV at least ``delta + 2 v_max step`` from every other at the
+end of each step (an AGV that would come closer does not move; moving apart is always
+allowed), so that between steps, when each moves at most ``v_max step``, no two come closer
+than ``delta``: this is how an AGV keeps its distance from the one in front, and the last line
+of safety when a plan and reality part. The separation is checked at every step anyway, and
+a breach stops the simulation with an error. When no AGV has moved for ``deadlock_after``
+seconds while tasks remain, the run stops and reports a deadlock instead of running forever.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import IO, Any
+
+import numpy as np
+
+from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.errors import AgvcoordError
+from agvcoord.precompute import Precomputed
+from agvcoord.roadmap import Roadmap
+from agvcoord.snapshot import Snapshot, Vehicle
+from agvcoord.tasks import Router, Task, Tasks
+
+STRATEGIES = ("optimized", "negotiated")
+
+
+#: A sector is planned again when one of its AGVs has been stopped by the guard this long [s].
+STUCK_REPLAN = 2.0
+
+
+class SimulationError(AgvcoordError):
+    """Two AGVs came closer than delta: a bug, never an outcome."""
+
+
+@dataclass
+class Agv:
+    id: str
+    node: str
+    route: list[str] = field(default_factory=list)
+    k: int = 0  # index of the current segment in route
+    s: float = 0.0  # distance travelled on it [m]
+    task: Task | None = None
+    picked: bool = False
+    pick_index: int = 0  # route index where the pick node is reached
+    done_tasks: list[str] = field(default_factory=list)
+    completion: float = 0.0
+    waiting: float = 0.0
+    plan: dict[int, tuple[float, float]] = field(default_factory=dict)  # k -> (velocity, wait)
+    wait_left: float = 0.0
+    holds: str | None = None  # the intersection area it is in
+    held: bool = False  # optimized: left out of its sector's last plan
+    stopped_since: float | None = None  # when the guard last began to stop it
+    finished: bool = False
+
+    @property
+    def active(self) -> bool:
+        return self.task is not None and self.k < len(self.route)
+
+
+@dataclass
+class SimulationResult:
+    strategy: str
+    total_time: float
+    agv_time: float
+    completion: dict[str, float]
+    waiting: dict[str, float]
+    tasks_done: int
+    tasks_total: int
+    resolves: int
+    resolve_failures: int
+    resolve_seconds: float
+    guard_stops: int
+    min_separation: float
+    deadlock: list[str]
+    steps: int
+    wall_seconds: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "strategy": self.strategy,
+            "finished": not self.deadlock and self.tasks_done == self.tasks_total,
+            "total_time": self.total_time,
+            "agv_time": self.agv_time,
+            "tasks_done": self.tasks_done,
+            "tasks_total": self.tasks_total,
+            "waiting_time": sum(self.waiting.values()),
+            "resolves": self.resolves,
+            "resolve_failures": self.resolve_failures,
+            "resolve_seconds": self.resolve_seconds,
+            "guard_stops": self.guard_stops,
+            "min_separation": self.min_separation,
+            "deadlock": self.deadlock,
+            "steps": self.steps,
+            "wall_seconds": self.wall_seconds,
+            "vehicles": {
+                a: {"completion_time": self.completion[a], "waiting_time": self.waiting[a]}
+                for a in self.completion
+            },
+        }
+
+
+def simulate_warehouse(
+    roadmap: Roadmap,
+    pre: Precomputed,
+    tasks: Tasks,
+    strategy: str = "optimized",
+    options: SolveOptions | None = None,
+    step: float = 0.1,
+    trace: IO[str] | None = None,
+    max_time: float = 3600.0,
+    deadlock_after: float = 60.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimulationResult:
+    """Run the tasks to the end (or to a deadlock, or ``max_time``)."""
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {STRATEGIES}, not {strategy!r}")
+    options = options or SolveOptions(
+        zones="segment", allow_wait=True, diagnose=False, time_limit=2.0
+    )
+    wall = time.perf_counter()
+    router = Router(roadmap)
+    segs = roadmap.segments
+    delta = roadmap.delta
+    sector_of = {sid: sec.id for sec in pre.sectors for sid in sec.segments}
+    area_segments = [{pre.segment_ids[m] for m in area} for area in pre.areas]
+    area_of = {sid: a for a, members in enumerate(area_segments) for sid in members}
+    v_top = max(max(roadmap.v_max, 1e-9), max((s.v_max or 0.0) for s in segs.values()))
+    guard = delta + 2 * v_top * step
+    agvs = [Agv(aid, node) for aid, node in tasks.agvs.items()]
+    pending = sorted(tasks.tasks, key=lambda t: (t.release, t.id))
+    total_tasks = len(pending)
+    queues: dict[str, frozenset[str]] = {}
+    fallback: set[str] = set()
+    last_plan: dict[str, float] = {}
+    resolves = failures = guard_stops = 0
+    resolve_seconds = 0.0
+    min_sep = np.inf
+    t = 0.0
+    steps = 0
+    last_move = 0.0
+
+    def position(a: Agv) -> np.ndarray:
+        if a.k < len(a.route):
+            return segs[a.route[a.k]].point_at(a.s)
+        return np.array(roadmap.nodes[a.node], dtype=float)
+
+    def assign() -> None:
+        for a in agvs:
+            if a.task is not None or a.finished:
+                continue
+            for task in pending:
+                if task.release <= t + 1e-9 and task.agv in (None, a.id):
+                    to_pick = router.route(a.node, task.pick)
+                    to_drop = router.route(task.pick, task.drop)
+                    if to_pick is None or to_drop is None:
+                        continue
+                    pending.remove(task)
+                    a.task, a.route, a.k, a.s, a.picked = (
+                        task,
+                        to_pick + to_drop,
+                        0,
+                        0.0,
+                        not to_pick,
+                    )
+                    a.pick_index = len(to_pick)
+                    a.plan.clear()
+                    break
+            else:
+                if not any(task.agv in (None, a.id) for task in pending):
+                    a.finished = True  # no more work: it leaves the floor
+
+    def in_sector(a: Agv, sector: str) -> list[str]:
+        out = []
+        for sid in a.route[a.k :]:
+            if sector_of.get(sid) != sector:
+                break
+            out.append(sid)
+        return out
+
+    def to_area(a: Agv, sector: str) -> float:
+        """Distance along the route to the sector's area (0 inside it, inf if never)."""
+        dist = -a.s
+        for sid in in_sector(a, sector):
+            if sid in area_of:
+                return max(0.0, dist)
+            dist += segs[sid].length
+        return np.inf
+
+    def replan(sector: str) -> None:
+        nonlocal resolves, failures, resolve_seconds
+        members = sorted(
+            (a for a in agvs if a.active and sector_of.get(a.route[a.k]) == sector),
+            key=lambda a: (to_area(a, sector), a.id),
+        )
+        # Plan the AGVs nearest to the area first and leave out one whose current segment
+        # collides with that of an AGV already in: it follows that one (guard) and waits at
+        # the area's entrance until a later plan takes it in. Otherwise the snapshot would be
+        # in conflict at time 0 and have no schedule at all.
+        planned: list[Agv] = []
+        for a in members:
+            here = a.route[a.k]
+            if any(here == b.route[b.k] or here in pre.css[b.route[b.k]] for b in planned):
+                a.plan.clear()
+                a.wait_left = 0.0
+                a.held = True
+                continue
+            planned.append(a)
+        if not planned:
+            return
+        vehicles = []
+        for a in planned:
+            path = tuple(in_sector(a, sector))
+            d = np.array([segs[p].length for p in path])
+            d[0] = max(d[0] - a.s, 1e-9)
+            v_hi = np.array([min(roadmap.v_max, segs[p].v_max or np.inf) for p in path])
+            vehicles.append(Vehicle(a.id, path, a.s, d, np.full(len(path), roadmap.v_min), v_hi))
+        snapshot = Snapshot(roadmap, sector, tuple(vehicles), "<simulation>")
+        start = time.perf_counter()
+        try:
+            result = solve_snapshot(snapshot, pre.css, options)
+            feasible = result.status != "infeasible"
+        except AgvcoordError:
+            feasible = False
+        resolve_seconds += time.perf_counter() - start
+        resolves += 1
+        last_plan[sector] = t
+        for a in planned:
+            a.plan.clear()
+            a.wait_left = 0.0
+            a.held = not feasible
+        if not feasible:
+            failures += 1
+            fallback.add(sector)  # until a plan succeeds: one AGV at a time in the area
+            return
+        fallback.discard(sector)
+        by_id = {v.id: v for v in result.vehicles}
+        for a in planned:
+            for n, seg in enumerate(by_id[a.id].segments):
+                a.plan[a.k + n] = (seg.velocity, seg.wait)
+            a.wait_left = a.plan.get(a.k, (0.0, 0.0))[1]
+
+    def may_enter(a: Agv, sid: str) -> bool:
+        """Whether ``a`` may drive onto segment ``sid`` now.
+
+        Negotiated, or in a sector whose last plan failed: an intersection area is entered
+        only when no one else is in it. Optimized: an AGV the last plan left out waits at
+        the area's entrance.
+        """
+        area = area_of.get(sid)
+        if area is None or a.holds == f"area{area}":
+            return True
+        key = f"area{area}"
+        if strategy == "optimized" and sector_of.get(sid) not in fallback:
+            return not a.held
+        return not any(b.holds == key for b in agvs if b is not a)
+
+    def advance(a: Agv, budget: float) -> tuple[int, float]:
+        """Where ``a`` would be after driving ``budget`` metres (stopping where it must)."""
+        k, s = a.k, a.s
+        while budget > 1e-12 and k < len(a.route):
+            length = segs[a.route[k]].length
+            room = length - s
+            if budget < room:
+                return k, s + budget
+            budget -= room
+            k, s = k + 1, 0.0
+            if k < len(a.route) and not may_enter(a, a.route[k]):
+                return k - 1, segs[a.route[k - 1]].length - 1e-9
+            if k < len(a.route) and a.plan.get(k, (0.0, 0.0))[1] > 0:
+                return k, 0.0  # a planned wait begins at this segment's start
+        return k, s
+
+    assign()
+    while t < max_time:
+        if strategy == "optimized":
+            for sector in {sector_of[a.route[a.k]] for a in agvs if a.active}:
+                queue = frozenset(
+                    a.id
+                    for a in agvs
+                    if a.active
+                    and sector_of.get(a.route[a.k]) == sector
+                    and any(sid in area_of for sid in in_sector(a, sector))
+                )
+                blocked = any(
+                    a.stopped_since is not None and t - a.stopped_since > STUCK_REPLAN
+                    for a in agvs
+                    if a.active and sector_of.get(a.route[a.k]) == sector
+                )
+                recent = t - last_plan.get(sector, -np.inf) < STUCK_REPLAN
+                if queue != queues.get(sector, frozenset()) or (blocked and queue and not recent):
+                    queues[sector] = queue
+                    if queue:
+                        replan(sector)
+        pos = {a.id: position(a) for a in agvs if not a.finished}
+        moved = False
+        for a in agvs:
+            if not a.active:
+                continue
+            if a.wait_left > 0:
+                a.wait_left = max(0.0, a.wait_left - step)
+                a.waiting += step
+                continue
+            velocity = a.plan.get(a.k, (None, 0.0))[0] if strategy == "optimized" else None
+            if velocity is None:
+                velocity = min(roadmap.v_max, segs[a.route[a.k]].v_max or np.inf)
+            k, s = advance(a, velocity * step)
+            new = (
+                segs[a.route[min(k, len(a.route) - 1)]].point_at(s)
+                if k < len(a.route)
+                else np.array(roadmap.nodes[segs[a.route[-1]].end], dtype=float)
+            )
+            ok = True
+            for b in agvs:
+                if b is a or b.finished:
+                    continue
+                old_gap = float(np.linalg.norm(pos[a.id] - pos[b.id]))
+                new_gap = float(np.linalg.norm(new - pos[b.id]))
+                if new_gap < guard and new_gap < old_gap - 1e-12:
+                    ok = False
+                    break
+            if not ok:
+                guard_stops += 1
+                a.waiting += step
+                if a.stopped_since is None:
+                    a.stopped_since = t
+                continue
+            a.stopped_since = None
+            if (k, s) != (a.k, a.s):
+                moved = True
+            else:
+                a.waiting += step  # held at an area's entrance
+            area_now = area_of.get(a.route[k]) if k < len(a.route) else None
+            a.holds = f"area{area_now}" if area_now is not None else None
+            entered_new = k != a.k
+            a.k, a.s = k, s
+            pos[a.id] = new
+            if a.k >= len(a.route):
+                a.node = segs[a.route[-1]].end
+                assert a.task is not None
+                a.done_tasks.append(a.task.id)
+                a.completion = t + step
+                a.task, a.route, a.k, a.s, a.plan, a.holds = None, [], 0, 0.0, {}, None
+            elif entered_new:
+                a.wait_left = a.plan.get(a.k, (0.0, 0.0))[1]
+        t += step
+        steps += 1
+        if moved:
+            last_move = t
+        ids = [a.id for a in agvs if not a.finished]
+        if len(ids) > 1:
+            pts = np.array([pos[i] for i in ids])
+            gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+            np.fill_diagonal(gaps, np.inf)
+            closest = float(gaps.min())
+            min_sep = min(min_sep, closest)
+            if closest < delta * (1 - 1e-9):
+                i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+                raise SimulationError(
+                    f"AGVs {ids[i]!r} and {ids[j]!r} came {closest:.4f} m apart at t = {t:.2f} s, "
+                    f"closer than delta = {delta} m"
+                )
+        if trace is not None:
+            trace.write(
+                json.dumps(
+                    {
+                        "t": round(t, 6),
+                        "positions": {
+                            i: [round(float(pos[i][0]), 6), round(float(pos[i][1]), 6)] for i in ids
+                        },
+                    }
+                )
+                + "\n"
+            )
+        assign()
+        if progress is not None and steps % 50 == 0:
+            progress(
+                total_tasks - len(pending) - sum(a.task is not None for a in agvs), total_tasks
+            )
+        if all(a.finished for a in agvs) or (not pending and not any(a.active for a in agvs)):
+            break
+        if t - last_move > deadlock_after:
+            break
+    stuck = [a.id for a in agvs if a.active] if t - last_move > deadlock_after else []
+    done = sum(len(a.done_tasks) for a in agvs)
+    completion = {a.id: a.completion for a in agvs}
+    return SimulationResult(
+        strategy,
+        max(completion.values(), default=0.0),
+        float(sum(completion.values())),
+        completion,
+        {a.id: a.waiting for a in agvs},
+        done,
+        total_tasks,
+        resolves,
+        failures,
+        resolve_seconds,
+        guard_stops,
+        float(min_sep),
+        stuck,
+        steps,
+        time.perf_counter() - wall,
+    )

@@ -1,0 +1,623 @@
+# A warehouse like the paper's Fig. 6, written by tools/make_intersections.py: four racks
+# between a 3 x 3 grid of junctions J11..J33 (x 0, 30, 60 m; y 0, 24, 48 m), every road two
+# one-way lanes 3 m apart in 2 m segments <from><to>_<k>, junction movements
+# J<ij>_<arm>_straight1..3, _right, _left1..2; nine sectors S11..S33, one per junction
+# (the corner ones hold no intersection area: their two turns do not meet).
+name: warehouse
+vehicle: {diameter: 1.0, v_min: 0.2, v_max: 1.5}
+nodes:
+  - {id: J11EI, x: 4.0000, y: 1.5000}
+  - {id: J11NO, x: 1.5000, y: 4.0000}
+  - {id: J11NI, x: -1.5000, y: 4.0000}
+  - {id: J11NL1, x: 0.1109, y: 0.1109}
+  - {id: J11EO, x: 4.0000, y: -1.5000}
+  - {id: J12EI, x: 4.0000, y: 25.5000}
+  - {id: J12NO, x: 1.5000, y: 28.0000}
+  - {id: J12EL1, x: 0.1109, y: 23.8891}
+  - {id: J12SO, x: -1.5000, y: 20.0000}
+  - {id: J12NI, x: -1.5000, y: 28.0000}
+  - {id: J12NS1, x: -1.5000, y: 25.0000}
+  - {id: J12NS2, x: -1.5000, y: 23.0000}
+  - {id: J12NL1, x: 0.1109, y: 24.1109}
+  - {id: J12EO, x: 4.0000, y: 22.5000}
+  - {id: J12SI, x: 1.5000, y: 20.0000}
+  - {id: J12SS1, x: 1.5000, y: 23.0000}
+  - {id: J12SS2, x: 1.5000, y: 25.0000}
+  - {id: J13EI, x: 4.0000, y: 49.5000}
+  - {id: J13EL1, x: 0.1109, y: 47.8891}
+  - {id: J13SO, x: -1.5000, y: 44.0000}
+  - {id: J13SI, x: 1.5000, y: 44.0000}
+  - {id: J13EO, x: 4.0000, y: 46.5000}
+  - {id: J21EI, x: 34.0000, y: 1.5000}
+  - {id: J21ES1, x: 31.0000, y: 1.5000}
+  - {id: J21ES2, x: 29.0000, y: 1.5000}
+  - {id: J21WO, x: 26.0000, y: 1.5000}
+  - {id: J21NO, x: 31.5000, y: 4.0000}
+  - {id: J21WI, x: 26.0000, y: -1.5000}
+  - {id: J21WS1, x: 29.0000, y: -1.5000}
+  - {id: J21WS2, x: 31.0000, y: -1.5000}
+  - {id: J21EO, x: 34.0000, y: -1.5000}
+  - {id: J21WL1, x: 29.8891, y: 0.1109}
+  - {id: J21NI, x: 28.5000, y: 4.0000}
+  - {id: J21NL1, x: 30.1109, y: 0.1109}
+  - {id: J22EI, x: 34.0000, y: 25.5000}
+  - {id: J22ES1, x: 31.0000, y: 25.5000}
+  - {id: J22ES2, x: 29.0000, y: 25.5000}
+  - {id: J22WO, x: 26.0000, y: 25.5000}
+  - {id: J22NO, x: 31.5000, y: 28.0000}
+  - {id: J22EL1, x: 30.1109, y: 23.8891}
+  - {id: J22SO, x: 28.5000, y: 20.0000}
+  - {id: J22WI, x: 26.0000, y: 22.5000}
+  - {id: J22WS1, x: 29.0000, y: 22.5000}
+  - {id: J22WS2, x: 31.0000, y: 22.5000}
+  - {id: J22EO, x: 34.0000, y: 22.5000}
+  - {id: J22WL1, x: 29.8891, y: 24.1109}
+  - {id: J22NI, x: 28.5000, y: 28.0000}
+  - {id: J22NS1, x: 28.5000, y: 25.0000}
+  - {id: J22NS2, x: 28.5000, y: 23.0000}
+  - {id: J22NL1, x: 30.1109, y: 24.1109}
+  - {id: J22SI, x: 31.5000, y: 20.0000}
+  - {id: J22SS1, x: 31.5000, y: 23.0000}
+  - {id: J22SS2, x: 31.5000, y: 25.0000}
+  - {id: J22SL1, x: 29.8891, y: 23.8891}
+  - {id: J23EI, x: 34.0000, y: 49.5000}
+  - {id: J23ES1, x: 31.0000, y: 49.5000}
+  - {id: J23ES2, x: 29.0000, y: 49.5000}
+  - {id: J23WO, x: 26.0000, y: 49.5000}
+  - {id: J23EL1, x: 30.1109, y: 47.8891}
+  - {id: J23SO, x: 28.5000, y: 44.0000}
+  - {id: J23WI, x: 26.0000, y: 46.5000}
+  - {id: J23WS1, x: 29.0000, y: 46.5000}
+  - {id: J23WS2, x: 31.0000, y: 46.5000}
+  - {id: J23EO, x: 34.0000, y: 46.5000}
+  - {id: J23SI, x: 31.5000, y: 44.0000}
+  - {id: J23SL1, x: 29.8891, y: 47.8891}
+  - {id: J31WI, x: 56.0000, y: -1.5000}
+  - {id: J31WL1, x: 59.8891, y: 0.1109}
+  - {id: J31NO, x: 61.5000, y: 4.0000}
+  - {id: J31NI, x: 58.5000, y: 4.0000}
+  - {id: J31WO, x: 56.0000, y: 1.5000}
+  - {id: J32WI, x: 56.0000, y: 22.5000}
+  - {id: J32SO, x: 58.5000, y: 20.0000}
+  - {id: J32WL1, x: 59.8891, y: 24.1109}
+  - {id: J32NO, x: 61.5000, y: 28.0000}
+  - {id: J32NI, x: 58.5000, y: 28.0000}
+  - {id: J32NS1, x: 58.5000, y: 25.0000}
+  - {id: J32NS2, x: 58.5000, y: 23.0000}
+  - {id: J32WO, x: 56.0000, y: 25.5000}
+  - {id: J32SI, x: 61.5000, y: 20.0000}
+  - {id: J32SS1, x: 61.5000, y: 23.0000}
+  - {id: J32SS2, x: 61.5000, y: 25.0000}
+  - {id: J32SL1, x: 59.8891, y: 23.8891}
+  - {id: J33WI, x: 56.0000, y: 46.5000}
+  - {id: J33SO, x: 58.5000, y: 44.0000}
+  - {id: J33SI, x: 61.5000, y: 44.0000}
+  - {id: J33SL1, x: 59.8891, y: 47.8891}
+  - {id: J33WO, x: 56.0000, y: 49.5000}
+  - {id: J11J21N1, x: 6.0000, y: -1.5000}
+  - {id: J11J21N2, x: 8.0000, y: -1.5000}
+  - {id: J11J21N3, x: 10.0000, y: -1.5000}
+  - {id: J11J21N4, x: 12.0000, y: -1.5000}
+  - {id: J11J21N5, x: 14.0000, y: -1.5000}
+  - {id: J11J21N6, x: 16.0000, y: -1.5000}
+  - {id: J11J21N7, x: 18.0000, y: -1.5000}
+  - {id: J11J21N8, x: 20.0000, y: -1.5000}
+  - {id: J11J21N9, x: 22.0000, y: -1.5000}
+  - {id: J11J21N10, x: 24.0000, y: -1.5000}
+  - {id: J21J11N1, x: 24.0000, y: 1.5000}
+  - {id: J21J11N2, x: 22.0000, y: 1.5000}
+  - {id: J21J11N3, x: 20.0000, y: 1.5000}
+  - {id: J21J11N4, x: 18.0000, y: 1.5000}
+  - {id: J21J11N5, x: 16.0000, y: 1.5000}
+  - {id: J21J11N6, x: 14.0000, y: 1.5000}
+  - {id: J21J11N7, x: 12.0000, y: 1.5000}
+  - {id: J21J11N8, x: 10.0000, y: 1.5000}
+  - {id: J21J11N9, x: 8.0000, y: 1.5000}
+  - {id: J21J11N10, x: 6.0000, y: 1.5000}
+  - {id: J11J12N1, x: 1.5000, y: 6.0000}
+  - {id: J11J12N2, x: 1.5000, y: 8.0000}
+  - {id: J11J12N3, x: 1.5000, y: 10.0000}
+  - {id: J11J12N4, x: 1.5000, y: 12.0000}
+  - {id: J11J12N5, x: 1.5000, y: 14.0000}
+  - {id: J11J12N6, x: 1.5000, y: 16.0000}
+  - {id: J11J12N7, x: 1.5000, y: 18.0000}
+  - {id: J12J11N1, x: -1.5000, y: 18.0000}
+  - {id: J12J11N2, x: -1.5000, y: 16.0000}
+  - {id: J12J11N3, x: -1.5000, y: 14.0000}
+  - {id: J12J11N4, x: -1.5000, y: 12.0000}
+  - {id: J12J11N5, x: -1.5000, y: 10.0000}
+  - {id: J12J11N6, x: -1.5000, y: 8.0000}
+  - {id: J12J11N7, x: -1.5000, y: 6.0000}
+  - {id: J12J22N1, x: 6.0000, y: 22.5000}
+  - {id: J12J22N2, x: 8.0000, y: 22.5000}
+  - {id: J12J22N3, x: 10.0000, y: 22.5000}
+  - {id: J12J22N4, x: 12.0000, y: 22.5000}
+  - {id: J12J22N5, x: 14.0000, y: 22.5000}
+  - {id: J12J22N6, x: 16.0000, y: 22.5000}
+  - {id: J12J22N7, x: 18.0000, y: 22.5000}
+  - {id: J12J22N8, x: 20.0000, y: 22.5000}
+  - {id: J12J22N9, x: 22.0000, y: 22.5000}
+  - {id: J12J22N10, x: 24.0000, y: 22.5000}
+  - {id: J22J12N1, x: 24.0000, y: 25.5000}
+  - {id: J22J12N2, x: 22.0000, y: 25.5000}
+  - {id: J22J12N3, x: 20.0000, y: 25.5000}
+  - {id: J22J12N4, x: 18.0000, y: 25.5000}
+  - {id: J22J12N5, x: 16.0000, y: 25.5000}
+  - {id: J22J12N6, x: 14.0000, y: 25.5000}
+  - {id: J22J12N7, x: 12.0000, y: 25.5000}
+  - {id: J22J12N8, x: 10.0000, y: 25.5000}
+  - {id: J22J12N9, x: 8.0000, y: 25.5000}
+  - {id: J22J12N10, x: 6.0000, y: 25.5000}
+  - {id: J12J13N1, x: 1.5000, y: 30.0000}
+  - {id: J12J13N2, x: 1.5000, y: 32.0000}
+  - {id: J12J13N3, x: 1.5000, y: 34.0000}
+  - {id: J12J13N4, x: 1.5000, y: 36.0000}
+  - {id: J12J13N5, x: 1.5000, y: 38.0000}
+  - {id: J12J13N6, x: 1.5000, y: 40.0000}
+  - {id: J12J13N7, x: 1.5000, y: 42.0000}
+  - {id: J13J12N1, x: -1.5000, y: 42.0000}
+  - {id: J13J12N2, x: -1.5000, y: 40.0000}
+  - {id: J13J12N3, x: -1.5000, y: 38.0000}
+  - {id: J13J12N4, x: -1.5000, y: 36.0000}
+  - {id: J13J12N5, x: -1.5000, y: 34.0000}
+  - {id: J13J12N6, x: -1.5000, y: 32.0000}
+  - {id: J13J12N7, x: -1.5000, y: 30.0000}
+  - {id: J13J23N1, x: 6.0000, y: 46.5000}
+  - {id: J13J23N2, x: 8.0000, y: 46.5000}
+  - {id: J13J23N3, x: 10.0000, y: 46.5000}
+  - {id: J13J23N4, x: 12.0000, y: 46.5000}
+  - {id: J13J23N5, x: 14.0000, y: 46.5000}
+  - {id: J13J23N6, x: 16.0000, y: 46.5000}
+  - {id: J13J23N7, x: 18.0000, y: 46.5000}
+  - {id: J13J23N8, x: 20.0000, y: 46.5000}
+  - {id: J13J23N9, x: 22.0000, y: 46.5000}
+  - {id: J13J23N10, x: 24.0000, y: 46.5000}
+  - {id: J23J13N1, x: 24.0000, y: 49.5000}
+  - {id: J23J13N2, x: 22.0000, y: 49.5000}
+  - {id: J23J13N3, x: 20.0000, y: 49.5000}
+  - {id: J23J13N4, x: 18.0000, y: 49.5000}
+  - {id: J23J13N5, x: 16.0000, y: 49.5000}
+  - {id: J23J13N6, x: 14.0000, y: 49.5000}
+  - {id: J23J13N7, x: 12.0000, y: 49.5000}
+  - {id: J23J13N8, x: 10.0000, y: 49.5000}
+  - {id: J23J13N9, x: 8.0000, y: 49.5000}
+  - {id: J23J13N10, x: 6.0000, y: 49.5000}
+  - {id: J21J31N1, x: 36.0000, y: -1.5000}
+  - {id: J21J31N2, x: 38.0000, y: -1.5000}
+  - {id: J21J31N3, x: 40.0000, y: -1.5000}
+  - {id: J21J31N4, x: 42.0000, y: -1.5000}
+  - {id: J21J31N5, x: 44.0000, y: -1.5000}
+  - {id: J21J31N6, x: 46.0000, y: -1.5000}
+  - {id: J21J31N7, x: 48.0000, y: -1.5000}
+  - {id: J21J31N8, x: 50.0000, y: -1.5000}
+  - {id: J21J31N9, x: 52.0000, y: -1.5000}
+  - {id: J21J31N10, x: 54.0000, y: -1.5000}
+  - {id: J31J21N1, x: 54.0000, y: 1.5000}
+  - {id: J31J21N2, x: 52.0000, y: 1.5000}
+  - {id: J31J21N3, x: 50.0000, y: 1.5000}
+  - {id: J31J21N4, x: 48.0000, y: 1.5000}
+  - {id: J31J21N5, x: 46.0000, y: 1.5000}
+  - {id: J31J21N6, x: 44.0000, y: 1.5000}
+  - {id: J31J21N7, x: 42.0000, y: 1.5000}
+  - {id: J31J21N8, x: 40.0000, y: 1.5000}
+  - {id: J31J21N9, x: 38.0000, y: 1.5000}
+  - {id: J31J21N10, x: 36.0000, y: 1.5000}
+  - {id: J21J22N1, x: 31.5000, y: 6.0000}
+  - {id: J21J22N2, x: 31.5000, y: 8.0000}
+  - {id: J21J22N3, x: 31.5000, y: 10.0000}
+  - {id: J21J22N4, x: 31.5000, y: 12.0000}
+  - {id: J21J22N5, x: 31.5000, y: 14.0000}
+  - {id: J21J22N6, x: 31.5000, y: 16.0000}
+  - {id: J21J22N7, x: 31.5000, y: 18.0000}
+  - {id: J22J21N1, x: 28.5000, y: 18.0000}
+  - {id: J22J21N2, x: 28.5000, y: 16.0000}
+  - {id: J22J21N3, x: 28.5000, y: 14.0000}
+  - {id: J22J21N4, x: 28.5000, y: 12.0000}
+  - {id: J22J21N5, x: 28.5000, y: 10.0000}
+  - {id: J22J21N6, x: 28.5000, y: 8.0000}
+  - {id: J22J21N7, x: 28.5000, y: 6.0000}
+  - {id: J22J32N1, x: 36.0000, y: 22.5000}
+  - {id: J22J32N2, x: 38.0000, y: 22.5000}
+  - {id: J22J32N3, x: 40.0000, y: 22.5000}
+  - {id: J22J32N4, x: 42.0000, y: 22.5000}
+  - {id: J22J32N5, x: 44.0000, y: 22.5000}
+  - {id: J22J32N6, x: 46.0000, y: 22.5000}
+  - {id: J22J32N7, x: 48.0000, y: 22.5000}
+  - {id: J22J32N8, x: 50.0000, y: 22.5000}
+  - {id: J22J32N9, x: 52.0000, y: 22.5000}
+  - {id: J22J32N10, x: 54.0000, y: 22.5000}
+  - {id: J32J22N1, x: 54.0000, y: 25.5000}
+  - {id: J32J22N2, x: 52.0000, y: 25.5000}
+  - {id: J32J22N3, x: 50.0000, y: 25.5000}
+  - {id: J32J22N4, x: 48.0000, y: 25.5000}
+  - {id: J32J22N5, x: 46.0000, y: 25.5000}
+  - {id: J32J22N6, x: 44.0000, y: 25.5000}
+  - {id: J32J22N7, x: 42.0000, y: 25.5000}
+  - {id: J32J22N8, x: 40.0000, y: 25.5000}
+  - {id: J32J22N9, x: 38.0000, y: 25.5000}
+  - {id: J32J22N10, x: 36.0000, y: 25.5000}
+  - {id: J22J23N1, x: 31.5000, y: 30.0000}
+  - {id: J22J23N2, x: 31.5000, y: 32.0000}
+  - {id: J22J23N3, x: 31.5000, y: 34.0000}
+  - {id: J22J23N4, x: 31.5000, y: 36.0000}
+  - {id: J22J23N5, x: 31.5000, y: 38.0000}
+  - {id: J22J23N6, x: 31.5000, y: 40.0000}
+  - {id: J22J23N7, x: 31.5000, y: 42.0000}
+  - {id: J23J22N1, x: 28.5000, y: 42.0000}
+  - {id: J23J22N2, x: 28.5000, y: 40.0000}
+  - {id: J23J22N3, x: 28.5000, y: 38.0000}
+  - {id: J23J22N4, x: 28.5000, y: 36.0000}
+  - {id: J23J22N5, x: 28.5000, y: 34.0000}
+  - {id: J23J22N6, x: 28.5000, y: 32.0000}
+  - {id: J23J22N7, x: 28.5000, y: 30.0000}
+  - {id: J23J33N1, x: 36.0000, y: 46.5000}
+  - {id: J23J33N2, x: 38.0000, y: 46.5000}
+  - {id: J23J33N3, x: 40.0000, y: 46.5000}
+  - {id: J23J33N4, x: 42.0000, y: 46.5000}
+  - {id: J23J33N5, x: 44.0000, y: 46.5000}
+  - {id: J23J33N6, x: 46.0000, y: 46.5000}
+  - {id: J23J33N7, x: 48.0000, y: 46.5000}
+  - {id: J23J33N8, x: 50.0000, y: 46.5000}
+  - {id: J23J33N9, x: 52.0000, y: 46.5000}
+  - {id: J23J33N10, x: 54.0000, y: 46.5000}
+  - {id: J33J23N1, x: 54.0000, y: 49.5000}
+  - {id: J33J23N2, x: 52.0000, y: 49.5000}
+  - {id: J33J23N3, x: 50.0000, y: 49.5000}
+  - {id: J33J23N4, x: 48.0000, y: 49.5000}
+  - {id: J33J23N5, x: 46.0000, y: 49.5000}
+  - {id: J33J23N6, x: 44.0000, y: 49.5000}
+  - {id: J33J23N7, x: 42.0000, y: 49.5000}
+  - {id: J33J23N8, x: 40.0000, y: 49.5000}
+  - {id: J33J23N9, x: 38.0000, y: 49.5000}
+  - {id: J33J23N10, x: 36.0000, y: 49.5000}
+  - {id: J31J32N1, x: 61.5000, y: 6.0000}
+  - {id: J31J32N2, x: 61.5000, y: 8.0000}
+  - {id: J31J32N3, x: 61.5000, y: 10.0000}
+  - {id: J31J32N4, x: 61.5000, y: 12.0000}
+  - {id: J31J32N5, x: 61.5000, y: 14.0000}
+  - {id: J31J32N6, x: 61.5000, y: 16.0000}
+  - {id: J31J32N7, x: 61.5000, y: 18.0000}
+  - {id: J32J31N1, x: 58.5000, y: 18.0000}
+  - {id: J32J31N2, x: 58.5000, y: 16.0000}
+  - {id: J32J31N3, x: 58.5000, y: 14.0000}
+  - {id: J32J31N4, x: 58.5000, y: 12.0000}
+  - {id: J32J31N5, x: 58.5000, y: 10.0000}
+  - {id: J32J31N6, x: 58.5000, y: 8.0000}
+  - {id: J32J31N7, x: 58.5000, y: 6.0000}
+  - {id: J32J33N1, x: 61.5000, y: 30.0000}
+  - {id: J32J33N2, x: 61.5000, y: 32.0000}
+  - {id: J32J33N3, x: 61.5000, y: 34.0000}
+  - {id: J32J33N4, x: 61.5000, y: 36.0000}
+  - {id: J32J33N5, x: 61.5000, y: 38.0000}
+  - {id: J32J33N6, x: 61.5000, y: 40.0000}
+  - {id: J32J33N7, x: 61.5000, y: 42.0000}
+  - {id: J33J32N1, x: 58.5000, y: 42.0000}
+  - {id: J33J32N2, x: 58.5000, y: 40.0000}
+  - {id: J33J32N3, x: 58.5000, y: 38.0000}
+  - {id: J33J32N4, x: 58.5000, y: 36.0000}
+  - {id: J33J32N5, x: 58.5000, y: 34.0000}
+  - {id: J33J32N6, x: 58.5000, y: 32.0000}
+  - {id: J33J32N7, x: 58.5000, y: 30.0000}
+segments:
+  - {id: J11_e_right, from: J11EI, to: J11NO, via: [[3.3530, 1.5852], [2.7500, 1.8349], [2.2322, 2.2322], [1.8349, 2.7500], [1.5852, 3.3530]]}
+  - {id: J11_n_left1, from: J11NI, to: J11NL1, via: [[-1.3943, 2.9270], [-1.0813, 1.8952], [-0.5731, 0.9444]]}
+  - {id: J11_n_left2, from: J11NL1, to: J11EO, via: [[0.9444, -0.5731], [1.8952, -1.0813], [2.9270, -1.3943]]}
+  - {id: J12_e_right, from: J12EI, to: J12NO, via: [[3.3530, 25.5852], [2.7500, 25.8349], [2.2322, 26.2322], [1.8349, 26.7500], [1.5852, 27.3530]]}
+  - {id: J12_e_left1, from: J12EI, to: J12EL1, via: [[2.9270, 25.3943], [1.8952, 25.0813], [0.9444, 24.5731]]}
+  - {id: J12_e_left2, from: J12EL1, to: J12SO, via: [[-0.5731, 23.0556], [-1.0813, 22.1048], [-1.3943, 21.0730]]}
+  - {id: J12_n_straight1, from: J12NI, to: J12NS1}
+  - {id: J12_n_straight2, from: J12NS1, to: J12NS2}
+  - {id: J12_n_straight3, from: J12NS2, to: J12SO}
+  - {id: J12_n_left1, from: J12NI, to: J12NL1, via: [[-1.3943, 26.9270], [-1.0813, 25.8952], [-0.5731, 24.9444]]}
+  - {id: J12_n_left2, from: J12NL1, to: J12EO, via: [[0.9444, 23.4269], [1.8952, 22.9187], [2.9270, 22.6057]]}
+  - {id: J12_s_straight1, from: J12SI, to: J12SS1}
+  - {id: J12_s_straight2, from: J12SS1, to: J12SS2}
+  - {id: J12_s_straight3, from: J12SS2, to: J12NO}
+  - {id: J12_s_right, from: J12SI, to: J12EO, via: [[1.5852, 20.6470], [1.8349, 21.2500], [2.2322, 21.7678], [2.7500, 22.1651], [3.3530, 22.4148]]}
+  - {id: J13_e_left1, from: J13EI, to: J13EL1, via: [[2.9270, 49.3943], [1.8952, 49.0813], [0.9444, 48.5731]]}
+  - {id: J13_e_left2, from: J13EL1, to: J13SO, via: [[-0.5731, 47.0556], [-1.0813, 46.1048], [-1.3943, 45.0730]]}
+  - {id: J13_s_right, from: J13SI, to: J13EO, via: [[1.5852, 44.6470], [1.8349, 45.2500], [2.2322, 45.7678], [2.7500, 46.1651], [3.3530, 46.4148]]}
+  - {id: J21_e_straight1, from: J21EI, to: J21ES1}
+  - {id: J21_e_straight2, from: J21ES1, to: J21ES2}
+  - {id: J21_e_straight3, from: J21ES2, to: J21WO}
+  - {id: J21_e_right, from: J21EI, to: J21NO, via: [[33.3530, 1.5852], [32.7500, 1.8349], [32.2322, 2.2322], [31.8349, 2.7500], [31.5852, 3.3530]]}
+  - {id: J21_w_straight1, from: J21WI, to: J21WS1}
+  - {id: J21_w_straight2, from: J21WS1, to: J21WS2}
+  - {id: J21_w_straight3, from: J21WS2, to: J21EO}
+  - {id: J21_w_left1, from: J21WI, to: J21WL1, via: [[27.0730, -1.3943], [28.1048, -1.0813], [29.0556, -0.5731]]}
+  - {id: J21_w_left2, from: J21WL1, to: J21NO, via: [[30.5731, 0.9444], [31.0813, 1.8952], [31.3943, 2.9270]]}
+  - {id: J21_n_right, from: J21NI, to: J21WO, via: [[28.4148, 3.3530], [28.1651, 2.7500], [27.7678, 2.2322], [27.2500, 1.8349], [26.6470, 1.5852]]}
+  - {id: J21_n_left1, from: J21NI, to: J21NL1, via: [[28.6057, 2.9270], [28.9187, 1.8952], [29.4269, 0.9444]]}
+  - {id: J21_n_left2, from: J21NL1, to: J21EO, via: [[30.9444, -0.5731], [31.8952, -1.0813], [32.9270, -1.3943]]}
+  - {id: J22_e_straight1, from: J22EI, to: J22ES1}
+  - {id: J22_e_straight2, from: J22ES1, to: J22ES2}
+  - {id: J22_e_straight3, from: J22ES2, to: J22WO}
+  - {id: J22_e_right, from: J22EI, to: J22NO, via: [[33.3530, 25.5852], [32.7500, 25.8349], [32.2322, 26.2322], [31.8349, 26.7500], [31.5852, 27.3530]]}
+  - {id: J22_e_left1, from: J22EI, to: J22EL1, via: [[32.9270, 25.3943], [31.8952, 25.0813], [30.9444, 24.5731]]}
+  - {id: J22_e_left2, from: J22EL1, to: J22SO, via: [[29.4269, 23.0556], [28.9187, 22.1048], [28.6057, 21.0730]]}
+  - {id: J22_w_straight1, from: J22WI, to: J22WS1}
+  - {id: J22_w_straight2, from: J22WS1, to: J22WS2}
+  - {id: J22_w_straight3, from: J22WS2, to: J22EO}
+  - {id: J22_w_right, from: J22WI, to: J22SO, via: [[26.6470, 22.4148], [27.2500, 22.1651], [27.7678, 21.7678], [28.1651, 21.2500], [28.4148, 20.6470]]}
+  - {id: J22_w_left1, from: J22WI, to: J22WL1, via: [[27.0730, 22.6057], [28.1048, 22.9187], [29.0556, 23.4269]]}
+  - {id: J22_w_left2, from: J22WL1, to: J22NO, via: [[30.5731, 24.9444], [31.0813, 25.8952], [31.3943, 26.9270]]}
+  - {id: J22_n_straight1, from: J22NI, to: J22NS1}
+  - {id: J22_n_straight2, from: J22NS1, to: J22NS2}
+  - {id: J22_n_straight3, from: J22NS2, to: J22SO}
+  - {id: J22_n_right, from: J22NI, to: J22WO, via: [[28.4148, 27.3530], [28.1651, 26.7500], [27.7678, 26.2322], [27.2500, 25.8349], [26.6470, 25.5852]]}
+  - {id: J22_n_left1, from: J22NI, to: J22NL1, via: [[28.6057, 26.9270], [28.9187, 25.8952], [29.4269, 24.9444]]}
+  - {id: J22_n_left2, from: J22NL1, to: J22EO, via: [[30.9444, 23.4269], [31.8952, 22.9187], [32.9270, 22.6057]]}
+  - {id: J22_s_straight1, from: J22SI, to: J22SS1}
+  - {id: J22_s_straight2, from: J22SS1, to: J22SS2}
+  - {id: J22_s_straight3, from: J22SS2, to: J22NO}
+  - {id: J22_s_right, from: J22SI, to: J22EO, via: [[31.5852, 20.6470], [31.8349, 21.2500], [32.2322, 21.7678], [32.7500, 22.1651], [33.3530, 22.4148]]}
+  - {id: J22_s_left1, from: J22SI, to: J22SL1, via: [[31.3943, 21.0730], [31.0813, 22.1048], [30.5731, 23.0556]]}
+  - {id: J22_s_left2, from: J22SL1, to: J22WO, via: [[29.0556, 24.5731], [28.1048, 25.0813], [27.0730, 25.3943]]}
+  - {id: J23_e_straight1, from: J23EI, to: J23ES1}
+  - {id: J23_e_straight2, from: J23ES1, to: J23ES2}
+  - {id: J23_e_straight3, from: J23ES2, to: J23WO}
+  - {id: J23_e_left1, from: J23EI, to: J23EL1, via: [[32.9270, 49.3943], [31.8952, 49.0813], [30.9444, 48.5731]]}
+  - {id: J23_e_left2, from: J23EL1, to: J23SO, via: [[29.4269, 47.0556], [28.9187, 46.1048], [28.6057, 45.0730]]}
+  - {id: J23_w_straight1, from: J23WI, to: J23WS1}
+  - {id: J23_w_straight2, from: J23WS1, to: J23WS2}
+  - {id: J23_w_straight3, from: J23WS2, to: J23EO}
+  - {id: J23_w_right, from: J23WI, to: J23SO, via: [[26.6470, 46.4148], [27.2500, 46.1651], [27.7678, 45.7678], [28.1651, 45.2500], [28.4148, 44.6470]]}
+  - {id: J23_s_right, from: J23SI, to: J23EO, via: [[31.5852, 44.6470], [31.8349, 45.2500], [32.2322, 45.7678], [32.7500, 46.1651], [33.3530, 46.4148]]}
+  - {id: J23_s_left1, from: J23SI, to: J23SL1, via: [[31.3943, 45.0730], [31.0813, 46.1048], [30.5731, 47.0556]]}
+  - {id: J23_s_left2, from: J23SL1, to: J23WO, via: [[29.0556, 48.5731], [28.1048, 49.0813], [27.0730, 49.3943]]}
+  - {id: J31_w_left1, from: J31WI, to: J31WL1, via: [[57.0730, -1.3943], [58.1048, -1.0813], [59.0556, -0.5731]]}
+  - {id: J31_w_left2, from: J31WL1, to: J31NO, via: [[60.5731, 0.9444], [61.0813, 1.8952], [61.3943, 2.9270]]}
+  - {id: J31_n_right, from: J31NI, to: J31WO, via: [[58.4148, 3.3530], [58.1651, 2.7500], [57.7678, 2.2322], [57.2500, 1.8349], [56.6470, 1.5852]]}
+  - {id: J32_w_right, from: J32WI, to: J32SO, via: [[56.6470, 22.4148], [57.2500, 22.1651], [57.7678, 21.7678], [58.1651, 21.2500], [58.4148, 20.6470]]}
+  - {id: J32_w_left1, from: J32WI, to: J32WL1, via: [[57.0730, 22.6057], [58.1048, 22.9187], [59.0556, 23.4269]]}
+  - {id: J32_w_left2, from: J32WL1, to: J32NO, via: [[60.5731, 24.9444], [61.0813, 25.8952], [61.3943, 26.9270]]}
+  - {id: J32_n_straight1, from: J32NI, to: J32NS1}
+  - {id: J32_n_straight2, from: J32NS1, to: J32NS2}
+  - {id: J32_n_straight3, from: J32NS2, to: J32SO}
+  - {id: J32_n_right, from: J32NI, to: J32WO, via: [[58.4148, 27.3530], [58.1651, 26.7500], [57.7678, 26.2322], [57.2500, 25.8349], [56.6470, 25.5852]]}
+  - {id: J32_s_straight1, from: J32SI, to: J32SS1}
+  - {id: J32_s_straight2, from: J32SS1, to: J32SS2}
+  - {id: J32_s_straight3, from: J32SS2, to: J32NO}
+  - {id: J32_s_left1, from: J32SI, to: J32SL1, via: [[61.3943, 21.0730], [61.0813, 22.1048], [60.5731, 23.0556]]}
+  - {id: J32_s_left2, from: J32SL1, to: J32WO, via: [[59.0556, 24.5731], [58.1048, 25.0813], [57.0730, 25.3943]]}
+  - {id: J33_w_right, from: J33WI, to: J33SO, via: [[56.6470, 46.4148], [57.2500, 46.1651], [57.7678, 45.7678], [58.1651, 45.2500], [58.4148, 44.6470]]}
+  - {id: J33_s_left1, from: J33SI, to: J33SL1, via: [[61.3943, 45.0730], [61.0813, 46.1048], [60.5731, 47.0556]]}
+  - {id: J33_s_left2, from: J33SL1, to: J33WO, via: [[59.0556, 48.5731], [58.1048, 49.0813], [57.0730, 49.3943]]}
+  - {id: J11J21_1, from: J11EO, to: J11J21N1}
+  - {id: J11J21_2, from: J11J21N1, to: J11J21N2}
+  - {id: J11J21_3, from: J11J21N2, to: J11J21N3}
+  - {id: J11J21_4, from: J11J21N3, to: J11J21N4}
+  - {id: J11J21_5, from: J11J21N4, to: J11J21N5}
+  - {id: J11J21_6, from: J11J21N5, to: J11J21N6}
+  - {id: J11J21_7, from: J11J21N6, to: J11J21N7}
+  - {id: J11J21_8, from: J11J21N7, to: J11J21N8}
+  - {id: J11J21_9, from: J11J21N8, to: J11J21N9}
+  - {id: J11J21_10, from: J11J21N9, to: J11J21N10}
+  - {id: J11J21_11, from: J11J21N10, to: J21WI}
+  - {id: J21J11_1, from: J21WO, to: J21J11N1}
+  - {id: J21J11_2, from: J21J11N1, to: J21J11N2}
+  - {id: J21J11_3, from: J21J11N2, to: J21J11N3}
+  - {id: J21J11_4, from: J21J11N3, to: J21J11N4}
+  - {id: J21J11_5, from: J21J11N4, to: J21J11N5}
+  - {id: J21J11_6, from: J21J11N5, to: J21J11N6}
+  - {id: J21J11_7, from: J21J11N6, to: J21J11N7}
+  - {id: J21J11_8, from: J21J11N7, to: J21J11N8}
+  - {id: J21J11_9, from: J21J11N8, to: J21J11N9}
+  - {id: J21J11_10, from: J21J11N9, to: J21J11N10}
+  - {id: J21J11_11, from: J21J11N10, to: J11EI}
+  - {id: J11J12_1, from: J11NO, to: J11J12N1}
+  - {id: J11J12_2, from: J11J12N1, to: J11J12N2}
+  - {id: J11J12_3, from: J11J12N2, to: J11J12N3}
+  - {id: J11J12_4, from: J11J12N3, to: J11J12N4}
+  - {id: J11J12_5, from: J11J12N4, to: J11J12N5}
+  - {id: J11J12_6, from: J11J12N5, to: J11J12N6}
+  - {id: J11J12_7, from: J11J12N6, to: J11J12N7}
+  - {id: J11J12_8, from: J11J12N7, to: J12SI}
+  - {id: J12J11_1, from: J12SO, to: J12J11N1}
+  - {id: J12J11_2, from: J12J11N1, to: J12J11N2}
+  - {id: J12J11_3, from: J12J11N2, to: J12J11N3}
+  - {id: J12J11_4, from: J12J11N3, to: J12J11N4}
+  - {id: J12J11_5, from: J12J11N4, to: J12J11N5}
+  - {id: J12J11_6, from: J12J11N5, to: J12J11N6}
+  - {id: J12J11_7, from: J12J11N6, to: J12J11N7}
+  - {id: J12J11_8, from: J12J11N7, to: J11NI}
+  - {id: J12J22_1, from: J12EO, to: J12J22N1}
+  - {id: J12J22_2, from: J12J22N1, to: J12J22N2}
+  - {id: J12J22_3, from: J12J22N2, to: J12J22N3}
+  - {id: J12J22_4, from: J12J22N3, to: J12J22N4}
+  - {id: J12J22_5, from: J12J22N4, to: J12J22N5}
+  - {id: J12J22_6, from: J12J22N5, to: J12J22N6}
+  - {id: J12J22_7, from: J12J22N6, to: J12J22N7}
+  - {id: J12J22_8, from: J12J22N7, to: J12J22N8}
+  - {id: J12J22_9, from: J12J22N8, to: J12J22N9}
+  - {id: J12J22_10, from: J12J22N9, to: J12J22N10}
+  - {id: J12J22_11, from: J12J22N10, to: J22WI}
+  - {id: J22J12_1, from: J22WO, to: J22J12N1}
+  - {id: J22J12_2, from: J22J12N1, to: J22J12N2}
+  - {id: J22J12_3, from: J22J12N2, to: J22J12N3}
+  - {id: J22J12_4, from: J22J12N3, to: J22J12N4}
+  - {id: J22J12_5, from: J22J12N4, to: J22J12N5}
+  - {id: J22J12_6, from: J22J12N5, to: J22J12N6}
+  - {id: J22J12_7, from: J22J12N6, to: J22J12N7}
+  - {id: J22J12_8, from: J22J12N7, to: J22J12N8}
+  - {id: J22J12_9, from: J22J12N8, to: J22J12N9}
+  - {id: J22J12_10, from: J22J12N9, to: J22J12N10}
+  - {id: J22J12_11, from: J22J12N10, to: J12EI}
+  - {id: J12J13_1, from: J12NO, to: J12J13N1}
+  - {id: J12J13_2, from: J12J13N1, to: J12J13N2}
+  - {id: J12J13_3, from: J12J13N2, to: J12J13N3}
+  - {id: J12J13_4, from: J12J13N3, to: J12J13N4}
+  - {id: J12J13_5, from: J12J13N4, to: J12J13N5}
+  - {id: J12J13_6, from: J12J13N5, to: J12J13N6}
+  - {id: J12J13_7, from: J12J13N6, to: J12J13N7}
+  - {id: J12J13_8, from: J12J13N7, to: J13SI}
+  - {id: J13J12_1, from: J13SO, to: J13J12N1}
+  - {id: J13J12_2, from: J13J12N1, to: J13J12N2}
+  - {id: J13J12_3, from: J13J12N2, to: J13J12N3}
+  - {id: J13J12_4, from: J13J12N3, to: J13J12N4}
+  - {id: J13J12_5, from: J13J12N4, to: J13J12N5}
+  - {id: J13J12_6, from: J13J12N5, to: J13J12N6}
+  - {id: J13J12_7, from: J13J12N6, to: J13J12N7}
+  - {id: J13J12_8, from: J13J12N7, to: J12NI}
+  - {id: J13J23_1, from: J13EO, to: J13J23N1}
+  - {id: J13J23_2, from: J13J23N1, to: J13J23N2}
+  - {id: J13J23_3, from: J13J23N2, to: J13J23N3}
+  - {id: J13J23_4, from: J13J23N3, to: J13J23N4}
+  - {id: J13J23_5, from: J13J23N4, to: J13J23N5}
+  - {id: J13J23_6, from: J13J23N5, to: J13J23N6}
+  - {id: J13J23_7, from: J13J23N6, to: J13J23N7}
+  - {id: J13J23_8, from: J13J23N7, to: J13J23N8}
+  - {id: J13J23_9, from: J13J23N8, to: J13J23N9}
+  - {id: J13J23_10, from: J13J23N9, to: J13J23N10}
+  - {id: J13J23_11, from: J13J23N10, to: J23WI}
+  - {id: J23J13_1, from: J23WO, to: J23J13N1}
+  - {id: J23J13_2, from: J23J13N1, to: J23J13N2}
+  - {id: J23J13_3, from: J23J13N2, to: J23J13N3}
+  - {id: J23J13_4, from: J23J13N3, to: J23J13N4}
+  - {id: J23J13_5, from: J23J13N4, to: J23J13N5}
+  - {id: J23J13_6, from: J23J13N5, to: J23J13N6}
+  - {id: J23J13_7, from: J23J13N6, to: J23J13N7}
+  - {id: J23J13_8, from: J23J13N7, to: J23J13N8}
+  - {id: J23J13_9, from: J23J13N8, to: J23J13N9}
+  - {id: J23J13_10, from: J23J13N9, to: J23J13N10}
+  - {id: J23J13_11, from: J23J13N10, to: J13EI}
+  - {id: J21J31_1, from: J21EO, to: J21J31N1}
+  - {id: J21J31_2, from: J21J31N1, to: J21J31N2}
+  - {id: J21J31_3, from: J21J31N2, to: J21J31N3}
+  - {id: J21J31_4, from: J21J31N3, to: J21J31N4}
+  - {id: J21J31_5, from: J21J31N4, to: J21J31N5}
+  - {id: J21J31_6, from: J21J31N5, to: J21J31N6}
+  - {id: J21J31_7, from: J21J31N6, to: J21J31N7}
+  - {id: J21J31_8, from: J21J31N7, to: J21J31N8}
+  - {id: J21J31_9, from: J21J31N8, to: J21J31N9}
+  - {id: J21J31_10, from: J21J31N9, to: J21J31N10}
+  - {id: J21J31_11, from: J21J31N10, to: J31WI}
+  - {id: J31J21_1, from: J31WO, to: J31J21N1}
+  - {id: J31J21_2, from: J31J21N1, to: J31J21N2}
+  - {id: J31J21_3, from: J31J21N2, to: J31J21N3}
+  - {id: J31J21_4, from: J31J21N3, to: J31J21N4}
+  - {id: J31J21_5, from: J31J21N4, to: J31J21N5}
+  - {id: J31J21_6, from: J31J21N5, to: J31J21N6}
+  - {id: J31J21_7, from: J31J21N6, to: J31J21N7}
+  - {id: J31J21_8, from: J31J21N7, to: J31J21N8}
+  - {id: J31J21_9, from: J31J21N8, to: J31J21N9}
+  - {id: J31J21_10, from: J31J21N9, to: J31J21N10}
+  - {id: J31J21_11, from: J31J21N10, to: J21EI}
+  - {id: J21J22_1, from: J21NO, to: J21J22N1}
+  - {id: J21J22_2, from: J21J22N1, to: J21J22N2}
+  - {id: J21J22_3, from: J21J22N2, to: J21J22N3}
+  - {id: J21J22_4, from: J21J22N3, to: J21J22N4}
+  - {id: J21J22_5, from: J21J22N4, to: J21J22N5}
+  - {id: J21J22_6, from: J21J22N5, to: J21J22N6}
+  - {id: J21J22_7, from: J21J22N6, to: J21J22N7}
+  - {id: J21J22_8, from: J21J22N7, to: J22SI}
+  - {id: J22J21_1, from: J22SO, to: J22J21N1}
+  - {id: J22J21_2, from: J22J21N1, to: J22J21N2}
+  - {id: J22J21_3, from: J22J21N2, to: J22J21N3}
+  - {id: J22J21_4, from: J22J21N3, to: J22J21N4}
+  - {id: J22J21_5, from: J22J21N4, to: J22J21N5}
+  - {id: J22J21_6, from: J22J21N5, to: J22J21N6}
+  - {id: J22J21_7, from: J22J21N6, to: J22J21N7}
+  - {id: J22J21_8, from: J22J21N7, to: J21NI}
+  - {id: J22J32_1, from: J22EO, to: J22J32N1}
+  - {id: J22J32_2, from: J22J32N1, to: J22J32N2}
+  - {id: J22J32_3, from: J22J32N2, to: J22J32N3}
+  - {id: J22J32_4, from: J22J32N3, to: J22J32N4}
+  - {id: J22J32_5, from: J22J32N4, to: J22J32N5}
+  - {id: J22J32_6, from: J22J32N5, to: J22J32N6}
+  - {id: J22J32_7, from: J22J32N6, to: J22J32N7}
+  - {id: J22J32_8, from: J22J32N7, to: J22J32N8}
+  - {id: J22J32_9, from: J22J32N8, to: J22J32N9}
+  - {id: J22J32_10, from: J22J32N9, to: J22J32N10}
+  - {id: J22J32_11, from: J22J32N10, to: J32WI}
+  - {id: J32J22_1, from: J32WO, to: J32J22N1}
+  - {id: J32J22_2, from: J32J22N1, to: J32J22N2}
+  - {id: J32J22_3, from: J32J22N2, to: J32J22N3}
+  - {id: J32J22_4, from: J32J22N3, to: J32J22N4}
+  - {id: J32J22_5, from: J32J22N4, to: J32J22N5}
+  - {id: J32J22_6, from: J32J22N5, to: J32J22N6}
+  - {id: J32J22_7, from: J32J22N6, to: J32J22N7}
+  - {id: J32J22_8, from: J32J22N7, to: J32J22N8}
+  - {id: J32J22_9, from: J32J22N8, to: J32J22N9}
+  - {id: J32J22_10, from: J32J22N9, to: J32J22N10}
+  - {id: J32J22_11, from: J32J22N10, to: J22EI}
+  - {id: J22J23_1, from: J22NO, to: J22J23N1}
+  - {id: J22J23_2, from: J22J23N1, to: J22J23N2}
+  - {id: J22J23_3, from: J22J23N2, to: J22J23N3}
+  - {id: J22J23_4, from: J22J23N3, to: J22J23N4}
+  - {id: J22J23_5, from: J22J23N4, to: J22J23N5}
+  - {id: J22J23_6, from: J22J23N5, to: J22J23N6}
+  - {id: J22J23_7, from: J22J23N6, to: J22J23N7}
+  - {id: J22J23_8, from: J22J23N7, to: J23SI}
+  - {id: J23J22_1, from: J23SO, to: J23J22N1}
+  - {id: J23J22_2, from: J23J22N1, to: J23J22N2}
+  - {id: J23J22_3, from: J23J22N2, to: J23J22N3}
+  - {id: J23J22_4, from: J23J22N3, to: J23J22N4}
+  - {id: J23J22_5, from: J23J22N4, to: J23J22N5}
+  - {id: J23J22_6, from: J23J22N5, to: J23J22N6}
+  - {id: J23J22_7, from: J23J22N6, to: J23J22N7}
+  - {id: J23J22_8, from: J23J22N7, to: J22NI}
+  - {id: J23J33_1, from: J23EO, to: J23J33N1}
+  - {id: J23J33_2, from: J23J33N1, to: J23J33N2}
+  - {id: J23J33_3, from: J23J33N2, to: J23J33N3}
+  - {id: J23J33_4, from: J23J33N3, to: J23J33N4}
+  - {id: J23J33_5, from: J23J33N4, to: J23J33N5}
+  - {id: J23J33_6, from: J23J33N5, to: J23J33N6}
+  - {id: J23J33_7, from: J23J33N6, to: J23J33N7}
+  - {id: J23J33_8, from: J23J33N7, to: J23J33N8}
+  - {id: J23J33_9, from: J23J33N8, to: J23J33N9}
+  - {id: J23J33_10, from: J23J33N9, to: J23J33N10}
+  - {id: J23J33_11, from: J23J33N10, to: J33WI}
+  - {id: J33J23_1, from: J33WO, to: J33J23N1}
+  - {id: J33J23_2, from: J33J23N1, to: J33J23N2}
+  - {id: J33J23_3, from: J33J23N2, to: J33J23N3}
+  - {id: J33J23_4, from: J33J23N3, to: J33J23N4}
+  - {id: J33J23_5, from: J33J23N4, to: J33J23N5}
+  - {id: J33J23_6, from: J33J23N5, to: J33J23N6}
+  - {id: J33J23_7, from: J33J23N6, to: J33J23N7}
+  - {id: J33J23_8, from: J33J23N7, to: J33J23N8}
+  - {id: J33J23_9, from: J33J23N8, to: J33J23N9}
+  - {id: J33J23_10, from: J33J23N9, to: J33J23N10}
+  - {id: J33J23_11, from: J33J23N10, to: J23EI}
+  - {id: J31J32_1, from: J31NO, to: J31J32N1}
+  - {id: J31J32_2, from: J31J32N1, to: J31J32N2}
+  - {id: J31J32_3, from: J31J32N2, to: J31J32N3}
+  - {id: J31J32_4, from: J31J32N3, to: J31J32N4}
+  - {id: J31J32_5, from: J31J32N4, to: J31J32N5}
+  - {id: J31J32_6, from: J31J32N5, to: J31J32N6}
+  - {id: J31J32_7, from: J31J32N6, to: J31J32N7}
+  - {id: J31J32_8, from: J31J32N7, to: J32SI}
+  - {id: J32J31_1, from: J32SO, to: J32J31N1}
+  - {id: J32J31_2, from: J32J31N1, to: J32J31N2}
+  - {id: J32J31_3, from: J32J31N2, to: J32J31N3}
+  - {id: J32J31_4, from: J32J31N3, to: J32J31N4}
+  - {id: J32J31_5, from: J32J31N4, to: J32J31N5}
+  - {id: J32J31_6, from: J32J31N5, to: J32J31N6}
+  - {id: J32J31_7, from: J32J31N6, to: J32J31N7}
+  - {id: J32J31_8, from: J32J31N7, to: J31NI}
+  - {id: J32J33_1, from: J32NO, to: J32J33N1}
+  - {id: J32J33_2, from: J32J33N1, to: J32J33N2}
+  - {id: J32J33_3, from: J32J33N2, to: J32J33N3}
+  - {id: J32J33_4, from: J32J33N3, to: J32J33N4}
+  - {id: J32J33_5, from: J32J33N4, to: J32J33N5}
+  - {id: J32J33_6, from: J32J33N5, to: J32J33N6}
+  - {id: J32J33_7, from: J32J33N6, to: J32J33N7}
+  - {id: J32J33_8, from: J32J33N7, to: J33SI}
+  - {id: J33J32_1, from: J33SO, to: J33J32N1}
+  - {id: J33J32_2, from: J33J32N1, to: J33J32N2}
+  - {id: J33J32_3, from: J33J32N2, to: J33J32N3}
+  - {id: J33J32_4, from: J33J32N3, to: J33J32N4}
+  - {id: J33J32_5, from: J33J32N4, to: J33J32N5}
+  - {id: J33J32_6, from: J33J32N5, to: J33J32N6}
+  - {id: J33J32_7, from: J33J32N6, to: J33J32N7}
+  - {id: J33J32_8, from: J33J32N7, to: J32NI}
+sectors:
+  - {id: S11, segments: [J11_e_right, J11_n_left1, J11_n_left2, J11J21_1, J11J21_2, J11J21_3, J11J21_4, J11J21_5, J11J21_6, J21J11_6, J21J11_7, J21J11_8, J21J11_9, J21J11_10, J21J11_11, J11J12_1, J11J12_2, J11J12_3, J11J12_4, J12J11_5, J12J11_6, J12J11_7, J12J11_8]}
+  - {id: S12, segments: [J12_e_right, J12_e_left1, J12_e_left2, J12_n_straight1, J12_n_straight2, J12_n_straight3, J12_n_left1, J12_n_left2, J12_s_straight1, J12_s_straight2, J12_s_straight3, J12_s_right, J11J12_5, J11J12_6, J11J12_7, J11J12_8, J12J11_1, J12J11_2, J12J11_3, J12J11_4, J12J22_1, J12J22_2, J12J22_3, J12J22_4, J12J22_5, J12J22_6, J22J12_6, J22J12_7, J22J12_8, J22J12_9, J22J12_10, J22J12_11, J12J13_1, J12J13_2, J12J13_3, J12J13_4, J13J12_5, J13J12_6, J13J12_7, J13J12_8]}
+  - {id: S13, segments: [J13_e_left1, J13_e_left2, J13_s_right, J12J13_5, J12J13_6, J12J13_7, J12J13_8, J13J12_1, J13J12_2, J13J12_3, J13J12_4, J13J23_1, J13J23_2, J13J23_3, J13J23_4, J13J23_5, J13J23_6, J23J13_6, J23J13_7, J23J13_8, J23J13_9, J23J13_10, J23J13_11]}
+  - {id: S21, segments: [J21_e_straight1, J21_e_straight2, J21_e_straight3, J21_e_right, J21_w_straight1, J21_w_straight2, J21_w_straight3, J21_w_left1, J21_w_left2, J21_n_right, J21_n_left1, J21_n_left2, J11J21_7, J11J21_8, J11J21_9, J11J21_10, J11J21_11, J21J11_1, J21J11_2, J21J11_3, J21J11_4, J21J11_5, J21J31_1, J21J31_2, J21J31_3, J21J31_4, J21J31_5, J21J31_6, J31J21_6, J31J21_7, J31J21_8, J31J21_9, J31J21_10, J31J21_11, J21J22_1, J21J22_2, J21J22_3, J21J22_4, J22J21_5, J22J21_6, J22J21_7, J22J21_8]}
+  - {id: S22, segments: [J22_e_straight1, J22_e_straight2, J22_e_straight3, J22_e_right, J22_e_left1, J22_e_left2, J22_w_straight1, J22_w_straight2, J22_w_straight3, J22_w_right, J22_w_left1, J22_w_left2, J22_n_straight1, J22_n_straight2, J22_n_straight3, J22_n_right, J22_n_left1, J22_n_left2, J22_s_straight1, J22_s_straight2, J22_s_straight3, J22_s_right, J22_s_left1, J22_s_left2, J12J22_7, J12J22_8, J12J22_9, J12J22_10, J12J22_11, J22J12_1, J22J12_2, J22J12_3, J22J12_4, J22J12_5, J21J22_5, J21J22_6, J21J22_7, J21J22_8, J22J21_1, J22J21_2, J22J21_3, J22J21_4, J22J32_1, J22J32_2, J22J32_3, J22J32_4, J22J32_5, J22J32_6, J32J22_6, J32J22_7, J32J22_8, J32J22_9, J32J22_10, J32J22_11, J22J23_1, J22J23_2, J22J23_3, J22J23_4, J23J22_5, J23J22_6, J23J22_7, J23J22_8]}
+  - {id: S23, segments: [J23_e_straight1, J23_e_straight2, J23_e_straight3, J23_e_left1, J23_e_left2, J23_w_straight1, J23_w_straight2, J23_w_straight3, J23_w_right, J23_s_right, J23_s_left1, J23_s_left2, J13J23_7, J13J23_8, J13J23_9, J13J23_10, J13J23_11, J23J13_1, J23J13_2, J23J13_3, J23J13_4, J23J13_5, J22J23_5, J22J23_6, J22J23_7, J22J23_8, J23J22_1, J23J22_2, J23J22_3, J23J22_4, J23J33_1, J23J33_2, J23J33_3, J23J33_4, J23J33_5, J23J33_6, J33J23_6, J33J23_7, J33J23_8, J33J23_9, J33J23_10, J33J23_11]}
+  - {id: S31, segments: [J31_w_left1, J31_w_left2, J31_n_right, J21J31_7, J21J31_8, J21J31_9, J21J31_10, J21J31_11, J31J21_1, J31J21_2, J31J21_3, J31J21_4, J31J21_5, J31J32_1, J31J32_2, J31J32_3, J31J32_4, J32J31_5, J32J31_6, J32J31_7, J32J31_8]}
+  - {id: S32, segments: [J32_w_right, J32_w_left1, J32_w_left2, J32_n_straight1, J32_n_straight2, J32_n_straight3, J32_n_right, J32_s_straight1, J32_s_straight2, J32_s_straight3, J32_s_left1, J32_s_left2, J22J32_7, J22J32_8, J22J32_9, J22J32_10, J22J32_11, J32J22_1, J32J22_2, J32J22_3, J32J22_4, J32J22_5, J31J32_5, J31J32_6, J31J32_7, J31J32_8, J32J31_1, J32J31_2, J32J31_3, J32J31_4, J32J33_1, J32J33_2, J32J33_3, J32J33_4, J33J32_5, J33J32_6, J33J32_7, J33J32_8]}
+  - {id: S33, segments: [J33_w_right, J33_s_left1, J33_s_left2, J23J33_7, J23J33_8, J23J33_9, J23J33_10, J23J33_11, J33J23_1, J33J23_2, J33J23_3, J33J23_4, J33J23_5, J32J33_5, J32J33_6, J32J33_7, J32J33_8, J33J32_1, J33J32_2, J33J32_3, J33J32_4]}
