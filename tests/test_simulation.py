@@ -1,0 +1,201 @@
+"""Whole-warehouse simulation: tasks, routing, both strategies, traces, deadlocks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import SAMPLES
+from typer.testing import CliRunner
+
+from agvcoord.cli import app
+from agvcoord.documents import parse_text, read_document
+from agvcoord.errors import SnapshotError
+from agvcoord.files import read_roadmap
+from agvcoord.precompute import precompute
+from agvcoord.simulation import simulate_warehouse
+from agvcoord.tasks import Router, Task, Tasks, load_tasks, random_tasks
+from agvcoord.traces import check_trace
+
+WAREHOUSE = SAMPLES / "warehouse"
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def warehouse():
+    roadmap = read_roadmap(WAREHOUSE / "roadmap.yaml")
+    return (
+        roadmap,
+        precompute(roadmap),
+        load_tasks(read_document(WAREHOUSE / "tasks.yaml"), roadmap),
+    )
+
+
+def test_warehouse_sample_is_like_fig_6(warehouse):
+    _, pre, tasks = warehouse
+    assert len(pre.sectors) == 9
+    assert len(pre.areas) == 5  # T and cross junctions; the corners' two turns never meet
+    assert all(
+        sum(1 for s in sec.segments if any(pre.segment_ids[m] == s for a in pre.areas for m in a))
+        >= 0
+        for sec in pre.sectors
+    )
+    assert len(tasks.agvs) == 20 and len(tasks.tasks) == 30 and len(tasks.stations) == 12
+
+
+def test_router_finds_shortest_paths(warehouse):
+    roadmap, _, _ = warehouse
+    router = Router(roadmap)
+    path = router.route("J11J12N2", "J11J12N5")  # three segments straight up the lane
+    assert path == ["J11J12_3", "J11J12_4", "J11J12_5"]
+    assert router.route("J11J12N2", "J11J12N2") == []
+    # Against the lane: around the block, so much longer, but it exists.
+    back = router.route("J11J12N5", "J11J12N2")
+    assert back is not None and sum(roadmap.segments[s].length for s in back) > 50
+
+
+def test_tasks_file_errors(warehouse):
+    roadmap, _, _ = warehouse
+    text = """
+agvs:
+  - {id: a, start: J11J12N2}
+  - {id: a, start: nowhere}
+tasks:
+  - {id: t1, pick: J11J12N5, drop: nowhere}
+  - {id: t2, pick: J11J12N5, drop: J12J13N5, agv: ghost}
+"""
+    with pytest.raises(SnapshotError) as info:
+        load_tasks(parse_text(text, "t.yaml"), roadmap)
+    messages = "\n".join(str(p) for p in info.value.problems)
+    assert "duplicate AGV id 'a'" in messages
+    assert "unknown node 'nowhere'" in messages
+    assert "unknown AGV 'ghost'" in messages
+
+
+def test_task_without_a_path_is_an_input_error(tmp_path):
+    road = tmp_path / "r.yaml"
+    road.write_text(
+        "vehicle: {diameter: 1.0, v_min: 0.2, v_max: 1.5}\nnodes:\n  - {id: A, x: 0, y: 0}\n"
+        "  - {id: B, x: 10, y: 0}\nsegments:\n  - {id: ab, from: A, to: B}\n"
+    )
+    roadmap = read_roadmap(road)
+    doc = parse_text("agvs: [{id: a, start: A}]\ntasks: [{id: t, pick: B, drop: A}]\n", "t.yaml")
+    with pytest.raises(SnapshotError, match="no path from 'B' to 'A'"):
+        load_tasks(doc, roadmap)
+
+
+@pytest.mark.parametrize("strategy", ["optimized", "negotiated"])
+def test_both_strategies_finish_safely(warehouse, strategy, tmp_path):
+    roadmap, pre, base = warehouse
+    tasks = random_tasks(base, 12, np.random.default_rng(3), 6)
+    trace = tmp_path / "trace.jsonl"
+    with trace.open("w") as handle:
+        result = simulate_warehouse(roadmap, pre, tasks, strategy, trace=handle)
+    assert result.tasks_done == result.tasks_total == 12
+    assert not result.deadlock
+    assert result.min_separation >= roadmap.delta
+    assert result.total_time == max(result.completion.values())
+    report = check_trace(trace, roadmap.delta)
+    assert report["passed"] and report["steps"] == result.steps
+    assert report["min_separation"] == pytest.approx(result.min_separation, abs=1e-5)
+    if strategy == "optimized":
+        assert result.resolves > 0
+
+
+def test_followers_and_paths_ending_inside_an_area(warehouse):
+    roadmap, pre, _ = warehouse
+    # Two AGVs on one lane into the centre junction, the first ending inside the junction
+    # box (J22SS2 is a node of the northbound straight through J22), and one crossing it.
+    tasks = Tasks(
+        {"lead": "J21J22N5", "follow": "J21J22N2", "cross": "J32J22N3"},
+        (
+            Task("ends-inside", "J21J22N7", "J22SS2", 0.0, "lead"),
+            Task("follows", "J21J22N4", "J22J23N4", 0.0, "follow"),
+            Task("crosses", "J32J22N5", "J22J12N4", 0.0, "cross"),
+        ),
+    )
+    router = Router(roadmap)
+    assert all(router.route(t.pick, t.drop) for t in tasks.tasks)
+    for strategy in ("optimized", "negotiated"):
+        result = simulate_warehouse(roadmap, pre, tasks, strategy)
+        assert result.tasks_done == 3 and not result.deadlock
+        assert result.min_separation >= roadmap.delta
+
+
+def test_head_on_on_a_two_way_lane_is_a_reported_deadlock(tmp_path):
+    road = tmp_path / "r.yaml"
+    road.write_text(
+        "vehicle: {diameter: 1.0, v_min: 0.2, v_max: 1.5}\nnodes:\n  - {id: A, x: 0, y: 0}\n"
+        "  - {id: M, x: 10, y: 0}\n  - {id: B, x: 20, y: 0}\nsegments:\n"
+        "  - {id: am, from: A, to: M}\n  - {id: mb, from: M, to: B}\n"
+        "  - {id: bm, from: B, to: M}\n  - {id: ma, from: M, to: A}\n"
+    )
+    tasks_file = tmp_path / "t.yaml"
+    tasks_file.write_text(
+        "agvs: [{id: west, start: A}, {id: east, start: B}]\n"
+        "tasks: [{id: go-east, pick: M, drop: B, agv: west}, {id: go-west, pick: M, drop: A, agv: east}]\n"
+    )
+    result = runner.invoke(
+        app, ["simulate", str(road), str(tasks_file), "--strategy", "negotiated", "-q"]
+    )
+    assert result.exit_code == 3
+    summary = json.loads(result.stdout)
+    assert summary["finished"] is False
+    assert sorted(summary["deadlock"]) == ["east", "west"]
+    assert summary["min_separation"] >= 1.0
+
+
+def test_cli_simulate_and_verify_trace(tmp_path):
+    trace = tmp_path / "t.jsonl"
+    out = tmp_path / "s.json"
+    result = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(WAREHOUSE / "roadmap.yaml"),
+            str(WAREHOUSE / "tasks.yaml"),
+            "--agvs",
+            "5",
+            "--random-tasks",
+            "8",
+            "--seed",
+            "2",
+            "--trace",
+            str(trace),
+            "-o",
+            str(out),
+        ],
+    )
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads(out.read_text())
+    assert summary["finished"] and summary["tasks_done"] == 8
+    assert "optimized: finished" in result.stderr
+    check = runner.invoke(app, ["verify-trace", str(WAREHOUSE / "roadmap.yaml"), str(trace)])
+    assert check.exit_code == 0, check.stderr
+    assert json.loads(check.stdout)["passed"] is True
+
+
+def test_verify_trace_catches_a_collision_and_bad_lines(tmp_path):
+    trace = tmp_path / "t.jsonl"
+    trace.write_text(
+        '{"t": 0.0, "positions": {"a": [0, 0], "b": [3, 0]}}\n'
+        '{"t": 0.1, "positions": {"a": [1, 0], "b": [1.5, 0]}}\n'
+    )
+    result = runner.invoke(app, ["verify-trace", str(WAREHOUSE / "roadmap.yaml"), str(trace)])
+    assert result.exit_code == 1
+    assert "line 2: t = 0.1 s: 'a' and 'b' are 0.5000 m apart" in result.stderr
+    trace.write_text('{"t": 0.0, "positions": {"a": [0, 0]}}\nnot json\n')
+    result = runner.invoke(app, ["verify-trace", str(WAREHOUSE / "roadmap.yaml"), str(trace)])
+    assert result.exit_code == 1
+    assert "line 2" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_warehouse_study_rows_and_summary():
+    from agvcoord.study import run_warehouse_study, summarize_warehouse
+
+    rows = run_warehouse_study([3], runs=2, seed=4, tasks_per_agv=1)
+    assert len(rows) == 4 and {r["strategy"] for r in rows} == {"optimized", "negotiated"}
+    (entry,) = summarize_warehouse(rows)
+    assert entry["n_agvs"] == 3 and entry["both_finished"] == 2
+    assert entry["optimized_total_mean"] > 0 and entry["negotiated_total_mean"] > 0
