@@ -199,3 +199,23 @@ def test_warehouse_study_rows_and_summary():
     (entry,) = summarize_warehouse(rows)
     assert entry["n_agvs"] == 3 and entry["both_finished"] == 2
     assert entry["optimized_total_mean"] > 0 and entry["negotiated_total_mean"] > 0
+
+
+def test_followers_across_a_sector_border(warehouse):
+    """J11J21_6 (sector S11) and J11J21_7 (S21) share a node: border segments that collide."""
+    roadmap, pre, _ = warehouse
+    sector = {sid: s.id for s in pre.sectors for sid in s.segments}
+    assert sector["J11J21_6"] != sector["J11J21_7"]
+    assert "J11J21_7" in pre.css["J11J21_6"]
+    tasks = Tasks(
+        {"ahead": "J11J21N6", "behind": "J11J21N4", "across": "J21J22N2"},
+        (
+            Task("a", "J11J21N8", "J21J31N3", 0.0, "ahead"),
+            Task("b", "J11J21N6", "J21J22N5", 0.0, "behind"),
+            Task("c", "J21J22N4", "J22J23N2", 0.0, "across"),
+        ),
+    )
+    for strategy in ("optimized", "negotiated"):
+        result = simulate_warehouse(roadmap, pre, tasks, strategy)
+        assert result.tasks_done == 3 and not result.deadlock, strategy
+        assert result.min_separation >= roadmap.delta
