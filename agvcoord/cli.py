@@ -432,6 +432,165 @@ def schema(
     sys.stdout.write(schema_text(name))
 
 
+class LayoutFormat(str, Enum):
+    opentcs = "opentcs"
+    lif = "lif"
+    movingai = "movingai"
+
+
+@app.command("import")
+@handle_errors
+def import_layout(
+    fmt: Annotated[
+        LayoutFormat,
+        typer.Argument(
+            help="opentcs (plant model XML), lif (VDMA LIF 1.0 JSON) or movingai (grid map).",
+            metavar="FORMAT",
+        ),
+    ],
+    source: Annotated[
+        Path, typer.Argument(help="The layout file.", show_default=False, metavar="SOURCE")
+    ],
+    output: Annotated[
+        Path, typer.Option("--output", "-o", help="Roadmap to write (.yaml or .json).")
+    ],
+    diameter: Annotated[
+        float | None, typer.Option(min=0.0, help="Vehicle disc diameter delta [m].")
+    ] = None,
+    v_min: Annotated[
+        float | None, typer.Option("--v-min", min=0.0, help="Default lower speed bound [m/s].")
+    ] = None,
+    v_max: Annotated[
+        float | None, typer.Option("--v-max", min=0.0, help="Default upper speed bound [m/s].")
+    ] = None,
+    layout: Annotated[
+        str | None, typer.Option(help="lif: the layout to import when there are several.")
+    ] = None,
+    vehicle_type: Annotated[
+        str | None,
+        typer.Option(
+            "--vehicle-type", help="lif: the vehicle type whose edges and speeds to take."
+        ),
+    ] = None,
+    cell: Annotated[float, typer.Option(min=0.0, help="movingai: size of a grid cell [m].")] = 1.0,
+    quiet: QuietOpt = False,
+) -> None:
+    """Import a layout from openTCS, VDMA LIF or a MovingAI grid map as an agvcoord roadmap.
+
+    Reports on stderr what was read, skipped and warned about, and a JSON summary on stdout. The roadmap is validated before it is written.
+    """
+    from agvcoord.documents import Document, write_atomic
+    from agvcoord.roadmap import load_roadmap
+
+    common = {"diameter": diameter, "v_min": v_min, "v_max": v_max}
+    if fmt == LayoutFormat.opentcs:
+        from agvcoord.importers.opentcs import import_opentcs
+
+        result = import_opentcs(source, **common)
+    elif fmt == LayoutFormat.lif:
+        from agvcoord.importers.lif import import_lif
+
+        result = import_lif(source, layout=layout, vehicle_type=vehicle_type, **common)
+    else:
+        from agvcoord.importers.movingai import import_movingai
+
+        result = import_movingai(source, cell=cell, **common)
+    load_roadmap(Document(result.roadmap, str(source)))  # a bug if it fails: the importer's
+    if output.suffix.lower() == ".json":
+        text = json.dumps(result.roadmap, separators=(",", ":")) + "\n"
+    else:
+        import yaml
+
+        header = f"# Imported by agvcoord {__version__} from {source} ({fmt.value}).\n"
+        text = header + yaml.safe_dump(
+            result.roadmap, sort_keys=False, default_flow_style=None, width=100
+        )
+    write_atomic(output, text)
+    if not quiet:
+        read = ", ".join(f"{n} {what}" for what, n in result.read.items())
+        _say(f"import {fmt.value}: read {read}")
+        for what, n in result.skipped.items():
+            _say(f"  skipped {n} {what}")
+        for warning in result.warnings[:20]:
+            _say(f"warning: {warning}")
+        if len(result.warnings) > 20:
+            _say(f"warning: ... and {len(result.warnings) - 20} more")
+        _say(
+            f"wrote {output}: {len(result.roadmap['nodes'])} nodes, {len(result.roadmap['segments'])} segments"
+        )
+    print(
+        json.dumps(
+            {
+                "format": fmt.value,
+                "source": str(source),
+                "roadmap": str(output),
+                "read": result.read,
+                "skipped": result.skipped,
+                "warnings": len(result.warnings),
+                "nodes": len(result.roadmap["nodes"]),
+                "segments": len(result.roadmap["segments"]),
+            }
+        )
+    )
+
+
+export_app = typer.Typer(
+    help="Export schedules to the formats AGVs and their master controls speak.",
+    no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+app.add_typer(export_app, name="export")
+
+
+class VdaVersion(str, Enum):
+    v2 = "2.1.0"
+    v3 = "3.0.0"
+
+
+@export_app.command("vda5050")
+@handle_errors
+def export_vda5050(
+    snapshot: Annotated[
+        str,
+        typer.Argument(help="Snapshot the result answers.", show_default=False, metavar="SNAPSHOT"),
+    ],
+    result: Annotated[
+        str,
+        typer.Argument(help="Result of `agvcoord solve`.", show_default=False, metavar="RESULT"),
+    ],
+    version: Annotated[
+        VdaVersion, typer.Option(help="VDA 5050 version of the orders.")
+    ] = VdaVersion.v2,
+    manufacturer: Annotated[str, typer.Option(help="Header manufacturer.")] = "agvcoord",
+    serial_prefix: Annotated[
+        str, typer.Option("--serial-prefix", help="Prefix of each AGV's serialNumber.")
+    ] = "",
+    map_id: Annotated[str, typer.Option("--map-id", help="mapId of the node positions.")] = "map",
+    roadmap: Annotated[
+        Path | None, typer.Option("--roadmap", "-r", help="Roadmap, instead of the snapshot's.")
+    ] = None,
+) -> None:
+    """One VDA 5050 order per AGV as JSON lines on stdout: its nodes and edges, each edge's maximum speed the solver's choice.
+
+    The result is verified first; a result that fails verification, or an infeasible one, is not exported (exit 1).
+    """
+    from agvcoord.files import read_result
+    from agvcoord.vda5050 import orders_from_result, orders_to_jsonl
+
+    job = _read_job(snapshot, roadmap, None, True)
+    parsed = read_result(result)
+    orders = orders_from_result(
+        job.snapshot,
+        parsed,
+        version=version.value,
+        manufacturer=manufacturer,
+        serial_prefix=serial_prefix,
+        map_id=map_id,
+    )
+    sys.stdout.write(orders_to_jsonl(orders))
+    _say(f"exported {len(orders)} VDA 5050 {version.value} orders")
+
+
 class Strategy(str, Enum):
     optimized = "optimized"
     negotiated = "negotiated"

@@ -1,0 +1,66 @@
+"""Real layouts in, real orders out: openTCS -> roadmap -> solve -> verify -> VDA 5050."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import SHARED_DATA
+
+from agvcoord.coordination import solve_snapshot
+from agvcoord.documents import Document
+from agvcoord.precompute import precompute
+from agvcoord.roadmap import load_roadmap
+from agvcoord.scenarios import random_snapshot
+from agvcoord.vda5050 import check_order, orders_from_result
+from agvcoord.verification import verify_result
+
+OPENTCS = SHARED_DATA / "opentcs"
+VDA = SHARED_DATA / "vda5050"
+
+
+def order_validator(version: str):
+    jsonschema = pytest.importorskip("jsonschema")
+    folder = VDA / ("2.1.0" if version.startswith("2") else "3.0.0-main")
+    schema = json.loads((folder / "order.schema").read_text())
+    cls = jsonschema.validators.validator_for(schema)
+    cls.check_schema(schema)
+    return cls(schema)
+
+
+@pytest.mark.parametrize("model", ["Demo-01.xml", "PlantModelV7.sample.xml"])
+def test_opentcs_to_vda5050_round_trip(model: str, tmp_path: Path):
+    if not (OPENTCS / model).is_file() or not VDA.is_dir():
+        pytest.skip("the shared data folder is not here")
+    from agvcoord.importers.opentcs import import_opentcs
+
+    imported = import_opentcs(OPENTCS / model)
+    roadmap = load_roadmap(Document(imported.roadmap, model))
+    pre = precompute(roadmap)
+    solved = 0
+    # Two AGVs where the layout has room for them, else one (the sample plant has 6 segments).
+    for seed, n_agvs in [(s, 2) for s in range(6)] + [(s, 1) for s in range(2)]:
+        if solved and n_agvs == 1:
+            break
+        rng = np.random.default_rng(seed)
+        try:
+            snapshot = random_snapshot(roadmap, pre, n_agvs, rng)
+        except Exception:  # a sector too small for two AGVs: try another draw
+            continue
+        result = solve_snapshot(snapshot, pre.css)
+        if result.status == "infeasible":
+            continue
+        assert verify_result(snapshot, result).passed
+        for version in ("2.1.0", "3.0.0"):
+            validator = order_validator(version)
+            orders = orders_from_result(
+                snapshot, result, version=version, timestamp="2026-12-14T00:00:00.000Z"
+            )
+            assert len(orders) == len(snapshot.vehicles)
+            for order in orders:
+                validator.validate(order)
+                assert check_order(order, version) == []
+        solved += 1
+    assert solved >= 1

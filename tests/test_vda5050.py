@@ -1,0 +1,331 @@
+"""VDA 5050 export: solved samples give orders that pass the official schemas and the rules
+the schemas leave out; infeasible, tampered and waiting results are refused."""
+
+from __future__ import annotations
+
+import copy
+import json
+from datetime import datetime
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.errors import AgvcoordError
+from agvcoord.files import read_job
+from agvcoord.result import Result
+from agvcoord.snapshot import Snapshot
+from agvcoord.vda5050 import VERSIONS, check_order, orders_from_result, orders_to_jsonl
+
+jsonschema = pytest.importorskip("jsonschema")
+
+ROOT = Path(__file__).resolve().parents[1]
+VDA5050 = Path(__file__).resolve().parents[2] / "shared" / "data" / "vda5050"
+#: Folder of the official schemas of each version written.
+SCHEMA_DIRS = {"2.1.0": "2.1.0", "3.0.0": "3.0.0-main"}
+SAMPLES = [
+    "crossing-4way/two-crossing",
+    "crossing-4way/four-cyclic",
+    "tjunction/three-movements",
+]
+STAMP = "2024-05-01T12:00:00.000Z"
+
+
+@cache
+def solved(sample: str, method: str = "auto") -> tuple[Snapshot, Result]:
+    job = read_job(ROOT / "samples" / f"{sample}.json")
+    return job.snapshot, solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method=method))
+
+
+def have_schemas() -> bool:
+    return all((VDA5050 / d / "order.schema").is_file() for d in SCHEMA_DIRS.values())
+
+
+@cache
+def validator(version: str):
+    path = VDA5050 / SCHEMA_DIRS[version] / "order.schema"
+    if not path.is_file():
+        pytest.skip(f"the VDA 5050 schemas are not in {VDA5050}")
+    schema = json.loads(path.read_text(encoding="utf-8"))
+    cls = jsonschema.validators.validator_for(schema)
+    cls.check_schema(schema)
+    return cls(schema, format_checker=cls.FORMAT_CHECKER)
+
+
+def schema_errors(order: dict, version: str) -> list[str]:
+    """The official schema's complaints about an order; skips the test without the schemas."""
+    return [
+        f"{'/'.join(map(str, e.absolute_path))}: {e.message}"
+        for e in validator(version).iter_errors(order)
+    ]
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("sample", SAMPLES)
+def test_orders_pass_the_official_schema_and_the_sequence_rules(sample, version):
+    snapshot, result = solved(sample)
+    orders = orders_from_result(snapshot, result, version=version, timestamp=STAMP)
+    assert [o["serialNumber"] for o in orders] == [v.id for v in result.vehicles]
+    for order in orders:
+        assert schema_errors(order, version) == []
+        assert check_order(order, version) == []
+        assert order["version"] == version
+        assert order["orderUpdateId"] == 0
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("sample", SAMPLES)
+def test_orders_follow_the_path_at_the_solved_speeds(sample, version):
+    snapshot, result = solved(sample)
+    orders = orders_from_result(snapshot, result, version=version, timestamp=STAMP)
+    roadmap = snapshot.roadmap
+    speed_key = "maximumSpeed" if version.startswith("3.") else "maxSpeed"
+    for veh, sched, order in zip(snapshot.vehicles, result.vehicles, orders, strict=True):
+        assert veh.id == sched.id
+        segments = [roadmap.segments[sid] for sid in veh.path]
+        nodes, edges = order["nodes"], order["edges"]
+        assert len(nodes) == len(veh.path) + 1
+        assert len(edges) == len(veh.path)
+        assert [e["edgeId"] for e in edges] == list(veh.path)
+        assert [e[speed_key] for e in edges] == [s.velocity for s in sched.segments]
+        assert [n["nodeId"] for n in nodes[1:]] == [s.end for s in segments]
+        assert all(n["released"] is True for n in nodes)
+        assert all(e["released"] is True for e in edges)
+        # The first node is where the AGV stands; the others sit on their roadmap nodes.
+        first = nodes[0]["nodePosition"]
+        start = segments[0].point_at(veh.offset)
+        assert (first["x"], first["y"]) == pytest.approx(tuple(start), abs=1e-12)
+        if veh.offset == 0:
+            assert nodes[0]["nodeId"] == segments[0].start
+        else:
+            assert nodes[0]["nodeId"] not in roadmap.nodes
+        for node in nodes[1:]:
+            pos = node["nodePosition"]
+            assert (pos["x"], pos["y"]) == roadmap.nodes[node["nodeId"]]
+        # Lengths over speeds give back the result's driving times.
+        for edge, timing in zip(edges, sched.segments, strict=True):
+            assert edge["length"] / edge[speed_key] == pytest.approx(
+                timing.exit - timing.enter, rel=1e-9
+            )
+        if version.startswith("3."):
+            assert not any({"startNodeId", "endNodeId", "maxSpeed"} & e.keys() for e in edges)
+        else:
+            assert "maximumSpeed" not in edges[0]
+            for k, edge in enumerate(edges):
+                assert edge["startNodeId"] == nodes[k]["nodeId"]
+                assert edge["endNodeId"] == nodes[k + 1]["nodeId"]
+
+
+def basis(knots: list[float], i: int, p: int, u: float) -> float:
+    """B-spline basis function ``N_{i,p}(u)`` (Cox-de Boor), the last span closed at the end."""
+    if p == 0:
+        closing = knots[i] < knots[i + 1] == knots[-1] and u == knots[-1]
+        return 1.0 if knots[i] <= u < knots[i + 1] or closing else 0.0
+    value = 0.0
+    if knots[i + p] > knots[i]:
+        value += (u - knots[i]) / (knots[i + p] - knots[i]) * basis(knots, i, p - 1, u)
+    if knots[i + p + 1] > knots[i + 1]:
+        value += (
+            (knots[i + p + 1] - u)
+            / (knots[i + p + 1] - knots[i + 1])
+            * basis(knots, i + 1, p - 1, u)
+        )
+    return value
+
+
+def nurbs(trajectory: dict, u: float) -> np.ndarray:
+    """A VDA 5050 trajectory at parameter ``u`` in [0, 1] (weights default to 1)."""
+    knots, p = trajectory["knotVector"], trajectory.get("degree", 1)
+    points = trajectory["controlPoints"]
+    w = np.array([pt.get("weight", 1.0) * basis(knots, i, p, u) for i, pt in enumerate(points)])
+    xy = np.array([[pt["x"], pt["y"]] for pt in points])
+    return (w @ xy) / w.sum()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_polyline_edges_carry_their_curve(version):
+    snapshot, result = solved("tjunction/three-movements")
+    orders = orders_from_result(snapshot, result, version=version, timestamp=STAMP)
+    roadmap = snapshot.roadmap
+    seen = 0
+    for veh, order in zip(snapshot.vehicles, orders, strict=True):
+        for k, edge in enumerate(order["edges"]):
+            seg = roadmap.segments[edge["edgeId"]]
+            s0 = veh.offset if k == 0 else 0.0
+            if len(seg.points) == 2:
+                assert "trajectory" not in edge
+                continue
+            seen += 1
+            traj = edge["trajectory"]
+            n = len(traj["controlPoints"])
+            assert len(traj["knotVector"]) == n + traj["degree"] + 1
+            # The curve is the segment: compare at arc lengths along it.
+            for frac in np.linspace(0.0, 1.0, 11):
+                s = s0 + frac * (seg.length - s0)
+                assert nurbs(traj, frac) == pytest.approx(seg.point_at(s), abs=1e-9)
+    assert seen >= 2
+
+
+def test_example_order_for_north():
+    snapshot, result = solved("crossing-4way/two-crossing")
+    orders = orders_from_result(
+        snapshot, result, manufacturer="acme", serial_prefix="AGV-", header_id=7, timestamp=STAMP
+    )
+    north = next(o for o in orders if o["serialNumber"] == "AGV-north")
+    assert north["manufacturer"] == "acme"
+    assert north["headerId"] == 7
+    assert north["timestamp"] == STAMP
+    assert north["orderId"].startswith("two-crossing-north-")
+    assert [n["nodeId"] for n in north["nodes"]] == ["n1@2", "N1", "N2", "N3", "N4", "N5"]
+    assert north["nodes"][0]["nodePosition"] == {"x": 1.5, "y": -10.0, "mapId": "map"}
+    assert north["edges"][0]["length"] == pytest.approx(6.0)
+
+
+def test_orders_are_deterministic_and_ids_follow_the_plan():
+    snapshot, result = solved("crossing-4way/two-crossing")
+    once = orders_from_result(snapshot, result, timestamp=STAMP)
+    assert orders_from_result(snapshot, result, timestamp=STAMP) == once
+    assert len({o["orderId"] for o in once}) == len(once)
+    # Slowing north down (consistently) is another plan: it must get new order ids.
+    data = result.model_dump(mode="json")
+    veh = next(v for v in data["vehicles"] if v["id"] == "north")
+    last = veh["segments"][-1]
+    d = last["velocity"] * (last["exit"] - last["enter"])
+    last["velocity"] = 1.0
+    last["exit"] = last["enter"] + d
+    veh["completion_time"] = last["exit"]
+    data["clearing_time"] = max(v["completion_time"] for v in data["vehicles"])
+    data["agv_time"] = sum(v["completion_time"] for v in data["vehicles"])
+    other = orders_from_result(snapshot, Result.model_validate(data), timestamp=STAMP)
+    assert {o["orderId"] for o in other}.isdisjoint(o["orderId"] for o in once)
+
+
+def test_default_timestamp_is_now_in_utc():
+    snapshot, result = solved("crossing-4way/two-crossing")
+    before = datetime.now().astimezone()
+    stamp = orders_from_result(snapshot, result)[0]["timestamp"]
+    after = datetime.now().astimezone()
+    assert stamp.endswith("Z")
+    when = datetime.fromisoformat(stamp.replace("Z", "+00:00"))
+    assert before.replace(microsecond=0) <= when.replace(microsecond=0) <= after
+
+
+@pytest.mark.parametrize("bad", ["2024-05-01 12:00:00", "2024-13-01T12:00:00Z", "today"])
+def test_bad_timestamps_are_refused(bad):
+    snapshot, result = solved("crossing-4way/two-crossing")
+    with pytest.raises(AgvcoordError, match="ISO 8601 UTC"):
+        orders_from_result(snapshot, result, timestamp=bad)
+
+
+def test_the_schema_check_of_timestamps_is_live():
+    # Without a date-time format checker, the schema tests above would not check timestamps.
+    snapshot, result = solved("crossing-4way/two-crossing")
+    order = orders_from_result(snapshot, result, timestamp=STAMP)[0]
+    order["timestamp"] = "yesterday"
+    assert any("timestamp" in e for e in schema_errors(order, "2.1.0"))
+
+
+def test_unsupported_version_and_header_id_are_refused():
+    snapshot, result = solved("crossing-4way/two-crossing")
+    with pytest.raises(AgvcoordError, match=r"2\.1\.0, 3\.0\.0"):
+        orders_from_result(snapshot, result, version="1.1")
+    with pytest.raises(AgvcoordError, match="header_id"):
+        orders_from_result(snapshot, result, header_id=-1)
+
+
+# --- check_order catches what the schema lets through ----------------------------------
+
+
+@pytest.fixture
+def orders_21() -> list[dict]:
+    snapshot, result = solved("crossing-4way/two-crossing")
+    return orders_from_result(snapshot, result, timestamp=STAMP)
+
+
+def test_check_order_catches_a_gap_in_sequence_ids(orders_21):
+    order = copy.deepcopy(orders_21[0])
+    order["nodes"][2]["sequenceId"] = 6
+    assert not have_schemas() or schema_errors(order, "2.1.0") == []
+    problems = check_order(order, "2.1.0")
+    assert problems and "nodes[2].sequenceId is 6, expected 4" in problems[0]
+
+
+def test_check_order_catches_a_wrong_edge_count(orders_21):
+    order = copy.deepcopy(orders_21[0])
+    del order["edges"][-1]
+    assert not have_schemas() or schema_errors(order, "2.1.0") == []
+    assert any("6 nodes need 5 edges between them, not 4" in p for p in check_order(order, "2.1.0"))
+
+
+def test_check_order_catches_wrong_node_ids_and_speeds(orders_21):
+    order = copy.deepcopy(orders_21[0])
+    order["edges"][1]["startNodeId"] = "E0"
+    order["edges"][2]["maxSpeed"] = 0.0
+    order["edges"][3]["maxSpeed"] = float("inf")
+    problems = check_order(order, "2.1.0")
+    assert any("edges[1] ('e2').startNodeId is 'E0', but nodes[1] is 'E1'" in p for p in problems)
+    assert any("edges[2] ('e3').maxSpeed is 0.0" in p for p in problems)
+    assert any("edges[3] ('e4').maxSpeed is inf" in p for p in problems)
+
+
+def test_check_order_catches_the_other_versions_names(orders_21):
+    # A 2.1.0 order sent as 3.0.0 passes the 3.0 schema, whose AGV would ignore maxSpeed.
+    order = copy.deepcopy(orders_21[0])
+    order["version"] = "3.0.0"
+    assert not have_schemas() or schema_errors(order, "3.0.0") == []
+    problems = check_order(order, "3.0.0")
+    assert any("'maxSpeed', which VDA 5050 3.0.0 does not know" in p for p in problems)
+    assert any("'startNodeId'" in p for p in problems)
+
+
+def test_check_order_reports_malformed_orders_without_crashing():
+    assert check_order({"version": "2.1.0"}, "2.1.0") == ["nodes and edges must both be lists"]
+    problems = check_order({"version": "2.1.0", "nodes": [], "edges": []}, "2.1.0")
+    assert problems == ["an order needs at least one node"]
+
+
+# --- refusals ---------------------------------------------------------------------------
+
+
+def test_infeasible_results_are_refused():
+    snapshot, result = solved("crossing-4way/already-in-conflict")
+    assert result.status == "infeasible"
+    with pytest.raises(AgvcoordError, match="nothing to export: the result is infeasible"):
+        orders_from_result(snapshot, result)
+
+
+def test_tampered_results_are_refused():
+    snapshot, result = solved("crossing-4way/two-crossing")
+    data = result.model_dump(mode="json")
+    data["vehicles"][0]["segments"][2]["velocity"] *= 0.5
+    with pytest.raises(AgvcoordError, match=r"does not pass verification.*'e3'.*take"):
+        orders_from_result(snapshot, Result.model_validate(data))
+    data = result.model_dump(mode="json")
+    del data["vehicles"][1]
+    with pytest.raises(AgvcoordError, match="vehicle 'north' of the snapshot has no schedule"):
+        orders_from_result(snapshot, Result.model_validate(data))
+
+
+def test_results_of_another_snapshot_are_refused():
+    snapshot, _ = solved("crossing-4way/two-crossing")
+    _, other = solved("crossing-4way/four-cyclic")
+    with pytest.raises(AgvcoordError, match="'west' is not in the snapshot"):
+        orders_from_result(snapshot, other)
+
+
+def test_results_with_waits_are_refused():
+    snapshot, result = solved("crossing-4way/two-crossing", "negotiated")
+    assert any(t.wait > 0 for v in result.vehicles for t in v.segments)
+    with pytest.raises(AgvcoordError, match=r"cannot make an AGV stand still.*'east' waits"):
+        orders_from_result(snapshot, result)
+
+
+def test_jsonl_has_one_compact_object_per_line(orders_21):
+    text = orders_to_jsonl(orders_21)
+    lines = text.splitlines()
+    assert text.endswith("\n")
+    assert [json.loads(line) for line in lines] == orders_21
+    assert all(", " not in line and ": " not in line for line in lines)
+    assert orders_to_jsonl([]) == ""
