@@ -14,6 +14,30 @@ from agvcoord.errors import InputError, Problem
 SEPARATION_RTOL = 1e-9
 
 
+def read_frames(path: Path) -> list[dict[str, Any]]:
+    """Every line of a trace as ``{"t": ..., "positions": {...}}``; InputError for a bad one."""
+    frames = []
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError([Problem(str(path), "", f"cannot read the trace: {exc}")]) from exc
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            data = json.loads(line)
+            float(data["t"])
+            dict(data["positions"])
+        except (ValueError, KeyError, TypeError) as exc:
+            raise InputError(
+                [Problem(str(path), f"line {number}", f"not a trace line ({exc})")]
+            ) from exc
+        frames.append(data)
+    if not frames:
+        raise InputError([Problem(str(path), "", "the trace has no frames")])
+    return frames
+
+
 def check_trace(path: Path, delta: float, max_problems: int = 20) -> dict[str, Any]:
     """Every two AGVs at least ``delta`` apart in every line of the trace at ``path``.
 
