@@ -260,16 +260,13 @@ def parse_text(text: str, source: str, fmt: str | None = None) -> Document:
     return Document(data, source, lines)
 
 
-def read_document(path: str | Path) -> Document:
-    """Read a YAML or JSON file; ``-`` reads standard input. Raises :class:`InputError`."""
-    if str(path) == "-":
-        return parse_text(sys.stdin.read(), "<stdin>")
-    p = Path(path)
+def read_bytes(path: Path) -> bytes:
+    """A file's bytes, refused with an :class:`InputError` when missing, a folder, or too big."""
     source = str(path)
     try:
-        size = p.stat().st_size
-        if p.is_dir():
+        if path.is_dir():
             raise InputError([Problem(source, "", "is a directory, not a file")])
+        size = path.stat().st_size
         if size > MAX_DOCUMENT_BYTES:
             raise InputError(
                 [
@@ -278,11 +275,20 @@ def read_document(path: str | Path) -> Document:
                     )
                 ]
             )
-        raw = p.read_bytes()
+        return path.read_bytes()
     except FileNotFoundError as exc:
         raise InputError([Problem(source, "", "no such file")]) from exc
     except OSError as exc:
         raise InputError([Problem(source, "", f"cannot read the file: {exc.strerror}")]) from exc
+
+
+def read_document(path: str | Path) -> Document:
+    """Read a YAML or JSON file; ``-`` reads standard input. Raises :class:`InputError`."""
+    if str(path) == "-":
+        return parse_text(sys.stdin.read(), "<stdin>")
+    p = Path(path)
+    source = str(path)
+    raw = read_bytes(p)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

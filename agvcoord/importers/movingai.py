@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from agvcoord.documents import MAX_DOCUMENT_BYTES
+from agvcoord.documents import read_bytes
 from agvcoord.errors import InputError, Problem
 from agvcoord.importers import ImportResult
 
@@ -67,24 +67,7 @@ def import_movingai(
     """
     source = str(path)
     vehicle = _vehicle(source, cell, diameter, v_min, v_max)
-    p = Path(path)
-    try:
-        if p.is_dir():
-            raise InputError([Problem(source, "", "is a directory, not a file")])
-        size = p.stat().st_size
-        if size > MAX_DOCUMENT_BYTES:
-            raise InputError(
-                [
-                    Problem(
-                        source, "", f"the file is {size} bytes; the limit is {MAX_DOCUMENT_BYTES}"
-                    )
-                ]
-            )
-        raw = p.read_bytes()
-    except FileNotFoundError as exc:
-        raise InputError([Problem(source, "", "no such file")]) from exc
-    except OSError as exc:
-        raise InputError([Problem(source, "", f"cannot read the file: {exc.strerror}")]) from exc
+    raw = read_bytes(Path(path))
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -97,7 +80,7 @@ def import_movingai(
         raise InputError(
             [Problem(source, f"line {line}", "not text (NUL bytes); expected a MovingAI map")]
         )
-    return parse_movingai(text, source, p.stem, cell=cell, **vehicle)
+    return parse_movingai(text, source, Path(path).stem, cell=cell, **vehicle)
 
 
 def parse_movingai(

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 from xml.parsers import expat
 
-from agvcoord.documents import MAX_DOCUMENT_BYTES
+from agvcoord.documents import read_bytes
 from agvcoord.errors import InputError, Problem
 from agvcoord.importers import ImportResult
 
@@ -93,24 +93,7 @@ def import_opentcs(
     """
     source = str(path)
     _check_options(source, diameter, v_min, v_max)
-    p = Path(path)
-    try:
-        if p.is_dir():
-            raise InputError([Problem(source, "", "is a directory, not a file")])
-        size = p.stat().st_size
-        if size > MAX_DOCUMENT_BYTES:
-            raise InputError(
-                [
-                    Problem(
-                        source, "", f"the file is {size} bytes; the limit is {MAX_DOCUMENT_BYTES}"
-                    )
-                ]
-            )
-        raw = p.read_bytes()
-    except FileNotFoundError as exc:
-        raise InputError([Problem(source, "", "no such file")]) from exc
-    except OSError as exc:
-        raise InputError([Problem(source, "", f"cannot read the file: {exc.strerror}")]) from exc
+    raw = read_bytes(Path(path))
     return parse_opentcs(raw, source, diameter=diameter, v_min=v_min, v_max=v_max)
 
 
