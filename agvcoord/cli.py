@@ -55,7 +55,8 @@ app = typer.Typer(
         "sector, so that the sum of their crossing times is smallest and no two AGVs are ever "
         "inside mutually colliding parts of their paths at once. `verify` checks a result "
         "without trusting the solver.\n\n"
-        "Exit codes: 0 ok, 1 bad input or error, 2 usage error, 3 infeasible snapshot."
+        "Exit codes: 0 ok, 1 bad input or error, 2 usage error, 3 infeasible snapshot (for "
+        "simulate: a deadlock)."
     ),
     no_args_is_help=True,
     add_completion=False,
