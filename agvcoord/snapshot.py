@@ -169,6 +169,21 @@ def build_snapshot(
                 v_hi=np.array(highs, dtype=float),
             )
         )
+    index = {v.id: i for i, v in enumerate(spec.vehicles)}
+    starts = [roadmap.segments[v.path[0]].point_at(v.offset) for v in vehicles]
+    for a in range(len(vehicles)):
+        for b in range(a + 1, len(vehicles)):
+            gap = float(np.linalg.norm(starts[a] - starts[b]))
+            if gap < roadmap.delta:
+                va, vb = vehicles[a].id, vehicles[b].id
+                problems.append(
+                    doc.problem(
+                        ("vehicles", index[vb]),
+                        f"vehicles {va!r} and {vb!r} overlap at time 0: their centres are "
+                        f"{gap:.3g} m apart, less than the diameter delta = {roadmap.delta:g} m; "
+                        "no schedule can separate AGVs that already touch",
+                    )
+                )
     if problems:
         raise SnapshotError(problems)
     return Snapshot(roadmap, spec.sector, tuple(vehicles), doc.source)
