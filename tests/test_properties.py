@@ -7,7 +7,8 @@ every method: a schedule passes `verify`, or the answer is `infeasible` with a r
 wherever one does; the same input gives the same answer.
 
 CI runs a few hundred cases. The long campaign: `AGVCOORD_CAMPAIGN=10000 python -m pytest
-tests/test_properties.py -k campaign -s` (prints the counts).
+tests/test_properties.py -k campaign -s` checks 10,000 snapshots (random cases in which the
+AGVs cannot be placed are drawn again) and prints the counts.
 """
 
 from __future__ import annotations
