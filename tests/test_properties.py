@@ -134,9 +134,11 @@ def test_a_few_hundred_seeded_cases() -> None:
     "AGVCOORD_CAMPAIGN" not in os.environ, reason="set AGVCOORD_CAMPAIGN=N for the long campaign"
 )
 def test_campaign() -> None:
+    """Draw random cases until N snapshots have been solved by every method and checked."""
     n = int(os.environ["AGVCOORD_CAMPAIGN"])
     tally: Counter = Counter()
-    for seed in range(n):
+    seed = 0
+    while tally["exact optimal"] + tally["exact infeasible"] < n:
         check_case(
             10**6 + seed,
             2 + seed % 4,
@@ -145,6 +147,7 @@ def test_campaign() -> None:
             "pair" if seed % 3 else "segment",
             tally,
         )
-    print(f"\ncampaign of {n} random cases:")
+        seed += 1
+    print(f"\ncampaign: {n} snapshots checked, from {seed} random cases:")
     for key, count in sorted(tally.items()):
         print(f"  {key}: {count}")
