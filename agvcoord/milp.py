@@ -163,6 +163,16 @@ def solve_milp(
             constraints=constraints,
             options=options,
         )
+        if res.status not in (0, 1, 2):
+            # HiGHS reported a solve error (seen on rare random instances): once more
+            # without presolve, which is where such errors arise, before giving up.
+            res = milp(
+                c_vec,
+                integrality=integrality,
+                bounds=Bounds(lb, ub),
+                constraints=constraints,
+                options={**options, "presolve": False},
+            )
     seconds = time.perf_counter() - start
     bound = getattr(res, "mip_dual_bound", None)
     bound = float(bound) if bound is not None and np.isfinite(bound) else -np.inf
