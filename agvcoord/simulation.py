@@ -56,8 +56,6 @@ class Agv:
     k: int = 0  # index of the current segment in route
     s: float = 0.0  # distance travelled on it [m]
     task: Task | None = None
-    picked: bool = False
-    pick_index: int = 0  # route index where the pick node is reached
     done_tasks: list[str] = field(default_factory=list)
     completion: float = 0.0
     waiting: float = 0.0
@@ -171,14 +169,7 @@ def simulate_warehouse(
                     if to_pick is None or to_drop is None:
                         continue
                     pending.remove(task)
-                    a.task, a.route, a.k, a.s, a.picked = (
-                        task,
-                        to_pick + to_drop,
-                        0,
-                        0.0,
-                        not to_pick,
-                    )
-                    a.pick_index = len(to_pick)
+                    a.task, a.route, a.k, a.s = task, to_pick + to_drop, 0, 0.0
                     a.plan.clear()
                     break
             else:

@@ -252,23 +252,23 @@ def summarize(rows: list[StudyRow]) -> list[dict[str, Any]]:
     return out
 
 
-def write_rows(rows: list[StudyRow], path: Path) -> None:
+def write_csv(rows: Iterable[dict[str, Any]], columns: tuple[str, ...], path: Path) -> None:
+    """Rows as CSV (floats to 6 significant digits, None as empty), written atomically."""
     import io
 
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(COLUMNS)
+    writer.writerow(columns)
     for row in rows:
-        data = asdict(row)
+        cells = [row.get(c) for c in columns]
         writer.writerow(
-            [
-                ""
-                if data[c] is None
-                else (f"{data[c]:.6g}" if isinstance(data[c], float) else data[c])
-                for c in COLUMNS
-            ]
+            ["" if v is None else (f"{v:.6g}" if isinstance(v, float) else v) for v in cells]
         )
     write_atomic(path, buffer.getvalue())
+
+
+def write_rows(rows: list[StudyRow], path: Path) -> None:
+    write_csv((asdict(row) for row in rows), COLUMNS, path)
 
 
 def write_summary(summary: list[dict[str, Any]], meta: dict[str, Any], path: Path) -> None:
@@ -501,21 +501,7 @@ def summarize_warehouse(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def write_warehouse_rows(rows: list[dict[str, Any]], path: Path) -> None:
-    import io
-
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(WAREHOUSE_COLUMNS)
-    for row in rows:
-        writer.writerow(
-            [
-                ""
-                if row.get(c) is None
-                else (f"{row[c]:.6g}" if isinstance(row[c], float) else row[c])
-                for c in WAREHOUSE_COLUMNS
-            ]
-        )
-    write_atomic(path, buffer.getvalue())
+    write_csv(rows, WAREHOUSE_COLUMNS, path)
 
 
 def plot_warehouse(summary: list[dict[str, Any]], out: Path) -> Path:
