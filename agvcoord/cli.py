@@ -135,6 +135,55 @@ QuietOpt = Annotated[
 ]
 
 
+MethodOpt = Annotated[
+    Method,
+    typer.Option(
+        help="Order search: exact (our branch and bound; proves the optimum), milp (the same "
+        "as a MILP solved by HiGHS), heuristic (fast local improvement), paper (the paper's "
+        "non-convex program by SLSQP), auto (exact, else the better of exact's and the "
+        "heuristic's best), negotiated (the strategy the paper compares with: full speed, "
+        "stops at zone entrances by optimised priorities).",
+    ),
+]
+ObjectiveOpt = Annotated[
+    Objective,
+    typer.Option(help="agv-time (sum of completion times) or clearing-time (the last one)."),
+]
+AllowWaitOpt = Annotated[
+    bool,
+    typer.Option(
+        "--allow-wait",
+        help="Let AGVs stand still at the start of segments outside every conflict zone.",
+    ),
+]
+ZonesOpt = Annotated[
+    ZoneModel,
+    typer.Option(
+        help="pair: one window per conflict zone of two AGVs (the paper's); segment: one per "
+        "pair of colliding segments, so an AGV may follow another along a lane.",
+    ),
+]
+TimeMarginOpt = Annotated[
+    float,
+    typer.Option(
+        "--time-margin", min=0.0, help="Least time between two AGVs' windows in a zone [s]."
+    ),
+]
+TimeLimitOpt = Annotated[
+    float, typer.Option("--time-limit", min=0.001, help="Time limit of the order search [s].")
+]
+SeedOpt = Annotated[
+    int, typer.Option(help="Seed of the negotiated strategy's random priority restarts.")
+]
+DiagnoseOpt = Annotated[
+    bool,
+    typer.Option(
+        "--diagnose/--no-diagnose",
+        help="On an infeasible snapshot, find an irreducible core and what would fix it.",
+    ),
+]
+
+
 @app.command()
 @handle_errors
 def precompute(
@@ -210,53 +259,14 @@ def solve(
             "--table", help="Print the velocity profiles as a table on stdout instead of JSON."
         ),
     ] = False,
-    method: Annotated[
-        Method,
-        typer.Option(
-            help="Order search: exact (our branch and bound; proves the optimum), milp (the same "
-            "as a MILP solved by HiGHS), heuristic (fast local improvement), paper (the paper's "
-            "non-convex program by SLSQP), auto (exact, else the better of exact's and the "
-            "heuristic's best), negotiated (the strategy the paper compares with: full speed, "
-            "stops at zone entrances by optimised priorities).",
-        ),
-    ] = Method.auto,
-    objective: Annotated[
-        Objective,
-        typer.Option(help="agv-time (sum of completion times) or clearing-time (the last one)."),
-    ] = Objective.agv_time,
-    allow_wait: Annotated[
-        bool,
-        typer.Option(
-            "--allow-wait",
-            help="Let AGVs stand still at the start of segments outside every conflict zone.",
-        ),
-    ] = False,
-    zones: Annotated[
-        ZoneModel,
-        typer.Option(
-            help="pair: one window per conflict zone of two AGVs (the paper's); segment: one per "
-            "pair of colliding segments, so an AGV may follow another along a lane.",
-        ),
-    ] = ZoneModel.pair,
-    time_margin: Annotated[
-        float,
-        typer.Option(
-            "--time-margin", min=0.0, help="Least time between two AGVs' windows in a zone [s]."
-        ),
-    ] = 0.0,
-    time_limit: Annotated[
-        float, typer.Option("--time-limit", min=0.001, help="Time limit of the order search [s].")
-    ] = 10.0,
-    seed: Annotated[
-        int, typer.Option(help="Seed of the negotiated strategy's random priority restarts.")
-    ] = 0,
-    diagnose: Annotated[
-        bool,
-        typer.Option(
-            "--diagnose/--no-diagnose",
-            help="On an infeasible snapshot, find an irreducible core and what would fix it.",
-        ),
-    ] = True,
+    method: MethodOpt = Method.auto,
+    objective: ObjectiveOpt = Objective.agv_time,
+    allow_wait: AllowWaitOpt = False,
+    zones: ZonesOpt = ZoneModel.pair,
+    time_margin: TimeMarginOpt = 0.0,
+    time_limit: TimeLimitOpt = 10.0,
+    seed: SeedOpt = 0,
+    diagnose: DiagnoseOpt = True,
     quiet: QuietOpt = False,
 ) -> None:
     """Solve one sector snapshot: speeds per AGV and segment, verified collision-free.
@@ -311,6 +321,68 @@ def _read_job(snapshot: str, roadmap: Path | None, cache: Path | None, quiet: bo
     if job.cache_note and not quiet:
         _say(f"note: {job.cache_note}")
     return job
+
+
+@app.command()
+@handle_errors
+def stream(
+    cache: Annotated[
+        Path,
+        typer.Option(
+            "--cache",
+            "-c",
+            help="Cache from `precompute`; the roadmap it was computed for is read once.",
+            show_default=False,
+        ),
+    ],
+    roadmap: Annotated[
+        Path | None,
+        typer.Option(
+            "--roadmap",
+            "-r",
+            help="Roadmap file (default: the one the cache names, beside the cache or as given).",
+        ),
+    ] = None,
+    method: MethodOpt = Method.auto,
+    objective: ObjectiveOpt = Objective.agv_time,
+    allow_wait: AllowWaitOpt = False,
+    zones: ZonesOpt = ZoneModel.pair,
+    time_margin: TimeMarginOpt = 0.0,
+    time_limit: TimeLimitOpt = 10.0,
+    seed: SeedOpt = 0,
+    diagnose: DiagnoseOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Solve snapshots read as JSON lines on stdin; write one result line each on stdout.
+
+    Every non-blank input line is one snapshot of the cache's roadmap (the JSON of a snapshot file, on one line). Every output line is its result, in input order and flushed at once: the result of `solve` with `line` (the input line number) and `exit_code` (what `solve` would exit with: 0, 1 or 3).
+
+    A bad line gives {"line": N, "status": "error", "exit_code": 1, "errors": [...]} and the stream goes on. Exits 0 when the input ends, 1 when the cache or roadmap cannot be used. A summary goes to stderr at the end unless --quiet.
+
+    Unlike `solve`, the diagnosis of infeasible snapshots is off unless --diagnose: it costs 50 to 100 times a solve. An infeasible result still gives its reason and the AGVs and zones at fault.
+    """
+    from agvcoord.coordination import SolveOptions
+    from agvcoord.stream import open_served, run_stream
+
+    served = open_served(cache, roadmap)
+    options = SolveOptions(
+        method=method.value,
+        objective=objective.value,
+        margin=time_margin,
+        allow_wait=allow_wait,
+        zones=zones.value,
+        time_limit=time_limit,
+        diagnose=diagnose,
+        seed=seed,
+    )
+    if not quiet:
+        _say(
+            f"stream: serving {served.roadmap_path} ({len(served.roadmap.segments)} segments, "
+            f"{len(served.pre.sectors)} sectors); reading snapshots from stdin, one per line"
+        )
+    stats = run_stream(sys.stdin, sys.stdout, served, options)
+    if not quiet:
+        _say(stats.summary())
 
 
 @app.command()

@@ -1,0 +1,223 @@
+"""Solving a stream of snapshots: one JSON line in, one result line out, in order.
+
+An integration job that solves many snapshots of one roadmap pays for reading the roadmap and
+its cache once, not per snapshot as ``agvcoord solve`` does. Each input line is a snapshot
+(DESIGN.md section 3) as one JSON object; each output line is its result (section 4) with
+three fields more:
+
+- ``line``: the input line it answers (1-based; blank lines are skipped but counted);
+- ``exit_code``: what ``agvcoord solve`` would have exited with for this snapshot alone: 0 a
+  schedule, 1 bad input or another error, 3 infeasible;
+- ``sector``: the snapshot's sector, when it names one.
+
+A line that cannot be solved (not JSON, not a snapshot, an unknown segment, a solver failure)
+gives an error result ``{"line": n, "status": "error", "exit_code": 1, "errors": [...]}`` with
+one ``{"source", "location", "message"}`` per problem, and the stream goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import traceback
+from collections import Counter
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.documents import Document, parse_text
+from agvcoord.errors import AgvcoordError, CacheError, InputError, Problem, SnapshotError
+from agvcoord.precompute import Precomputed
+from agvcoord.result import result_to_dict
+from agvcoord.roadmap import Roadmap
+from agvcoord.snapshot import build_snapshot, parse_snapshot
+
+EXIT_OK, EXIT_ERROR, EXIT_INFEASIBLE = 0, 1, 3
+
+
+@dataclass
+class StreamStats:
+    """What a stream did: results by status and the time spent solving."""
+
+    lines: int = 0
+    statuses: Counter[str] = field(default_factory=Counter)
+    seconds: float = 0.0
+
+    @property
+    def results(self) -> int:
+        return sum(self.statuses.values())
+
+    def summary(self) -> str:
+        parts = ", ".join(f"{n} {s}" for s, n in sorted(self.statuses.items()))
+        rate = self.results / self.seconds if self.seconds > 0 else 0.0
+        return (
+            f"stream: {self.results} result(s) ({parts or 'none'}) in {self.seconds:.3f} s, "
+            f"{rate:.1f} results/s"
+        )
+
+
+@dataclass(frozen=True)
+class Served:
+    """The roadmap a stream serves and everything derived from it once."""
+
+    roadmap: Roadmap
+    roadmap_path: Path
+    pre: Precomputed
+    sector_ids: frozenset[str] = frozenset()
+
+    @classmethod
+    def of(cls, roadmap: Roadmap, roadmap_path: Path, pre: Precomputed) -> Served:
+        pre.css  # noqa: B018 -- build the collision sets now, not inside the first solve
+        return cls(roadmap, roadmap_path, pre, frozenset(s.id for s in pre.sectors))
+
+
+def solve_line(text: str, number: int, served: Served, options: SolveOptions) -> dict[str, Any]:
+    """The result line (as a dict) for one input line; never raises for bad input."""
+    source = f"<stdin>:{number}"
+    try:
+        doc = parse_text(text, source, fmt="json")
+        if not isinstance(doc.data, dict):
+            raise SnapshotError(
+                [Problem(source, "", "expected a snapshot, a JSON object on one line")]
+            )
+        spec = parse_snapshot(doc)
+        _check_roadmap(spec.roadmap, doc, served)
+        snapshot = build_snapshot(spec, doc, served.roadmap, set(served.sector_ids))
+        result = solve_snapshot(snapshot, served.pre.css, options)
+    except InputError as exc:
+        return _error(number, exc.problems)
+    except AgvcoordError as exc:
+        return _error(number, [Problem(source, "", str(exc))])
+    except Exception as exc:  # a bug must not take the rest of the stream down with it
+        if os.environ.get("AGVCOORD_DEBUG"):
+            traceback.print_exc()
+        return _error(
+            number,
+            [
+                Problem(
+                    source,
+                    "",
+                    f"internal error ({type(exc).__name__}: {exc}); this is a bug in agvcoord, "
+                    "please report it with this line and the roadmap (set AGVCOORD_DEBUG=1 "
+                    "for a traceback on stderr)",
+                )
+            ],
+        )
+    data = result_to_dict(result)
+    code = EXIT_INFEASIBLE if result.status == "infeasible" else EXIT_OK
+    head: dict[str, Any] = {"line": number, "exit_code": code}
+    if snapshot.sector is not None:
+        head["sector"] = snapshot.sector
+    return {**head, **data}
+
+
+def _check_roadmap(named: str, doc: Document, served: Served) -> None:
+    """A snapshot may name the served roadmap by any path that ends in its file name."""
+    if Path(named).name == served.roadmap_path.name:
+        return
+    raise SnapshotError(
+        [
+            doc.problem(
+                ("roadmap",),
+                f"the snapshot is for roadmap {named!r}, but this stream serves "
+                f"{str(served.roadmap_path)!r}; start one stream per roadmap",
+            )
+        ]
+    )
+
+
+def _error(number: int, problems: list[Problem]) -> dict[str, Any]:
+    return {
+        "line": number,
+        "status": "error",
+        "exit_code": EXIT_ERROR,
+        "errors": [
+            {"source": p.source, "location": p.location, "message": p.message} for p in problems
+        ],
+    }
+
+
+def numbered(lines: Iterable[str]) -> Iterator[tuple[int, str]]:
+    """Non-blank lines with their 1-based numbers."""
+    for number, text in enumerate(lines, start=1):
+        if text.strip():
+            yield number, text
+
+
+def run_stream(
+    lines: Iterable[str], out: TextIO, served: Served, options: SolveOptions
+) -> StreamStats:
+    """Solve every non-blank line of ``lines`` and write one result line each to ``out``.
+
+    Each line is written and flushed before the next is read, so a reader on the other end
+    of a pipe gets every result as soon as it is ready.
+    """
+    stats = StreamStats()
+    for number, text in numbered(lines):
+        started = time.perf_counter()
+        data = solve_line(text, number, served, options)
+        out.write(json.dumps(data, separators=(",", ":"), allow_nan=False) + "\n")
+        out.flush()
+        stats.seconds += time.perf_counter() - started
+        stats.lines = number
+        stats.statuses[str(data["status"])] += 1
+    return stats
+
+
+def open_served(cache: Path, roadmap: Path | None = None) -> Served:
+    """The roadmap and precomputation a stream serves, from a cache file.
+
+    Without ``roadmap``, the roadmap the cache was computed for is looked up by the name the
+    cache records: beside the cache (where ``precompute`` puts it by default), then as given
+    (relative to the current directory).
+
+    Raises
+    ------
+    CacheError
+        When the cache is missing, damaged or stale, or names no roadmap that exists.
+    InputError
+        When the roadmap is invalid.
+    """
+    from agvcoord.cache import cache_from_text
+    from agvcoord.files import read_roadmap
+
+    try:
+        text = cache.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise CacheError(
+            f"{cache}: no such cache file; create it with `agvcoord precompute ROADMAP -o {cache}`"
+        ) from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CacheError(f"{cache}: cannot read the cache: {exc}") from exc
+    if roadmap is None:
+        roadmap = _recorded_roadmap(text, cache)
+    rm = read_roadmap(roadmap)
+    return Served.of(rm, roadmap, cache_from_text(text, rm, str(cache)))
+
+
+def _recorded_roadmap(text: str, cache: Path) -> Path:
+    try:
+        data = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise CacheError(
+            f"{cache}: damaged cache (not valid JSON); run `agvcoord precompute` again to "
+            "rebuild it"
+        ) from exc
+    named = data.get("roadmap") if isinstance(data, dict) else None
+    if not isinstance(named, str) or not named:
+        raise CacheError(
+            f"{cache}: the cache records no roadmap file; give it with --roadmap ROADMAP"
+        )
+    recorded = Path(named)
+    beside = cache.parent / recorded.name
+    candidates = [recorded, beside] if recorded.is_absolute() else [beside, recorded]
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise CacheError(
+        f"{cache}: the roadmap it was computed for, {named!r}, is neither beside the cache nor "
+        "at that path; give it with --roadmap ROADMAP"
+    )

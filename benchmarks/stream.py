@@ -1,0 +1,151 @@
+"""Throughput of ``agvcoord stream``: results per second for N-AGV snapshots, on one core.
+
+For each AGV count, seeded random snapshots of AGVs converging on each junction sample
+(``plain-crossing``, ``crossing-turns``, ``t-junction``, ``double-lane``; drawn as the
+intersection study draws them, :func:`agvcoord.scenarios.random_snapshot`) are written as
+JSON lines, one file per sample, and piped through ``agvcoord stream --cache CACHE`` as a
+separate process pinned to one core (``taskset -c 0`` where available). The throughput is
+measured from outside: the parent reads the result lines as they are flushed and takes
+``(results - 1) / (time of the last - time of the first)``, so the process start-up and the
+loading of roadmap and cache are not in it (they are reported apart, as ``start [ms]``: the
+time to the first result minus that result's own solve time).
+
+Usage::
+
+    python benchmarks/stream.py [--agvs 2,5,11,20] [--runs 40] [--zones pair] [-- extra stream options]
+
+Options after ``--`` go to ``agvcoord stream`` (for example ``--no-diagnose`` or
+``--method heuristic``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from agvcoord.errors import AgvcoordError
+from agvcoord.files import read_roadmap, write_cache
+from agvcoord.precompute import precompute
+from agvcoord.scenarios import random_snapshot
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLES = ("plain-crossing", "crossing-turns", "t-junction", "double-lane")
+
+
+def snapshot_line(snapshot) -> str:
+    return json.dumps(
+        {
+            "roadmap": "roadmap.yaml",
+            "sector": snapshot.sector,
+            "vehicles": [
+                {"id": v.id, "path": list(v.path), "offset": v.offset} for v in snapshot.vehicles
+            ],
+        },
+        separators=(",", ":"),
+    )
+
+
+def draw(name: str, n_agvs: int, runs: int, seed: int, workdir: Path) -> tuple[Path, Path] | None:
+    """Write the sample's roadmap, cache and ``runs`` snapshots; None when they do not fit."""
+    folder = workdir / name
+    folder.mkdir(exist_ok=True)
+    roadmap_path = folder / "roadmap.yaml"
+    shutil.copy(ROOT / "samples" / name / "roadmap.yaml", roadmap_path)
+    roadmap = read_roadmap(roadmap_path)
+    pre = precompute(roadmap)
+    cache = folder / "roadmap.agvcache.json"
+    write_cache(pre, cache, "roadmap.yaml")
+    rng = np.random.default_rng(seed)
+    lines = []
+    try:
+        for _ in range(runs):
+            lines.append(snapshot_line(random_snapshot(roadmap, pre, n_agvs, rng)))
+    except AgvcoordError:
+        return None
+    path = folder / f"snapshots-{n_agvs}.jsonl"
+    path.write_text("\n".join(lines) + "\n")
+    return cache, path
+
+
+def run_stream(cache: Path, snapshots: Path, extra: list[str]) -> dict[str, object]:
+    command = [sys.executable, "-m", "agvcoord", "stream", "--cache", str(cache), "-q", *extra]
+    if shutil.which("taskset"):
+        command = ["taskset", "-c", "0", *command]
+    started = time.perf_counter()
+    stamps: list[float] = []
+    statuses: collections.Counter[str] = collections.Counter()
+    solve_seconds: list[float] = []
+    with snapshots.open() as stdin:
+        proc = subprocess.Popen(command, stdin=stdin, stdout=subprocess.PIPE, text=True)
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            stamps.append(time.perf_counter())
+            data = json.loads(line)
+            statuses[data["status"]] += 1
+            solve_seconds.append(float(data.get("timings", {}).get("total", 0.0)))
+        code = proc.wait()
+    if code != 0:
+        raise SystemExit(f"agvcoord stream exited with {code} on {snapshots}")
+    steady = stamps[-1] - stamps[0]
+    return {
+        "results": len(stamps),
+        "steady_seconds": steady,
+        "start_seconds": stamps[0] - started - solve_seconds[0],
+        "statuses": statuses,
+        "median_solve": float(np.median(solve_seconds)),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--agvs", default="2,5,11,20", help="AGV counts, comma-separated")
+    parser.add_argument("--runs", type=int, default=40, help="snapshots per sample and count")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--zones", default="pair", choices=("pair", "segment"))
+    parser.add_argument("extra", nargs="*", help="options for agvcoord stream (after --)")
+    args = parser.parse_args()
+    counts = [int(c) for c in args.agvs.split(",")]
+    extra = ["--zones", args.zones, *args.extra]
+    print(
+        f"agvcoord stream {' '.join(extra)}; {args.runs} snapshots per sample and count, "
+        f"seed {args.seed}, python {platform.python_version()}, "
+        f"{'one core (taskset -c 0)' if shutil.which('taskset') else 'not pinned'}"
+    )
+    print(
+        f"{'AGVs':>4} | {'sample':<15} {'results':>7} {'results/s':>9} {'solve ms':>8} "
+        f"{'start ms':>8} | statuses"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        workdir = Path(tmp)
+        for n in counts:
+            total_results = total_time = 0.0
+            for name in SAMPLES:
+                drawn = draw(name, n, args.runs, args.seed, workdir)
+                if drawn is None:
+                    print(f"{n:>4} | {name:<15} {'-':>7}   {n} AGVs do not fit on this junction")
+                    continue
+                out = run_stream(*drawn, extra)
+                rate = (out["results"] - 1) / out["steady_seconds"]
+                total_results += out["results"] - 1
+                total_time += out["steady_seconds"]
+                mix = ", ".join(f"{k} {v}" for k, v in sorted(out["statuses"].items()))
+                print(
+                    f"{n:>4} | {name:<15} {out['results']:>7} {rate:>9.1f} "
+                    f"{1000 * out['median_solve']:>8.2f} {1000 * out['start_seconds']:>8.0f} | {mix}"
+                )
+            if total_time > 0:
+                print(f"{n:>4} | {'all samples':<15} {'':>7} {total_results / total_time:>9.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,141 @@
+"""``agvcoord stream``: JSON lines in, one result line each out, in order, errors per line."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+from conftest import SAMPLES
+from typer.testing import CliRunner
+
+from agvcoord.cli import app
+from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.files import read_job
+from agvcoord.result import Result
+from agvcoord.verification import verify_result
+
+runner = CliRunner()
+
+SNAPSHOTS = ("two-crossing", "four-cyclic", "already-in-conflict", "follower")
+
+
+@pytest.fixture
+def crossing(tmp_path):
+    target = tmp_path / "crossing"
+    shutil.copytree(SAMPLES / "crossing-4way", target)
+    result = runner.invoke(app, ["precompute", str(target / "roadmap.yaml"), "-q"])
+    assert result.exit_code == 0, result.stderr
+    return target
+
+
+def line_of(path) -> str:
+    return json.dumps(json.loads(path.read_text()))
+
+
+def stream(crossing, text: str, *options: str):
+    cache = crossing / "roadmap.agvcache.json"
+    return runner.invoke(app, ["stream", "--cache", str(cache), *options], input=text)
+
+
+def test_one_result_per_line_in_order_matching_solve(crossing):
+    text = "".join(line_of(crossing / f"{name}.json") + "\n" for name in SNAPSHOTS)
+    result = stream(crossing, text)
+    assert result.exit_code == 0, result.stderr
+    lines = [json.loads(line) for line in result.stdout.splitlines()]
+    assert [d["line"] for d in lines] == [1, 2, 3, 4]
+    for name, data in zip(SNAPSHOTS, lines, strict=True):
+        job = read_job(crossing / f"{name}.json")
+        expected = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(diagnose=False))
+        assert data["status"] == expected.status
+        assert data["exit_code"] == (3 if expected.status == "infeasible" else 0)
+        assert data["sector"] == job.snapshot.sector
+        if expected.status != "infeasible":
+            assert data["agv_time"] == pytest.approx(expected.agv_time, rel=1e-9)
+            # the line is a result that passes the independent check on its own
+            assert verify_result(job.snapshot, Result.model_validate(data)).passed
+        else:
+            assert data["reason"] and data["at_fault"]["vehicles"]
+    assert "4 result(s)" in result.stderr
+
+
+def test_bad_lines_give_error_results_and_the_stream_goes_on(crossing):
+    good = line_of(crossing / "two-crossing.json")
+    unknown = json.dumps({"roadmap": "roadmap.yaml", "vehicles": [{"id": "a", "path": ["nope"]}]})
+    other = json.dumps({"roadmap": "elsewhere.yaml", "vehicles": [{"id": "a", "path": ["e1"]}]})
+    text = "\n".join(["{not json", good, "", unknown, "[1, 2]", other, good]) + "\n"
+    result = stream(crossing, text, "-q")
+    assert result.exit_code == 0, result.stderr
+    lines = [json.loads(line) for line in result.stdout.splitlines()]
+    assert [d["line"] for d in lines] == [1, 2, 4, 5, 6, 7]  # the blank line 3 is skipped
+    assert [d["exit_code"] for d in lines] == [1, 0, 1, 1, 1, 0]
+    errors = {d["line"]: d["errors"] for d in lines if d["status"] == "error"}
+    assert "not valid JSON" in errors[1][0]["message"]
+    assert errors[1][0]["source"] == "<stdin>:1"
+    assert errors[4][0]["location"] == "vehicles[0].path[0]"
+    assert "unknown segment 'nope'" in errors[4][0]["message"]
+    assert "JSON object" in errors[5][0]["message"]
+    assert "this stream serves" in errors[6][0]["message"]
+    assert result.stderr == ""  # --quiet
+
+
+def test_diagnose_is_opt_in(crossing):
+    text = line_of(crossing / "follower.json") + "\n"
+    plain = json.loads(stream(crossing, text, "-q").stdout)
+    diagnosed = json.loads(stream(crossing, text, "-q", "--diagnose").stdout)
+    assert plain["status"] == diagnosed["status"] == "infeasible"
+    assert "diagnosis" not in plain.get("report", {})
+    assert diagnosed["reason"] != plain["reason"]
+
+
+def test_roadmap_is_the_one_the_cache_names_or_given(crossing, tmp_path):
+    text = line_of(crossing / "two-crossing.json") + "\n"
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    shutil.copy(crossing / "roadmap.agvcache.json", moved / "c.json")
+    found = runner.invoke(app, ["stream", "--cache", str(moved / "c.json")], input=text)
+    assert found.exit_code == 0, found.stderr  # the cache records where its roadmap is
+    (crossing / "roadmap.yaml").rename(moved / "roadmap.yaml")
+    beside = runner.invoke(app, ["stream", "--cache", str(moved / "c.json")], input=text)
+    assert beside.exit_code == 0, beside.stderr  # or it lies beside the cache
+    (moved / "roadmap.yaml").rename(moved / "layout.yaml")
+    missing = runner.invoke(app, ["stream", "--cache", str(moved / "c.json")], input=text)
+    assert missing.exit_code == 1
+    assert "--roadmap" in missing.stderr
+    given = runner.invoke(
+        app, ["stream", "--cache", str(moved / "c.json"), "-r", str(moved / "layout.yaml")]
+    )
+    assert given.exit_code == 0, given.stderr
+
+
+def test_stale_cache_refuses_to_start(crossing):
+    roadmap = crossing / "roadmap.yaml"
+    roadmap.write_text(roadmap.read_text().replace("v_max: 1.5}", "v_max: 1.4}", 1))
+    result = stream(crossing, "")
+    assert result.exit_code == 1
+    assert "error:" in result.stderr
+    assert result.stdout == ""
+
+
+def test_each_line_is_flushed_before_the_next_is_read(crossing):
+    """A reader gets each result while the writer still holds the pipe open."""
+    cache = crossing / "roadmap.agvcache.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agvcoord", "stream", "--cache", str(cache), "-q"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdin is not None and proc.stdout is not None
+    try:
+        for name in ("two-crossing", "four-cyclic"):
+            proc.stdin.write(line_of(crossing / f"{name}.json") + "\n")
+            proc.stdin.flush()
+            answer = json.loads(proc.stdout.readline())
+            assert answer["status"] == "optimal"
+    finally:
+        proc.stdin.close()
+        proc.wait(timeout=60)
+    assert proc.returncode == 0
