@@ -22,8 +22,8 @@ import numpy as np
 from agvcoord.ordering import Orders, SearchOutcome, zone_classes
 from agvcoord.problem import Variables, waitable_positions
 from agvcoord.snapshot import Snapshot
-from agvcoord.timing import ConstraintGraph, objective_value
-from agvcoord.zones import Zone, window
+from agvcoord.timing import ConstraintGraph
+from agvcoord.zones import Zone
 
 #: Windows closer than this are taken as touching, not overlapping [s].
 OVERLAP_TOL = 1e-9
@@ -53,40 +53,65 @@ def solve_branch_and_bound(
     members: dict[int, list[Zone]] = {}
     for z in zones:
         members.setdefault(classes.label[z.index], []).append(z)
+    n_classes = len(classes.fixed)
+    label = np.asarray(classes.label, dtype=int).reshape(-1)
+    # Zones grouped by class, so that per-class maxima are one reduceat each.
+    by_class = np.argsort(label, kind="stable")
+    class_start = np.searchsorted(label[by_class], np.arange(n_classes))
+    ends = graph.ends[by_class]
+    exit_a, exit_b, enter_a, enter_b = ends[:, 2], ends[:, 3], ends[:, 4], ends[:, 5]
+    last = np.array(
+        [graph.base[i] + len(v.path) for i, v in enumerate(snapshot.vehicles)], dtype=int
+    )
     nodes = 0
 
     def orders_of(decided: dict[int, int]) -> Orders:
         """Zone orders of decided classes (1: each zone's ``a`` first, 0: its ``b``)."""
         return {z.index: (z.a if y == 1 else z.b) for c, y in decided.items() for z in members[c]}
 
-    def evaluate(decided: dict[int, int]) -> tuple[float, list[np.ndarray]] | None:
+    def value_of(t: np.ndarray) -> float:
+        completions = t[last]
+        return float(completions.sum() if objective == "agv-time" else completions.max())
+
+    def evaluate(
+        decided: dict[int, int], below: np.ndarray | None = None
+    ) -> tuple[float, np.ndarray] | None:
+        """The node's bound and least times; ``below``, its parent's times, warm-starts them."""
         nonlocal nodes
         nodes += 1
-        t, _ = graph.earliest(orders_of(decided), margin)
+        choice = np.full(n_classes, -1)
+        if decided:
+            choice[np.fromiter(decided.keys(), dtype=int)] = np.fromiter(
+                decided.values(), dtype=int
+            )
+        per_zone = choice[label]
+        zi = np.flatnonzero(per_zone >= 0)
+        t, _ = graph.earliest_of(zi, per_zone[zi] == 1, margin, below)
         if t is None:
             return None
-        times = graph.times(t, snapshot)
-        return objective_value(times, objective), times
+        return value_of(t), t
 
     best_value, best_orders = np.inf, None
     if incumbent is not None:
         t, _ = graph.earliest(incumbent, margin)
         if t is not None:
-            best_value = objective_value(graph.times(t, snapshot), objective)
+            best_value = value_of(t)
             best_orders = dict(incumbent)
 
     def prune(value: float) -> bool:
         return value >= best_value - 1e-9 * max(1.0, abs(best_value))
 
     counter = itertools.count()
-    heap: list[tuple[float, int, dict[int, int], list[np.ndarray]]] = []
+    heap: list[tuple[float, int, dict[int, int], np.ndarray]] = []
     root = {c: int(y) for c, y in enumerate(classes.fixed) if y is not None}
     found = evaluate(root)
     if found is not None:
         heapq.heappush(heap, (found[0], next(counter), root, found[1]))
     open_classes = [c for c, y in enumerate(classes.fixed) if y is None]
+    is_open = np.zeros(n_classes, dtype=bool)
+    is_open[open_classes] = True
     while heap:
-        value, _, decided, times = heapq.heappop(heap)
+        value, _, decided, t = heapq.heappop(heap)
         if prune(value):
             continue
         if nodes >= node_limit or time.perf_counter() > deadline:
@@ -102,29 +127,26 @@ def solve_branch_and_bound(
                 0,
                 f"stopped by its node or time limit after {nodes} nodes",
             )
-        worst, pick, implied = -np.inf, -1, {}
-        for c in open_classes:
-            if c in decided:
-                continue
-            overlap_a = overlap_b = -np.inf  # how far each order is from holding in the class
-            for z in members[c]:
-                sa, ea = window(z, z.a, times)
-                sb, eb = window(z, z.b, times)
-                overlap_a = max(overlap_a, ea + margin - sb)  # a first needs ea + m <= sb
-                overlap_b = max(overlap_b, eb + margin - sa)
-            need = min(overlap_a, overlap_b)
-            if need > OVERLAP_TOL:
-                if need > worst:
-                    worst, pick = need, c
-            else:
-                implied[c] = 1 if overlap_a <= overlap_b else 0
-        if pick < 0:
+        # How far each order is from holding in each class: a first needs
+        # exit_a + margin <= enter_b in every zone of the class, b first the other way.
+        overlap_a = np.maximum.reduceat(t[exit_a] + margin - t[enter_b], class_start)
+        overlap_b = np.maximum.reduceat(t[exit_b] + margin - t[enter_a], class_start)
+        need = np.minimum(overlap_a, overlap_b)
+        undecided = is_open.copy()
+        if decided:
+            undecided[np.fromiter(decided.keys(), dtype=int)] = False
+        apart = np.where(undecided & (need > OVERLAP_TOL), need, -np.inf)
+        pick = int(np.argmax(apart)) if apart.size else -1
+        if pick < 0 or not np.isfinite(apart[pick]):
             # Every open class already holds one way: a schedule of this node's value.
+            implied = {
+                int(c): 1 if overlap_a[c] <= overlap_b[c] else 0 for c in np.flatnonzero(undecided)
+            }
             best_value, best_orders = value, orders_of({**decided, **implied})
             continue
         for y in (1, 0):
             child = {**decided, pick: y}
-            found = evaluate(child)
+            found = evaluate(child, t)
             if found is not None and not prune(found[0]):
                 heapq.heappush(heap, (found[0], next(counter), child, found[1]))
     seconds = time.perf_counter() - start

@@ -16,9 +16,12 @@ once it is fixed, the rest is a linear program in ``phi = 1/v``. The methods:
 - ``negotiated``: not the paper's method but the one it is compared with: full speed, stops
   at zone entrances by priority, priorities optimised by a search (:mod:`agvcoord.negotiation`).
 
-Whatever the method, the schedule of the chosen orders is solved by clarabel, smoothed among
-its optima, and checked by :func:`agvcoord.verification.verify_result`; nothing that fails
-the check is reported as a schedule.
+Whatever the method, the schedule of the chosen orders is their exact optimum by longest
+paths (:mod:`agvcoord.timing`), smoothed among the schedules of equal value by clarabel, and
+checked by :func:`agvcoord.verification.verify_result`; nothing that fails the check is
+reported as a schedule. ``Result.timings`` splits the time into ``zones``, ``search``,
+``build``, ``smoothing`` (of which ``solver`` is inside clarabel), ``result`` and
+``verification``.
 """
 
 from __future__ import annotations
@@ -46,7 +49,6 @@ from agvcoord.problem import (
     build_problem,
     build_variables,
     smooth_problem,
-    solve_problem,
 )
 from agvcoord.result import Result
 from agvcoord.snapshot import Snapshot
@@ -137,12 +139,18 @@ class _Job:
     forced: Orders
     report: dict[str, Any]
     started: float
+    fcfs: Orders = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
     searches: list[dict[str, Any]] = field(default_factory=list)
     lp_solves: int = 0
-    schedule_by: str = "clarabel (via qpsolvers), smoothed among the optima"
+    schedule_by: str = (
+        "longest paths (the orders' exact optimum), smoothed among the optima by clarabel"
+    )
     #: The negotiated strategy stands still by design, whatever the allow_wait option says.
     stands_still: bool = False
+
+    def add_time(self, key: str, seconds: float) -> None:
+        self.timings[key] = self.timings.get(key, 0.0) + seconds
 
     @property
     def names(self) -> list[str]:
@@ -197,7 +205,7 @@ def solve_snapshot(
         "forced_orders": len(forced),
         "fcfs_cyclic": not is_acyclic(snapshot, zones, fcfs),
     }
-    job = _Job(snapshot, css, options, zones, variables, forced, report, started)
+    job = _Job(snapshot, css, options, zones, variables, forced, report, started, fcfs)
     job.timings["zones"] = time.perf_counter() - started
     names = job.names
 
@@ -250,7 +258,10 @@ def solve_snapshot(
         job.schedule_by = "longest paths (the least solution of the orders' difference constraints)"
     else:
         x = _schedule_of(job, outcome.orders)
-    return _verified(job, _schedule(job, outcome.orders, x, status))
+    started_result = time.perf_counter()
+    draft = _schedule(job, outcome.orders, x, status)
+    job.add_time("result", time.perf_counter() - started_result)
+    return _verified(job, draft)
 
 
 def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
@@ -295,10 +306,10 @@ def _search(job: _Job) -> SearchOutcome:
             solve_milp(*args, job.forced, job.variables, o.objective, o.margin, o.time_limit)
         )
     if o.method in ("exact", "auto"):
-        # A quick heuristic incumbent lets the branch and bound prune from the start.
-        seed = solve_heuristic(
-            *args, job.variables, o.objective, o.margin, min(1.0, o.time_limit / 10)
-        )
+        # The first-come-first-served orders, made cycle-free, are an incumbent that costs
+        # one longest-path pass. A heuristic incumbent prunes more, but on the samples its
+        # own search cost more than the branch and bound saved (benchmarks/README.md).
+        seed = repair_orders(job.snapshot, job.zones, job.fcfs)
         outcomes.append(
             solve_branch_and_bound(
                 *args,
@@ -308,7 +319,7 @@ def _search(job: _Job) -> SearchOutcome:
                 o.margin,
                 o.time_limit,
                 o.node_limit,
-                seed.orders,
+                seed,
             )
         )
     if o.method == "heuristic" or (
@@ -326,22 +337,40 @@ def _search(job: _Job) -> SearchOutcome:
 
 
 def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
-    """The smoothed optimal solution of the linear program for these orders."""
+    """The smoothed optimal schedule of these orders.
+
+    Longest paths give the exact optimum of the orders' linear program (the earliest
+    schedule, :func:`_least_schedule`) and its value; the smoothing program then picks, among
+    all schedules within ``SMOOTH_RTOL`` of that value, the one that spreads slowdowns
+    evenly. Where the smoothing program fails, the earliest schedule stands.
+    """
     o = job.options
+    x = _least_schedule(job, orders)
+    started = time.perf_counter()
     lp = build_problem(job.snapshot, job.zones, orders, o.objective, o.margin, job.variables)
-    sol = solve_problem(lp)
-    job.lp_solves += 1
-    if sol.status != "optimal" or sol.x is None:
-        raise SolverError(
-            "the orders found have no schedule when their linear program is solved again; "
-            "numerical trouble between the order search and the linear program"
-        )
-    job.lp_solves += 1
+    built = time.perf_counter()
+    job.add_time("build", built - started)
     try:
-        smooth = smooth_problem(lp, sol.value)
+        smooth = smooth_problem(lp, _objective_value(job, x))
     except SolverError:
-        return sol.x  # smoothing is a nicety; the optimal solution stands without it
-    return smooth.x if smooth.status == "optimal" and smooth.x is not None else sol.x
+        return x  # smoothing is a nicety; the optimal schedule stands without it
+    finally:
+        job.add_time("smoothing", time.perf_counter() - built)
+    job.lp_solves += 1
+    job.add_time("solver", smooth.solver_seconds)
+    if smooth.status != "optimal" or smooth.x is None:
+        return x
+    return smooth.x[: job.variables.n]
+
+
+def _objective_value(job: _Job, x: np.ndarray) -> float:
+    """AGV-Time or clearing time of the columns ``x`` (speeds and waits)."""
+    variables = job.variables
+    finish = []
+    for i, v in enumerate(job.snapshot.vehicles):
+        cols, vals = variables.time_row(i, len(v.path))
+        finish.append(float(np.dot(x[cols], vals)))
+    return max(finish) if job.options.objective == "clearing-time" else sum(finish)
 
 
 def _snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
@@ -355,12 +384,23 @@ def _snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarr
 
 
 def _verified(job: _Job, result: dict[str, Any]) -> Result:
+    started = time.perf_counter()
     draft = job.finish(result)
+    job.add_time("result", time.perf_counter() - started)
+    started = time.perf_counter()
     check = verify_result(job.snapshot, draft, allow_wait=job.options.allow_wait)
     if not check.passed:
         raise SolverError("the schedule failed its own verification: " + "; ".join(check.problems))
-    job.report["verification"] = check.to_dict()
-    return job.finish(draft.model_dump(exclude_none=True))
+    return _with_verification(job, draft, check, time.perf_counter() - started)
+
+
+def _with_verification(job: _Job, draft: Result, check: Any, seconds: float) -> Result:
+    """The result with its verification report and timing, without validating it again."""
+    extra = draft.model_extra if draft.model_extra is not None else {}
+    extra["report"]["verification"] = check.to_dict()
+    extra["timings"]["verification"] = seconds
+    extra["timings"]["total"] = time.perf_counter() - job.started
+    return draft
 
 
 def _solve_paper(job: _Job) -> Result:
@@ -398,6 +438,7 @@ def _solve_paper(job: _Job) -> Result:
     }
     result = _schedule(job, orders, out.x, "feasible")
     draft = job.finish(result)
+    started = time.perf_counter()
     check = verify_result(job.snapshot, draft)
     if not check.passed:
         return job.finish(
@@ -410,8 +451,7 @@ def _solve_paper(job: _Job) -> Result:
                 proven=False,
             )
         )
-    job.report["verification"] = check.to_dict()
-    return job.finish(draft.model_dump(exclude_none=True))
+    return _with_verification(job, draft, check, time.perf_counter() - started)
 
 
 def _solve_negotiated(job: _Job) -> Result:
@@ -510,13 +550,13 @@ def _solve_negotiated(job: _Job) -> Result:
         "conflicts": conflicts,
     }
     draft = job.finish(result)
+    started = time.perf_counter()
     check = verify_result(snapshot, draft)
     if not check.passed:
         raise SolverError(
             "the negotiated schedule failed verification: " + "; ".join(check.problems)
         )
-    job.report["verification"] = check.to_dict()
-    return job.finish(draft.model_dump(exclude_none=True))
+    return _with_verification(job, draft, check, time.perf_counter() - started)
 
 
 def _segment_model_hint(job: _Job) -> str:

@@ -14,7 +14,6 @@ through one extra variable ``z`` with ``T_i(M_i) <= z``.
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -239,10 +238,12 @@ class LPSolution:
     value: float
     seconds: float
     solver_status: str
+    #: Of ``seconds``, the time inside the solvers' own solve calls: the floor of the cost.
+    solver_seconds: float = 0.0
 
 
 def solve_problem(lp: LinearProgram) -> LPSolution:
-    """Solve with clarabel through qpsolvers; HiGHS's simplex when clarabel cannot converge.
+    """Solve with clarabel; HiGHS's simplex when clarabel cannot converge.
 
     Raises :class:`SolverError` unless one of the two solves it or proves it infeasible.
     """
@@ -262,16 +263,20 @@ def _highs_lp(lp: LinearProgram, start: float, cause: SolverError) -> LPSolution
     """The same linear program by HiGHS (dual simplex), a second opinion for hard cases."""
     from scipy.optimize import linprog
 
+    called = time.perf_counter()
     with stdout_to_stderr():
         res = linprog(
             lp.c, A_ub=lp.G, b_ub=lp.h, bounds=np.column_stack((lp.lb, lp.ub)), method="highs"
         )
+    inside = time.perf_counter() - called
     seconds = time.perf_counter() - start
     if res.status == 0 and res.x is not None:
         x = np.clip(res.x, lp.lb, lp.ub)
-        return LPSolution("optimal", x, float(lp.c @ x), seconds, f"HiGHS after clarabel: {cause}")
+        return LPSolution(
+            "optimal", x, float(lp.c @ x), seconds, f"HiGHS after clarabel: {cause}", inside
+        )
     if res.status == 2:
-        return LPSolution("infeasible", None, float("inf"), seconds, "HiGHS: infeasible")
+        return LPSolution("infeasible", None, float("inf"), seconds, "HiGHS: infeasible", inside)
     raise SolverError(f"{cause}; HiGHS could not solve it either: {res.message}") from cause
 
 
@@ -311,27 +316,42 @@ def _clarabel(
     lp: LinearProgram,
     start: float,
 ) -> LPSolution:
-    import clarabel
-    import qpsolvers
+    """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` with clarabel.
 
-    problem = qpsolvers.Problem(P, q, G, h, lb=lp.lb, ub=lp.ub)
+    Called directly, not through qpsolvers: its conversions (box to inequalities, dual
+    splitting, checks) cost about half as much again as the solve itself on these programs.
+    """
+    import clarabel
+
+    n = len(q)
+    eye = sp.identity(n, format="csc")
+    A = sp.vstack([G, eye, -eye], format="csc")
+    b = np.concatenate((h, lp.ub, -lp.lb))
+    cones = [clarabel.NonnegativeConeT(len(b))]
+    P = sp.triu(P, format="csc")
     # Tight tolerances first; where clarabel cannot reach them ("almost" solved), its
     # default ones, which are still far below what verification tolerates.
-    for settings in (CLARABEL_SETTINGS, {}):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                sol = qpsolvers.solve_problem(problem, solver="clarabel", verbose=False, **settings)
-            except Exception as exc:
-                raise SolverError(f"clarabel failed: {exc}") from exc
-        status = sol.extras.get("status")
-        if sol.found and sol.x is not None:
-            x = np.clip(sol.x, lp.lb, lp.ub)
-            return LPSolution(
-                "optimal", x, float(lp.c @ x), time.perf_counter() - start, str(status)
-            )
+    status = None
+    inside = 0.0
+    for tight in (True, False):
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        if tight:
+            for key, value in CLARABEL_SETTINGS.items():
+                setattr(settings, key, value)
+        try:
+            solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
+            called = time.perf_counter()
+            sol = solver.solve()
+            inside += time.perf_counter() - called
+        except Exception as exc:
+            raise SolverError(f"clarabel failed: {exc}") from exc
+        status = sol.status
+        if status == clarabel.SolverStatus.Solved:
+            x = np.clip(np.asarray(sol.x), lp.lb, lp.ub)
+            seconds = time.perf_counter() - start
+            return LPSolution("optimal", x, float(lp.c @ x), seconds, str(status), inside)
         if status == clarabel.SolverStatus.PrimalInfeasible:
-            return LPSolution(
-                "infeasible", None, float("inf"), time.perf_counter() - start, str(status)
-            )
+            seconds = time.perf_counter() - start
+            return LPSolution("infeasible", None, float("inf"), seconds, str(status), inside)
     raise SolverError(f"clarabel stopped with status {status}; the schedule is not trusted")

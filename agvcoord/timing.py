@@ -11,8 +11,8 @@ A system of difference constraints has a least solution whenever it has one (the
 paths from time 0 in its constraint graph), and the least solution is earliest in every
 time at once, so it minimises the AGV-Time and the clearing time alike. Bellman-Ford finds it,
 or a positive cycle that proves the orders infeasible, in a few vectorised passes: no LP
-solver, no tolerance. The heuristic scores orders with it; the schedule that is reported
-still comes from the linear program.
+solver, no tolerance. The order searches score orders with it, and the reported schedule
+starts from it: clarabel only smooths it among the schedules of equal value.
 """
 
 from __future__ import annotations
@@ -96,26 +96,46 @@ class ConstraintGraph:
         if orders:
             zi = np.fromiter(orders.keys(), dtype=int, count=len(orders))
             first = np.fromiter(orders.values(), dtype=int, count=len(orders))
-            ends = self.ends
-            a_first = first == ends[zi, 0]
-            # (exit node of the first, enter node of the second) for each ordered zone
-            extra_src = np.where(a_first, ends[zi, 2], ends[zi, 3])
-            extra_dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
-        else:
-            extra_src = extra_dst = np.zeros(0, dtype=int)
+            return self.earliest_of(zi, first == self.ends[zi, 0], margin)
+        return self.earliest_of(np.zeros(0, dtype=int), np.zeros(0, dtype=bool), margin)
+
+    def earliest_of(
+        self,
+        zi: np.ndarray,
+        a_first: np.ndarray,
+        margin: float = 0.0,
+        below: np.ndarray | None = None,
+    ) -> tuple[np.ndarray | None, float]:
+        """:meth:`earliest` for orders as arrays: zone indices and whether ``a`` goes first.
+
+        Bellman-Ford in vectorised passes: the arcs are sorted by head once, so that each
+        pass takes the largest candidate per node with one ``maximum.reduceat``. ``below``
+        is a warm start: any times known not to exceed the answer, such as the least times
+        of a subset of these orders (more constraints only push the least times up), so
+        that the passes only carry what the new orders change.
+        """
+        ends = self.ends
+        # (exit node of the first, enter node of the second) for each ordered zone
+        extra_src = np.where(a_first, ends[zi, 2], ends[zi, 3])
+        extra_dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
         src = np.concatenate((self.src, extra_src))
         dst = np.concatenate((self.dst, extra_dst))
         w = np.concatenate((self.w, np.full(len(extra_src), margin)))
+        by_dst = np.argsort(dst, kind="stable")
+        src, dst, w = src[by_dst], dst[by_dst], w[by_dst]
+        heads, first_arc = np.unique(dst, return_index=True)
         n = self.size
-        t = np.full(n, -np.inf)
-        t[self.starts] = 0.0
+        if below is None:
+            t = np.full(n, -np.inf)
+            t[self.starts] = 0.0
+        else:
+            t = below.copy()
         for _ in range(n + 1):
-            cand = t[src] + w
-            new = t.copy()
-            np.maximum.at(new, dst, cand)
-            if np.array_equal(new, t):
+            best = np.maximum.reduceat(t[src] + w, first_arc)
+            rising = best > t[heads]
+            if not rising.any():
                 break
-            t = new
+            t[heads[rising]] = best[rising]
         else:
             return None, np.inf  # still rising after n passes: a positive cycle
         late_start = float(np.sum(np.maximum(t[self.starts], 0.0)))
