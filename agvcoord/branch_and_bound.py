@@ -39,8 +39,12 @@ def solve_branch_and_bound(
     time_limit: float = 10.0,
     node_limit: int = 200_000,
     incumbent: Orders | None = None,
+    graph: ConstraintGraph | None = None,
 ) -> SearchOutcome:
-    """Best orders of all zones (``forced`` ones fixed); ``incumbent`` seeds the bound."""
+    """Best orders of all zones (``forced`` ones fixed); ``incumbent`` seeds the bound.
+
+    ``graph`` is the snapshot's :class:`ConstraintGraph` when the caller has it already.
+    """
     start = time.perf_counter()
     deadline = start + time_limit
     classes = zone_classes(zones, forced)
@@ -48,8 +52,9 @@ def solve_branch_and_bound(
         return SearchOutcome(
             "exact", "infeasible", None, np.inf, np.inf, time.perf_counter() - start
         )
-    waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
-    graph = ConstraintGraph.of(snapshot, zones, waitable)
+    if graph is None:
+        waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
+        graph = ConstraintGraph.of(snapshot, zones, waitable)
     members: dict[int, list[Zone]] = {}
     for z in zones:
         members.setdefault(classes.label[z.index], []).append(z)

@@ -140,6 +140,9 @@ class _Job:
     report: dict[str, Any]
     started: float
     fcfs: Orders = field(default_factory=dict)
+    _graph: Any = None
+    _repaired: Orders | None = None
+    _repaired_done: bool = False
     timings: dict[str, float] = field(default_factory=dict)
     searches: list[dict[str, Any]] = field(default_factory=list)
     lp_solves: int = 0
@@ -148,6 +151,25 @@ class _Job:
     )
     #: The negotiated strategy stands still by design, whatever the allow_wait option says.
     stands_still: bool = False
+
+    def graph(self) -> Any:
+        """The snapshot's :class:`~agvcoord.timing.ConstraintGraph`, built once."""
+        if self._graph is None:
+            from agvcoord.problem import waitable_positions
+            from agvcoord.timing import ConstraintGraph
+
+            waitable = (
+                waitable_positions(self.snapshot, self.zones) if self.variables.wait_cols else None
+            )
+            self._graph = ConstraintGraph.of(self.snapshot, self.zones, waitable)
+        return self._graph
+
+    def repaired(self) -> Orders | None:
+        """The first-come orders made cycle-free (:func:`repair_orders`), found once."""
+        if not self._repaired_done:
+            self._repaired = repair_orders(self.snapshot, self.zones, self.fcfs)
+            self._repaired_done = True
+        return self._repaired
 
     def add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
@@ -247,9 +269,10 @@ def solve_snapshot(
     outcome = _search(job)
     job.timings["search"] = time.perf_counter() - started - job.timings["zones"]
     if outcome.orders is None:
-        return job.finish(
-            _explain_infeasible(job, outcome, repair_orders(snapshot, zones, fcfs) or fcfs)
-        )
+        explaining = time.perf_counter()
+        why = _explain_infeasible(job, outcome, job.repaired() or fcfs)
+        job.add_time("explanation", time.perf_counter() - explaining)
+        return job.finish(why)
     status = "optimal" if outcome.status == "optimal" else "feasible"
     if status == "feasible" and np.isfinite(outcome.bound):
         report.update({"bound": outcome.bound, "gap": outcome.gap})
@@ -270,12 +293,9 @@ def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
     Where waiting is allowed, an AGV that must lose time on a segment first drives at its
     v_min there and stands still for the rest.
     """
-    from agvcoord.problem import waitable_positions
-    from agvcoord.timing import ConstraintGraph
 
     snapshot, variables = job.snapshot, job.variables
-    waitable = waitable_positions(snapshot, job.zones) if variables.wait_cols else None
-    graph = ConstraintGraph.of(snapshot, job.zones, waitable)
+    graph = job.graph()
     t, _ = graph.earliest(orders, job.options.margin)
     if t is None:
         raise SolverError("the heuristic's orders have no schedule when solved again")
@@ -309,7 +329,7 @@ def _search(job: _Job) -> SearchOutcome:
         # The first-come-first-served orders, made cycle-free, are an incumbent that costs
         # one longest-path pass. A heuristic incumbent prunes more, but on the samples its
         # own search cost more than the branch and bound saved (benchmarks/README.md).
-        seed = repair_orders(job.snapshot, job.zones, job.fcfs)
+        seed = job.repaired()
         outcomes.append(
             solve_branch_and_bound(
                 *args,
@@ -320,6 +340,7 @@ def _search(job: _Job) -> SearchOutcome:
                 o.time_limit,
                 o.node_limit,
                 seed,
+                job.graph(),
             )
         )
     if o.method == "heuristic" or (
@@ -594,6 +615,18 @@ def _infeasible(
     }
 
 
+#: Slack of an order arc in the least times above which it does not shape them [s].
+SLACK_TOL = 1e-7
+
+
+def _slack(graph: Any, zone: Zone, first: int, times: np.ndarray, margin: float) -> float:
+    """``T(second enters) - T(first exits) - margin`` in ``times``: how loose the order is."""
+    second = zone.other(first)
+    leaves = times[graph.base[first] + zone.exit_boundary(first)]
+    enters = times[graph.base[second] + zone.enter_boundary(second)]
+    return float(enters - leaves - margin)
+
+
 def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> dict[str, Any]:
     """Why there is no schedule: a core of AGVs and zones, precedences that conflict, fixes.
 
@@ -605,18 +638,22 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
     snapshot, zones, o = job.snapshot, job.zones, job.options
     names = job.names
     proven = outcome.status == "infeasible"
-    from agvcoord.problem import waitable_positions
-    from agvcoord.timing import ConstraintGraph
 
     # Feasibility of fixed orders is a question of difference constraints: longest paths
     # answer it exactly and far faster than an LP solver, which matters with hundreds of zones.
-    waitable = waitable_positions(snapshot, zones) if job.variables.wait_cols else None
-    graph = ConstraintGraph.of(snapshot, zones, waitable)
+    graph = job.graph()
     keep = dict(orders)
+    # An order arc with slack in the least times of what is kept does not shape them:
+    # dropping it leaves the orders as infeasible as they were, with no check needed.
+    times = graph.least_times(keep, o.margin)
     for zi in sorted(orders):
+        if times is not None and _slack(graph, zones[zi], keep[zi], times, o.margin) > SLACK_TOL:
+            del keep[zi]
+            continue
         trial = {z: f for z, f in keep.items() if z != zi}
         if graph.earliest(trial, o.margin)[0] is None:
             keep = trial
+            times = graph.least_times(keep, o.margin)
     fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
     slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]
     conflicting: list[dict[str, Any]] = []

@@ -42,6 +42,7 @@ class ConstraintGraph:
     starts: np.ndarray
     ends: np.ndarray
     size: int
+    chains: _Chains | None = None
 
     @classmethod
     def of(
@@ -77,6 +78,7 @@ class ConstraintGraph:
             ],
             dtype=int,
         ).reshape(-1, 6)
+        no_waits = waitable is None or not any(waitable)
         return cls(
             base,
             np.array(src, dtype=int),
@@ -85,6 +87,7 @@ class ConstraintGraph:
             base.copy(),
             ends,
             int(sum(sizes)),
+            _Chains.of(snapshot, base) if no_waits and snapshot.vehicles else None,
         )
 
     def earliest(self, orders: Orders, margin: float = 0.0) -> tuple[np.ndarray | None, float]:
@@ -99,12 +102,24 @@ class ConstraintGraph:
             return self.earliest_of(zi, first == self.ends[zi, 0], margin)
         return self.earliest_of(np.zeros(0, dtype=int), np.zeros(0, dtype=bool), margin)
 
+    def least_times(self, orders: Orders, margin: float = 0.0) -> np.ndarray | None:
+        """The least times even when they push some start after now; None on a positive cycle.
+
+        Where :meth:`earliest` says "infeasible", these are the times the orders would need:
+        an order arc with slack in them is not what makes the orders infeasible.
+        """
+        zi = np.fromiter(orders.keys(), dtype=int, count=len(orders))
+        first = np.fromiter(orders.values(), dtype=int, count=len(orders))
+        t, _ = self.earliest_of(zi, first == self.ends[zi, 0], margin, late_ok=True)
+        return t
+
     def earliest_of(
         self,
         zi: np.ndarray,
         a_first: np.ndarray,
         margin: float = 0.0,
         below: np.ndarray | None = None,
+        late_ok: bool = False,
     ) -> tuple[np.ndarray | None, float]:
         """:meth:`earliest` for orders as arrays: zone indices and whether ``a`` goes first.
 
@@ -118,6 +133,8 @@ class ConstraintGraph:
         # (exit node of the first, enter node of the second) for each ordered zone
         extra_src = np.where(a_first, ends[zi, 2], ends[zi, 3])
         extra_dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
+        if self.chains is not None:
+            return self.chains.earliest(extra_src, extra_dst, margin, below, late_ok)
         src = np.concatenate((self.src, extra_src))
         dst = np.concatenate((self.dst, extra_dst))
         w = np.concatenate((self.w, np.full(len(extra_src), margin)))
@@ -139,7 +156,7 @@ class ConstraintGraph:
         else:
             return None, np.inf  # still rising after n passes: a positive cycle
         late_start = float(np.sum(np.maximum(t[self.starts], 0.0)))
-        if late_start > 1e-12:
+        if late_start > 1e-12 and not late_ok:
             return None, late_start
         return t, 0.0
 
@@ -153,3 +170,89 @@ class ConstraintGraph:
 def objective_value(times: list[np.ndarray], objective: str) -> float:
     completions = [float(t[-1]) for t in times]
     return sum(completions) if objective == "agv-time" else max(completions)
+
+
+#: Relative rise of a time under which the chain passes count it as round-off [-].
+RISE_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class _Chains:
+    """The same constraints seen as one chain of boundaries per AGV, plus the order arcs.
+
+    Boundary times sit in a padded array, one row per AGV. Along a row, the top-speed arcs
+    ``T[k+1] >= T[k] + lo[k]`` all hold after one running maximum, ``T = A + cummax(T - A)``
+    with ``A`` the cumulative ``lo``, and the ``v_min`` arcs ``T[k] >= T[k+1] - hi[k]`` after
+    one running maximum from the end. A round is both passes and then the order arcs; when
+    the order arcs raise nothing, every constraint holds and the times are the least ones.
+    A longest path alternates monotone runs along rows with order arcs, each order arc at
+    most once, so without a positive cycle the rounds end within the number of order arcs
+    plus one: the same answer as Bellman-Ford in a handful of array operations per round,
+    where Bellman-Ford needs a pass per arc of the longest path. Only without waiting
+    (where an AGV may wait, a ``v_min`` arc is missing and the rows would break up).
+    """
+
+    flat: np.ndarray  # node index -> index into the padded array
+    shape: tuple[int, int]
+    lo_sum: np.ndarray  # cumulative d / v_max along each row
+    hi_sum: np.ndarray  # cumulative d / v_min along each row
+
+    @classmethod
+    def of(cls, snapshot: Snapshot, base: np.ndarray) -> _Chains:
+        rows = len(snapshot.vehicles)
+        width = max(len(v.path) for v in snapshot.vehicles) + 1
+        lo_sum = np.zeros((rows, width))
+        hi_sum = np.zeros((rows, width))
+        flat: list[np.ndarray] = []
+        for i, v in enumerate(snapshot.vehicles):
+            m = len(v.path)
+            lo = np.concatenate(([0.0], np.cumsum(v.d / v.v_hi)))
+            hi = np.concatenate(([0.0], np.cumsum(v.d / v.v_lo)))
+            # Padding continues the row flat: no arc leaves a padded cell but into padding.
+            lo_sum[i, : m + 1], lo_sum[i, m + 1 :] = lo, lo[-1]
+            hi_sum[i, : m + 1], hi_sum[i, m + 1 :] = hi, hi[-1]
+            flat.append(i * width + np.arange(m + 1))
+        return cls(np.concatenate(flat), (rows, width), lo_sum, hi_sum)
+
+    def earliest(
+        self,
+        src: np.ndarray,
+        dst: np.ndarray,
+        margin: float,
+        below: np.ndarray | None,
+        late_ok: bool = False,
+    ) -> tuple[np.ndarray | None, float]:
+        rows, width = self.shape
+        grid = np.full(rows * width, -np.inf)
+        if below is None:
+            grid.reshape(rows, width)[:, 0] = 0.0
+        else:
+            grid[self.flat] = below
+        pad = np.ones(rows * width, dtype=bool)
+        pad[self.flat] = False
+        to, frm = self.flat[dst], self.flat[src]
+        order = np.argsort(to, kind="stable")
+        to, frm = to[order], frm[order]
+        heads, first = np.unique(to, return_index=True)
+        t = grid.reshape(rows, width)
+        lo, hi = self.lo_sum, self.hi_sum
+        for _ in range(len(src) + 2):
+            t[:] = lo + np.maximum.accumulate(t - lo, axis=1)
+            t[:] = hi + np.maximum.accumulate((t - hi)[:, ::-1], axis=1)[:, ::-1]
+            grid[pad] = -np.inf  # what ran into the padding is not a boundary
+            if len(heads) == 0:
+                break
+            best = np.maximum.reduceat(grid[frm] + margin, first)
+            # The running maxima round ``(t - A) + A``: a rise below that is no rise.
+            current = grid[heads]
+            rising = best > current + RISE_TOL * np.maximum(1.0, np.abs(current))
+            if not rising.any():
+                break
+            grid[heads[rising]] = best[rising]
+        else:
+            return None, np.inf  # still rising after every order arc was used: a positive cycle
+        out = grid[self.flat]
+        late_start = float(np.sum(np.maximum(t[:, 0], 0.0)))
+        if late_start > 1e-12 and not late_ok:
+            return None, late_start
+        return out, 0.0
