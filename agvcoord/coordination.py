@@ -400,8 +400,8 @@ def _snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarr
     Clarabel stops about 1e-9 short of active bounds; a speed of 1.4999999992 for a limit of
     1.5 is the limit. The verification that follows judges the snapped schedule.
     """
-    phi = np.where(np.isclose(phi, lb, rtol=SNAP_RTOL, atol=0.0), lb, phi)
-    return np.where(np.isclose(phi, ub, rtol=SNAP_RTOL, atol=0.0), ub, phi)
+    phi = np.where(np.abs(phi - lb) <= SNAP_RTOL * np.abs(lb), lb, phi)
+    return np.where(np.abs(phi - ub) <= SNAP_RTOL * np.abs(ub), ub, phi)
 
 
 def _verified(job: _Job, result: dict[str, Any]) -> Result:
@@ -738,15 +738,13 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
         base = int(variables.offsets[i])
         waits = variables.waits(x, i)
         segs = []
+        velocities = 1.0 / phi[base : base + len(v.path)]
+        # np.isclose(velocity, bound, rtol=SNAP_RTOL, atol=0), for the whole path at once
+        at_max = np.abs(velocities - v.v_hi) <= SNAP_RTOL * np.abs(v.v_hi)
+        at_min = np.abs(velocities - v.v_lo) <= SNAP_RTOL * np.abs(v.v_lo)
         for k, sid in enumerate(v.path):
-            velocity = 1.0 / float(phi[base + k])
-            bound = (
-                "v_max"
-                if np.isclose(velocity, v.v_hi[k], rtol=SNAP_RTOL, atol=0.0)
-                else "v_min"
-                if np.isclose(velocity, v.v_lo[k], rtol=SNAP_RTOL, atol=0.0)
-                else None
-            )
+            velocity = float(velocities[k])
+            bound = "v_max" if at_max[k] else "v_min" if at_min[k] else None
             seg: dict[str, Any] = {
                 "id": sid,
                 "velocity": velocity,

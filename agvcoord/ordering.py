@@ -236,16 +236,23 @@ def implications(zones: list[Zone]) -> list[tuple[Zone, Zone]]:
     by_pair: dict[tuple[int, int], list[Zone]] = {}
     for z in zones:
         by_pair.setdefault((z.a, z.b), []).append(z)
-    out = []
+    out: list[tuple[Zone, Zone]] = []
     for group in by_pair.values():
-        for z1 in group:
-            for z2 in group:
-                if z1 is z2:
-                    continue
-                b_side = z2.enter_boundary(z2.b) - z1.exit_boundary(z1.b)
-                a_side = z1.enter_boundary(z1.a) - z2.exit_boundary(z2.a)
-                if b_side <= 0 and a_side <= 0 and (b_side < 0 or a_side < 0):
-                    out.append((z2, z1))
+        if len(group) < 2:
+            continue
+        bounds = np.array(
+            [
+                (z.a_positions[0], z.a_positions[-1] + 1, z.b_positions[0], z.b_positions[-1] + 1)
+                for z in group
+            ]
+        )
+        enter_a, exit_a, enter_b, exit_b = bounds.T
+        # [z1, z2]: b enters z2 before it leaves z1, a enters z1 before it leaves z2
+        b_side = enter_b[None, :] - exit_b[:, None]
+        a_side = enter_a[:, None] - exit_a[None, :]
+        holds = (b_side <= 0) & (a_side <= 0) & ((b_side < 0) | (a_side < 0))
+        np.fill_diagonal(holds, False)
+        out.extend((group[j], group[i]) for i, j in zip(*np.nonzero(holds), strict=True))
     return out
 
 

@@ -252,7 +252,10 @@ def solve_problem(lp: LinearProgram) -> LPSolution:
         # Only bounds, and the objective has no negative weight: everyone at top speed.
         x = lp.lb.copy()
         return LPSolution("optimal", x, float(lp.c @ x), time.perf_counter() - start, "bounds only")
-    P = sp.csc_matrix((len(lp.c), len(lp.c)))
+    n = len(lp.c)
+    P = sp.csc_matrix(
+        (np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64)), shape=(n, n)
+    )
     try:
         return _clarabel(P, lp.c, lp.G, lp.h, lp, start)
     except SolverError as first:
@@ -301,11 +304,44 @@ def smooth_problem(lp: LinearProgram, value: float) -> LPSolution:
     weight = np.zeros(n)
     weight[: lp.n_phi] = lp.d
     weight[lp.n_phi : lp.variables.n] = 1.0  # waits: as little as the optimum allows
-    P = sp.diags(2.0 * weight, format="csc")
+    P = _diagonal(2.0 * weight)
     q = -2.0 * weight * lp.lb
-    G = sp.vstack([lp.G, sp.csc_matrix(lp.c.reshape(1, -1))], format="csc")
     h = np.append(lp.h, value + SMOOTH_RTOL * max(1.0, abs(value)))
-    return _clarabel(P, q, G, h, lp, start)
+    return _clarabel(P, q, lp.G, h, lp, start, extra_row=lp.c)
+
+
+def _diagonal(values: np.ndarray) -> sp.csc_matrix:
+    n = len(values)
+    index = np.arange(n + 1, dtype=np.int64)
+    return sp.csc_matrix((values, index[:-1], index), shape=(n, n))
+
+
+def _constraint_matrix(G: sp.csc_matrix, extra_row: np.ndarray | None) -> sp.csc_matrix:
+    """``[G; extra_row; I; -I]`` in CSC, assembled column by column with numpy.
+
+    scipy's ``vstack`` and ``identity`` cost several times the solve on programs this small.
+    """
+    G = G.tocsc()
+    m, n = G.shape
+    per_col = np.diff(G.indptr)
+    cols = [np.repeat(np.arange(n), per_col)]
+    rows = [G.indices.astype(np.int64)]
+    vals = [G.data.astype(float)]
+    height = m
+    if extra_row is not None:
+        nz = np.flatnonzero(extra_row)
+        cols.append(nz)
+        rows.append(np.full(len(nz), height, dtype=np.int64))
+        vals.append(extra_row[nz].astype(float))
+        height += 1
+    diagonal = np.arange(n)
+    cols += [diagonal, diagonal]
+    rows += [height + diagonal, height + n + diagonal]
+    vals += [np.ones(n), -np.ones(n)]
+    col, row, val = np.concatenate(cols), np.concatenate(rows), np.concatenate(vals)
+    order = np.lexsort((row, col))
+    indptr = np.concatenate(([0], np.cumsum(np.bincount(col, minlength=n)))).astype(np.int64)
+    return sp.csc_matrix((val[order], row[order], indptr), shape=(height + 2 * n, n))
 
 
 def _clarabel(
@@ -315,20 +351,21 @@ def _clarabel(
     h: np.ndarray,
     lp: LinearProgram,
     start: float,
+    extra_row: np.ndarray | None = None,
 ) -> LPSolution:
     """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` with clarabel.
+
+    ``extra_row`` is one more row of ``G`` (its bound the last of ``h``); ``P`` is upper
+    triangular (here: diagonal or zero).
 
     Called directly, not through qpsolvers: its conversions (box to inequalities, dual
     splitting, checks) cost about half as much again as the solve itself on these programs.
     """
     import clarabel
 
-    n = len(q)
-    eye = sp.identity(n, format="csc")
-    A = sp.vstack([G, eye, -eye], format="csc")
+    A = _constraint_matrix(G, extra_row)
     b = np.concatenate((h, lp.ub, -lp.lb))
     cones = [clarabel.NonnegativeConeT(len(b))]
-    P = sp.triu(P, format="csc")
     # Tight tolerances first; where clarabel cannot reach them ("almost" solved), its
     # default ones, which are still far below what verification tolerates.
     status = None
@@ -340,9 +377,8 @@ def _clarabel(
             for key, value in CLARABEL_SETTINGS.items():
                 setattr(settings, key, value)
         try:
-            solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
             called = time.perf_counter()
-            sol = solver.solve()
+            sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
             inside += time.perf_counter() - called
         except Exception as exc:
             raise SolverError(f"clarabel failed: {exc}") from exc
