@@ -14,23 +14,67 @@ Typical use::
     assert verify_result(job.snapshot, result).passed
 """
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.errors import (
-    AgvcoordError,
-    CacheError,
-    InputError,
-    Problem,
-    ResultError,
-    RoadmapError,
-    SnapshotError,
-    SolverError,
-)
-from agvcoord.files import load_or_compute, read_job, read_result, read_roadmap, write_cache
-from agvcoord.precompute import Precomputed, precompute
-from agvcoord.result import Result
-from agvcoord.verification import Verification, verify_result
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+#: Where each public name lives. They are imported on first use (PEP 562), so that the
+#: command line starts without numpy, scipy, shapely and pydantic when it does not need them.
+_LAZY = {
+    "SolveOptions": "agvcoord.coordination",
+    "solve_snapshot": "agvcoord.coordination",
+    "AgvcoordError": "agvcoord.errors",
+    "CacheError": "agvcoord.errors",
+    "InputError": "agvcoord.errors",
+    "Problem": "agvcoord.errors",
+    "ResultError": "agvcoord.errors",
+    "RoadmapError": "agvcoord.errors",
+    "SnapshotError": "agvcoord.errors",
+    "SolverError": "agvcoord.errors",
+    "load_or_compute": "agvcoord.files",
+    "read_job": "agvcoord.files",
+    "read_result": "agvcoord.files",
+    "read_roadmap": "agvcoord.files",
+    "write_cache": "agvcoord.files",
+    "Precomputed": "agvcoord.precompute",
+    "precompute": "agvcoord.precompute",
+    "Result": "agvcoord.result",
+    "Verification": "agvcoord.verification",
+    "verify_result": "agvcoord.verification",
+}
+
+if TYPE_CHECKING:
+    from agvcoord.coordination import SolveOptions, solve_snapshot
+    from agvcoord.errors import (
+        AgvcoordError,
+        CacheError,
+        InputError,
+        Problem,
+        ResultError,
+        RoadmapError,
+        SnapshotError,
+        SolverError,
+    )
+    from agvcoord.files import load_or_compute, read_job, read_result, read_roadmap, write_cache
+    from agvcoord.precompute import Precomputed, precompute
+    from agvcoord.result import Result
+    from agvcoord.verification import Verification, verify_result
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'agvcoord' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
 
 __all__ = [
     "AgvcoordError",

@@ -13,7 +13,6 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from agvcoord.snapshot import Snapshot
 from agvcoord.zones import Zone
@@ -256,6 +255,63 @@ def implications(zones: list[Zone]) -> list[tuple[Zone, Zone]]:
     return out
 
 
+def strong_components(n: int, arcs: list[tuple[int, int]]) -> tuple[int, list[int]]:
+    """Strongly connected components of a directed graph on ``0..n-1`` (Tarjan, iterative).
+
+    Returns the number of components and a label per node; components are numbered in
+    the order of their smallest node, so the labels do not depend on the arcs' order.
+    """
+    succ: list[list[int]] = [[] for _ in range(n)]
+    for u, v in arcs:
+        succ[u].append(v)
+    index = [-1] * n
+    low = [0] * n
+    on_stack = [False] * n
+    stack: list[int] = []
+    comp = [-1] * n
+    found = 0
+    counter = 0
+    for root in range(n):
+        if index[root] >= 0:
+            continue
+        work = [(root, 0)]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack[root] = True
+        while work:
+            node, i = work[-1]
+            if i < len(succ[node]):
+                work[-1] = (node, i + 1)
+                nxt = succ[node][i]
+                if index[nxt] < 0:
+                    index[nxt] = low[nxt] = counter
+                    counter += 1
+                    stack.append(nxt)
+                    on_stack[nxt] = True
+                    work.append((nxt, 0))
+                elif on_stack[nxt]:
+                    low[node] = min(low[node], index[nxt])
+                continue
+            work.pop()
+            if work:
+                parent = work[-1][0]
+                low[parent] = min(low[parent], low[node])
+            if low[node] == index[node]:
+                while True:
+                    member = stack.pop()
+                    on_stack[member] = False
+                    comp[member] = found
+                    if member == node:
+                        break
+                found += 1
+    # Renumber by smallest member.
+    first: dict[int, int] = {}
+    for node in range(n):
+        first.setdefault(comp[node], len(first))
+    return len(first), [first[c] for c in comp]
+
+
 @dataclass(frozen=True)
 class ZoneClasses:
     """Zones whose orders must agree, merged: one binary per class.
@@ -276,17 +332,11 @@ def zone_classes(zones: list[Zone], forced: Orders) -> ZoneClasses | None:
     ``z2``, the two zones have the same order in every schedule: one binary serves both. Two
     AGVs following each other along a lane share dozens of segment zones and one order.
     """
-    from scipy.sparse.csgraph import connected_components
-
     pairs = implications(zones)
     n = len(zones)
     if n == 0:
         return ZoneClasses([], [], [])
-    graph = sp.csr_matrix(
-        (np.ones(len(pairs)), ([z2.index for z2, _ in pairs], [z1.index for _, z1 in pairs])),
-        shape=(n, n),
-    )
-    count, label = connected_components(graph, directed=True, connection="strong")
+    count, label = strong_components(n, [(z2.index, z1.index) for z2, z1 in pairs])
     fixed: list[int | None] = [None] * count
     for zi, first in forced.items():
         value = 1 if first == zones[zi].a else 0
