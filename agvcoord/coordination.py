@@ -617,6 +617,8 @@ def _infeasible(
 
 #: Slack of an order arc in the least times above which it does not shape them [s].
 SLACK_TOL = 1e-7
+#: Total lateness of the starts above which orders are infeasible (as in timing.py) [s].
+LATE_TOL = 1e-12
 
 
 def _slack(graph: Any, zone: Zone, first: int, times: np.ndarray, margin: float) -> float:
@@ -645,15 +647,15 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
     keep = dict(orders)
     # An order arc with slack in the least times of what is kept does not shape them:
     # dropping it leaves the orders as infeasible as they were, with no check needed.
-    times = graph.least_times(keep, o.margin)
+    times, _ = graph.least_times(keep, o.margin)
     for zi in sorted(orders):
         if times is not None and _slack(graph, zones[zi], keep[zi], times, o.margin) > SLACK_TOL:
             del keep[zi]
             continue
         trial = {z: f for z, f in keep.items() if z != zi}
-        if graph.earliest(trial, o.margin)[0] is None:
-            keep = trial
-            times = graph.least_times(keep, o.margin)
+        trial_times, late = graph.least_times(trial, o.margin)
+        if trial_times is None or late > LATE_TOL:  # still infeasible without it
+            keep, times = trial, trial_times
     fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
     slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]
     conflicting: list[dict[str, Any]] = []

@@ -102,16 +102,16 @@ class ConstraintGraph:
             return self.earliest_of(zi, first == self.ends[zi, 0], margin)
         return self.earliest_of(np.zeros(0, dtype=int), np.zeros(0, dtype=bool), margin)
 
-    def least_times(self, orders: Orders, margin: float = 0.0) -> np.ndarray | None:
-        """The least times even when they push some start after now; None on a positive cycle.
+    def least_times(self, orders: Orders, margin: float = 0.0) -> tuple[np.ndarray | None, float]:
+        """The least times even when they push some start after now, and by how much.
 
-        Where :meth:`earliest` says "infeasible", these are the times the orders would need:
-        an order arc with slack in them is not what makes the orders infeasible.
+        Returns None (and infinity) on a positive cycle. Where :meth:`earliest` says
+        "infeasible" because AGVs would have had to start early, these are the times the
+        orders would need: an order arc with slack in them does not make them infeasible.
         """
         zi = np.fromiter(orders.keys(), dtype=int, count=len(orders))
         first = np.fromiter(orders.values(), dtype=int, count=len(orders))
-        t, _ = self.earliest_of(zi, first == self.ends[zi, 0], margin, late_ok=True)
-        return t
+        return self.earliest_of(zi, first == self.ends[zi, 0], margin, late_ok=True)
 
     def earliest_of(
         self,
@@ -122,6 +122,9 @@ class ConstraintGraph:
         late_ok: bool = False,
     ) -> tuple[np.ndarray | None, float]:
         """:meth:`earliest` for orders as arrays: zone indices and whether ``a`` goes first.
+
+        With ``late_ok``, the times come back even when they start some AGV late, with the
+        total lateness as the second value (see :meth:`least_times`).
 
         Bellman-Ford in vectorised passes: the arcs are sorted by head once, so that each
         pass takes the largest candidate per node with one ``maximum.reduceat``. ``below``
@@ -156,7 +159,9 @@ class ConstraintGraph:
         else:
             return None, np.inf  # still rising after n passes: a positive cycle
         late_start = float(np.sum(np.maximum(t[self.starts], 0.0)))
-        if late_start > 1e-12 and not late_ok:
+        if late_ok:
+            return t, late_start
+        if late_start > 1e-12:
             return None, late_start
         return t, 0.0
 
@@ -253,6 +258,8 @@ class _Chains:
             return None, np.inf  # still rising after every order arc was used: a positive cycle
         out = grid[self.flat]
         late_start = float(np.sum(np.maximum(t[:, 0], 0.0)))
-        if late_start > 1e-12 and not late_ok:
+        if late_ok:
+            return out, late_start
+        if late_start > 1e-12:
             return None, late_start
         return out, 0.0
