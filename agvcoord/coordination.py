@@ -190,8 +190,15 @@ class _Job:
             "searches": self.searches,
             "lp_solves": self.lp_solves + sum(int(s.get("lp_solves", 0)) for s in self.searches),
         }
-        result["timings"] = {**self.timings, "total": time.perf_counter() - self.started}
-        return Result.model_validate(result)
+        result["timings"] = timings = dict(self.timings)
+        started = time.perf_counter()
+        out = Result.model_validate(result)
+        done = time.perf_counter()
+        # the model holds the dict it was given: what validation cost goes in after
+        stored = out.model_extra["timings"] if out.model_extra else timings
+        stored["result"] = stored.get("result", 0.0) + (done - started)
+        stored["total"] = done - self.started
+        return out
 
 
 def solve_snapshot(
@@ -405,9 +412,7 @@ def _snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarr
 
 
 def _verified(job: _Job, result: dict[str, Any]) -> Result:
-    started = time.perf_counter()
     draft = job.finish(result)
-    job.add_time("result", time.perf_counter() - started)
     started = time.perf_counter()
     check = verify_result(job.snapshot, draft, allow_wait=job.options.allow_wait)
     if not check.passed:

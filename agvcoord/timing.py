@@ -201,6 +201,8 @@ class _Chains:
     shape: tuple[int, int]
     lo_sum: np.ndarray  # cumulative d / v_max along each row
     hi_sum: np.ndarray  # cumulative d / v_min along each row
+    pad: np.ndarray  # indices of the padding cells
+    row_starts: np.ndarray  # index of each row's first cell
 
     @classmethod
     def of(cls, snapshot: Snapshot, base: np.ndarray) -> _Chains:
@@ -217,7 +219,10 @@ class _Chains:
             lo_sum[i, : m + 1], lo_sum[i, m + 1 :] = lo, lo[-1]
             hi_sum[i, : m + 1], hi_sum[i, m + 1 :] = hi, hi[-1]
             flat.append(i * width + np.arange(m + 1))
-        return cls(np.concatenate(flat), (rows, width), lo_sum, hi_sum)
+        cells = np.concatenate(flat)
+        pad = np.setdiff1d(np.arange(rows * width), cells)
+        row_starts = np.arange(rows) * width
+        return cls(cells, (rows, width), lo_sum, hi_sum, pad, row_starts)
 
     def earliest(
         self,
@@ -230,17 +235,18 @@ class _Chains:
         rows, width = self.shape
         grid = np.full(rows * width, -np.inf)
         if below is None:
-            grid.reshape(rows, width)[:, 0] = 0.0
+            grid[self.row_starts] = 0.0
         else:
             grid[self.flat] = below
-        pad = np.ones(rows * width, dtype=bool)
-        pad[self.flat] = False
         to, frm = self.flat[dst], self.flat[src]
         order = np.argsort(to, kind="stable")
         to, frm = to[order], frm[order]
-        heads, first = np.unique(to, return_index=True)
+        # the arcs into each head are consecutive now: where a new head starts
+        first = np.flatnonzero(np.concatenate((to[:1] == to[:1], to[1:] != to[:-1])))
+        heads = to[first]
         t = grid.reshape(rows, width)
         lo, hi = self.lo_sum, self.hi_sum
+        pad = self.pad
         for _ in range(len(src) + 2):
             t[:] = lo + np.maximum.accumulate(t - lo, axis=1)
             t[:] = hi + np.maximum.accumulate((t - hi)[:, ::-1], axis=1)[:, ::-1]
