@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, RootModel
 
 _OPEN = ConfigDict(extra="allow", allow_inf_nan=False)
 
@@ -76,3 +76,37 @@ def result_to_dict(result: Result) -> dict[str, object]:
     for key in ("agv_time", "clearing_time"):
         data.setdefault(key, None)
     return data
+
+
+class StreamResult(Result):
+    """A line of ``agvcoord stream`` for a snapshot it solved: the result of ``solve``."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False, title="StreamResult")
+    line: int = Field(ge=1, description="The input line this result answers (1-based).")
+    exit_code: Literal[0, 3] = Field(
+        description="What `solve` would exit with: 0 a schedule, 3 infeasible."
+    )
+    sector: str | None = Field(default=None, description="The snapshot's sector, if named.")
+
+
+class StreamProblem(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    source: str = Field(description="`<stdin>:LINE`.")
+    location: str = Field(description="Where in the line's snapshot, e.g. `vehicles[0].path[2]`.")
+    message: str
+
+
+class StreamError(BaseModel):
+    """A line of ``agvcoord stream`` for an input line it could not solve."""
+
+    model_config = ConfigDict(extra="forbid", title="StreamError")
+    line: int = Field(ge=1, description="The input line (1-based).")
+    status: Literal["error"]
+    exit_code: Literal[1] = Field(description="What `solve` would exit with: 1.")
+    errors: list[StreamProblem] = Field(min_length=1)
+
+
+class StreamLine(RootModel[StreamResult | StreamError]):
+    """One output line of ``agvcoord stream``: a result, or the errors of a bad input line."""
+
+    model_config = ConfigDict(title="StreamLine")

@@ -7,7 +7,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from agvcoord.result import Result
+from agvcoord.result import Result, StreamLine
 from agvcoord.roadmap import RoadmapFile, SectorsFile
 from agvcoord.snapshot import SnapshotFile
 from agvcoord.tasks import TasksFile
@@ -18,6 +18,7 @@ MODELS: dict[str, type[BaseModel]] = {
     "snapshot": SnapshotFile,
     "result": Result,
     "tasks": TasksFile,
+    "stream-line": StreamLine,
 }
 
 DESCRIPTIONS = {
@@ -25,6 +26,7 @@ DESCRIPTIONS = {
     "sectors": "agvcoord sectors file: the sector partition of a roadmap, given on its own.",
     "snapshot": "agvcoord snapshot: the AGVs of one sector at time 0.",
     "result": "agvcoord result of `solve`: speeds and times per AGV and segment, zone orders.",
+    "stream-line": "agvcoord output line of `stream`: a result with its input line and exit code, or the errors of a bad line.",
     "tasks": "agvcoord tasks file of `simulate`: AGVs with start nodes, pick-and-drop tasks, stations.",
 }
 

@@ -81,6 +81,21 @@ def test_bad_lines_give_error_results_and_the_stream_goes_on(crossing):
     assert result.stderr == ""  # --quiet
 
 
+def test_every_line_matches_the_stream_line_schema(crossing):
+    import jsonschema
+
+    schema = json.loads((SAMPLES.parent / "schemas" / "stream-line.schema.json").read_text())
+    good = [line_of(crossing / f"{name}.json") for name in SNAPSHOTS]
+    text = "\n".join([*good, "{not json", '{"roadmap": "roadmap.yaml"}']) + "\n"
+    result = stream(crossing, text, "-q")
+    lines = [json.loads(line) for line in result.stdout.splitlines()]
+    assert len(lines) == len(good) + 2
+    for data in lines:
+        jsonschema.validate(data, schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({**lines[0], "exit_code": 1}, schema)  # a result never says 1
+
+
 def test_diagnose_is_opt_in(crossing):
     text = line_of(crossing / "follower.json") + "\n"
     plain = json.loads(stream(crossing, text, "-q").stdout)
