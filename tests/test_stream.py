@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from conftest import SAMPLES
@@ -154,3 +156,28 @@ def test_each_line_is_flushed_before_the_next_is_read(crossing):
         proc.stdin.close()
         proc.wait(timeout=60)
     assert proc.returncode == 0
+
+
+def test_the_readme_stream_example_runs(tmp_path):
+    readme = (SAMPLES.parent / "README.md").read_text(encoding="utf-8")
+    section = readme.split("### Many snapshots: `agvcoord stream`", 1)[1]
+    script = section.split("```bash\n", 1)[1].split("```", 1)[0]
+    shutil.copytree(SAMPLES, tmp_path / "samples")
+    bindir = Path(sys.executable).parent
+    if not (bindir / "agvcoord").exists():
+        pytest.skip("the agvcoord script is not installed next to this Python")
+    env = {**os.environ, "PATH": f"{bindir}{os.pathsep}{os.environ.get('PATH', '')}"}
+    done = subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", script],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    lines = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
+    assert [(d["line"], d["status"], d["exit_code"]) for d in lines] == [
+        (1, "optimal", 0),
+        (2, "infeasible", 3),
+    ]
