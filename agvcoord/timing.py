@@ -137,7 +137,14 @@ class ConstraintGraph:
         extra_src = np.where(a_first, ends[zi, 2], ends[zi, 3])
         extra_dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
         if self.chains is not None:
-            return self.chains.earliest(extra_src, extra_dst, margin, below, late_ok)
+            found = self.chains.earliest(extra_src, extra_dst, margin, below, late_ok)
+            if found is not None:
+                return found
+            # Not settled within its rounds: most likely a cycle of precedences, which the
+            # chain passes would only find after a round per order arc. Look for one
+            # directly; Bellman-Ford decides what remains within a pass per node.
+            if self._precedence_cycle(extra_src, extra_dst, margin):
+                return None, np.inf
         src = np.concatenate((self.src, extra_src))
         dst = np.concatenate((self.dst, extra_dst))
         w = np.concatenate((self.w, np.full(len(extra_src), margin)))
@@ -165,6 +172,34 @@ class ConstraintGraph:
             return None, late_start
         return t, 0.0
 
+    def _precedence_cycle(self, src: np.ndarray, dst: np.ndarray, margin: float) -> bool:
+        """Whether the top-speed arcs and these order arcs close a cycle of positive length.
+
+        Every top-speed arc is longer than zero, so a strongly connected component that
+        holds two boundaries of one AGV closes a positive cycle; one made of order arcs
+        alone (one boundary per AGV) is positive when the margin is. Cycles through
+        ``v_min`` arcs are not looked for here.
+        """
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        forward = self.w > 0  # the top-speed arcs (the v_min arcs have negative weights)
+        tails = np.concatenate((self.src[forward], src))
+        heads = np.concatenate((self.dst[forward], dst))
+        graph = csr_matrix((np.ones(len(tails)), (tails, heads)), shape=(self.size, self.size))
+        count, label = connected_components(graph, directed=True, connection="strong")
+        if count == self.size:
+            return False
+        owner = np.searchsorted(self.base, np.arange(self.size), side="right") - 1
+        sizes = np.bincount(label, minlength=count)
+        big = sizes[label] > 1
+        pairs = np.unique(np.stack((label[big], owner[big]), axis=1), axis=0)
+        per_component = np.bincount(pairs[:, 0], minlength=count)
+        # a component with fewer AGVs than boundaries holds two boundaries of one AGV
+        if np.any(per_component[sizes > 1] < sizes[sizes > 1]):
+            return True
+        return margin > 0
+
     def times(self, t: np.ndarray, snapshot: Snapshot) -> list[np.ndarray]:
         return [
             t[self.base[i] : self.base[i] + len(v.path) + 1]
@@ -179,6 +214,10 @@ def objective_value(times: list[np.ndarray], objective: str) -> float:
 
 #: Relative rise of a time under which the chain passes count it as round-off [-].
 RISE_TOL = 1e-12
+#: Rounds of chain passes before Bellman-Ford takes over. Feasible orders settle in about
+#: as many rounds as order arcs on their longest path (a few per AGV); a positive cycle
+#: would take a round per order arc, thousands with segment zones.
+MAX_ROUNDS = 20
 
 
 @dataclass(frozen=True)
@@ -231,7 +270,9 @@ class _Chains:
         margin: float,
         below: np.ndarray | None,
         late_ok: bool = False,
-    ) -> tuple[np.ndarray | None, float]:
+    ) -> tuple[np.ndarray | None, float] | None:
+        """The least times as :meth:`ConstraintGraph.earliest_of` gives them, or None when
+        they did not settle within ``MAX_ROUNDS`` rounds (the caller falls back)."""
         rows, width = self.shape
         grid = np.full(rows * width, -np.inf)
         if below is None:
@@ -247,7 +288,8 @@ class _Chains:
         t = grid.reshape(rows, width)
         lo, hi = self.lo_sum, self.hi_sum
         pad = self.pad
-        for _ in range(len(src) + 2):
+        rounds = min(len(src) + 2, MAX_ROUNDS)
+        for _ in range(rounds):
             t[:] = lo + np.maximum.accumulate(t - lo, axis=1)
             t[:] = hi + np.maximum.accumulate((t - hi)[:, ::-1], axis=1)[:, ::-1]
             grid[pad] = -np.inf  # what ran into the padding is not a boundary
@@ -261,7 +303,9 @@ class _Chains:
                 break
             grid[heads[rising]] = best[rising]
         else:
-            return None, np.inf  # still rising after every order arc was used: a positive cycle
+            if rounds == len(src) + 2:
+                return None, np.inf  # still rising after every order arc was used: a cycle
+            return None  # undecided: let Bellman-Ford finish
         out = grid[self.flat]
         late_start = float(np.sum(np.maximum(t[:, 0], 0.0)))
         if late_ok:

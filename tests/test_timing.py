@@ -76,3 +76,55 @@ def test_least_times_respect_every_constraint(crossing_turns):
             times[first][z.exit_boundary(first)] + 0.5
             <= times[second][z.enter_boundary(second)] + 1e-12
         )
+
+
+@pytest.mark.parametrize("model", ["pair", "segment"])
+def test_chain_passes_equal_bellman_ford(crossing_turns, model, monkeypatch):
+    """The chain-structured passes and plain Bellman-Ford agree on times and verdicts.
+
+    Random partial orders are mostly infeasible, by late starts and by positive cycles, so
+    all three outcomes and the hand-over to Bellman-Ford after ``MAX_ROUNDS`` are covered.
+    """
+    import dataclasses
+
+    from agvcoord import timing
+
+    roadmap, pre = crossing_turns
+    rng = np.random.default_rng(11)
+    outcomes = {"feasible": 0, "late": 0, "cycle": 0}
+    handed_over = 0
+    original = timing._Chains.earliest
+
+    def counting(self, *args, **kwargs):
+        nonlocal handed_over
+        found = original(self, *args, **kwargs)
+        handed_over += found is None
+        return found
+
+    monkeypatch.setattr(timing._Chains, "earliest", counting)
+    for _ in range(30):
+        snapshot = random_snapshot(roadmap, pre, int(rng.integers(2, 12)), rng)
+        zones = build_zones(snapshot, pre.css, model)
+        fast = ConstraintGraph.of(snapshot, zones)
+        assert fast.chains is not None
+        slow = dataclasses.replace(fast, chains=None)
+        for _trial in range(6):
+            orders = {z.index: (z.a if rng.random() < 0.5 else z.b) for z in zones}
+            margin = float(rng.choice([0.0, 0.5]))
+            t1, v1 = fast.earliest(orders, margin)
+            t2, v2 = slow.earliest(orders, margin)
+            assert (t1 is None) == (t2 is None)
+            if t2 is not None:
+                np.testing.assert_allclose(t1, t2, rtol=1e-12, atol=1e-9)
+                outcomes["feasible"] += 1
+            elif np.isinf(v2):
+                assert np.isinf(v1)
+                outcomes["cycle"] += 1
+            else:
+                assert v1 == pytest.approx(v2, rel=1e-9, abs=1e-9)
+                outcomes["late"] += 1
+    assert outcomes["feasible"] and outcomes["cycle"], outcomes
+    if model == "pair":
+        assert outcomes["late"], outcomes
+    else:
+        assert handed_over > 0
