@@ -379,7 +379,7 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
     built = time.perf_counter()
     job.add_time("build", built - started)
     try:
-        smooth = smooth_problem(lp, _objective_value(job, x))
+        smooth = smooth_problem(lp, _objective_value(job, x), o.time_limit)
     except SolverError:
         return x  # smoothing is a nicety; the optimal schedule stands without it
     finally:

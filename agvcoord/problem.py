@@ -291,13 +291,14 @@ CLARABEL_SETTINGS: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10,
 SMOOTH_RTOL = 1e-9
 
 
-def smooth_problem(lp: LinearProgram, value: float) -> LPSolution:
+def smooth_problem(lp: LinearProgram, value: float, time_limit: float | None = None) -> LPSolution:
     """Among the optima of ``lp``, the schedule closest to top speed, weighted by distance.
 
     An optimal linear program is often degenerate: an AGV that must lose two seconds before
     a zone may lose them on any of the segments before it. This second stage picks the one
     answer that spreads the slowdown evenly, minimising ``sum d (phi - phi_min)^2`` subject to
     the same constraints and an objective within ``SMOOTH_RTOL`` of ``value``.
+    ``time_limit`` bounds clarabel's time [s]; past it, :class:`SolverError`.
     """
     start = time.perf_counter()
     n = len(lp.c)
@@ -307,7 +308,7 @@ def smooth_problem(lp: LinearProgram, value: float) -> LPSolution:
     P = _diagonal(2.0 * weight)
     q = -2.0 * weight * lp.lb
     h = np.append(lp.h, value + SMOOTH_RTOL * max(1.0, abs(value)))
-    return _clarabel(P, q, lp.G, h, lp, start, extra_row=lp.c)
+    return _clarabel(P, q, lp.G, h, lp, start, extra_row=lp.c, time_limit=time_limit)
 
 
 def _diagonal(values: np.ndarray) -> sp.csc_matrix:
@@ -352,6 +353,7 @@ def _clarabel(
     lp: LinearProgram,
     start: float,
     extra_row: np.ndarray | None = None,
+    time_limit: float | None = None,
 ) -> LPSolution:
     """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` with clarabel.
 
@@ -376,6 +378,8 @@ def _clarabel(
         if tight:
             for key, value in CLARABEL_SETTINGS.items():
                 setattr(settings, key, value)
+        if time_limit is not None:
+            settings.time_limit = max(time_limit - inside, 1e-3)
         try:
             called = time.perf_counter()
             sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
@@ -390,4 +394,6 @@ def _clarabel(
         if status == clarabel.SolverStatus.PrimalInfeasible:
             seconds = time.perf_counter() - start
             return LPSolution("infeasible", None, float("inf"), seconds, str(status), inside)
+        if status == clarabel.SolverStatus.MaxTime:
+            break
     raise SolverError(f"clarabel stopped with status {status}; the schedule is not trusted")

@@ -102,8 +102,9 @@ def motion_of(
         length = seg.length - s_start
         duration = exit_[k] - move_start
         # Arc lengths of the vertices still ahead, and the piece boundaries between them.
-        s_knots = np.concatenate(([s_start], seg.cumulative[seg.cumulative > s_start]))
-        pts = [seg.point_at(s) for s in s_knots]
+        ahead = seg.cumulative > s_start
+        s_knots = np.concatenate(([s_start], seg.cumulative[ahead]))
+        pts = [start_point, *seg.points[ahead]]  # the vertices ahead are where they are
         for a in range(len(s_knots) - 1):
             ta = move_start + duration * (s_knots[a] - s_start) / length
             tb = move_start + duration * (s_knots[a + 1] - s_start) / length
