@@ -15,8 +15,15 @@ import shapely
 from agvcoord.roadmap import Roadmap
 
 
-def segment_geometries(roadmap: Roadmap) -> list[shapely.LineString]:
-    return [shapely.LineString(seg.points) for seg in roadmap.segments.values()]
+def segment_geometries(roadmap: Roadmap) -> np.ndarray:
+    """The segments' polylines as an array of shapely LineStrings, built in one call."""
+    points = [seg.points for seg in roadmap.segments.values()]
+    if not points:
+        return np.empty(0, dtype=object)
+    sizes = np.fromiter((len(p) for p in points), dtype=np.intp, count=len(points))
+    return shapely.linestrings(
+        np.concatenate(points), indices=np.repeat(np.arange(len(points)), sizes)
+    )
 
 
 def collision_pairs(roadmap: Roadmap) -> np.ndarray:
@@ -38,9 +45,14 @@ def collision_pairs(roadmap: Roadmap) -> np.ndarray:
 
 
 def collision_sets(ids: list[str], pairs: Iterable[tuple[int, int]]) -> dict[str, frozenset[str]]:
-    """CSS(p) for every segment id, from index pairs."""
-    sets: dict[str, set[str]] = {sid: set() for sid in ids}
-    for i, j in pairs:
-        sets[ids[i]].add(ids[j])
-        sets[ids[j]].add(ids[i])
-    return {sid: frozenset(s) for sid, s in sets.items()}
+    """CSS(p) for every segment id, from index pairs (an ``(n, 2)`` array is fastest)."""
+    if not isinstance(pairs, np.ndarray):
+        pairs = np.array(list(pairs), dtype=np.int64)
+    pairs = pairs.reshape(-1, 2)
+    # Both directions of every pair, grouped by their first segment.
+    first = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    other = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    order = np.argsort(first, kind="stable")
+    bounds = np.searchsorted(first[order], np.arange(len(ids) + 1)).tolist()
+    names = np.array(ids, dtype=object)[other[order]].tolist()
+    return {sid: frozenset(names[bounds[k] : bounds[k + 1]]) for k, sid in enumerate(ids)}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +26,10 @@ class Precomputed:
         Intersection areas as lists of segment indices.
     sectors_source
         ``"given"`` when the sectors came from the roadmap or a sectors file, else ``"computed"``.
+    seconds
+        Time the computation took [s] (0 for a precomputation read from a cache).
+    timings
+        The same split by step [s]: ``collision_pairs``, ``intersection_areas``, ``sectors``.
     """
 
     roadmap_hash: str
@@ -36,13 +41,14 @@ class Precomputed:
     sectors: list[Sector]
     sectors_source: str
     seconds: float = 0.0
+    timings: dict[str, float] = field(default_factory=dict)
     _css: dict[str, frozenset[str]] | None = field(default=None, repr=False)
 
     @property
     def css(self) -> dict[str, frozenset[str]]:
         """CSS(p) for every segment id (paper eq. 1)."""
         if self._css is None:
-            self._css = collision_sets(self.segment_ids, map(tuple, self.pairs.tolist()))
+            self._css = collision_sets(self.segment_ids, self.pairs)
         return self._css
 
     def sector_of(self) -> dict[str, str]:
@@ -59,17 +65,40 @@ class Precomputed:
         }
 
 
-def precompute(roadmap: Roadmap) -> Precomputed:
+#: The steps of :func:`precompute`, in order, as ``progress`` names them.
+STEPS = ("collision pairs", "intersection areas", "sectors")
+
+
+def precompute(roadmap: Roadmap, progress: Callable[[str], None] | None = None) -> Precomputed:
     """Compute CSS, intersection areas and the sector partition (or check the given one).
+
+    Parameters
+    ----------
+    progress
+        Called with the name of each step of :data:`STEPS` as it begins.
 
     Raises
     ------
     RoadmapError
         When the roadmap gives sectors that break the partition rules.
     """
-    start = time.perf_counter()
+    timings: dict[str, float] = {}
+    start = clock = time.perf_counter()
+
+    def step(name: str, key: str | None = None) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        if key is not None:
+            timings[key] = now - clock
+        clock = now
+        if progress is not None and name:
+            progress(name)
+
+    step(STEPS[0])
     pairs = collision_pairs(roadmap)
+    step(STEPS[1], "collision_pairs")
     areas = intersection_areas(roadmap, pairs)
+    step(STEPS[2], "intersection_areas")
     if roadmap.sectors is not None:
         violations = check_sectors(roadmap, roadmap.sectors, areas)
         if violations:
@@ -88,6 +117,7 @@ def precompute(roadmap: Roadmap) -> Precomputed:
         sectors, source = list(roadmap.sectors), "given"
     else:
         sectors, source = partition_sectors(roadmap, areas), "computed"
+    step("", "sectors")
     return Precomputed(
         roadmap_hash=roadmap.content_hash,
         sectors_hash=roadmap.sectors_hash,
@@ -98,4 +128,5 @@ def precompute(roadmap: Roadmap) -> Precomputed:
         sectors=sectors,
         sectors_source=source,
         seconds=time.perf_counter() - start,
+        timings=timings,
     )

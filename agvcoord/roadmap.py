@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -155,7 +156,7 @@ def load_roadmap(doc: Document, sectors_doc: Document | None = None) -> Roadmap:
     # the roadmap alone, recognises a cache made with `precompute --sectors`.
     own_hash = content_hash(spec)
     if sectors_doc is None:
-        return build_roadmap(spec, doc, problems)
+        return build_roadmap(spec, doc, problems, spec_hash=own_hash)
     sectors_spec = validate(SectorsFile, sectors_doc, RoadmapError)
     if spec.sectors is not None:
         problems.append(
@@ -165,10 +166,9 @@ def load_roadmap(doc: Document, sectors_doc: Document | None = None) -> Roadmap:
             )
         )
     spec = spec.model_copy(update={"sectors": sectors_spec.sectors})
-    roadmap = build_roadmap(spec, doc, problems, sectors_doc)
+    roadmap = build_roadmap(spec, doc, problems, sectors_doc, spec_hash=own_hash)
     return dataclasses.replace(
         roadmap,
-        content_hash=own_hash,
         sectors_hash=content_hash(sectors_spec),
         sectors_source=sectors_doc.source,
     )
@@ -179,8 +179,14 @@ def build_roadmap(
     doc: Document,
     problems: list[Problem] | None = None,
     sectors_doc: Document | None = None,
+    *,
+    spec_hash: str | None = None,
 ) -> Roadmap:
-    """Check the references and numbers of a parsed roadmap; raise :class:`RoadmapError`."""
+    """Check the references and numbers of a parsed roadmap; raise :class:`RoadmapError`.
+
+    ``spec_hash`` is the roadmap's :func:`content_hash` when the caller has it already (it
+    takes a second on a roadmap of 100,000 segments).
+    """
     problems = [] if problems is None else problems
     vehicle = spec.vehicle
     if vehicle.v_min >= vehicle.v_max:
@@ -197,46 +203,7 @@ def build_roadmap(
             continue
         nodes[node.id] = (node.x, node.y)
 
-    segments: dict[str, Segment] = {}
-    for i, seg in enumerate(spec.segments):
-        loc = ("segments", i)
-        if seg.id in segments:
-            problems.append(doc.problem((*loc, "id"), f"duplicate segment id {seg.id!r}"))
-            continue
-        missing = [
-            (key, ref) for key, ref in (("from", seg.from_), ("to", seg.to)) if ref not in nodes
-        ]
-        for key, ref in missing:
-            problems.append(
-                doc.problem(
-                    (*loc, key), (f"segment {seg.id!r} names node {ref!r}, which is not in nodes")
-                )
-            )
-        if missing:
-            continue
-        pts = np.array([nodes[seg.from_], *[tuple(p) for p in seg.via], nodes[seg.to]], dtype=float)
-        # Overflow is reported as a problem just below, not as a RuntimeWarning on stderr.
-        with np.errstate(over="ignore", invalid="ignore"):
-            steps = np.hypot(*np.diff(pts, axis=0).T)
-            cumulative = np.concatenate(([0.0], np.cumsum(steps)))
-        if not np.all(np.isfinite(cumulative)):
-            problems.append(doc.problem(loc, f"segment {seg.id!r} has a length that overflows"))
-            continue
-        if cumulative[-1] < MIN_SEGMENT_LENGTH:
-            problems.append(
-                doc.problem(
-                    loc,
-                    (
-                        f"segment {seg.id!r} has zero length ({seg.from_!r} and {seg.to!r} coincide); "
-                        "remove it or move a node"
-                    ),
-                )
-            )
-            continue
-        keep = np.concatenate(([True], steps > 0))  # drop repeated vertices
-        segments[seg.id] = Segment(
-            seg.id, seg.from_, seg.to, pts[keep], cumulative[keep], seg.v_max
-        )
+    segments = _build_segments(spec.segments, nodes, doc, problems)
 
     sectors = None
     if spec.sectors is not None:
@@ -270,6 +237,83 @@ def build_roadmap(
         nodes=nodes,
         segments=segments,
         sectors=tuple(sectors) if sectors is not None else None,
-        content_hash=content_hash(spec),
+        content_hash=spec_hash if spec_hash is not None else content_hash(spec),
         source=doc.source,
     )
+
+
+def _build_segments(
+    specs: list[SegmentSpec],
+    nodes: dict[str, tuple[float, float]],
+    doc: Document,
+    problems: list[Problem],
+) -> dict[str, Segment]:
+    """The segments with their geometry, in file order; faults go to ``problems``.
+
+    The lengths of straight segments (most of a big roadmap) are computed for all at once;
+    each segment's ``points`` and ``cumulative`` are then views of two shared arrays.
+    """
+    starts = [seg.from_ for seg in specs]
+    stops = [seg.to for seg in specs]
+    row = {node_id: r for r, node_id in enumerate(nodes)}
+    straight = [k for k, seg in enumerate(specs) if not seg.via]
+    xy = np.array(list(nodes.values()), dtype=float).reshape(-1, 2)
+    ends = np.array(
+        [(row.get(starts[k], 0), row.get(stops[k], 0)) for k in straight], dtype=np.intp
+    ).reshape(-1, 2)
+    points = xy[ends]  # (m, 2, 2): start and end of each straight segment
+    # Overflow is reported as a problem below, not as a RuntimeWarning on stderr.
+    with np.errstate(over="ignore", invalid="ignore"):
+        lengths = np.hypot(*(points[:, 1] - points[:, 0]).T)
+    cumulatives = np.stack([np.zeros_like(lengths), lengths], axis=1)
+    where = dict(zip(straight, range(len(straight)), strict=True))
+    length_of = lengths.tolist()
+
+    segments: dict[str, Segment] = {}
+    for i, seg in enumerate(specs):
+        loc = ("segments", i)
+        sid, start, stop = seg.id, starts[i], stops[i]
+        if sid in segments:
+            problems.append(doc.problem((*loc, "id"), f"duplicate segment id {sid!r}"))
+            continue
+        if start not in nodes or stop not in nodes:
+            for key, ref in (("from", start), ("to", stop)):
+                if ref not in nodes:
+                    problems.append(
+                        doc.problem(
+                            (*loc, key),
+                            f"segment {sid!r} names node {ref!r}, which is not in nodes",
+                        )
+                    )
+            continue
+        k = where.get(i)
+        steps = None
+        if k is not None:
+            pts, cumulative, length = points[k], cumulatives[k], length_of[k]
+            finite = math.isfinite(length)
+        else:
+            pts = np.array([nodes[start], *[tuple(p) for p in seg.via], nodes[stop]], dtype=float)
+            with np.errstate(over="ignore", invalid="ignore"):
+                steps = np.hypot(*np.diff(pts, axis=0).T)
+                cumulative = np.concatenate(([0.0], np.cumsum(steps)))
+            length = float(cumulative[-1])
+            finite = bool(np.all(np.isfinite(cumulative)))
+        if not finite:
+            problems.append(doc.problem(loc, f"segment {sid!r} has a length that overflows"))
+            continue
+        if length < MIN_SEGMENT_LENGTH:
+            problems.append(
+                doc.problem(
+                    loc,
+                    (
+                        f"segment {sid!r} has zero length ({start!r} and {stop!r} coincide); "
+                        "remove it or move a node"
+                    ),
+                )
+            )
+            continue
+        if steps is not None:
+            keep = np.concatenate(([True], steps > 0))  # drop repeated vertices
+            pts, cumulative = pts[keep], cumulative[keep]
+        segments[sid] = Segment(sid, start, stop, pts, cumulative, seg.v_max)
+    return segments

@@ -15,89 +15,107 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
 
 from agvcoord.roadmap import Roadmap, Sector
 
 
-class _UnionFind:
-    def __init__(self, n: int) -> None:
-        self.parent = list(range(n))
-
-    def find(self, a: int) -> int:
-        while self.parent[a] != a:
-            self.parent[a] = self.parent[self.parent[a]]
-            a = self.parent[a]
-        return a
-
-    def union(self, a: int, b: int) -> None:
-        ra, rb = self.find(a), self.find(b)
-        if ra != rb:
-            self.parent[max(ra, rb)] = min(ra, rb)
+def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Connected components of ``n`` vertices joined by edges ``a[k]-b[k]``: for each vertex
+    the smallest vertex of its component."""
+    graph = sparse.coo_matrix((np.ones(len(a), dtype=np.int32), (a, b)), shape=(n, n)).tocsr()
+    _, label = csgraph.connected_components(graph, directed=False)
+    smallest = np.full(label.max() + 1 if n else 0, n, dtype=np.intp)
+    np.minimum.at(smallest, label, np.arange(n))
+    return smallest[label]
 
 
-def _shape(points: np.ndarray) -> tuple[tuple[float, float], ...]:
-    """The geometry of a segment, the same for both directions of a two-way lane."""
-    forward = tuple((float(x), float(y)) for x, y in points)
-    return min(forward, forward[::-1])
+def _shape_ids(roadmap: Roadmap) -> np.ndarray:
+    """One id per distinct geometry, the same for both directions of a two-way lane."""
+    points = [seg.points for seg in roadmap.segments.values()]
+    ids = np.empty(len(points), dtype=np.intp)
+    sizes = np.array([len(p) for p in points], dtype=np.intp)
+    offset = 0
+    for size in np.unique(sizes):
+        members = np.flatnonzero(sizes == size)
+        # Flattened vertex lists, -0.0 made 0.0 so that equal coordinates compare equal bitwise.
+        forward = np.stack([points[k] for k in members]).reshape(len(members), -1) + 0.0
+        backward = np.stack([points[k][::-1] for k in members]).reshape(len(members), -1) + 0.0
+        # The lexicographically smaller of the two directions, as tuples compare.
+        differ = forward != backward
+        first = differ.argmax(axis=1)
+        rows = np.arange(len(members))
+        flip = differ.any(axis=1) & (backward[rows, first] < forward[rows, first])
+        canonical = np.where(flip[:, None], backward, forward)
+        _, inverse = np.unique(canonical, axis=0, return_inverse=True)
+        ids[members] = offset + inverse.reshape(-1)
+        offset += int(inverse.max()) + 1
+    return ids
 
 
 def lane_labels(roadmap: Roadmap) -> list[int]:
-    """A lane label per segment (index order of ``roadmap.segments``).
+    """A lane label per segment (index order of ``roadmap.segments``): its lane's first segment.
 
     Branching is judged by geometry, not by node ids: two routes between the same two nodes
     (a bypass, two aisles) branch where they part, while the two segments of a two-way lane
     have the same geometry and are one lane.
     """
-    segs = list(roadmap.segments.values())
-    shapes = [_shape(seg.points) for seg in segs]
-    ways: dict[str, set[tuple[tuple[float, float], ...]]] = {}
-    at_node: dict[str, list[int]] = {}
-    by_shape: dict[tuple[tuple[float, float], ...], list[int]] = {}
-    for i, seg in enumerate(segs):
-        for node in (seg.start, seg.end):
-            ways.setdefault(node, set()).add(shapes[i])
-            at_node.setdefault(node, []).append(i)
-        by_shape.setdefault(shapes[i], []).append(i)
-    uf = _UnionFind(len(segs))
-    for node, members in at_node.items():
-        if len(ways[node]) <= 2:
-            for m in members[1:]:
-                uf.union(members[0], m)
-    for members in by_shape.values():
-        for m in members[1:]:
-            uf.union(members[0], m)
-    return [uf.find(i) for i in range(len(segs))]
+    n = len(roadmap.segments)
+    if n == 0:
+        return []
+    shape = _shape_ids(roadmap)
+    row = {node: r for r, node in enumerate(roadmap.nodes)}
+    segs = roadmap.segments.values()
+    ends = np.array([(row[seg.start], row[seg.end]) for seg in segs], dtype=np.intp)
+    # Every (node, segment) incidence; a node joins its segments into one lane when at most
+    # two distinct geometries meet there.
+    node = ends.T.reshape(-1)
+    member = np.tile(np.arange(n), 2)
+    ways = np.unique(np.stack([node, shape[member]], axis=1), axis=0)[:, 0]
+    plain = np.bincount(ways, minlength=len(row)) <= 2
+    at_plain = plain[node]
+    # Vertices: segments, then one per node, then one per geometry; edges join a segment to
+    # its non-branching nodes and to its geometry.
+    a = np.concatenate([member[at_plain], np.arange(n)])
+    b = np.concatenate([n + node[at_plain], n + len(row) + shape])
+    return _components(n + len(row) + int(shape.max()) + 1, a, b)[:n].tolist()
 
 
 def intersection_areas(roadmap: Roadmap, pairs: np.ndarray) -> list[list[int]]:
     """Intersection areas as lists of segment indices, each sorted, ordered by first index."""
-    lanes = lane_labels(roadmap)
     n = len(roadmap.segments)
+    lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
+    pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+    i, j = pairs[:, 0], pairs[:, 1]
+    crossing = lanes[i] != lanes[j]
     in_area = np.zeros(n, dtype=bool)
-    for i, j in pairs:
-        if lanes[i] != lanes[j]:
-            in_area[i] = in_area[j] = True
-    uf = _UnionFind(n)
-    for i, j in pairs:
-        if in_area[i] and in_area[j]:
-            uf.union(int(i), int(j))
-    groups: dict[int, list[int]] = {}
-    for i in np.flatnonzero(in_area):
-        groups.setdefault(uf.find(int(i)), []).append(int(i))
-    return sorted(groups.values(), key=lambda g: g[0])
+    in_area[i[crossing]] = True
+    in_area[j[crossing]] = True
+    inside = in_area[i] & in_area[j]
+    root = _components(n, i[inside], j[inside])
+    members = np.flatnonzero(in_area)
+    if len(members) == 0:
+        return []
+    # Group the members by their component's first segment; the groups come out sorted by it.
+    order = np.argsort(root[members], kind="stable")
+    grouped, keys = members[order], root[members][order]
+    cuts = np.flatnonzero(np.diff(keys)) + 1
+    return [group.tolist() for group in np.split(grouped, cuts)]
 
 
-def _segment_adjacency(roadmap: Roadmap) -> list[list[int]]:
-    """Segments sharing a node, as an adjacency list (undirected)."""
-    at_node: dict[str, list[int]] = {}
+def _segments_at_nodes(roadmap: Roadmap) -> tuple[list[list[int]], list[tuple[int, int]]]:
+    """For every node the segments that start or end there, and every segment's two nodes."""
+    row = {node: r for r, node in enumerate(roadmap.nodes)}
+    at_node: list[list[int]] = [[] for _ in row]
+    ends: list[tuple[int, int]] = []
     for i, seg in enumerate(roadmap.segments.values()):
-        at_node.setdefault(seg.start, []).append(i)
-        at_node.setdefault(seg.end, []).append(i)
-    adjacency: list[set[int]] = [set() for _ in roadmap.segments]
-    for members in at_node.values():
-        for a in members:
-            adjacency[a].update(m for m in members if m != a)
-    return [sorted(a) for a in adjacency]
+        a, b = row[seg.start], row[seg.end]
+        at_node[a].append(i)
+        if b != a:
+            at_node[b].append(i)
+        ends.append((a, b))
+    return at_node, ends
 
 
 def partition_sectors(roadmap: Roadmap, areas: list[list[int]]) -> list[Sector]:
@@ -108,7 +126,7 @@ def partition_sectors(roadmap: Roadmap, areas: list[list[int]]) -> list[Sector]:
     piece. Sectors are ``S1, S2, ...`` in the order of their areas.
     """
     ids = list(roadmap.segments)
-    adjacency = _segment_adjacency(roadmap)
+    at_node, ends = _segments_at_nodes(roadmap)
     owner = [-1] * len(ids)
     queue: deque[int] = deque()
     for a, area in enumerate(areas):
@@ -116,18 +134,26 @@ def partition_sectors(roadmap: Roadmap, areas: list[list[int]]) -> list[Sector]:
             owner[m] = a
             queue.append(m)
     next_label = len(areas)
+    unowned = 0  # every segment before this one has an owner
     while True:
         while queue:
             cur = queue.popleft()
-            for nb in adjacency[cur]:
-                if owner[nb] == -1:
-                    owner[nb] = owner[cur]
+            start, end = ends[cur]
+            # The neighbours without an owner, in index order (segments sharing a node).
+            fresh = [m for m in at_node[start] if owner[m] == -1]
+            if end != start:
+                fresh += [m for m in at_node[end] if owner[m] == -1]
+            if fresh:
+                label = owner[cur]
+                for nb in sorted(set(fresh)):
+                    owner[nb] = label
                     queue.append(nb)
-        rest = [i for i, o in enumerate(owner) if o == -1]
-        if not rest:
+        while unowned < len(ids) and owner[unowned] != -1:
+            unowned += 1
+        if unowned == len(ids):
             break
-        owner[rest[0]] = next_label
-        queue.append(rest[0])
+        owner[unowned] = next_label
+        queue.append(unowned)
         next_label += 1
     members: list[list[str]] = [[] for _ in range(next_label)]
     for i, o in enumerate(owner):
