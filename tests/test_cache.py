@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import json
 import os
@@ -14,6 +15,7 @@ from typer.testing import CliRunner
 
 from agvcoord.cache import (
     CACHE_VERSION,
+    cache_checksum,
     cache_from_text,
     cache_to_text,
     default_cache_path,
@@ -63,6 +65,29 @@ def edited(text: str, **changes: object) -> str:
     return json.dumps(data)
 
 
+def resigned(text: str, **changes: object) -> str:
+    """A hand edit with a fresh checksum: only the content checks can catch it."""
+    data = json.loads(text)
+    data.update(changes)
+    data["checksum"] = cache_checksum(data)
+    return json.dumps(data)
+
+
+def stored(values: list[int] | list[list[int]]) -> dict[str, object]:
+    """An array as a cache stores it (little-endian int32, base64)."""
+    array = np.asarray(values, dtype="<i4")
+    return {
+        "dtype": "<i4",
+        "shape": list(array.shape),
+        "base64": base64.b64encode(array.tobytes()).decode(),
+    }
+
+
+def loaded(spec: dict[str, object]) -> np.ndarray:
+    raw = base64.b64decode(str(spec["base64"]))
+    return np.frombuffer(raw, dtype=str(spec["dtype"])).reshape(spec["shape"])
+
+
 # --- round trip ----------------------------------------------------------------------------
 
 
@@ -94,7 +119,8 @@ def test_cache_records_hash_version_and_delta() -> None:
     assert data["version"] == CACHE_VERSION
     assert data["roadmap_hash"] == roadmap.content_hash
     assert data["delta"] == roadmap.delta
-    assert data["summary"]["collision_pairs"] == len(data["collision_pairs"])
+    assert data["summary"]["collision_pairs"] == data["collision_pairs"]["shape"][0]
+    assert len(loaded(data["collision_pairs"])) == data["summary"]["collision_pairs"]
 
 
 def test_content_hash_ignores_formatting() -> None:
@@ -152,7 +178,9 @@ def test_other_format_version_is_refused(version: object) -> None:
 def test_tampered_payload_fails_the_checksum() -> None:
     roadmap, text = crossing_cache()
     data = json.loads(text)
-    data["collision_pairs"][0] = [0, 19]
+    pairs = loaded(data["collision_pairs"]).copy()
+    pairs[0] = [0, 19]
+    data["collision_pairs"] = stored(pairs.tolist())
     with pytest.raises(CacheError) as info:
         cache_from_text(json.dumps(data), roadmap, "c.json")
     message = str(info.value)
@@ -162,8 +190,8 @@ def test_tampered_payload_fails_the_checksum() -> None:
 @pytest.mark.parametrize(
     "key, value",
     [
-        ("sectors", [{"id": "S1", "segments": ["e1"]}]),
-        ("intersection_areas", []),
+        ("sectors", {"ids": ["S1"], "offsets": stored([0, 1]), "members": stored([0])}),
+        ("intersection_areas", {"offsets": stored([0]), "members": stored([])}),
         ("sectors_source", "given"),
         ("delta", 2.0),
         ("checksum", "0" * 64),
@@ -213,12 +241,11 @@ def test_missing_key_is_damaged() -> None:
 
 def test_wrong_segment_list_is_refused() -> None:
     # Checksum and roadmap hash are right; the segment list is not the roadmap's.
-    roadmap = read_roadmap(CROSSING)
-    pre = precompute(roadmap)
-    for ids in (pre.segment_ids[::-1], pre.segment_ids[:-1], [*pre.segment_ids, "extra"]):
-        bad = dataclasses.replace(pre, segment_ids=ids)
+    roadmap, text = crossing_cache()
+    ids = list(roadmap.segments)
+    for wrong in (ids[::-1], ids[:-1], [*ids, "extra"]):
         with pytest.raises(CacheError) as info:
-            cache_from_text(cache_to_text(bad), roadmap, "c.json")
+            cache_from_text(resigned(text, segments=wrong), roadmap, "c.json")
         message = str(info.value)
         assert "segment list differs" in message and FIX in message
 
@@ -229,14 +256,6 @@ def test_wrong_segment_list_is_refused() -> None:
         ("pairs", np.array([[0, 20]])),
         ("pairs", np.array([[-1, 3]])),
         ("areas", [[0, 99]]),
-        (
-            "sectors",
-            [
-                dataclasses.replace(
-                    precompute(read_roadmap(CROSSING)).sectors[0], segments=("nope",)
-                )
-            ],
-        ),
     ],
 )
 def test_out_of_range_content_is_refused(field: str, value: object) -> None:
@@ -245,6 +264,17 @@ def test_out_of_range_content_is_refused(field: str, value: object) -> None:
     with pytest.raises(CacheError) as info:
         cache_from_text(cache_to_text(bad), roadmap, "c.json")
     assert "damaged cache" in str(info.value) and FIX in str(info.value)
+
+
+def test_sector_naming_a_segment_out_of_range_is_refused() -> None:
+    # A sector member past the segment list, with a fresh checksum.
+    roadmap, text = crossing_cache()
+    n = len(roadmap.segments)
+    sectors = {"ids": ["S1"], "offsets": stored([0, n]), "members": stored([*range(1, n), n])}
+    with pytest.raises(CacheError) as info:
+        cache_from_text(resigned(text, sectors=sectors), roadmap, "c.json")
+    message = str(info.value)
+    assert "damaged cache" in message and "out of range" in message and FIX in message
 
 
 def split_merge_sample(folder: Path) -> tuple[Path, Path]:
