@@ -215,17 +215,58 @@ def precompute(
     from agvcoord.files import read_roadmap, write_cache
     from agvcoord.precompute import precompute as run_precompute
 
-    rm = read_roadmap(roadmap, sectors)
-    pre = run_precompute(rm)
     target = output or default_cache_path(roadmap)
-    write_cache(pre, target, str(roadmap))
+    console = _console()
+    with _step_progress(console, not quiet) as step:
+        step(f"reading {roadmap}")
+        rm = read_roadmap(roadmap, sectors)
+        pre = run_precompute(rm, progress=step)
+        step("writing the cache")
+        write_cache(pre, target, str(roadmap))
     if not quiet:
         from agvcoord.report import precompute_table
 
-        console = _console()
         console.print(f"precompute {roadmap} -> {target}", soft_wrap=True)
         console.print(precompute_table(pre))
     print(json.dumps({"roadmap": str(roadmap), "cache": str(target), **pre.summary()}))
+
+
+def _step_progress(console: Any, enabled: bool) -> Any:
+    """A context giving ``step(name)``, which shows on a transient bar on stderr which step of
+    ``precompute`` is running.
+
+    Only on a terminal: a log file or a pipe gets no bar at all, and ``--quiet`` none either.
+    """
+    import contextlib
+
+    from agvcoord.precompute import STEPS
+
+    if not enabled or not console.is_terminal:
+        return contextlib.nullcontext(lambda name: None)
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    bar = Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+    # Reading the roadmap, the steps of precompute, writing the cache.
+    task = bar.add_task("precompute", total=len(STEPS) + 2)
+    done = [-1]
+
+    def step(name: str) -> None:
+        done[0] += 1
+        bar.update(task, description=name, completed=done[0])
+
+    @contextlib.contextmanager
+    def running() -> Any:
+        with bar:
+            yield step
+
+    return running()
 
 
 @app.command()
@@ -480,7 +521,9 @@ def schema(
     name: Annotated[
         str | None,
         typer.Argument(
-            help="roadmap, sectors, snapshot or result.", show_default=False, metavar="[NAME]"
+            help="roadmap, sectors, snapshot, result, tasks or stream-line.",
+            show_default=False,
+            metavar="[NAME]",
         ),
     ] = None,
     write: Annotated[
