@@ -10,13 +10,14 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import numpy as np
-import shapely
 
 from agvcoord.roadmap import Roadmap
 
 
 def segment_geometries(roadmap: Roadmap) -> np.ndarray:
     """The segments' polylines as an array of shapely LineStrings, built in one call."""
+    import shapely
+
     points = [seg.points for seg in roadmap.segments.values()]
     if not points:
         return np.empty(0, dtype=object)
@@ -33,6 +34,8 @@ def collision_pairs(roadmap: Roadmap) -> np.ndarray:
     -------
     An ``(n, 2)`` int array with ``i < j`` in each row, rows sorted.
     """
+    import shapely  # here, not at the top: `solve` needs only collision_sets
+
     geoms = segment_geometries(roadmap)
     tree = shapely.STRtree(geoms)
     left, right = tree.query(geoms, predicate="dwithin", distance=roadmap.delta)

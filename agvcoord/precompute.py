@@ -8,10 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agvcoord.collision import collision_pairs, collision_sets
 from agvcoord.errors import Problem, RoadmapError
 from agvcoord.roadmap import Roadmap, Sector
-from agvcoord.sectors import check_sectors, intersection_areas, partition_sectors
 
 
 @dataclass
@@ -48,6 +46,8 @@ class Precomputed:
     def css(self) -> dict[str, frozenset[str]]:
         """CSS(p) for every segment id (paper eq. 1)."""
         if self._css is None:
+            from agvcoord.collision import collision_sets
+
             self._css = collision_sets(self.segment_ids, self.pairs)
         return self._css
 
@@ -82,6 +82,11 @@ def precompute(roadmap: Roadmap, progress: Callable[[str], None] | None = None) 
     RoadmapError
         When the roadmap gives sectors that break the partition rules.
     """
+    # Imported here: shapely and scipy's graph routines are for precomputing, and `solve`
+    # with a cache should not pay for loading them.
+    from agvcoord.collision import collision_pairs
+    from agvcoord.sectors import check_sectors, intersection_areas, partition_sectors
+
     timings: dict[str, float] = {}
     start = clock = time.perf_counter()
 
