@@ -618,8 +618,11 @@ def import_layout(
         import yaml
 
         header = f"# Imported by agvcoord {__version__} from {source} ({fmt.value}).\n"
-        text = header + yaml.safe_dump(
-            result.roadmap, sort_keys=False, default_flow_style=None, width=100
+        # libyaml's emitter when there is one: PyYAML's own takes 20 s on a 130,000-segment
+        # grid; the text is the same.
+        dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+        text = header + yaml.dump(
+            result.roadmap, Dumper=dumper, sort_keys=False, default_flow_style=None, width=100
         )
     write_atomic(output, text)
     if not quiet:
