@@ -162,11 +162,11 @@ def search_priorities(
                     swapped = list(current.rank)
                     swapped[a], swapped[b] = swapped[b], swapped[a]
                     trial = run(tuple(swapped))
-                    if trial.value(objective) < current.value(objective) - 1e-9:
+                    # Fewer AGVs stuck first: from a deadlock, a swap that frees some
+                    # of them is progress even though neither run finishes.
+                    if _better(trial.key(objective), current.key(objective)):
                         current, improved = trial, True
-        if current.value(objective) < best.value(objective) or (
-            not best.finished and current.finished
-        ):
+        if _better(current.key(objective), best.key(objective)):
             best = current
         if time.perf_counter() >= deadline:
             break

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from conftest import SAMPLES
 
 from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.files import read_job
+from agvcoord.files import read_job, read_roadmap
 from agvcoord.negotiation import arrival_rank, search_priorities, simulate
+from agvcoord.precompute import precompute
+from agvcoord.scenarios import random_snapshot
 from agvcoord.verification import verify_result
 from agvcoord.zones import build_zones
 
@@ -108,3 +111,22 @@ def test_search_is_deterministic_for_a_seed(load_job):
     a = search_priorities(job.snapshot, zones, seed=5)
     b = search_priorities(job.snapshot, zones, seed=5)
     assert a.best.rank == b.best.rank and a.value == b.value
+
+
+def test_priority_search_climbs_out_of_a_deadlock():
+    """From a first-come order in which AGVs end up stuck, the search still finds one that
+    lets every AGV finish: fewer AGVs stuck counts as progress (a regression: swaps used to
+    be judged by the objective alone, infinite for every deadlocked run)."""
+    roadmap = read_roadmap(SAMPLES / "t-junction" / "roadmap.yaml")
+    pre = precompute(roadmap)
+    rng = np.random.default_rng(0)
+    snapshot = None
+    for n in (5, 6):
+        snapshot = random_snapshot(roadmap, pre, n, rng)
+    assert snapshot is not None and len(snapshot.vehicles) == 6
+    zones = build_zones(snapshot, pre.css, "segment")
+    first_come = simulate(snapshot, zones, arrival_rank(snapshot, zones))
+    assert not first_come.finished
+    found = search_priorities(snapshot, zones, time_limit=10.0)
+    assert found.best.finished
+    assert np.isfinite(found.value)
