@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
@@ -114,19 +115,23 @@ def test_search_is_deterministic_for_a_seed(load_job):
 
 
 def test_priority_search_climbs_out_of_a_deadlock():
-    """From a first-come order in which AGVs end up stuck, the search still finds one that
-    lets every AGV finish: fewer AGVs stuck counts as progress (a regression: swaps used to
-    be judged by the objective alone, infinite for every deadlocked run)."""
+    """From a first-come order in which AGVs end up stuck, and which no single swap of two
+    priorities frees, the climb still reaches one that lets every AGV finish: fewer AGVs
+    stuck counts as progress. (A regression: swaps used to be judged by the objective
+    alone, infinite for every deadlocked run, so such a start was never left.)"""
     roadmap = read_roadmap(SAMPLES / "t-junction" / "roadmap.yaml")
     pre = precompute(roadmap)
     rng = np.random.default_rng(0)
-    snapshot = None
-    for n in (5, 6):
+    for n in (7, 8, 9):
         snapshot = random_snapshot(roadmap, pre, n, rng)
-    assert snapshot is not None and len(snapshot.vehicles) == 6
+    assert len(snapshot.vehicles) == 9
     zones = build_zones(snapshot, pre.css, "segment")
-    first_come = simulate(snapshot, zones, arrival_rank(snapshot, zones))
-    assert not first_come.finished
-    found = search_priorities(snapshot, zones, time_limit=10.0)
+    first_come = arrival_rank(snapshot, zones)
+    assert not simulate(snapshot, zones, first_come).finished
+    for a, b in itertools.combinations(range(9), 2):
+        swapped = list(first_come)
+        swapped[a], swapped[b] = swapped[b], swapped[a]
+        assert not simulate(snapshot, zones, tuple(swapped)).finished
+    found = search_priorities(snapshot, zones, restarts=0, time_limit=10.0)
     assert found.best.finished
     assert np.isfinite(found.value)
