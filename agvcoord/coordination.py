@@ -232,9 +232,14 @@ def solve_snapshot(
         "vehicles": len(snapshot.vehicles),
         "zones": len(zones),
         "forced_orders": len(forced),
-        "fcfs_cyclic": not is_acyclic(snapshot, zones, fcfs),
     }
     job = _Job(snapshot, css, options, zones, variables, forced, report, started, fcfs)
+    # Repairing keeps every first-come order unless it would close a cycle, so the repaired
+    # orders differ from the first-come ones exactly when those are cyclic.
+    repaired = job.repaired()
+    report["fcfs_cyclic"] = (
+        repaired != fcfs if repaired is not None else not is_acyclic(snapshot, zones, fcfs)
+    )
     job.timings["zones"] = time.perf_counter() - started
     names = job.names
 
@@ -634,6 +639,54 @@ def _slack(graph: Any, zone: Zone, first: int, times: np.ndarray, margin: float)
     return float(enters - leaves - margin)
 
 
+#: Runs of zones at most this long are filtered one by one; longer ones are first tried whole.
+FILTER_BLOCK = 8
+
+
+def _deletion_filter(graph: Any, zones: list[Zone], orders: Orders, margin: float) -> Orders:
+    """An irreducible infeasible subset of infeasible ``orders``: the deletion filter.
+
+    Zone by zone in index order, an order is dropped when the rest stays infeasible. Two
+    shortcuts give the very same subset with fewer longest-path solves:
+
+    - an order arc with slack in the least times of what is kept does not shape them, so
+      dropping it leaves the rest as infeasible as it was, with no check;
+    - a run of zones whose orders can all go at once is dropped at once: had they been
+      tried one by one, each would have been dropped (more orders kept only keep the rest
+      infeasible). A run that cannot go whole is split in halves, first half first.
+    """
+    keep = orders
+    times, _ = graph.least_times(keep, margin)
+
+    def without(block: set[int]) -> tuple[Orders, Any] | None:
+        """The kept orders minus ``block`` and their times, if they are still infeasible."""
+        trial = {z: f for z, f in keep.items() if z not in block}
+        trial_times, late = graph.least_times(trial, margin)
+        infeasible = trial_times is None or late > LATE_TOL
+        return (trial, trial_times) if infeasible else None
+
+    def visit(block: list[int]) -> None:
+        nonlocal keep, times
+        if len(block) > FILTER_BLOCK:
+            found = without(set(block))
+            if found is not None:
+                keep, times = found
+                return
+            visit(block[: len(block) // 2])
+            visit(block[len(block) // 2 :])
+            return
+        for zi in block:
+            if times is not None and _slack(graph, zones[zi], keep[zi], times, margin) > SLACK_TOL:
+                del keep[zi]
+                continue
+            found = without({zi})
+            if found is not None:
+                keep, times = found
+
+    visit(sorted(orders))
+    return keep
+
+
 def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> dict[str, Any]:
     """Why there is no schedule: a core of AGVs and zones, precedences that conflict, fixes.
 
@@ -649,18 +702,7 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
     # Feasibility of fixed orders is a question of difference constraints: longest paths
     # answer it exactly and far faster than an LP solver, which matters with hundreds of zones.
     graph = job.graph()
-    keep = dict(orders)
-    # An order arc with slack in the least times of what is kept does not shape them:
-    # dropping it leaves the orders as infeasible as they were, with no check needed.
-    times, _ = graph.least_times(keep, o.margin)
-    for zi in sorted(orders):
-        if times is not None and _slack(graph, zones[zi], keep[zi], times, o.margin) > SLACK_TOL:
-            del keep[zi]
-            continue
-        trial = {z: f for z, f in keep.items() if z != zi}
-        trial_times, late = graph.least_times(trial, o.margin)
-        if trial_times is None or late > LATE_TOL:  # still infeasible without it
-            keep, times = trial, trial_times
+    keep = _deletion_filter(graph, zones, dict(orders), o.margin)
     fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
     slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]
     conflicting: list[dict[str, Any]] = []
