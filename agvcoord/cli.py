@@ -314,20 +314,13 @@ def solve(
 
     Writes the result JSON (exit 0), or an infeasible result with its reason and the AGVs at fault (exit 3).
     """
-    from agvcoord.coordination import SolveOptions, solve_snapshot
+    from agvcoord.coordination import solve_snapshot
     from agvcoord.documents import dumps_json, write_atomic
     from agvcoord.result import result_to_dict
 
     job = _read_job(snapshot, roadmap, cache, quiet)
-    options = SolveOptions(
-        method=method.value,
-        objective=objective.value,
-        margin=time_margin,
-        allow_wait=allow_wait,
-        zones=zones.value,
-        time_limit=time_limit,
-        diagnose=diagnose,
-        seed=seed,
+    options = _solve_options(
+        method, objective, time_margin, allow_wait, zones, time_limit, diagnose, seed
     )
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     data = result_to_dict(result)
@@ -353,6 +346,31 @@ def solve(
         _console().print(status_line(result), soft_wrap=True)
     if result.status == "infeasible":
         raise typer.Exit(EXIT_INFEASIBLE)
+
+
+def _solve_options(
+    method: Method,
+    objective: Objective,
+    time_margin: float,
+    allow_wait: bool,
+    zones: ZoneModel,
+    time_limit: float,
+    diagnose: bool,
+    seed: int,
+) -> Any:
+    """The :class:`SolveOptions` of the options `solve` and `stream` share."""
+    from agvcoord.coordination import SolveOptions
+
+    return SolveOptions(
+        method=method.value,
+        objective=objective.value,
+        margin=time_margin,
+        allow_wait=allow_wait,
+        zones=zones.value,
+        time_limit=time_limit,
+        diagnose=diagnose,
+        seed=seed,
+    )
 
 
 def _read_job(snapshot: str, roadmap: Path | None, cache: Path | None, quiet: bool):
@@ -402,19 +420,11 @@ def stream(
 
     Unlike `solve`, the diagnosis of infeasible snapshots is off unless --diagnose: it costs 50 to 100 times a solve. An infeasible result still gives its reason and the AGVs and zones at fault.
     """
-    from agvcoord.coordination import SolveOptions
     from agvcoord.stream import open_served, run_stream
 
     served = open_served(cache, roadmap)
-    options = SolveOptions(
-        method=method.value,
-        objective=objective.value,
-        margin=time_margin,
-        allow_wait=allow_wait,
-        zones=zones.value,
-        time_limit=time_limit,
-        diagnose=diagnose,
-        seed=seed,
+    options = _solve_options(
+        method, objective, time_margin, allow_wait, zones, time_limit, diagnose, seed
     )
     if not quiet:
         _say(
