@@ -420,7 +420,7 @@ def stream(
 
     Unlike `solve`, the diagnosis of infeasible snapshots is off unless --diagnose: it costs 50 to 100 times a solve. An infeasible result still gives its reason and the AGVs and zones at fault.
     """
-    from agvcoord.stream import open_served, run_stream
+    from agvcoord.stream import open_served, run_stream, warm_up
 
     served = open_served(cache, roadmap)
     options = _solve_options(
@@ -431,6 +431,7 @@ def stream(
             f"stream: serving {served.roadmap_path} ({len(served.roadmap.segments)} segments, "
             f"{len(served.pre.sectors)} sectors); reading snapshots from stdin, one per line"
         )
+    warm_up(options)
     stats = run_stream(sys.stdin, sys.stdout, served, options)
     if not quiet:
         _say(stats.summary())

@@ -17,6 +17,7 @@ one ``{"source", "location", "message"}`` per problem, and the stream goes on.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import time
@@ -145,6 +146,33 @@ def numbered(lines: Iterable[str]) -> Iterator[tuple[int, str]]:
     for number, text in enumerate(lines, start=1):
         if text.strip():
             yield number, text
+
+
+def warm_up(options: SolveOptions) -> None:
+    """Import now what solving imports on first use, so the first lines do not pay for it.
+
+    A one-off ``solve`` defers these imports to where they are needed; a stream needs them
+    for some line sooner or later, and a pipeline should see the same latency on every line.
+    """
+    import importlib
+
+    modules = [
+        "agvcoord.branch_and_bound",
+        "agvcoord.heuristic",
+        "agvcoord.milp",  # imported with the search, whichever method runs
+        "scipy.sparse.csgraph",  # cycles of orders the chain passes do not settle
+        "clarabel",
+    ]
+    if options.method == "paper" or options.method == "milp" or options.diagnose:
+        modules += ["agvcoord.paper", "agvcoord.diagnosis", "scipy.optimize"]
+    if options.method == "negotiated":
+        modules.append("agvcoord.negotiation")
+    for name in modules:
+        importlib.import_module(name)
+    # What is loaded now (modules, the roadmap, its collision sets) lives as long as the
+    # stream: keep the collector from walking it again and again while lines are solved.
+    gc.collect()
+    gc.freeze()
 
 
 def run_stream(
