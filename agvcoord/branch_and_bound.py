@@ -7,8 +7,9 @@ a system of difference constraints whose least solution, found by longest paths
 below the node, and it costs a fraction of a millisecond, not an LP solve. Where the least
 solution already keeps the windows of every open class apart, it is a valid schedule;
 otherwise the class with the largest overlap is branched on, both ways. Best-first, seeded
-with the heuristic's orders, so that when the node or time limit stops it the smallest open
-bound is a proven lower bound.
+with an incumbent (the caller's: the cycle-free first-come orders), so that when the node or
+time limit stops it the smallest open bound is a proven lower bound. A child's least times
+start from its parent's: more constraints only push them up.
 """
 
 from __future__ import annotations
