@@ -170,23 +170,30 @@ def build_snapshot(
             )
         )
     index = {v.id: i for i, v in enumerate(spec.vehicles)}
-    starts = [roadmap.segments[v.path[0]].point_at(v.offset) for v in vehicles]
-    for a in range(len(vehicles)):
-        for b in range(a + 1, len(vehicles)):
-            gap = float(np.linalg.norm(starts[a] - starts[b]))
-            if gap < roadmap.delta:
-                va, vb = vehicles[a].id, vehicles[b].id
-                problems.append(
-                    doc.problem(
-                        ("vehicles", index[vb]),
-                        f"vehicles {va!r} and {vb!r} overlap at time 0: their centres are "
-                        f"{gap:.3g} m apart, less than the diameter delta = {roadmap.delta:g} m; "
-                        "no schedule can separate AGVs that already touch",
-                    )
-                )
+    for a, b, gap in _overlaps(roadmap, vehicles):
+        va, vb = vehicles[a].id, vehicles[b].id
+        problems.append(
+            doc.problem(
+                ("vehicles", index[vb]),
+                f"vehicles {va!r} and {vb!r} overlap at time 0: their centres are "
+                f"{gap:.3g} m apart, less than the diameter delta = {roadmap.delta:g} m; "
+                "no schedule can separate AGVs that already touch",
+            )
+        )
     if problems:
         raise SnapshotError(problems)
     return Snapshot(roadmap, spec.sector, tuple(vehicles), doc.source)
+
+
+def _overlaps(roadmap: Roadmap, vehicles: list[Vehicle]) -> list[tuple[int, int, float]]:
+    """Pairs ``(a, b, gap)``, ``a < b``, of vehicles whose centres start closer than delta."""
+    if len(vehicles) < 2:
+        return []
+    starts = np.array([roadmap.segments[v.path[0]].point_at(v.offset) for v in vehicles])
+    diff = starts[:, None, :] - starts[None, :, :]
+    gaps = np.hypot(diff[..., 0], diff[..., 1])
+    close = np.triu(gaps < roadmap.delta, k=1)
+    return [(int(a), int(b), float(gaps[a, b])) for a, b in zip(*np.nonzero(close), strict=True)]
 
 
 def _choices(names: list[str], limit: int = 8) -> str:
