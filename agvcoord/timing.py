@@ -50,40 +50,42 @@ class ConstraintGraph:
     ) -> ConstraintGraph:
         sizes = [len(v.path) + 1 for v in snapshot.vehicles]
         base = np.concatenate(([0], np.cumsum(sizes)))[:-1].astype(int)
-        src: list[int] = []
-        dst: list[int] = []
-        w: list[float] = []
+        src: list[np.ndarray] = []
+        dst: list[np.ndarray] = []
+        w: list[np.ndarray] = []
         for i, v in enumerate(snapshot.vehicles):
-            may_wait = set(waitable[i]) if waitable is not None else set()
-            for k in range(len(v.path)):
-                a, b = int(base[i] + k), int(base[i] + k + 1)
-                src.append(a)
-                dst.append(b)
-                w.append(float(v.d[k] / v.v_hi[k]))
-                if k not in may_wait:
-                    src.append(b)
-                    dst.append(a)
-                    w.append(-float(v.d[k] / v.v_lo[k]))
+            here = base[i] + np.arange(len(v.path))
+            src.append(here)  # not faster than the top speed: T[k+1] >= T[k] + d / v_max
+            dst.append(here + 1)
+            w.append(v.d / v.v_hi)
+            slow = np.ones(len(v.path), dtype=bool)  # not slower than v_min, unless waiting
+            if waitable is not None and waitable[i]:
+                slow[list(waitable[i])] = False
+            src.append(here[slow] + 1)
+            dst.append(here[slow])
+            w.append(-(v.d / v.v_lo)[slow])
+        starts = base.tolist()
         ends = np.array(
             [
                 (
                     z.a,
                     z.b,
-                    base[z.a] + z.exit_boundary(z.a),
-                    base[z.b] + z.exit_boundary(z.b),
-                    base[z.a] + z.enter_boundary(z.a),
-                    base[z.b] + z.enter_boundary(z.b),
+                    starts[z.a] + z.a_positions[-1] + 1,
+                    starts[z.b] + z.b_positions[-1] + 1,
+                    starts[z.a] + z.a_positions[0],
+                    starts[z.b] + z.b_positions[0],
                 )
                 for z in zones
             ],
             dtype=int,
         ).reshape(-1, 6)
         no_waits = waitable is None or not any(waitable)
+        empty = [np.zeros(0, dtype=int)]
         return cls(
             base,
-            np.array(src, dtype=int),
-            np.array(dst, dtype=int),
-            np.array(w),
+            np.concatenate(src or empty).astype(int),
+            np.concatenate(dst or empty).astype(int),
+            np.concatenate(w or [np.zeros(0)]).astype(float),
             base.copy(),
             ends,
             int(sum(sizes)),
