@@ -49,52 +49,8 @@ def pair_zones(
     path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
 ) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
     """Components of the bipartite collision graph of two paths, ordered by position on ``a``."""
-    hits = _hits(_near(path_a, css), _positions(path_b))
-    return _components(len(path_a), len(path_b), hits)
-
-
-def segment_zones(
-    path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
-) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
-    """One zone per pair of path positions whose segments are the same or collide."""
-    return [((k,), (m,)) for k, m in sorted(_hits(_near(path_a, css), _positions(path_b)))]
-
-
-def _near(path: tuple[str, ...], css: Mapping[str, frozenset[str]]) -> list[frozenset[str]]:
-    """Per position, the segments that are its segment or collide with it."""
-    return [css.get(sid, frozenset()) | {sid} for sid in path]
-
-
-def _positions(path: tuple[str, ...]) -> dict[str, list[int]]:
-    """Where each segment stands on a path."""
-    out: dict[str, list[int]] = {}
-    for m, sid in enumerate(path):
-        out.setdefault(sid, []).append(m)
-    return out
-
-
-def _hits(near_a: list[frozenset[str]], on_b: dict[str, list[int]]) -> list[tuple[int, int]]:
-    """Position pairs ``(k, m)`` of two paths whose segments are the same or collide.
-
-    Each position of ``a`` meets only the positions of ``b`` it collides with (a set
-    intersection), not all of them.
-    """
-    out: list[tuple[int, int]] = []
-    segments_b = on_b.keys()
-    for k, near in enumerate(near_a):
-        for sid in segments_b & near:
-            out.extend((k, m) for m in on_b[sid])
-    return out
-
-
-def _components(
-    na: int, nb: int, hits: list[tuple[int, int]]
-) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
-    """Connected components of the hits, as position tuples on each path, by first on ``a``.
-
-    They do not depend on the order of the hits.
-    """
-    parent = list(range(na + nb))
+    na = len(path_a)
+    parent = list(range(na + len(path_b)))
 
     def find(x: int) -> int:
         while parent[x] != x:
@@ -103,17 +59,33 @@ def _components(
         return x
 
     touched: set[int] = set()
-    for k, m in hits:
-        ra, rb = find(k), find(na + m)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-        touched.add(k)
-        touched.add(na + m)
+    for k, sa in enumerate(path_a):
+        near = css.get(sa, frozenset())
+        for m, sb in enumerate(path_b):
+            if sb == sa or sb in near:
+                ra, rb = find(k), find(na + m)
+                if ra != rb:
+                    parent[max(ra, rb)] = min(ra, rb)
+                touched.add(k)
+                touched.add(na + m)
     groups: dict[int, tuple[list[int], list[int]]] = {}
     for node in sorted(touched):
         side_a, side_b = groups.setdefault(find(node), ([], []))
         (side_a if node < na else side_b).append(node if node < na else node - na)
     return sorted(((tuple(a), tuple(b)) for a, b in groups.values()), key=lambda ab: ab[0][0])
+
+
+def segment_zones(
+    path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
+) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """One zone per pair of path positions whose segments are the same or collide."""
+    out: list[tuple[tuple[int, ...], tuple[int, ...]]] = []
+    for k, sa in enumerate(path_a):
+        near = css.get(sa, frozenset())
+        for m, sb in enumerate(path_b):
+            if sb == sa or sb in near:
+                out.append(((k,), (m,)))
+    return out
 
 
 ZONE_MODELS = ("pair", "segment")
@@ -135,19 +107,12 @@ def build_zones(
     """
     if model not in ZONE_MODELS:
         raise ValueError(f"zone model must be one of {ZONE_MODELS}, not {model!r}")
-    vehicles = snapshot.vehicles
-    # What each path meets, found once per AGV rather than once per pair.
-    near = [_near(v.path, css) for v in vehicles]
-    positions = [_positions(v.path) for v in vehicles]
+    finder = pair_zones if model == "pair" else segment_zones
     zones: list[Zone] = []
+    vehicles = snapshot.vehicles
     for a in range(len(vehicles)):
         for b in range(a + 1, len(vehicles)):
-            hits = _hits(near[a], positions[b])
-            if model == "pair":
-                found = _components(len(vehicles[a].path), len(vehicles[b].path), hits)
-            else:
-                found = [((k,), (m,)) for k, m in sorted(hits)]
-            for pa, pb in found:
+            for pa, pb in finder(vehicles[a].path, vehicles[b].path, css):
                 zones.append(Zone(len(zones), a, b, pa, pb))
     return zones
 
