@@ -428,8 +428,8 @@ def stream(
     )
     if not quiet:
         _say(
-            f"stream: serving {served.roadmap_path} ({len(served.roadmap.segments)} segments, "
-            f"{len(served.pre.sectors)} sectors); reading snapshots from stdin, one per line"
+            f"stream: serving {served.roadmap_path} ({len(served.roadmap.segments)} segment(s), "
+            f"{len(served.pre.sectors)} sector(s)); reading snapshots from stdin, one per line"
         )
     warm_up(options)
     stats = run_stream(sys.stdin, sys.stdout, served, options)
