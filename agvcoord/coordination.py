@@ -639,8 +639,9 @@ def _slack(graph: Any, zone: Zone, first: int, times: np.ndarray, margin: float)
     return float(enters - leaves - margin)
 
 
-#: Runs of zones at most this long are filtered one by one; longer ones are first tried whole.
-FILTER_BLOCK = 8
+#: Runs of zones at most this long are filtered one by one; longer ones are first tried whole
+#: (4 was the fastest of 1 to 16 on 11-AGV snapshots of the samples; the subset is the same).
+FILTER_BLOCK = 4
 
 
 def _deletion_filter(graph: Any, zones: list[Zone], orders: Orders, margin: float) -> Orders:
