@@ -208,6 +208,15 @@ def _groups(
 
 def cache_from_text(text: str, roadmap: Roadmap, source: str = "<cache>") -> Precomputed:
     """Parse a cache and check it belongs to ``roadmap``; raise :class:`CacheError` if not."""
+    return cache_from_data(parse_cache(text, source), roadmap, source)
+
+
+def parse_cache(text: str, source: str = "<cache>") -> dict[str, Any]:
+    """The JSON of a cache file of this format version; raise :class:`CacheError` if not.
+
+    Its ``roadmap`` says which roadmap file it was computed for; :func:`cache_from_data`
+    checks the rest against the roadmap itself.
+    """
     try:
         data = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
@@ -223,6 +232,11 @@ def cache_from_text(text: str, roadmap: Roadmap, source: str = "<cache>") -> Pre
             f"cache format version {data.get('version')!r}, this agvcoord "
             f"reads version {CACHE_VERSION}",
         )
+    return data
+
+
+def cache_from_data(data: dict[str, Any], roadmap: Roadmap, source: str = "<cache>") -> Precomputed:
+    """:func:`cache_from_text` for a cache already parsed by :func:`parse_cache`."""
     for key in (*_FIELDS, "checksum", "sectors", "intersection_areas", "collision_pairs"):
         if key not in data:
             raise _again(source, f"damaged cache (missing {key!r})")

@@ -45,15 +45,7 @@ def load_or_compute(
     """
     if cache is not None:
         path = Path(cache)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError as exc:
-            raise CacheError(
-                f"{path}: no such cache file; create it with "
-                f"`agvcoord precompute {roadmap_path or 'ROADMAP'} -o {path}`"
-            ) from exc
-        except (OSError, UnicodeDecodeError) as exc:
-            raise CacheError(f"{path}: cannot read the cache: {exc}") from exc
+        text = read_cache_text(path, roadmap_path)
         return CacheLookup(cache_from_text(text, roadmap, str(path)), path, "")
     if roadmap_path is not None:
         path = default_cache_path(roadmap_path)
@@ -73,6 +65,19 @@ def load_or_compute(
         "no cache; computing collision sets and sectors on the fly "
         f"(`agvcoord precompute {roadmap_path or 'ROADMAP'}` saves this work)",
     )
+
+
+def read_cache_text(path: Path, roadmap_path: str | Path | None = None) -> str:
+    """The text of a cache file the user named; :class:`CacheError` when it cannot be read."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise CacheError(
+            f"{path}: no such cache file; create it with "
+            f"`agvcoord precompute {roadmap_path or 'ROADMAP'} -o {path}`"
+        ) from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CacheError(f"{path}: cannot read the cache: {exc}") from exc
 
 
 def write_cache(pre: Precomputed, path: str | Path, roadmap_name: str | None = None) -> None:

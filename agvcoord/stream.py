@@ -209,32 +209,18 @@ def open_served(cache: Path, roadmap: Path | None = None) -> Served:
     InputError
         When the roadmap is invalid.
     """
-    from agvcoord.cache import cache_from_text
-    from agvcoord.files import read_roadmap
+    from agvcoord.cache import cache_from_data, parse_cache
+    from agvcoord.files import read_cache_text, read_roadmap
 
-    try:
-        text = cache.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise CacheError(
-            f"{cache}: no such cache file; create it with `agvcoord precompute ROADMAP -o {cache}`"
-        ) from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CacheError(f"{cache}: cannot read the cache: {exc}") from exc
+    data = parse_cache(read_cache_text(cache), str(cache))
     if roadmap is None:
-        roadmap = _recorded_roadmap(text, cache)
+        roadmap = _recorded_roadmap(data, cache)
     rm = read_roadmap(roadmap)
-    return Served.of(rm, roadmap, cache_from_text(text, rm, str(cache)))
+    return Served.of(rm, roadmap, cache_from_data(data, rm, str(cache)))
 
 
-def _recorded_roadmap(text: str, cache: Path) -> Path:
-    try:
-        data = json.loads(text)
-    except (json.JSONDecodeError, RecursionError) as exc:
-        raise CacheError(
-            f"{cache}: damaged cache (not valid JSON); run `agvcoord precompute` again to "
-            "rebuild it"
-        ) from exc
-    named = data.get("roadmap") if isinstance(data, dict) else None
+def _recorded_roadmap(data: dict[str, Any], cache: Path) -> Path:
+    named = data.get("roadmap")
     if not isinstance(named, str) or not named:
         raise CacheError(
             f"{cache}: the cache records no roadmap file; give it with --roadmap ROADMAP"
