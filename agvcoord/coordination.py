@@ -27,6 +27,7 @@ reported as a schedule. ``Result.timings`` splits the time into ``zones``, ``sea
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -49,9 +50,11 @@ from agvcoord.problem import (
     build_problem,
     build_variables,
     smooth_problem,
+    waitable_positions,
 )
 from agvcoord.result import Result
 from agvcoord.snapshot import Snapshot
+from agvcoord.timing import LATE_TOL, ConstraintGraph
 from agvcoord.verification import verify_result
 from agvcoord.zones import ZONE_MODELS, Zone, build_zones, window
 
@@ -140,9 +143,6 @@ class _Job:
     report: dict[str, Any]
     started: float
     fcfs: Orders = field(default_factory=dict)
-    _graph: Any = None
-    _repaired: Orders | None = None
-    _repaired_done: bool = False
     timings: dict[str, float] = field(default_factory=dict)
     searches: list[dict[str, Any]] = field(default_factory=list)
     lp_solves: int = 0
@@ -152,24 +152,18 @@ class _Job:
     #: The negotiated strategy stands still by design, whatever the allow_wait option says.
     stands_still: bool = False
 
-    def graph(self) -> Any:
-        """The snapshot's :class:`~agvcoord.timing.ConstraintGraph`, built once."""
-        if self._graph is None:
-            from agvcoord.problem import waitable_positions
-            from agvcoord.timing import ConstraintGraph
+    @functools.cached_property
+    def graph(self) -> ConstraintGraph:
+        """The snapshot's constraint graph, built once for search, schedule and explanation."""
+        waitable = (
+            waitable_positions(self.snapshot, self.zones) if self.variables.wait_cols else None
+        )
+        return ConstraintGraph.of(self.snapshot, self.zones, waitable)
 
-            waitable = (
-                waitable_positions(self.snapshot, self.zones) if self.variables.wait_cols else None
-            )
-            self._graph = ConstraintGraph.of(self.snapshot, self.zones, waitable)
-        return self._graph
-
+    @functools.cached_property
     def repaired(self) -> Orders | None:
         """The first-come orders made cycle-free (:func:`repair_orders`), found once."""
-        if not self._repaired_done:
-            self._repaired = repair_orders(self.snapshot, self.zones, self.fcfs)
-            self._repaired_done = True
-        return self._repaired
+        return repair_orders(self.snapshot, self.zones, self.fcfs)
 
     def add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
@@ -190,14 +184,13 @@ class _Job:
             "searches": self.searches,
             "lp_solves": self.lp_solves + sum(int(s.get("lp_solves", 0)) for s in self.searches),
         }
-        result["timings"] = timings = dict(self.timings)
+        result["timings"] = dict(self.timings)
         started = time.perf_counter()
         out = Result.model_validate(result)
         done = time.perf_counter()
-        # the model holds the dict it was given: what validation cost goes in after
-        stored = out.model_extra["timings"] if out.model_extra else timings
-        stored["result"] = stored.get("result", 0.0) + (done - started)
-        stored["total"] = done - self.started
+        timings = _extra(out)["timings"]  # what validation cost goes in after it
+        timings["result"] = timings.get("result", 0.0) + (done - started)
+        timings["total"] = done - self.started
         return out
 
 
@@ -236,7 +229,7 @@ def solve_snapshot(
     job = _Job(snapshot, css, options, zones, variables, forced, report, started, fcfs)
     # Repairing keeps every first-come order unless it would close a cycle, so the repaired
     # orders differ from the first-come ones exactly when those are cyclic.
-    repaired = job.repaired()
+    repaired = job.repaired
     report["fcfs_cyclic"] = (
         repaired != fcfs if repaired is not None else not is_acyclic(snapshot, zones, fcfs)
     )
@@ -282,7 +275,7 @@ def solve_snapshot(
     job.timings["search"] = time.perf_counter() - started - job.timings["zones"]
     if outcome.orders is None:
         explaining = time.perf_counter()
-        why = _explain_infeasible(job, outcome, job.repaired() or fcfs)
+        why = _explain_infeasible(job, outcome, job.repaired or fcfs)
         job.add_time("explanation", time.perf_counter() - explaining)
         return job.finish(why)
     status = "optimal" if outcome.status == "optimal" else "feasible"
@@ -305,9 +298,8 @@ def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
     Where waiting is allowed, an AGV that must lose time on a segment first drives at its
     v_min there and stands still for the rest.
     """
-
     snapshot, variables = job.snapshot, job.variables
-    graph = job.graph()
+    graph = job.graph
     t, _ = graph.earliest(orders, job.options.margin)
     if t is None:
         raise SolverError("the heuristic's orders have no schedule when solved again")
@@ -341,7 +333,7 @@ def _search(job: _Job) -> SearchOutcome:
         # The first-come-first-served orders, made cycle-free, are an incumbent that costs
         # one longest-path pass. A heuristic incumbent prunes more, but on the samples its
         # own search cost more than the branch and bound saved (benchmarks/README.md).
-        seed = job.repaired()
+        seed = job.repaired
         outcomes.append(
             solve_branch_and_bound(
                 *args,
@@ -352,7 +344,7 @@ def _search(job: _Job) -> SearchOutcome:
                 o.time_limit,
                 o.node_limit,
                 seed,
-                job.graph(),
+                job.graph,
             )
         )
     if o.method == "heuristic" or (
@@ -427,11 +419,17 @@ def _verified(job: _Job, result: dict[str, Any]) -> Result:
 
 def _with_verification(job: _Job, draft: Result, check: Any, seconds: float) -> Result:
     """The result with its verification report and timing, without validating it again."""
-    extra = draft.model_extra if draft.model_extra is not None else {}
+    extra = _extra(draft)
     extra["report"]["verification"] = check.to_dict()
     extra["timings"]["verification"] = seconds
     extra["timings"]["total"] = time.perf_counter() - job.started
     return draft
+
+
+def _extra(result: Result) -> dict[str, Any]:
+    """The fields a result has beyond the model's (report, timings, ...), to fill in place."""
+    assert result.model_extra is not None  # the model allows extra fields
+    return result.model_extra
 
 
 def _solve_paper(job: _Job) -> Result:
@@ -627,8 +625,6 @@ def _infeasible(
 
 #: Slack of an order arc in the least times above which it does not shape them [s].
 SLACK_TOL = 1e-7
-#: Total lateness of the starts above which orders are infeasible (as in timing.py) [s].
-LATE_TOL = 1e-12
 
 
 def _slack(graph: Any, zone: Zone, first: int, times: np.ndarray, margin: float) -> float:
@@ -702,7 +698,7 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
 
     # Feasibility of fixed orders is a question of difference constraints: longest paths
     # answer it exactly and far faster than an LP solver, which matters with hundreds of zones.
-    graph = job.graph()
+    graph = job.graph
     keep = _deletion_filter(graph, zones, dict(orders), o.margin)
     fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
     slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]

@@ -98,11 +98,7 @@ class ConstraintGraph:
         The second value is 0 for feasible orders; otherwise the total time by which AGVs
         would have had to start before now (infinite when the orders close a cycle).
         """
-        if orders:
-            zi = np.fromiter(orders.keys(), dtype=int, count=len(orders))
-            first = np.fromiter(orders.values(), dtype=int, count=len(orders))
-            return self.earliest_of(zi, first == self.ends[zi, 0], margin)
-        return self.earliest_of(np.zeros(0, dtype=int), np.zeros(0, dtype=bool), margin)
+        return self.earliest_of(*self._as_arrays(orders), margin)
 
     def least_times(self, orders: Orders, margin: float = 0.0) -> tuple[np.ndarray | None, float]:
         """The least times even when they push some start after now, and by how much.
@@ -111,9 +107,13 @@ class ConstraintGraph:
         "infeasible" because AGVs would have had to start early, these are the times the
         orders would need: an order arc with slack in them does not make them infeasible.
         """
+        return self.earliest_of(*self._as_arrays(orders), margin, late_ok=True)
+
+    def _as_arrays(self, orders: Orders) -> tuple[np.ndarray, np.ndarray]:
+        """Orders as :meth:`earliest_of` takes them: zone indices, whether ``a`` goes first."""
         zi = np.fromiter(orders.keys(), dtype=int, count=len(orders))
         first = np.fromiter(orders.values(), dtype=int, count=len(orders))
-        return self.earliest_of(zi, first == self.ends[zi, 0], margin, late_ok=True)
+        return zi, first == self.ends[zi, 0]
 
     def earliest_of(
         self,
@@ -170,7 +170,7 @@ class ConstraintGraph:
         late_start = float(np.sum(np.maximum(t[self.starts], 0.0)))
         if late_ok:
             return t, late_start
-        if late_start > 1e-12:
+        if late_start > LATE_TOL:
             return None, late_start
         return t, 0.0
 
@@ -214,6 +214,9 @@ def objective_value(times: list[np.ndarray], objective: str) -> float:
     return sum(completions) if objective == "agv-time" else max(completions)
 
 
+#: Total lateness of the starts [s] above which orders are infeasible: they would need some
+#: AGV to have started before now.
+LATE_TOL = 1e-12
 #: Relative rise of a time under which the chain passes count it as round-off [-].
 RISE_TOL = 1e-12
 #: Rounds of chain passes before Bellman-Ford takes over. Feasible orders settle in about
@@ -312,6 +315,6 @@ class _Chains:
         late_start = float(np.sum(np.maximum(t[:, 0], 0.0)))
         if late_ok:
             return out, late_start
-        if late_start > 1e-12:
+        if late_start > LATE_TOL:
             return None, late_start
         return out, 0.0
