@@ -7,6 +7,7 @@ each path segment (the first one shortened by ``offset``) and the effective spee
 
 from __future__ import annotations
 
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,7 +75,7 @@ def parse_snapshot(doc: Document) -> SnapshotFile:
 
 
 def build_snapshot(
-    spec: SnapshotFile, doc: Document, roadmap: Roadmap, sector_ids: set[str] | None = None
+    spec: SnapshotFile, doc: Document, roadmap: Roadmap, sector_ids: AbstractSet[str] | None = None
 ) -> Snapshot:
     """Check a parsed snapshot against its roadmap; raise :class:`SnapshotError`."""
     problems: list[Problem] = []

@@ -86,7 +86,7 @@ def solve_line(text: str, number: int, served: Served, options: SolveOptions) ->
             )
         spec = parse_snapshot(doc)
         _check_roadmap(spec.roadmap, doc, served)
-        snapshot = build_snapshot(spec, doc, served.roadmap, set(served.sector_ids))
+        snapshot = build_snapshot(spec, doc, served.roadmap, served.sector_ids)
         result = solve_snapshot(snapshot, served.pre.css, options)
     except InputError as exc:
         return _error(number, exc.problems)
