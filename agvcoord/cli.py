@@ -170,7 +170,12 @@ TimeMarginOpt = Annotated[
     ),
 ]
 TimeLimitOpt = Annotated[
-    float, typer.Option("--time-limit", min=0.001, help="Time limit of the order search [s].")
+    float,
+    typer.Option(
+        "--time-limit",
+        min=0.001,
+        help="Time limit of the order search, and again of the smoothing of its schedule [s].",
+    ),
 ]
 SeedOpt = Annotated[
     int, typer.Option(help="Seed of the negotiated strategy's random priority restarts.")
