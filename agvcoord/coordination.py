@@ -163,7 +163,7 @@ class _Job:
     @functools.cached_property
     def repaired(self) -> Orders | None:
         """The first-come orders made cycle-free (:func:`repair_orders`), found once."""
-        return repair_orders(self.snapshot, self.zones, self.fcfs)
+        return repair_orders(self.snapshot, self.zones, self.fcfs, self.options.margin)
 
     def add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
@@ -231,7 +231,9 @@ def solve_snapshot(
     # orders differ from the first-come ones exactly when those are cyclic.
     repaired = job.repaired
     report["fcfs_cyclic"] = (
-        repaired != fcfs if repaired is not None else not is_acyclic(snapshot, zones, fcfs)
+        repaired != fcfs
+        if repaired is not None
+        else not is_acyclic(snapshot, zones, fcfs, options.margin)
     )
     job.timings["zones"] = time.perf_counter() - started
     names = job.names
@@ -255,7 +257,7 @@ def solve_snapshot(
                 proven=True,
             )
         )
-    if not is_acyclic(snapshot, zones, forced):
+    if not is_acyclic(snapshot, zones, forced, options.margin):
         involved = sorted({names[zones[z].a] for z in forced} | {names[zones[z].b] for z in forced})
         return job.finish(
             _infeasible(

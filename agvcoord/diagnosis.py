@@ -52,7 +52,7 @@ def feasible(
     kept = zones if zone_filter is None else [z for z in zones if z.index in zone_filter]
     kept = [dataclasses.replace(z, index=i) for i, z in enumerate(kept)]
     forced, conflicts = forced_orders(kept)
-    if conflicts or not is_acyclic(snapshot, kept, forced):
+    if conflicts or not is_acyclic(snapshot, kept, forced, setting.margin):
         return False
     variables = build_variables(snapshot, zones, setting.allow_wait, setting.margin)
     out = solve_milp(

@@ -32,12 +32,14 @@ from agvcoord.timing import ConstraintGraph, objective_value
 from agvcoord.zones import Zone
 
 
-def priority_orders(snapshot: Snapshot, zones: list[Zone], forced: Orders) -> Orders | None:
+def priority_orders(
+    snapshot: Snapshot, zones: list[Zone], forced: Orders, margin: float = 0.0
+) -> Orders | None:
     """Everyone yields to the AGVs that reach their first zone earlier at top speed."""
     rank = arrival_rank(snapshot, zones)
     preferred = {z.index: (z.a if rank[z.a] < rank[z.b] else z.b) for z in zones}
     preferred.update(forced)
-    return repair_orders(snapshot, zones, preferred)
+    return repair_orders(snapshot, zones, preferred, margin)
 
 
 def solve_heuristic(
@@ -84,8 +86,8 @@ def solve_heuristic(
         return out
 
     candidates = [
-        repair_orders(snapshot, zones, fcfs_orders(snapshot, zones)),
-        priority_orders(snapshot, zones, forced),
+        repair_orders(snapshot, zones, fcfs_orders(snapshot, zones), margin),
+        priority_orders(snapshot, zones, forced, margin),
     ]
     best: Orders | None = None
     best_key = (np.inf, np.inf)

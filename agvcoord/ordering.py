@@ -51,33 +51,47 @@ class PrecedenceGraph:
     """Boundary times of every AGV as nodes; arcs ``u -> v`` mean ``t(u) <= t(v)``.
 
     Node ``(i, b)`` is the time AGV ``i`` passes boundary ``b`` of its path (``b = 0`` is now,
-    ``b = k`` the end of path segment ``k - 1``); consecutive boundaries of one AGV are linked.
+    ``b = k`` the end of path segment ``k - 1``). Consecutive boundaries of one AGV are linked
+    by a *travel* arc, which is strict: a segment takes a positive time at a finite top speed.
+    Zone orders add arcs of length ``margin``, which are strict only when the margin is.
+
+    A cycle of precedences is a contradiction only when it is longer than zero: one that
+    holds a travel arc, or any one when the margin is positive. A cycle of order arcs alone
+    says that some boundary times are equal, which a schedule can do (two AGVs each leaving a
+    zone at the instant the other enters it).
     """
 
-    def __init__(self, sizes: list[int]) -> None:
+    def __init__(self, sizes: list[int], margin: float = 0.0) -> None:
         self.base = np.concatenate(([0], np.cumsum([m + 1 for m in sizes]))).astype(int).tolist()
         n = self.base[-1]
+        self.strict_orders = margin > 0
+        # travel arcs (i, b) -> (i, b + 1) are implicit: every node but an AGV's last has one
+        self.last = np.zeros(n, dtype=bool)
+        self.last[np.asarray(self.base[1:], dtype=int) - 1] = True
         self.succ: list[list[int]] = [[] for _ in range(n)]
-        for i, m in enumerate(sizes):
-            for b in range(m):
-                self.succ[self.base[i] + b].append(self.base[i] + b + 1)
 
     def node(self, vehicle: int, boundary: int) -> int:
         return self.base[vehicle] + boundary
 
-    def reaches(self, src: int, dst: int) -> bool:
-        if src == dst:
-            return True
-        seen = {src}
-        stack = [src]
+    def closes_cycle(self, src: int, dst: int) -> bool:
+        """Whether an order arc ``src -> dst`` would close a cycle longer than zero.
+
+        A search over (node, whether a strict arc was passed) from ``dst`` back to ``src``.
+        """
+        start = (dst, self.strict_orders)
+        seen = {start}
+        stack = [start]
         while stack:
-            cur = stack.pop()
-            for nxt in self.succ[cur]:
-                if nxt == dst:
-                    return True
-                if nxt not in seen:
-                    seen.add(nxt)
-                    stack.append(nxt)
+            cur, strict = stack.pop()
+            if cur == src and strict:
+                return True
+            steps = [(nxt, strict or self.strict_orders) for nxt in self.succ[cur]]
+            if not self.last[cur]:
+                steps.append((cur + 1, True))
+            for state in steps:
+                if state not in seen:
+                    seen.add(state)
+                    stack.append(state)
         return False
 
     def add(self, src: int, dst: int) -> None:
@@ -91,12 +105,16 @@ def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]
 
 
 def creates_cycle(graph: PrecedenceGraph, zone: Zone, first: int) -> bool:
+    """Whether this order would close a cycle of precedences that no schedule satisfies."""
     (f, fb), (s, sb) = order_arc(zone, first)
-    return graph.reaches(graph.node(s, sb), graph.node(f, fb))
+    return graph.closes_cycle(graph.node(f, fb), graph.node(s, sb))
 
 
-def is_acyclic(snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int]) -> bool:
-    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles])
+def is_acyclic(
+    snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int], margin: float = 0.0
+) -> bool:
+    """Whether these orders are free of cycles longer than zero (see :class:`PrecedenceGraph`)."""
+    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles], margin)
     for zi, first in orders.items():
         if creates_cycle(graph, zones[zi], first):
             return False
@@ -143,7 +161,9 @@ def fcfs_orders(snapshot: Snapshot, zones: list[Zone]) -> Orders:
     return orders
 
 
-def repair_orders(snapshot: Snapshot, zones: list[Zone], preferred: Orders) -> Orders | None:
+def repair_orders(
+    snapshot: Snapshot, zones: list[Zone], preferred: Orders, margin: float = 0.0
+) -> Orders | None:
     """A cycle-free choice of orders as close to ``preferred`` as a greedy pass gets.
 
     Forced orders go in first; then the other zones in the order their first AGV would
@@ -155,7 +175,7 @@ def repair_orders(snapshot: Snapshot, zones: list[Zone], preferred: Orders) -> O
     if conflicts:
         return None
     times = free_flow_times(snapshot)
-    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles])
+    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles], margin)
     out: Orders = {}
 
     def arrival(z: Zone) -> float:

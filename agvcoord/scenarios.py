@@ -3,9 +3,10 @@
 Each AGV gets a route through the sector (from a segment nothing leads into, along random
 successors, to a segment that leads nowhere or out of the sector), cut ``exit_segments``
 after the intersection area as the AGV leaves it for the next sector, and a start before the
-area, at a random segment and offset. AGVs are placed one by one; a place on the same or a
-colliding segment as an AGV already placed is drawn again: such a snapshot is already in
-conflict at time 0, which says nothing about the methods being compared.
+area (or, with ``start_inside``, anywhere up to the end of the area, so that AGVs may already
+be inside conflict zones), at a random segment and offset. AGVs are placed one by one; a place
+on the same or a colliding segment as an AGV already placed is drawn again: such a snapshot is
+already in conflict at time 0, which says nothing about the methods being compared.
 """
 
 from __future__ import annotations
@@ -59,8 +60,12 @@ def random_snapshot(
     sector: str | None = None,
     exit_segments: int = 1,
     max_tries: int = 200,
+    start_inside: bool = False,
 ) -> Snapshot:
     """A snapshot of ``n_agvs`` AGVs converging on the intersection area of a sector.
+
+    With ``start_inside``, an AGV may start on any segment of its route up to the last one in
+    the intersection area, not only before the area.
 
     Raises
     ------
@@ -88,7 +93,8 @@ def random_snapshot(
                 if inside:
                     route = route[: inside[-1] + 1 + exit_segments]
                 first_area = inside[0] if inside else len(route)
-                start = int(rng.integers(max(1, first_area)))
+                last_start = inside[-1] + 1 if inside and start_inside else first_area
+                start = int(rng.integers(max(1, last_start)))
                 current = route[start]
                 if not any(current == t or current in css[t] for t in taken):
                     break

@@ -222,3 +222,85 @@ def test_boundary_times_are_cumulative(load_job):
     variables = build_variables(job.snapshot, build_zones(job.snapshot, job.pre.css))
     times = variables.times(phi)
     assert times[0] == pytest.approx([0, 4, 6, 7.3333333, 9.3333333, 14.6666667], rel=1e-6)
+
+
+# --- a cycle of equal times is not a contradiction ------------------------------------------
+# v1 starts inside its zone with v2's second segment, v2 inside its zone with v1's second
+# segment: each must go first where it already is, so v1 leaves a1 no later than v2 enters
+# b2 and v2 leaves b1 no later than v1 enters a2. The two boundary times are equal, which a
+# schedule can do (found by the campaign of issue 13; the old cycle check called it proven
+# infeasible).
+SWAP_ROADMAP = {
+    "vehicle": {"diameter": 1.0, "v_min": 0.2, "v_max": 1.5},
+    "nodes": [
+        {"id": "A0", "x": 0, "y": 0},
+        {"id": "A1", "x": 4, "y": 0},
+        {"id": "A2", "x": 8, "y": 0},
+        {"id": "B0", "x": 7, "y": 0.5},
+        {"id": "B1", "x": 4, "y": 3},
+        {"id": "B2", "x": 1, "y": 0.5},
+    ],
+    "segments": [
+        {"id": "a1", "from": "A0", "to": "A1"},
+        {"id": "a2", "from": "A1", "to": "A2"},
+        {"id": "b1", "from": "B0", "to": "B1"},
+        {"id": "b2", "from": "B1", "to": "B2"},
+    ],
+}
+
+
+def snapshot_on(roadmap_doc: dict, vehicles: list[dict]):
+    from agvcoord.documents import Document
+    from agvcoord.precompute import precompute
+    from agvcoord.roadmap import load_roadmap
+    from agvcoord.snapshot import SnapshotFile, build_snapshot
+
+    roadmap = load_roadmap(Document(roadmap_doc, "<test>"))
+    pre = precompute(roadmap)
+    spec = SnapshotFile.model_validate({"roadmap": "<test>", "vehicles": vehicles})
+    snapshot = build_snapshot(
+        spec, Document(spec.model_dump(), "<test>"), roadmap, {s.id for s in pre.sectors}
+    )
+    return snapshot, pre
+
+
+SWAP_VEHICLES = [
+    {"id": "v1", "path": ["a1", "a2"], "offset": 0.0},
+    {"id": "v2", "path": ["b1", "b2"], "offset": 0.0},
+]
+
+
+@pytest.mark.parametrize("method", ["auto", "exact", "milp", "heuristic", "paper"])
+@pytest.mark.parametrize("zones", ["pair", "segment"])
+def test_forced_orders_of_equal_times_have_a_schedule(method, zones):
+    snapshot, pre = snapshot_on(SWAP_ROADMAP, SWAP_VEHICLES)
+    options = SolveOptions(method=method, zones=zones, diagnose=False)
+    result = solve_snapshot(snapshot, pre.css, options)
+    assert result.status in ("optimal", "feasible"), result.reason
+    assert verify_result(snapshot, result).passed
+    # v1 alone needs 8 / 1.5 s; v2 must not leave b1 before v1 leaves a1 at 4 / 1.5 s.
+    assert result.agv_time == pytest.approx(10.6034, abs=1e-3)
+    v1, v2 = schedule_of(result, "v1"), schedule_of(result, "v2")
+    assert v1.segments[0].exit == pytest.approx(v2.segments[0].exit, abs=1e-6)
+
+
+def test_forced_orders_of_equal_times_with_a_margin_are_infeasible():
+    snapshot, pre = snapshot_on(SWAP_ROADMAP, SWAP_VEHICLES)
+    result = solve_snapshot(snapshot, pre.css, SolveOptions(margin=0.1, diagnose=False))
+    assert result.status == "infeasible"
+    assert result.model_extra["report"]["infeasibility_proven"] is True
+    assert "cycle" in result.reason
+
+
+def test_precedence_cycles_are_contradictions_only_when_longer_than_zero():
+    from agvcoord.ordering import PrecedenceGraph
+
+    # two AGVs of two segments each; nodes 0..2 are AGV 0's boundaries, 3..5 AGV 1's
+    graph = PrecedenceGraph([2, 2])
+    graph.add(graph.node(0, 1), graph.node(1, 1))
+    assert not graph.closes_cycle(graph.node(1, 1), graph.node(0, 1))  # t0(1) == t1(1)
+    assert graph.closes_cycle(graph.node(1, 2), graph.node(0, 1))  # through a travel arc
+    assert graph.closes_cycle(graph.node(1, 1), graph.node(0, 0))  # t0(0) < t0(1)
+    strict = PrecedenceGraph([2, 2], margin=0.5)
+    strict.add(strict.node(0, 1), strict.node(1, 1))
+    assert strict.closes_cycle(strict.node(1, 1), strict.node(0, 1))
