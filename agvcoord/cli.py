@@ -166,7 +166,7 @@ ZonesOpt = Annotated[
 TimeMarginOpt = Annotated[
     float,
     typer.Option(
-        "--time-margin", min=0.0, help="Least time between two AGVs' windows in a zone [s]."
+        "--time-margin", min=0.0, help="Least time between two AGVs' windows in a zone \\[s]."
     ),
 ]
 TimeLimitOpt = Annotated[
@@ -174,7 +174,7 @@ TimeLimitOpt = Annotated[
     typer.Option(
         "--time-limit",
         min=0.001,
-        help="Time limit of the order search, and again of the smoothing of its schedule [s].",
+        help="Time limit of the order search, and again of the smoothing of its schedule \\[s].",
     ),
 ]
 SeedOpt = Annotated[
@@ -587,13 +587,13 @@ def import_layout(
         Path, typer.Option("--output", "-o", help="Roadmap to write (.yaml or .json).")
     ],
     diameter: Annotated[
-        float | None, typer.Option(min=0.0, help="Vehicle disc diameter delta [m].")
+        float | None, typer.Option(min=0.0, help="Vehicle disc diameter delta \\[m].")
     ] = None,
     v_min: Annotated[
-        float | None, typer.Option("--v-min", min=0.0, help="Default lower speed bound [m/s].")
+        float | None, typer.Option("--v-min", min=0.0, help="Default lower speed bound \\[m/s].")
     ] = None,
     v_max: Annotated[
-        float | None, typer.Option("--v-max", min=0.0, help="Default upper speed bound [m/s].")
+        float | None, typer.Option("--v-max", min=0.0, help="Default upper speed bound \\[m/s].")
     ] = None,
     layout: Annotated[
         str | None, typer.Option(help="lif: the layout to import when there are several.")
@@ -604,14 +604,18 @@ def import_layout(
             "--vehicle-type", help="lif: the vehicle type whose edges and speeds to take."
         ),
     ] = None,
-    cell: Annotated[float, typer.Option(min=0.0, help="movingai: size of a grid cell [m].")] = 1.0,
+    cell: Annotated[
+        float, typer.Option(min=0.0, help="movingai: size of a grid cell \\[m].")
+    ] = 1.0,
     quiet: QuietOpt = False,
 ) -> None:
     """Import a layout from openTCS, VDMA LIF or a MovingAI grid map as an agvcoord roadmap.
 
     Reports on stderr what was read, skipped and warned about, and a JSON summary on stdout. The roadmap is validated before it is written.
     """
+    from agvcoord import documents
     from agvcoord.documents import Document, write_atomic
+    from agvcoord.errors import InputError, Problem
     from agvcoord.roadmap import load_roadmap
 
     common = {"diameter": diameter, "v_min": v_min, "v_max": v_max}
@@ -639,6 +643,20 @@ def import_layout(
         dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
         text = header + yaml.dump(
             result.roadmap, Dumper=dumper, sort_keys=False, default_flow_style=None, width=100
+        )
+    size = len(text.encode("utf-8"))
+    if size > documents.MAX_DOCUMENT_BYTES:
+        # A roadmap that precompute would refuse to read is no use to write.
+        raise InputError(
+            [
+                Problem(
+                    str(output),
+                    "",
+                    f"the roadmap would be {size:,} bytes ({len(result.roadmap['segments']):,} "
+                    f"segments), over the {documents.MAX_DOCUMENT_BYTES:,} bytes agvcoord reads "
+                    "back; nothing was written. Import a part of the layout (crop the map) instead",
+                )
+            ]
         )
     write_atomic(output, text)
     if not quiet:
@@ -843,7 +861,7 @@ def plot_trace_cmd(
     ],
     output: PlotOut = Path("trace.gif"),
     at: Annotated[
-        float | None, typer.Option("--at", help="Draw only the frame nearest this time [s].")
+        float | None, typer.Option("--at", help="Draw only the frame nearest this time \\[s].")
     ] = None,
     fps: Annotated[
         int, typer.Option(min=1, max=60, help="Frames per second of the animation.")
@@ -901,7 +919,7 @@ def simulate(
     zones: Annotated[
         ZoneModel, typer.Option(help="Zone model of the sector plans (segment lets AGVs follow).")
     ] = ZoneModel.segment,
-    step: Annotated[float, typer.Option(min=0.01, max=1.0, help="Time step [s].")] = 0.1,
+    step: Annotated[float, typer.Option(min=0.01, max=1.0, help="Time step \\[s].")] = 0.1,
     seed: Annotated[int, typer.Option(help="Seed of --random-tasks.")] = 0,
     random_tasks_n: Annotated[
         int | None,
@@ -1068,7 +1086,7 @@ def bench_intersections(
         typer.Option("--quick", help="3 runs of 2, 4 and 6 AGVs: a check in well under a minute."),
     ] = False,
     time_limit: Annotated[
-        float, typer.Option("--time-limit", min=0.001, help="Per solve [s].")
+        float, typer.Option("--time-limit", min=0.001, help="Per solve \\[s].")
     ] = 10.0,
     intersections: Annotated[
         str | None,

@@ -570,16 +570,28 @@ def validate(model: type[M], doc: Document, error: type[InputError] = InputError
     try:
         return model.model_validate(doc.data)
     except ValidationError as exc:
+        name = _schema_name(model)
         problems = [
-            doc.problem(tuple(err["loc"]), _message(err)) for err in exc.errors(include_url=False)
+            doc.problem(tuple(err["loc"]), _message(err, name))
+            for err in exc.errors(include_url=False)
         ]
         raise error(problems) from exc
 
 
-def _message(err: Any) -> str:
+def _schema_name(model: type[BaseModel]) -> str | None:
+    """The name ``agvcoord schema NAME`` prints this format under, if it has one."""
+    from agvcoord.schemas import MODELS  # not at the top: the models import this module
+
+    return next((name for name, m in MODELS.items() if m is model), None)
+
+
+def _message(err: Any, schema: str | None = None) -> str:
     kind = err["type"]
     if kind == "extra_forbidden":
-        return "unknown key; check its spelling against the schema in schemas/"
+        where = (
+            f"`agvcoord schema {schema}`" if schema else "the format's schema (`agvcoord schema`)"
+        )
+        return f"unknown key; check its spelling against {where}"
     if kind == "finite_number":
         return "must be a finite number (not NaN or infinity)"
     if kind == "missing":

@@ -22,6 +22,9 @@ from agvcoord.errors import Problem, RoadmapError
 
 #: Segments shorter than this are refused: they make times and speeds meaningless [m].
 MIN_SEGMENT_LENGTH = 1e-6
+#: Speed bounds outside this range are refused [m/s]: far beyond any vehicle, and they keep
+#: every time ``d / v`` finite and above zero (a bound of 1e-320 m/s overflowed ``1 / v``).
+MIN_SPEED, MAX_SPEED = 1e-6, 1e6
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
@@ -34,8 +37,10 @@ class VehicleSpec(BaseModel):
 
     model_config = _STRICT
     diameter: float = Field(gt=0, description="delta: diameter of the disc enclosing an AGV [m].")
-    v_min: float = Field(gt=0, description="Default lower speed bound [m/s] (assumption A3).")
-    v_max: float = Field(gt=0, description="Default upper speed bound [m/s].")
+    v_min: float = Field(
+        ge=MIN_SPEED, le=MAX_SPEED, description="Default lower speed bound [m/s] (assumption A3)."
+    )
+    v_max: float = Field(ge=MIN_SPEED, le=MAX_SPEED, description="Default upper speed bound [m/s].")
 
 
 class NodeSpec(BaseModel):
@@ -55,7 +60,9 @@ class SegmentSpec(BaseModel):
     from_: Id = Field(alias="from", description="Start node id.")
     to: Id = Field(description="End node id.")
     via: list[Point] = Field(default_factory=list, description="Intermediate polyline points.")
-    v_max: float | None = Field(default=None, gt=0, description="Segment speed limit [m/s].")
+    v_max: float | None = Field(
+        default=None, ge=MIN_SPEED, le=MAX_SPEED, description="Segment speed limit [m/s]."
+    )
 
 
 class SectorSpec(BaseModel):

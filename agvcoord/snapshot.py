@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from agvcoord.documents import Document, validate
 from agvcoord.errors import Problem, SnapshotError
-from agvcoord.roadmap import Id, Roadmap
+from agvcoord.roadmap import MAX_SPEED, MIN_SPEED, Id, Roadmap
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
@@ -29,8 +29,12 @@ class VehicleState(BaseModel):
         ge=0,
         description="Distance already travelled on the first segment [m], in [0, its length).",
     )
-    v_min: float | None = Field(default=None, gt=0, description="Lower speed bound [m/s].")
-    v_max: float | None = Field(default=None, gt=0, description="Upper speed bound [m/s].")
+    v_min: float | None = Field(
+        default=None, ge=MIN_SPEED, le=MAX_SPEED, description="Lower speed bound [m/s]."
+    )
+    v_max: float | None = Field(
+        default=None, ge=MIN_SPEED, le=MAX_SPEED, description="Upper speed bound [m/s]."
+    )
 
 
 class SnapshotFile(BaseModel):

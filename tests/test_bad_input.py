@@ -153,7 +153,7 @@ ROADMAP_CASES = [
     # unknown keys
     pytest.param(
         edit(ROADMAP, "name: line\n", "name: line\ncolour: red\n"),
-        [("colour (line 2)", "unknown key")],
+        [("colour (line 2)", "unknown key; check its spelling against `agvcoord schema roadmap`")],
         id="unknown-top-level-key",
     ),
     pytest.param(
@@ -257,13 +257,23 @@ ROADMAP_CASES = [
     ),
     pytest.param(
         edit(ROADMAP, "v_min: 0.2", "v_min: 0"),
-        [("vehicle.v_min", "greater than 0")],
+        [("vehicle.v_min", "greater than or equal to 0.000001")],
         id="zero-v-min",
     ),
     pytest.param(
         edit(ROADMAP, "v_max: 0.8", "v_max: 0.0"),
-        [("segments[1].v_max (line 11)", "greater than 0")],
+        [("segments[1].v_max (line 11)", "greater than or equal to 0.000001")],
         id="zero-segment-v-max",
+    ),
+    pytest.param(
+        edit(ROADMAP, "v_min: 0.2", "v_min: 1.0e-320"),
+        [("vehicle.v_min", "greater than or equal to 0.000001")],
+        id="v-min-whose-inverse-overflows",
+    ),
+    pytest.param(
+        edit(ROADMAP, "v_max: 1.5}", "v_max: 1.0e+308}"),
+        [("vehicle.v_max", "less than or equal to 1000000")],
+        id="v-max-beyond-any-vehicle",
     ),
     pytest.param(
         edit(ROADMAP, "v_min: 0.2, v_max: 1.5", "v_min: 1.5, v_max: 1.5"),
@@ -545,7 +555,12 @@ SNAPSHOT_CASES = [
     ),
     pytest.param(
         edit(SNAPSHOT, '"offset": 1.0', '"offset": 1.0, "speed": 1.0'),
-        [("vehicles[0].speed", "unknown key")],
+        [
+            (
+                "vehicles[0].speed",
+                "unknown key; check its spelling against `agvcoord schema snapshot`",
+            )
+        ],
         id="unknown-vehicle-key",
     ),
     # wrong types
@@ -643,8 +658,13 @@ SNAPSHOT_CASES = [
     # speed bounds
     pytest.param(
         edit(SNAPSHOT, '"v_min": 0.3', '"v_min": -0.3'),
-        [("vehicles[1].v_min", "greater than 0")],
+        [("vehicles[1].v_min", "greater than or equal to 0.000001")],
         id="negative-v-min",
+    ),
+    pytest.param(
+        edit(SNAPSHOT, '"v_min": 0.3', '"v_min": 1e-320'),
+        [("vehicles[1].v_min", "greater than or equal to 0.000001")],
+        id="v-min-whose-inverse-overflows",
     ),
     pytest.param(
         edit(SNAPSHOT, '"v_min": 0.3', '"v_min": 1.2'),
@@ -921,7 +941,12 @@ SECTORS_FILE_CASES = [
     ),
     pytest.param(
         GOOD_SECTORS.replace("{id: B,", "{id: B, colour: red,"),
-        [("sectors[1].colour (line 3)", "unknown key")],
+        [
+            (
+                "sectors[1].colour (line 3)",
+                "unknown key; check its spelling against `agvcoord schema sectors`",
+            )
+        ],
         id="unknown-key",
     ),
     pytest.param(

@@ -207,3 +207,32 @@ def test_no_diagnose_skips_the_core(crossing):
     result = run("solve", crossing / "too-slow-to-clear.json", "--no-diagnose")
     assert result.exit_code == 3
     assert "diagnosis" not in json.loads(result.stdout)["report"]
+
+
+def _commands(group, path=()):
+    """Every command of the CLI with the words that call it."""
+    for name, command in group.commands.items():
+        if hasattr(command, "commands"):
+            yield from _commands(command, (*path, name))
+        else:
+            yield (*path, name), command
+
+
+def test_help_keeps_the_units():
+    """rich reads ``[m]`` as markup and drops it: every unit of an option's help must show."""
+    import re
+
+    import typer
+
+    units = re.compile(r"\[(?:m|s|m/s|-|%)\]")
+    checked = 0
+    for words, command in _commands(typer.main.get_command(app)):
+        wanted = [u for p in command.params for u in units.findall(getattr(p, "help", "") or "")]
+        if not wanted:
+            continue
+        shown = runner.invoke(app, [*words, "--help"], env={"COLUMNS": "250"}, color=False)
+        assert shown.exit_code == 0, shown.output
+        for unit in wanted:
+            assert unit in shown.output, (words, unit)
+        checked += 1
+    assert checked >= 5

@@ -198,6 +198,28 @@ def test_cli_import_with_cell(tmp_path):
     assert load_roadmap(Document(written, str(out))).delta == pytest.approx(1.6)
 
 
+@pytest.mark.parametrize("suffix", [".yaml", ".json"])
+def test_import_refuses_a_roadmap_too_large_to_read_back(tmp_path, monkeypatch, suffix):
+    """What import writes, precompute must be able to read: over the limit, nothing is written."""
+    import agvcoord.documents
+
+    source = write(tmp_path, RING)
+    out = tmp_path / f"ring{suffix}"
+    runner = CliRunner()
+    assert runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)]).exit_code == 0
+    size = out.stat().st_size
+    out.unlink()
+    monkeypatch.setattr(agvcoord.documents, "MAX_DOCUMENT_BYTES", size - 1)
+    run = runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)])
+    assert run.exit_code == 1
+    assert f"the roadmap would be {size:,} bytes (16 segments)" in run.stderr
+    assert "nothing was written" in run.stderr
+    assert not out.exists() and run.stdout == ""
+    monkeypatch.setattr(agvcoord.documents, "MAX_DOCUMENT_BYTES", size)
+    assert runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)]).exit_code == 0
+    assert runner.invoke(app, ["precompute", str(out), "-q"]).exit_code == 0
+
+
 def test_isolated_cells_are_skipped_and_counted(tmp_path):
     text = "type octile\nheight 3\nwidth 4\nmap\n..@.\n@@@@\n.@G.\n"
     result = import_movingai(write(tmp_path, text))

@@ -429,6 +429,21 @@ def test_wrong_root_element(tmp_path: Path) -> None:
     assert "not <model>" in message and "not an openTCS plant model" in message
 
 
+def test_a_namespace_on_the_model_is_read_through(tmp_path: Path) -> None:
+    """A plant model with a default namespace (added by some XML tool) imports as without."""
+    text = shared("Demo-01.xml").read_text(encoding="utf-8")
+    spaced = text.replace("<model ", '<model xmlns="http://www.opentcs.org/model" ', 1)
+    assert spaced != text
+    plain = import_opentcs(shared("Demo-01.xml"))
+    assert run(tmp_path, spaced).roadmap == plain.roadmap
+
+
+def test_wrong_root_element_in_a_namespace(tmp_path: Path) -> None:
+    where, message = one_problem(tmp_path, '<svg xmlns="http://www.w3.org/2000/svg"/>')
+    assert where == "root element"
+    assert message.startswith("the root element is <svg>, not <model>")
+
+
 @pytest.mark.parametrize(
     ("attrs", "phrase"),
     [('name="m"', "not a version like"), ('version="5.0.0" name="m"', "model version 5.0.0 is")],

@@ -290,6 +290,12 @@ def _parse_xml(data: bytes, source: str) -> ET.Element:
                 )
             ]
         ) from exc
+    # openTCS writes no namespace, but a model that passed through other XML tools may carry
+    # a default one (<model xmlns="...">), which ElementTree puts into every tag: read the
+    # local names.
+    for el in root.iter():
+        if isinstance(el.tag, str) and el.tag.startswith("{"):
+            el.tag = el.tag.rpartition("}")[2]
     return root
 
 
@@ -302,13 +308,13 @@ def _reason(exc: ET.ParseError) -> str:
 
 def _check_model(root: ET.Element, source: str) -> None:
     if root.tag != "model":
-        tag = root.tag.rpartition("}")[2]  # without the namespace ElementTree puts in braces
         raise InputError(
             [
                 Problem(
                     source,
                     "root element",
-                    f"the root element is <{tag}>, not <model>; this is not an openTCS plant model",
+                    f"the root element is <{root.tag}>, not <model>; this is not an openTCS "
+                    "plant model",
                 )
             ]
         )
