@@ -82,7 +82,7 @@ class SolveOptions:
     allow_wait
         Let AGVs stand still at the start of segments outside every zone.
     zones
-        ``pair`` (one window per zone of a pair, DESIGN.md) or ``segment`` (one window per
+        ``pair`` (one window per zone of a pair, docs/format.md) or ``segment`` (one window per
         pair of colliding segments).
     time_limit
         Wall-clock limit of the order search [s].

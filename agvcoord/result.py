@@ -1,6 +1,7 @@
-"""The result of ``solve`` (DESIGN.md section 4), as pydantic models for the schema and ``verify``.
+"""The result of ``solve`` (docs/format.md section 4), as pydantic models for the schema and
+``verify``.
 
-The required fields are those of DESIGN.md; the others report how the result was found and
+The required fields are those of docs/format.md; the others report how the result was found and
 checked. Parsing allows unknown keys so that ``verify`` reads results of newer versions.
 """
 
@@ -56,7 +57,7 @@ class Fault(BaseModel):
 
 
 class Result(BaseModel):
-    """Result file (DESIGN.md section 4)."""
+    """Result file (docs/format.md section 4)."""
 
     model_config = ConfigDict(extra="allow", allow_inf_nan=False, title="Result")
     status: Status

@@ -1,6 +1,6 @@
 """The roadmap: nodes, directed segments (straight or polyline), the vehicle disc, sectors.
 
-``RoadmapFile`` is the file format of DESIGN.md section 2 (its JSON Schema is generated from
+``RoadmapFile`` is the file format of docs/format.md section 2 (its JSON Schema is generated from
 it); :func:`build_roadmap` checks what a schema cannot (ids, references, lengths, speed bounds)
 and returns the :class:`Roadmap` the algorithms use.
 """
@@ -79,7 +79,7 @@ class SectorsFile(BaseModel):
 
 
 class RoadmapFile(BaseModel):
-    """Roadmap file (DESIGN.md section 2)."""
+    """Roadmap file (docs/format.md section 2)."""
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, title="Roadmap")
     name: str | None = None

@@ -1,4 +1,4 @@
-"""The snapshot: the AGVs of one sector at time 0 (DESIGN.md section 3).
+"""The snapshot: the AGVs of one sector at time 0 (docs/format.md section 3).
 
 :func:`build_snapshot` checks a parsed snapshot against its roadmap and returns the
 :class:`Snapshot` the solver uses: for each AGV its path, the distance ``d`` still to travel on
@@ -38,7 +38,7 @@ class VehicleState(BaseModel):
 
 
 class SnapshotFile(BaseModel):
-    """Snapshot file (DESIGN.md section 3)."""
+    """Snapshot file (docs/format.md section 3)."""
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, title="Snapshot")
     roadmap: str = Field(min_length=1, description="Roadmap file, relative to the snapshot file.")

@@ -2,7 +2,7 @@
 
 An integration job that solves many snapshots of one roadmap pays for reading the roadmap and
 its cache once, not per snapshot as ``agvcoord solve`` does. Each input line is a snapshot
-(DESIGN.md section 3) as one JSON object; each output line is its result (section 4) with
+(docs/format.md section 3) as one JSON object; each output line is its result (section 4) with
 three fields more:
 
 - ``line``: the input line it answers (1-based; blank lines are skipped but counted);

@@ -1,4 +1,4 @@
-"""Conflict zones between pairs of AGVs (DESIGN.md section 1; paper eqs. 13-14).
+"""Conflict zones between pairs of AGVs (docs/format.md section 1; paper eqs. 13-14).
 
 For AGVs ``i`` and ``j``, the path positions of both are the nodes of a bipartite graph with an
 edge wherever segment ``k`` of ``i`` and segment ``l`` of ``j`` are the same segment or collide.
@@ -100,7 +100,7 @@ def build_zones(
     ----------
     model
         ``"pair"``: the components of the bipartite collision graph of two paths (the
-        paper's one window per pair, DESIGN.md section 1). ``"segment"``: one zone per pair
+        paper's one window per pair, docs/format.md section 1). ``"segment"``: one zone per pair
         of colliding segments, which is still sound (two AGVs are never on colliding
         segments at once) and lets an AGV follow another along a lane instead of waiting
         until the one ahead has left the whole shared stretch.

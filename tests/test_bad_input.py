@@ -1,4 +1,4 @@
-"""Bad inputs through the command line (DESIGN.md section 5).
+"""Bad inputs through the command line (docs/format.md section 5).
 
 Every bad input must end with exit code 1, nothing on stdout, and on stderr one line per
 problem of the form ``error: FILE: LOCATION: message``, never a traceback. The fixtures are

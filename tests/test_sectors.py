@@ -60,7 +60,7 @@ def areas_by_name(roadmap: Roadmap) -> list[set[str]]:
 
 
 def assert_partition_rules(roadmap: Roadmap, sectors: list[Sector], areas: list[list[int]]) -> None:
-    """The rules of DESIGN.md section 1, checked here without check_sectors."""
+    """The rules of docs/format.md section 1, checked here without check_sectors."""
     ids = list(roadmap.segments)
     listed = [sid for sec in sectors for sid in sec.segments]
     assert sorted(listed) == sorted(ids), "every segment in exactly one sector"
