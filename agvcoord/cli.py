@@ -7,6 +7,7 @@ snapshot is infeasible (the result is still written).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -927,7 +928,7 @@ def simulate(
     import numpy as np
 
     from agvcoord.coordination import SolveOptions
-    from agvcoord.documents import dumps_json, read_document, write_atomic
+    from agvcoord.documents import dumps_json, open_output, read_document, write_atomic
     from agvcoord.files import load_or_compute, read_roadmap
     from agvcoord.simulation import simulate_warehouse
     from agvcoord.tasks import load_tasks, random_tasks
@@ -949,33 +950,29 @@ def simulate(
     from rich.progress import BarColumn, Progress, TextColumn
 
     console = _console()
-    trace_tmp = trace.with_name(f".{trace.name}.tmp") if trace is not None else None
-    handle = trace_tmp.open("w", encoding="utf-8") if trace_tmp is not None else None
-    try:
-        with Progress(
+    trace_output = open_output(trace) if trace is not None else contextlib.nullcontext(None)
+    with (
+        trace_output as handle,
+        Progress(
             TextColumn("{task.description}"),
             BarColumn(),
             TextColumn("{task.completed}/{task.total} tasks"),
             console=console,
             disable=quiet,
-        ) as bar:
-            task_bar = bar.add_task(f"simulate ({strategy.value})", total=len(job.tasks))
-            result = simulate_warehouse(
-                rm,
-                pre,
-                job,
-                strategy.value,
-                options,
-                step,
-                handle,
-                progress=lambda done, total: bar.update(task_bar, completed=done),
-            )
-            bar.update(task_bar, completed=result.tasks_done)
-    finally:
-        if handle is not None:
-            handle.close()
-    if trace is not None and trace_tmp is not None:
-        trace_tmp.replace(trace)
+        ) as bar,
+    ):
+        task_bar = bar.add_task(f"simulate ({strategy.value})", total=len(job.tasks))
+        result = simulate_warehouse(
+            rm,
+            pre,
+            job,
+            strategy.value,
+            options,
+            step,
+            handle,
+            progress=lambda done, total: bar.update(task_bar, completed=done),
+        )
+        bar.update(task_bar, completed=result.tasks_done)
     summary = {"roadmap": str(roadmap), "tasks": str(tasks), **result.to_dict()}
     write_atomic(output, dumps_json(summary))
     if not quiet:

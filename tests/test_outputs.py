@@ -1,0 +1,270 @@
+"""Writing outputs: through special files and symlinks, no stale temporaries.
+
+Issue 13, item 3 and the stale temporaries of item 10. Tests that would replace a
+device or ``/dev/stdout`` on a writer that renames a temporary onto it first make such a
+rename impossible, so they fail harmlessly there instead of destroying the machine's files.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import stat
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, SAMPLES
+from typer.testing import CliRunner
+
+from agvcoord.cli import app
+from agvcoord.documents import write_atomic
+
+runner = CliRunner()
+
+RING = "type octile\nheight 3\nwidth 3\nmap\n...\n.@.\n...\n"
+
+
+def run(*args: object):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def snapshot_of(root: Path) -> dict[str, tuple[str, bytes | str]]:
+    """Every entry under ``root``: its kind and its bytes (or where a link points)."""
+    out: dict[str, tuple[str, bytes | str]] = {}
+    for path in sorted(root.rglob("*")):
+        name = str(path.relative_to(root))
+        if path.is_symlink():
+            out[name] = ("link", os.readlink(path))
+        elif path.is_file():
+            out[name] = ("file", path.read_bytes())
+        else:
+            out[name] = ("other", "")
+    return out
+
+
+@pytest.fixture
+def job(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A scratch folder with the crossing sample, a simulation job and a grid map; the cwd."""
+    shutil.copytree(SAMPLES / "crossing-4way", tmp_path, dirs_exist_ok=True)
+    shutil.copy(SAMPLES / "warehouse" / "roadmap.yaml", tmp_path / "warehouse.yaml")
+    shutil.copy(SAMPLES / "warehouse" / "tasks.yaml", tmp_path / "tasks.yaml")
+    (tmp_path / "ring.map").write_text(RING, encoding="utf-8")
+    (tmp_path / "sectors.yaml").write_text("sectors: []\n", encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+# --- item 3: special files and symlinks are written through ---------------------------------
+
+
+@pytest.fixture
+def no_rename(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make a temporary-and-rename write impossible, so that a writer using one fails here
+    instead of replacing a device or a link of the machine."""
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a special file must not be replaced by a rename")
+
+    monkeypatch.setattr(os, "replace", refuse)
+    monkeypatch.setattr(os, "rename", refuse)
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+
+
+def test_a_fifo_gets_the_bytes_and_stays_a_fifo(tmp_path: Path) -> None:
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    received: list[bytes] = []
+
+    def read() -> None:
+        with open(fifo, "rb") as handle:
+            received.append(handle.read())
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    write_atomic(fifo, '{"status": "optimal"}\n')
+    reader.join(timeout=30)
+    assert not reader.is_alive(), "the reader never got the data: the FIFO was replaced"
+    assert received == [b'{"status": "optimal"}\n']
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
+
+
+def test_a_symlink_stays_a_link_and_its_target_gets_the_content(tmp_path: Path) -> None:
+    (tmp_path / "store").mkdir()
+    (tmp_path / "work").mkdir()
+    real = tmp_path / "store" / "result.json"
+    real.write_text("old\n")
+    link = tmp_path / "work" / "result.json"
+    os.symlink("../store/result.json", link)
+    write_atomic(link, "new\n")
+    assert link.is_symlink() and os.readlink(link) == "../store/result.json"
+    assert real.read_text() == "new\n"
+    # a dangling link creates the file it names
+    os.symlink("../store/later.json", tmp_path / "work" / "later.json")
+    write_atomic(tmp_path / "work" / "later.json", b"bytes\n")
+    assert (tmp_path / "work" / "later.json").is_symlink()
+    assert (tmp_path / "store" / "later.json").read_bytes() == b"bytes\n"
+    assert sorted(p.name for p in (tmp_path / "work").iterdir()) == ["later.json", "result.json"]
+    assert sorted(p.name for p in (tmp_path / "store").iterdir()) == ["later.json", "result.json"]
+
+
+def test_dev_null_and_dev_stdout_are_written_through(
+    no_rename: None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    write_atomic("/dev/null", "discarded\n")
+    write_atomic("/dev/null", b"discarded\n")
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    write_atomic("/dev/stdout", "to stdout\n")
+    assert capsys.readouterr().out == "to stdout\n"
+
+
+@pytest.mark.skipif(not hasattr(os, "mknod") or os.geteuid() != 0, reason="mknod needs root")
+def test_a_character_device_stays_one_through_the_cli(tmp_path: Path) -> None:
+    device = tmp_path / "null"
+    try:
+        os.mknod(device, stat.S_IFCHR | 0o666, os.makedev(1, 3))  # /dev/null's numbers
+    except PermissionError:
+        pytest.skip("no permission to make a device here")
+    shutil.copy(SAMPLES / "crossing-4way" / "roadmap.yaml", tmp_path / "roadmap.yaml")
+    result = run("precompute", tmp_path / "roadmap.yaml", "-o", device, "-q")
+    assert result.exit_code == 0, result.stderr
+    assert stat.S_ISCHR(os.lstat(device).st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["null", "roadmap.yaml"]
+
+
+def test_solve_to_dev_null_through_the_cli(job: Path, no_rename: None) -> None:
+    result = run("solve", "two-crossing.json", "-o", "/dev/null", "-q")
+    assert result.exit_code == 0, result.stderr
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
+def test_simulate_trace_through_a_symlink(job: Path) -> None:
+    (job / "traces").mkdir()
+    (job / "traces" / "run.jsonl").write_text("old\n")
+    os.symlink("traces/run.jsonl", job / "run.jsonl")
+    result = run(
+        "simulate",
+        "warehouse.yaml",
+        "tasks.yaml",
+        "--agvs",
+        "2",
+        "--random-tasks",
+        "2",
+        "--trace",
+        "run.jsonl",
+        "-o",
+        "summary.json",
+        "-q",
+    )
+    assert result.exit_code == 0, result.stderr
+    assert (job / "run.jsonl").is_symlink()
+    lines = (job / "traces" / "run.jsonl").read_text().splitlines()
+    assert len(lines) > 10 and lines[0].startswith('{"t"')
+    assert not list(job.rglob(".*.tmp"))
+
+
+def test_open_output_writes_a_fifo_piece_by_piece(tmp_path: Path) -> None:
+    from agvcoord.documents import open_output
+
+    fifo = tmp_path / "trace"
+    os.mkfifo(fifo)
+    received: list[bytes] = []
+
+    def read() -> None:
+        with open(fifo, "rb") as handle:
+            received.append(handle.read())
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    with open_output(fifo) as handle:
+        for k in range(3):
+            handle.write(f"line {k}\n")
+    reader.join(timeout=30)
+    assert received == [b"line 0\nline 1\nline 2\n"]
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+def test_every_writer_of_the_package_goes_through_documents() -> None:
+    """No module but documents.py opens a file for writing or renames one into place."""
+    writing = re.compile(
+        r"\.write_text\(|\.write_bytes\(|\.open\(\s*['\"][wax]|\bopen\([^)]*['\"][wax]b?['\"]"
+        r"|\.replace\(\s*\w+\s*\)|os\.replace|os\.rename|savefig\(\s*(?!buffer)"
+    )
+    offenders = []
+    for path in sorted((ROOT / "agvcoord").rglob("*.py")):
+        if path.name == "documents.py":
+            continue
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if writing.search(line):
+                offenders.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()}")
+    assert offenders == []
+
+
+# --- item 10: stale temporaries of killed writers are removed by the next write --------------
+
+_HANGING_WRITER = """
+import os, sys, time
+os.fsync = lambda fd: time.sleep(3600)
+from agvcoord.documents import write_atomic
+write_atomic(sys.argv[1], "never lands\\n" * 100)
+"""
+
+
+def _start_hanging_writer(target: Path) -> subprocess.Popen[bytes]:
+    """A writer stopped after creating its temporary, as `precompute` is when killed."""
+    proc = subprocess.Popen([sys.executable, "-c", _HANGING_WRITER, str(target)], cwd=ROOT)
+    deadline = time.monotonic() + 60
+    while not list(target.parent.glob(f".{target.name}.*.tmp")):
+        assert proc.poll() is None, "the writer ended early"
+        assert time.monotonic() < deadline, "the writer never made its temporary"
+        time.sleep(0.05)
+    return proc
+
+
+def test_a_killed_writers_temporary_is_removed_by_the_next_write(tmp_path: Path) -> None:
+    target = tmp_path / "roadmap.agvcache.json"
+    proc = _start_hanging_writer(target)
+    proc.kill()  # kill -9
+    proc.wait()
+    assert len(list(tmp_path.glob(".*.tmp"))) == 1
+    (tmp_path / ".notes.json.1.abc.tmp").write_text("another file's, and not ours\n")
+    write_atomic(target, "whole\n")
+    assert target.read_text() == "whole\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        ".notes.json.1.abc.tmp",
+        "roadmap.agvcache.json",
+    ]
+
+
+def test_a_live_writers_temporary_is_kept(tmp_path: Path) -> None:
+    target = tmp_path / "shared.json"
+    proc = _start_hanging_writer(target)
+    try:
+        write_atomic(target, "mine\n")
+        assert len(list(tmp_path.glob(".shared.json.*.tmp"))) == 1, "a live writer's temp went"
+    finally:
+        proc.kill()
+        proc.wait()
+    write_atomic(target, "mine again\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shared.json"]
+
+
+def test_an_old_unlocked_temporary_is_removed_even_when_its_pid_is_reused(
+    tmp_path: Path,
+) -> None:
+    """A pid can be taken by another process; a temporary nobody holds for long is stale."""
+    target = tmp_path / "out.json"
+    old = tmp_path / f".out.json.{os.getpid()}.zzzzzzzz.tmp"
+    old.write_text("left behind\n")
+    fresh = tmp_path / f".out.json.{os.getpid()}.yyyyyyyy.tmp"
+    fresh.write_text("just made, by a writer about to lock it\n")
+    an_hour_ago = time.time() - 3600
+    os.utime(old, (an_hour_ago, an_hour_ago))
+    write_atomic(target, "x\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [fresh.name, "out.json"]
