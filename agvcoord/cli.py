@@ -218,10 +218,12 @@ def precompute(
     Prints a short report on stderr and a JSON summary on stdout.
     """
     from agvcoord.cache import default_cache_path
+    from agvcoord.documents import check_outputs
     from agvcoord.files import read_roadmap, write_cache
     from agvcoord.precompute import precompute as run_precompute
 
     target = output or default_cache_path(roadmap)
+    check_outputs({"cache (--output)": target}, {"roadmap": roadmap, "sectors file": sectors})
     console = _console()
     with _step_progress(console, not quiet) as step:
         step(f"reading {roadmap}")
@@ -324,7 +326,7 @@ def solve(
     from agvcoord.documents import dumps_json, write_atomic
     from agvcoord.result import result_to_dict
 
-    job = _read_job(snapshot, roadmap, cache, quiet)
+    job = _read_job(snapshot, roadmap, cache, quiet, {"result (--output)": output})
     options = _solve_options(
         method, objective, time_margin, allow_wait, zones, time_limit, diagnose, seed
     )
@@ -379,10 +381,28 @@ def _solve_options(
     )
 
 
-def _read_job(snapshot: str, roadmap: Path | None, cache: Path | None, quiet: bool):
+def _read_job(
+    snapshot: str,
+    roadmap: Path | None,
+    cache: Path | None,
+    quiet: bool,
+    outputs: dict[str, Any] | None = None,
+    result: str | None = None,
+):
+    """Read a job; refuse ``outputs`` that are one of its files (or of ``result``) first."""
+    from agvcoord.cache import default_cache_path
+    from agvcoord.documents import check_outputs
     from agvcoord.files import read_job
 
     job = read_job(snapshot, roadmap, cache)
+    if outputs:
+        inputs = {
+            "snapshot": snapshot,
+            "result": result,
+            "roadmap": job.roadmap_path,
+            "cache": cache if cache is not None else default_cache_path(job.roadmap_path),
+        }
+        check_outputs(outputs, inputs)
     if job.cache_note and not quiet:
         _say(f"note: {job.cache_note}")
     return job
@@ -549,12 +569,13 @@ def schema(
     ] = None,
 ) -> None:
     """Print the JSON Schema of a file format, or write all of them with --write DIR."""
-    from agvcoord.documents import write_atomic
+    from agvcoord.documents import check_outputs, write_atomic
     from agvcoord.schemas import MODELS, schema_filename, schema_text
 
     if write is not None:
         if name is not None:
             raise typer.BadParameter("give either NAME or --write, not both")
+        check_outputs({f"{each} schema": write / schema_filename(each) for each in MODELS})
         write.mkdir(parents=True, exist_ok=True)
         for each in MODELS:
             write_atomic(write / schema_filename(each), schema_text(each))
@@ -612,9 +633,10 @@ def import_layout(
 
     Reports on stderr what was read, skipped and warned about, and a JSON summary on stdout. The roadmap is validated before it is written.
     """
-    from agvcoord.documents import Document, write_atomic
+    from agvcoord.documents import Document, check_outputs, write_atomic
     from agvcoord.roadmap import load_roadmap
 
+    check_outputs({"roadmap (--output)": output}, {"layout": source})
     common = {"diameter": diameter, "v_min": v_min, "v_max": v_max}
     if fmt == LayoutFormat.opentcs:
         from agvcoord.importers.opentcs import import_opentcs
@@ -748,6 +770,12 @@ def _picture(output: Path, allowed: tuple[str, ...] = (".png", ".svg")) -> None:
         )
 
 
+def _check_picture(output: Path, inputs: dict[str, Any]) -> None:
+    from agvcoord.documents import check_outputs
+
+    check_outputs({"picture (--output)": output}, inputs)
+
+
 def _saved(fig: Any, output: Path, started: float) -> None:
     from agvcoord.plots import save_figure
 
@@ -773,10 +801,12 @@ def plot_roadmap_cmd(
     ] = None,
 ) -> None:
     """Draw a roadmap: segments with direction, nodes, sectors with their centres, intersection areas shaded."""
+    from agvcoord.cache import default_cache_path
     from agvcoord.files import load_or_compute, read_roadmap
     from agvcoord.plots import plot_roadmap
 
     _picture(output)
+    _check_picture(output, {"roadmap": roadmap, "cache": cache or default_cache_path(roadmap)})
     started = time.perf_counter()
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap, cache).pre
@@ -802,7 +832,7 @@ def plot_schedule_cmd(
 
     _picture(output)
     started = time.perf_counter()
-    job = _read_job(snapshot, None, None, True)
+    job = _read_job(snapshot, None, None, True, {"picture (--output)": output}, result)
     _saved(plot_schedule(job.snapshot, read_result(result)), output, started)
 
 
@@ -824,7 +854,7 @@ def plot_coordination_cmd(
 
     _picture(output)
     started = time.perf_counter()
-    job = _read_job(snapshot, None, None, True)
+    job = _read_job(snapshot, None, None, True, {"picture (--output)": output}, result)
     try:
         fig = plot_coordination(job.snapshot, read_result(result), pair[0], pair[1])
     except ValueError as exc:
@@ -856,6 +886,7 @@ def plot_trace_cmd(
     from agvcoord.traces import read_frames
 
     _picture(output, (".png", ".svg") if at is not None else (".gif",))
+    _check_picture(output, {"roadmap": roadmap, "trace": trace})
     started = time.perf_counter()
     rm = read_roadmap(roadmap)
     frames = read_frames(trace)
@@ -927,12 +958,23 @@ def simulate(
 
     import numpy as np
 
+    from agvcoord.cache import default_cache_path
     from agvcoord.coordination import SolveOptions
-    from agvcoord.documents import dumps_json, open_output, read_document, write_atomic
+    from agvcoord.documents import (
+        check_outputs,
+        dumps_json,
+        open_output,
+        read_document,
+        write_atomic,
+    )
     from agvcoord.files import load_or_compute, read_roadmap
     from agvcoord.simulation import simulate_warehouse
     from agvcoord.tasks import load_tasks, random_tasks
 
+    check_outputs(
+        {"trace (--trace)": trace, "summary (--output)": output},
+        {"roadmap": roadmap, "tasks file": tasks, "cache": default_cache_path(roadmap)},
+    )
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap).pre
     job = load_tasks(read_document(tasks), rm)
@@ -1078,8 +1120,11 @@ def bench_intersections(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from agvcoord.documents import check_outputs
     from agvcoord.report import study_table
+    from agvcoord.samples import samples_dir
     from agvcoord.study import (
+        INTERSECTION_FIGURES,
         INTERSECTIONS,
         plot_figures,
         run_study,
@@ -1096,6 +1141,10 @@ def bench_intersections(
         raise typer.BadParameter(
             f"unknown intersection {unknown[0]!r}; choose from {', '.join(INTERSECTIONS)}"
         )
+    check_outputs(
+        {name: out / name for name in ("runs.csv", "summary.json", *INTERSECTION_FIGURES)},
+        {f"{name} roadmap": samples_dir() / name / "roadmap.yaml" for name in names},
+    )
     out.mkdir(parents=True, exist_ok=True)
     console = _console()
     started = time.perf_counter()
@@ -1167,7 +1216,10 @@ def bench_warehouse(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
     from rich.table import Table
 
+    from agvcoord.documents import check_outputs
+    from agvcoord.samples import samples_dir
     from agvcoord.study import (
+        WAREHOUSE_FIGURE,
         plot_warehouse,
         run_warehouse_study,
         summarize_warehouse,
@@ -1177,6 +1229,11 @@ def bench_warehouse(
 
     counts = [8, 14] if quick else _int_range(agvs)
     runs = 2 if quick else runs
+    warehouse = samples_dir() / "warehouse"
+    check_outputs(
+        {name: out / name for name in ("runs.csv", "summary.json", WAREHOUSE_FIGURE)},
+        {"roadmap": warehouse / "roadmap.yaml", "tasks file": warehouse / "tasks.yaml"},
+    )
     out.mkdir(parents=True, exist_ok=True)
     console = _console()
     started = time.perf_counter()

@@ -17,7 +17,7 @@ import stat
 import sys
 import tempfile
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, TypeVar
@@ -599,6 +599,71 @@ def _message(err: Any) -> str:
             shown = shown[:37] + "..."
         return f"{msg[0].lower()}{msg[1:]} (got {shown})"
     return msg[0].lower() + msg[1:]
+
+
+def check_outputs(
+    outputs: Mapping[str, str | Path | None], inputs: Mapping[str, str | Path | None] | None = None
+) -> None:
+    """Refuse, before anything is written, an output that is an input or another output.
+
+    ``outputs`` and ``inputs`` map what to call each file in the message (``"result
+    (--output)"``, ``"roadmap"``) to its path; None is skipped. Two paths are the same file
+    when they name one inode (through symlinks, ``./x`` or ``x``, hard links), or, for a file
+    that does not exist yet, when they resolve to one path. ``-`` is stdin among the inputs and
+    stdout among the outputs, as are ``/dev/stdin`` and ``/dev/stdout``. Devices and FIFOs
+    (``/dev/null``) are not files to protect: any number of outputs may go there.
+
+    Raises
+    ------
+    agvcoord.errors.AgvcoordError
+        Naming the output and the file it would destroy.
+    """
+    read: list[tuple[tuple[Any, ...], str, str]] = []
+    for label, path in (inputs or {}).items():
+        key = None if path is None else _file_identity(path, reading=True)
+        if key is not None and key[0] != "missing":
+            read.append((key, label, str(path)))
+    written: list[tuple[tuple[Any, ...], str, str]] = []
+    for label, path in outputs.items():
+        key = None if path is None else _file_identity(path, reading=False)
+        if key is None:
+            continue
+        for other, other_label, other_path in read:
+            if key == other:
+                raise AgvcoordError(
+                    f"{path}: the {label} is the same file as the {other_label} "
+                    f"{other_path!r}, which this command reads; write it to another path"
+                )
+        for other, other_label, other_path in written:
+            if key == other and key[0] == "descriptor":
+                stream = {1: "standard output", 2: "standard error"}.get(key[1])
+                raise AgvcoordError(
+                    f"{path}: the {label} and the {other_label} would both go to "
+                    f"{stream or f'file descriptor {key[1]}'}; give each its own path"
+                )
+            if key == other:
+                raise AgvcoordError(
+                    f"{path}: the {label} is the same file as the {other_label} "
+                    f"{other_path!r}; give each its own path"
+                )
+        written.append((key, label, str(path)))
+
+
+def _file_identity(path: str | Path, reading: bool) -> tuple[Any, ...] | None:
+    """What makes two paths the same file; None for what is not a file to protect."""
+    name = str(path)
+    fd = (0 if reading else 1) if name == "-" else _descriptor(name)
+    if fd is not None:
+        return ("descriptor", fd)
+    try:
+        st = os.stat(name)
+    except FileNotFoundError:
+        return ("missing", os.path.realpath(name))
+    except OSError:
+        return None  # unreadable or a loop: reading or writing it will say so
+    if stat.S_ISREG(st.st_mode):
+        return ("file", st.st_dev, st.st_ino)
+    return None
 
 
 def write_atomic(path: str | Path, text: str | bytes) -> None:

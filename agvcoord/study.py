@@ -74,6 +74,15 @@ class Case:
 
 _LOADED: dict[str, Any] = {}
 
+#: What the intersection study writes into its folder besides runs.csv and summary.json.
+INTERSECTION_FIGURES = (
+    "fig7_clearing_time.png",
+    "fig11_waiting_time.png",
+    "fig12_calculation_time.png",
+)
+#: The figure of the whole-warehouse study.
+WAREHOUSE_FIGURE = "fig10_total_time.png"
+
 
 def _load(intersection: str) -> Any:
     """Roadmap and precomputation of a sample, once per process."""
@@ -303,7 +312,7 @@ def plot_figures(rows: list[StudyRow], summary: list[dict[str, Any]], out: Path)
         ax.legend()
     fig.suptitle("Clearing time against the number of AGVs (cf. paper Fig. 7)")
     fig.tight_layout()
-    paths.append(_save(fig, out / "fig7_clearing_time.png"))
+    paths.append(_save(fig, out / INTERSECTION_FIGURES[0]))
 
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     palette = plt.get_cmap("tab10")
@@ -336,7 +345,7 @@ def plot_figures(rows: list[StudyRow], summary: list[dict[str, Any]], out: Path)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    paths.append(_save(fig, out / "fig11_waiting_time.png"))
+    paths.append(_save(fig, out / INTERSECTION_FIGURES[1]))
 
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     for name in names:
@@ -354,7 +363,7 @@ def plot_figures(rows: list[StudyRow], summary: list[dict[str, Any]], out: Path)
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     fig.tight_layout()
-    paths.append(_save(fig, out / "fig12_calculation_time.png"))
+    paths.append(_save(fig, out / INTERSECTION_FIGURES[2]))
     return paths
 
 
@@ -527,4 +536,4 @@ def plot_warehouse(summary: list[dict[str, Any]], out: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    return _save(fig, out / "fig10_total_time.png")
+    return _save(fig, out / WAREHOUSE_FIGURE)

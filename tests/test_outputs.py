@@ -1,6 +1,6 @@
-"""Writing outputs: through special files and symlinks, no stale temporaries.
+"""Writing outputs: never onto an input, through special files and symlinks, no stale temps.
 
-Issue 13, item 3 and the stale temporaries of item 10. Tests that would replace a
+Issue 13, items 2 and 3 and the stale temporaries of item 10. Tests that would replace a
 device or ``/dev/stdout`` on a writer that renames a temporary onto it first make such a
 rename impossible, so they fail harmlessly there instead of destroying the machine's files.
 """
@@ -24,6 +24,7 @@ from typer.testing import CliRunner
 
 from agvcoord.cli import app
 from agvcoord.documents import write_atomic
+from agvcoord.errors import AgvcoordError
 
 runner = CliRunner()
 
@@ -58,6 +59,142 @@ def job(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     (tmp_path / "sectors.yaml").write_text("sectors: []\n", encoding="utf-8")
     monkeypatch.chdir(tmp_path)
     return tmp_path
+
+
+# --- item 2: an output that is an input of the same command is refused -----------------------
+
+CLOBBERING = {
+    "precompute onto its roadmap": ["precompute", "roadmap.yaml", "-o", "roadmap.yaml"],
+    "precompute onto ./roadmap": ["precompute", "roadmap.yaml", "-o", "./roadmap.yaml"],
+    "precompute onto its sectors": [
+        "precompute",
+        "roadmap.yaml",
+        "--sectors",
+        "sectors.yaml",
+        "-o",
+        "sectors.yaml",
+    ],
+    "solve onto its snapshot": ["solve", "two-crossing.json", "-o", "two-crossing.json"],
+    "solve onto the snapshot's roadmap": ["solve", "two-crossing.json", "-o", "roadmap.yaml"],
+    "solve onto --roadmap": [
+        "solve",
+        "two-crossing.json",
+        "-r",
+        "roadmap.yaml",
+        "-o",
+        "../" + "{dir}/roadmap.yaml",
+    ],
+    "solve --table onto its snapshot": [
+        "solve",
+        "two-crossing.json",
+        "--table",
+        "-o",
+        "two-crossing.json",
+    ],
+    "simulate summary onto its tasks": [
+        "simulate",
+        "warehouse.yaml",
+        "tasks.yaml",
+        "-o",
+        "tasks.yaml",
+    ],
+    "simulate trace onto its roadmap": [
+        "simulate",
+        "warehouse.yaml",
+        "tasks.yaml",
+        "--trace",
+        "warehouse.yaml",
+        "-o",
+        "summary.json",
+    ],
+    "simulate trace and summary one file": [
+        "simulate",
+        "warehouse.yaml",
+        "tasks.yaml",
+        "--trace",
+        "out.json",
+        "-o",
+        "out.json",
+    ],
+    "simulate trace and summary both stdout": [
+        "simulate",
+        "warehouse.yaml",
+        "tasks.yaml",
+        "--trace",
+        "-",
+    ],
+    "import onto its source": ["import", "movingai", "ring.map", "-o", "ring.map"],
+    "plot schedule onto its result": [
+        "plot",
+        "schedule",
+        "two-crossing.json",
+        "result.png",
+        "-o",
+        "result.png",
+    ],
+}
+
+
+@pytest.mark.parametrize("args", CLOBBERING.values(), ids=CLOBBERING.keys())
+def test_an_output_onto_an_input_is_refused_and_nothing_is_written(
+    job: Path, args: list[str]
+) -> None:
+    if "plot" in args:
+        solved = run("solve", "two-crossing.json", "-o", "result.png", "-q")
+        assert solved.exit_code == 0, solved.stderr
+    args = [a.replace("{dir}", job.name) for a in args]
+    before = snapshot_of(job)
+    result = run(*args)
+    assert result.exit_code == 1, (result.stdout, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    assert "same file" in lines[0] or "both go to standard output" in lines[0]
+    assert result.stdout == ""
+    assert snapshot_of(job) == before, "a file was written or changed"
+
+
+def test_an_output_linked_to_an_input_is_refused(job: Path) -> None:
+    """A symlink or a hard link to the roadmap is the roadmap."""
+    os.symlink("roadmap.yaml", job / "soft.json")
+    os.link(job / "roadmap.yaml", job / "hard.json")
+    before = snapshot_of(job)
+    for output in ("soft.json", "hard.json", str(job / "roadmap.yaml")):
+        result = run("precompute", "roadmap.yaml", "-o", output)
+        assert result.exit_code == 1, result.stderr
+        assert "same file" in result.stderr and "roadmap.yaml" in result.stderr
+    assert snapshot_of(job) == before
+
+
+def test_precompute_default_cache_beside_the_roadmap_is_still_written(job: Path) -> None:
+    result = run("precompute", "roadmap.yaml", "-q")
+    assert result.exit_code == 0, result.stderr
+    assert (job / "roadmap.agvcache.json").is_file()
+    # and solving with it, onto a new file, is fine
+    result = run("solve", "two-crossing.json", "-o", "two-crossing.result.json", "-q")
+    assert result.exit_code == 0, result.stderr
+
+
+def test_solve_onto_the_cache_it_reads_is_refused(job: Path) -> None:
+    assert run("precompute", "roadmap.yaml", "-q").exit_code == 0
+    before = snapshot_of(job)
+    for extra in ([], ["--cache", "roadmap.agvcache.json"]):
+        result = run("solve", "two-crossing.json", *extra, "-o", "roadmap.agvcache.json")
+        assert result.exit_code == 1, result.stderr
+        assert "same file" in result.stderr
+    assert snapshot_of(job) == before
+
+
+def test_check_outputs_lets_devices_and_distinct_files_through(tmp_path: Path) -> None:
+    from agvcoord.documents import check_outputs
+
+    (tmp_path / "in.yaml").write_text("x: 1\n")
+    check_outputs({"--output": "/dev/null", "--trace": "/dev/null"}, {"roadmap": "/dev/null"})
+    check_outputs({"--output": tmp_path / "new.json"}, {"roadmap": tmp_path / "in.yaml"})
+    check_outputs({"--output": "-"}, {"snapshot": "-"})  # stdout is not stdin
+    with pytest.raises(AgvcoordError, match="same file"):
+        check_outputs(
+            {"--output": tmp_path / "a.json", "--trace": tmp_path / "x" / ".." / "a.json"}
+        )
 
 
 # --- item 3: special files and symlinks are written through ---------------------------------
