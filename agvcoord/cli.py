@@ -7,6 +7,7 @@ snapshot is infeasible (the result is still written).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -217,10 +218,12 @@ def precompute(
     Prints a short report on stderr and a JSON summary on stdout.
     """
     from agvcoord.cache import default_cache_path
+    from agvcoord.documents import check_outputs
     from agvcoord.files import read_roadmap, write_cache
     from agvcoord.precompute import precompute as run_precompute
 
     target = output or default_cache_path(roadmap)
+    check_outputs({"cache (--output)": target}, {"roadmap": roadmap, "sectors file": sectors})
     console = _console()
     with _step_progress(console, not quiet) as step:
         step(f"reading {roadmap}")
@@ -323,7 +326,7 @@ def solve(
     from agvcoord.documents import dumps_json, write_atomic
     from agvcoord.result import result_to_dict
 
-    job = _read_job(snapshot, roadmap, cache, quiet)
+    job = _read_job(snapshot, roadmap, cache, quiet, {"result (--output)": output})
     options = _solve_options(
         method, objective, time_margin, allow_wait, zones, time_limit, diagnose, seed
     )
@@ -378,10 +381,28 @@ def _solve_options(
     )
 
 
-def _read_job(snapshot: str, roadmap: Path | None, cache: Path | None, quiet: bool):
+def _read_job(
+    snapshot: str,
+    roadmap: Path | None,
+    cache: Path | None,
+    quiet: bool,
+    outputs: dict[str, Any] | None = None,
+    result: str | None = None,
+):
+    """Read a job; refuse ``outputs`` that are one of its files (or of ``result``) first."""
+    from agvcoord.cache import default_cache_path
+    from agvcoord.documents import check_outputs
     from agvcoord.files import read_job
 
     job = read_job(snapshot, roadmap, cache)
+    if outputs:
+        inputs = {
+            "snapshot": snapshot,
+            "result": result,
+            "roadmap": job.roadmap_path,
+            "cache": cache if cache is not None else default_cache_path(job.roadmap_path),
+        }
+        check_outputs(outputs, inputs)
     if job.cache_note and not quiet:
         _say(f"note: {job.cache_note}")
     return job
@@ -548,12 +569,13 @@ def schema(
     ] = None,
 ) -> None:
     """Print the JSON Schema of a file format, or write all of them with --write DIR."""
-    from agvcoord.documents import write_atomic
+    from agvcoord.documents import check_outputs, write_atomic
     from agvcoord.schemas import MODELS, schema_filename, schema_text
 
     if write is not None:
         if name is not None:
             raise typer.BadParameter("give either NAME or --write, not both")
+        check_outputs({f"{each} schema": write / schema_filename(each) for each in MODELS})
         write.mkdir(parents=True, exist_ok=True)
         for each in MODELS:
             write_atomic(write / schema_filename(each), schema_text(each))
@@ -614,10 +636,11 @@ def import_layout(
     Reports on stderr what was read, skipped and warned about, and a JSON summary on stdout. The roadmap is validated before it is written.
     """
     from agvcoord import documents
-    from agvcoord.documents import Document, write_atomic
+    from agvcoord.documents import Document, check_outputs, write_atomic
     from agvcoord.errors import InputError, Problem
     from agvcoord.roadmap import load_roadmap
 
+    check_outputs({"roadmap (--output)": output}, {"layout": source})
     common = {"diameter": diameter, "v_min": v_min, "v_max": v_max}
     if fmt == LayoutFormat.opentcs:
         from agvcoord.importers.opentcs import import_opentcs
@@ -765,6 +788,12 @@ def _picture(output: Path, allowed: tuple[str, ...] = (".png", ".svg")) -> None:
         )
 
 
+def _check_picture(output: Path, inputs: dict[str, Any]) -> None:
+    from agvcoord.documents import check_outputs
+
+    check_outputs({"picture (--output)": output}, inputs)
+
+
 def _saved(fig: Any, output: Path, started: float) -> None:
     from agvcoord.plots import save_figure
 
@@ -790,10 +819,12 @@ def plot_roadmap_cmd(
     ] = None,
 ) -> None:
     """Draw a roadmap: segments with direction, nodes, sectors with their centres, intersection areas shaded."""
+    from agvcoord.cache import default_cache_path
     from agvcoord.files import load_or_compute, read_roadmap
     from agvcoord.plots import plot_roadmap
 
     _picture(output)
+    _check_picture(output, {"roadmap": roadmap, "cache": cache or default_cache_path(roadmap)})
     started = time.perf_counter()
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap, cache).pre
@@ -819,7 +850,7 @@ def plot_schedule_cmd(
 
     _picture(output)
     started = time.perf_counter()
-    job = _read_job(snapshot, None, None, True)
+    job = _read_job(snapshot, None, None, True, {"picture (--output)": output}, result)
     _saved(plot_schedule(job.snapshot, read_result(result)), output, started)
 
 
@@ -841,7 +872,7 @@ def plot_coordination_cmd(
 
     _picture(output)
     started = time.perf_counter()
-    job = _read_job(snapshot, None, None, True)
+    job = _read_job(snapshot, None, None, True, {"picture (--output)": output}, result)
     try:
         fig = plot_coordination(job.snapshot, read_result(result), pair[0], pair[1])
     except ValueError as exc:
@@ -873,6 +904,7 @@ def plot_trace_cmd(
     from agvcoord.traces import read_frames
 
     _picture(output, (".png", ".svg") if at is not None else (".gif",))
+    _check_picture(output, {"roadmap": roadmap, "trace": trace})
     started = time.perf_counter()
     rm = read_roadmap(roadmap)
     frames = read_frames(trace)
@@ -944,12 +976,23 @@ def simulate(
 
     import numpy as np
 
+    from agvcoord.cache import default_cache_path
     from agvcoord.coordination import SolveOptions
-    from agvcoord.documents import dumps_json, read_document, write_atomic
+    from agvcoord.documents import (
+        check_outputs,
+        dumps_json,
+        open_output,
+        read_document,
+        write_atomic,
+    )
     from agvcoord.files import load_or_compute, read_roadmap
     from agvcoord.simulation import simulate_warehouse
     from agvcoord.tasks import load_tasks, random_tasks
 
+    check_outputs(
+        {"trace (--trace)": trace, "summary (--output)": output},
+        {"roadmap": roadmap, "tasks file": tasks, "cache": default_cache_path(roadmap)},
+    )
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap).pre
     job = load_tasks(read_document(tasks), rm)
@@ -967,33 +1010,29 @@ def simulate(
     from rich.progress import BarColumn, Progress, TextColumn
 
     console = _console()
-    trace_tmp = trace.with_name(f".{trace.name}.tmp") if trace is not None else None
-    handle = trace_tmp.open("w", encoding="utf-8") if trace_tmp is not None else None
-    try:
-        with Progress(
+    trace_output = open_output(trace) if trace is not None else contextlib.nullcontext(None)
+    with (
+        trace_output as handle,
+        Progress(
             TextColumn("{task.description}"),
             BarColumn(),
             TextColumn("{task.completed}/{task.total} tasks"),
             console=console,
             disable=quiet,
-        ) as bar:
-            task_bar = bar.add_task(f"simulate ({strategy.value})", total=len(job.tasks))
-            result = simulate_warehouse(
-                rm,
-                pre,
-                job,
-                strategy.value,
-                options,
-                step,
-                handle,
-                progress=lambda done, total: bar.update(task_bar, completed=done),
-            )
-            bar.update(task_bar, completed=result.tasks_done)
-    finally:
-        if handle is not None:
-            handle.close()
-    if trace is not None and trace_tmp is not None:
-        trace_tmp.replace(trace)
+        ) as bar,
+    ):
+        task_bar = bar.add_task(f"simulate ({strategy.value})", total=len(job.tasks))
+        result = simulate_warehouse(
+            rm,
+            pre,
+            job,
+            strategy.value,
+            options,
+            step,
+            handle,
+            progress=lambda done, total: bar.update(task_bar, completed=done),
+        )
+        bar.update(task_bar, completed=result.tasks_done)
     summary = {"roadmap": str(roadmap), "tasks": str(tasks), **result.to_dict()}
     write_atomic(output, dumps_json(summary))
     if not quiet:
@@ -1099,8 +1138,11 @@ def bench_intersections(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from agvcoord.documents import check_outputs
     from agvcoord.report import study_table
+    from agvcoord.samples import samples_dir
     from agvcoord.study import (
+        INTERSECTION_FIGURES,
         INTERSECTIONS,
         plot_figures,
         run_study,
@@ -1117,6 +1159,10 @@ def bench_intersections(
         raise typer.BadParameter(
             f"unknown intersection {unknown[0]!r}; choose from {', '.join(INTERSECTIONS)}"
         )
+    check_outputs(
+        {name: out / name for name in ("runs.csv", "summary.json", *INTERSECTION_FIGURES)},
+        {f"{name} roadmap": samples_dir() / name / "roadmap.yaml" for name in names},
+    )
     out.mkdir(parents=True, exist_ok=True)
     console = _console()
     started = time.perf_counter()
@@ -1188,7 +1234,10 @@ def bench_warehouse(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
     from rich.table import Table
 
+    from agvcoord.documents import check_outputs
+    from agvcoord.samples import samples_dir
     from agvcoord.study import (
+        WAREHOUSE_FIGURE,
         plot_warehouse,
         run_warehouse_study,
         summarize_warehouse,
@@ -1198,6 +1247,11 @@ def bench_warehouse(
 
     counts = [8, 14] if quick else _int_range(agvs)
     runs = 2 if quick else runs
+    warehouse = samples_dir() / "warehouse"
+    check_outputs(
+        {name: out / name for name in ("runs.csv", "summary.json", WAREHOUSE_FIGURE)},
+        {"roadmap": warehouse / "roadmap.yaml", "tasks file": warehouse / "tasks.yaml"},
+    )
     out.mkdir(parents=True, exist_ok=True)
     console = _console()
     started = time.perf_counter()
