@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agvcoord.deadline import Deadline
 from agvcoord.snapshot import Snapshot
 
 
@@ -45,54 +46,101 @@ class Zone:
         return self.b if vehicle == self.a else self.a
 
 
-def pair_zones(
-    path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
-) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
-    """Components of the bipartite collision graph of two paths, ordered by position on ``a``."""
-    na = len(path_a)
-    parent = list(range(na + len(path_b)))
+Edges = list[tuple[int, int]]
+
+
+def _components(na: int, edges: Edges) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """Components of the bipartite graph of path positions ``k`` of ``a`` and ``m`` of ``b``
+    with the edges ``(k, m)``, ordered by their first position on ``a``."""
+    parent: dict[int, int] = {}
 
     def find(x: int) -> int:
+        parent.setdefault(x, x)
         while parent[x] != x:
             parent[x] = parent[parent[x]]
             x = parent[x]
         return x
 
-    touched: set[int] = set()
-    for k, sa in enumerate(path_a):
-        near = css.get(sa, frozenset())
-        for m, sb in enumerate(path_b):
-            if sb == sa or sb in near:
-                ra, rb = find(k), find(na + m)
-                if ra != rb:
-                    parent[max(ra, rb)] = min(ra, rb)
-                touched.add(k)
-                touched.add(na + m)
+    for k, m in edges:
+        ra, rb = find(k), find(na + m)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
     groups: dict[int, tuple[list[int], list[int]]] = {}
-    for node in sorted(touched):
+    for node in sorted(parent):
         side_a, side_b = groups.setdefault(find(node), ([], []))
         (side_a if node < na else side_b).append(node if node < na else node - na)
     return sorted(((tuple(a), tuple(b)) for a, b in groups.values()), key=lambda ab: ab[0][0])
+
+
+def _edges(
+    path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
+) -> Edges:
+    """Pairs ``(k, m)`` of path positions whose segments are the same or collide."""
+    return [
+        (k, m)
+        for k, sa in enumerate(path_a)
+        for m, sb in enumerate(path_b)
+        if sb == sa or sb in css.get(sa, frozenset())
+    ]
+
+
+def pair_zones(
+    path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
+) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """Components of the bipartite collision graph of two paths, ordered by position on ``a``."""
+    return _components(len(path_a), _edges(path_a, path_b, css))
 
 
 def segment_zones(
     path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
 ) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
     """One zone per pair of path positions whose segments are the same or collide."""
-    out: list[tuple[tuple[int, ...], tuple[int, ...]]] = []
-    for k, sa in enumerate(path_a):
-        near = css.get(sa, frozenset())
-        for m, sb in enumerate(path_b):
-            if sb == sa or sb in near:
-                out.append(((k,), (m,)))
-    return out
+    return [((k,), (m,)) for k, m in _edges(path_a, path_b, css)]
 
 
 ZONE_MODELS = ("pair", "segment")
 
+#: AGVs whose collisions are looked up between two looks at the clock.
+CHECK_EVERY = 64
+
+
+def colliding_positions(
+    snapshot: Snapshot,
+    css: Mapping[str, frozenset[str]],
+    deadline: Deadline | None = None,
+) -> dict[tuple[int, int], Edges]:
+    """For every pair of AGVs ``a < b`` whose paths collide, the edges ``(k, m)`` of path
+    positions whose segments are the same or collide, sorted.
+
+    Found through an index from segment id to the ``(AGV, position)`` pairs on it, so the
+    work grows with the collisions, not with the square of the fleet. Raises
+    :class:`TimeLimitReached` past ``deadline``.
+    """
+    vehicles = snapshot.vehicles
+    on: dict[str, list[tuple[int, int]]] = {}
+    for b, v in enumerate(vehicles):
+        for m, sid in enumerate(v.path):
+            on.setdefault(sid, []).append((b, m))
+    pairs: dict[tuple[int, int], Edges] = {}
+    for a, v in enumerate(vehicles):
+        if deadline is not None and a % CHECK_EVERY == 0:
+            deadline.require("zones")
+        for k, sa in enumerate(v.path):
+            near = css.get(sa, frozenset())
+            for sb in (sa, *(s for s in near if s != sa)):
+                for b, m in on.get(sb, ()):
+                    if b > a:
+                        pairs.setdefault((a, b), []).append((k, m))
+    for edges in pairs.values():
+        edges.sort()
+    return pairs
+
 
 def build_zones(
-    snapshot: Snapshot, css: Mapping[str, frozenset[str]], model: str = "pair"
+    snapshot: Snapshot,
+    css: Mapping[str, frozenset[str]],
+    model: str = "pair",
+    deadline: Deadline | None = None,
 ) -> list[Zone]:
     """All conflict zones of a snapshot, pair by pair in vehicle order.
 
@@ -104,16 +152,25 @@ def build_zones(
         of colliding segments, which is still sound (two AGVs are never on colliding
         segments at once) and lets an AGV follow another along a lane instead of waiting
         until the one ahead has left the whole shared stretch.
+    deadline
+        Past it, :class:`~agvcoord.deadline.TimeLimitReached`: a partial set of zones would
+        let colliding AGVs through, so there is no partial answer.
     """
     if model not in ZONE_MODELS:
         raise ValueError(f"zone model must be one of {ZONE_MODELS}, not {model!r}")
-    finder = pair_zones if model == "pair" else segment_zones
-    zones: list[Zone] = []
+    pairs = colliding_positions(snapshot, css, deadline)
     vehicles = snapshot.vehicles
-    for a in range(len(vehicles)):
-        for b in range(a + 1, len(vehicles)):
-            for pa, pb in finder(vehicles[a].path, vehicles[b].path, css):
-                zones.append(Zone(len(zones), a, b, pa, pb))
+    zones: list[Zone] = []
+    for n, (a, b) in enumerate(sorted(pairs)):
+        if deadline is not None and n % CHECK_EVERY == 0:
+            deadline.require("zones")
+        edges = pairs[a, b]
+        if model == "pair":
+            found = _components(len(vehicles[a].path), edges)
+        else:
+            found = [((k,), (m,)) for k, m in edges]
+        for pa, pb in found:
+            zones.append(Zone(len(zones), a, b, pa, pb))
     return zones
 
 
