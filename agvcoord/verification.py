@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agvcoord.deadline import Deadline
 from agvcoord.result import Result
 from agvcoord.snapshot import Snapshot, Vehicle
 
@@ -22,6 +23,11 @@ TIME_TOL = 1e-6
 SPEED_RTOL = 1e-9
 #: Two AGVs may come closer than ``delta`` by this fraction of ``delta``.
 SEPARATION_RTOL = 1e-6
+#: The problem said when a deadline stops the check before its end.
+NOT_VERIFIED = (
+    "verification stopped at the time limit before it had checked everything: the schedule "
+    "is not verified"
+)
 
 
 @dataclass
@@ -60,6 +66,8 @@ class Verification:
 
     passed: bool
     problems: list[str] = field(default_factory=list)
+    #: False when a deadline stopped the check before the end: then it did not pass.
+    complete: bool = True
     min_separation: float | None = None
     min_separation_delta: float | None = None
     closest_pair: tuple[str, str] | None = None
@@ -68,6 +76,7 @@ class Verification:
     def to_dict(self) -> dict[str, object]:
         return {
             "passed": self.passed,
+            "complete": self.complete,
             "problems": self.problems,
             "min_separation": self.min_separation,
             "min_separation_delta": self.min_separation_delta,
@@ -117,13 +126,6 @@ def motion_of(
     )
 
 
-def _box_gap(a: np.ndarray, b: np.ndarray) -> float:
-    """Distance between two axis-aligned boxes ``[xmin, ymin, xmax, ymax]`` (0 if they meet)."""
-    dx = max(0.0, a[0] - b[2], b[0] - a[2])
-    dy = max(0.0, a[1] - b[3], b[1] - a[3])
-    return float(np.hypot(dx, dy))
-
-
 def min_distance(a: Motion, b: Motion) -> tuple[float, float]:
     """Smallest distance of two motions while both exist, and when it happens [m], [s].
 
@@ -146,8 +148,120 @@ def min_distance(a: Motion, b: Motion) -> tuple[float, float]:
     return float(gaps[k]), float(times[k] + (times[k + 1] - times[k]) * u[k])
 
 
+def _box_gaps(boxes: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance between the boxes ``a[k]`` and ``b[k]`` (``[xmin, ymin, xmax, ymax]``, 0 if
+    they meet) for every ``k`` [m]."""
+    ba, bb = boxes[a], boxes[b]
+    zero = np.zeros(len(a))
+    dx = np.maximum(zero, np.maximum(ba[:, 0] - bb[:, 2], bb[:, 0] - ba[:, 2]))
+    dy = np.maximum(zero, np.maximum(ba[:, 1] - bb[:, 3], bb[:, 1] - ba[:, 3]))
+    return np.hypot(dx, dy)
+
+
+#: Pairs of boxes compared in one vectorised step of :func:`close_pairs`.
+SWEEP_CHUNK = 1 << 20
+
+
+def close_pairs(
+    boxes: np.ndarray, reach: float, deadline: Deadline | None = None
+) -> np.ndarray | None:
+    """Pairs ``(a, b)``, ``a < b``, of boxes at most ``reach`` apart, sorted; shape ``(n, 2)``.
+
+    A sweep along x: with the boxes sorted by ``xmin``, box ``p`` is only compared with the
+    boxes after it whose ``xmin`` is within ``reach`` of its ``xmax``; those pairs are then
+    kept by the exact gap of :func:`_box_gaps`. None when ``deadline`` passes first.
+    """
+    n = len(boxes)
+    if n < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    order = np.argsort(boxes[:, 0], kind="stable")
+    xs = boxes[order, 0]
+    # A hair wider than reach, so that rounding cannot drop a pair the exact test keeps.
+    hi = np.searchsorted(xs, boxes[order, 2] + reach * (1 + 1e-9) + 1e-12, side="right")
+    counts = np.maximum(hi - np.arange(n) - 1, 0)
+    ends = np.cumsum(counts)
+    found: list[np.ndarray] = []
+    first = 0
+    while first < n:
+        if deadline is not None and deadline.check("verification"):
+            return None
+        # As many sorted boxes as give about SWEEP_CHUNK pairs (at least one box).
+        base = int(ends[first - 1]) if first else 0
+        last = max(first + 1, int(np.searchsorted(ends, base + SWEEP_CHUNK, side="right")))
+        last = min(last, n)
+        rows = np.arange(first, last)
+        c = counts[first:last]
+        if c.sum():
+            p = np.repeat(rows, c)
+            starts = np.repeat(np.cumsum(c) - c, c)
+            q = p + 1 + (np.arange(int(c.sum())) - starts)
+            a, b = order[p], order[q]
+            keep = _box_gaps(boxes, a, b) <= reach
+            a, b = a[keep], b[keep]
+            found.append(np.column_stack((np.minimum(a, b), np.maximum(a, b))))
+        first = last
+    pairs = np.concatenate(found) if found else np.zeros((0, 2), dtype=np.int64)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+#: Exact distances of pairs computed between two looks at the clock.
+CHECK_EVERY = 32
+
+Closest = tuple[float | None, tuple[str, str] | None, float | None]
+
+
+def _separation(
+    ids: list[str], motions: dict[str, Motion], delta: float, deadline: Deadline | None
+) -> tuple[list[tuple[tuple[str, str], tuple[float, float]]], Closest] | None:
+    """The exact distance of every two AGVs that can come within ``2 delta``, and the
+    closest two AGVs of all: ``([((a, b), (gap, when)), ...], (gap, pair, when))``.
+
+    Two AGVs whose motions stay in boxes farther apart than ``reach`` are never closer
+    than that (the box gap is a lower bound of their distance), so only the pairs of
+    :func:`close_pairs` need :func:`min_distance`, first with ``reach = 2 delta``. When the
+    closest of those is farther apart than ``reach`` (or there are none), ``reach`` grows
+    until it is not: the closest pair is then exact too. Pairs come in the order ``a < b``
+    of ``ids``; of equally close pairs the first is the closest. None when ``deadline``
+    passes before every needed pair was checked.
+    """
+    n = len(ids)
+    boxes = np.array([motions[vid].bounding_box() for vid in ids]).reshape(-1, 4)
+    done: dict[tuple[int, int], tuple[float, float]] = {}
+    reach = 2 * delta
+    total = n * (n - 1) // 2
+    while True:
+        pairs = close_pairs(boxes, reach, deadline)
+        if pairs is None:
+            return None
+        for count, (a, b) in enumerate(pairs.tolist()):
+            if (a, b) in done:
+                continue
+            if count % CHECK_EVERY == 0 and deadline is not None and deadline.check("verification"):
+                return None
+            done[a, b] = min_distance(motions[ids[a]], motions[ids[b]])
+        nearest = min((g for g, _ in done.values()), default=np.inf)
+        if nearest <= reach or len(done) >= total:
+            break
+        # Doubling at least; straight to the box gap of the nearest pair not yet checked
+        # would need all of them.
+        reach = max(2 * reach, float(nearest)) if np.isfinite(nearest) else 2 * reach
+        if not np.isfinite(reach) or reach > 1e300:
+            reach = np.inf
+    ordered = sorted(done.items())
+    closest: Closest = (None, None, None)
+    best = np.inf
+    for (a, b), (gap, when) in ordered:
+        if closest[0] is None or gap < best:
+            best, closest = gap, (gap, (ids[a], ids[b]), when)
+    near = [((ids[a], ids[b]), gw) for (a, b), gw in ordered if gw[0] <= 2 * delta]
+    return near, closest
+
+
 def verify_result(
-    snapshot: Snapshot, result: Result, allow_wait: bool | None = None
+    snapshot: Snapshot,
+    result: Result,
+    allow_wait: bool | None = None,
+    deadline: Deadline | None = None,
 ) -> Verification:
     """Check a result against its snapshot: path, bounds, timing, and separation >= delta.
 
@@ -155,6 +269,9 @@ def verify_result(
     ----------
     allow_wait
         Whether standing still is allowed; None reads it from the result's ``options``.
+    deadline
+        Past it the check stops unfinished: ``passed`` and ``complete`` are then False,
+        whatever was found so far (a schedule is only verified by a whole check).
     """
     problems: list[str] = []
     if allow_wait is None:
@@ -178,7 +295,13 @@ def verify_result(
 
     motions: dict[str, Motion] = {}
     completions: list[float] = []
-    for veh in snapshot.vehicles:
+    for n, veh in enumerate(snapshot.vehicles):
+        if n % 64 == 0 and deadline is not None and deadline.check("verification"):
+            return Verification(
+                passed=False,
+                problems=[*problems, NOT_VERIFIED],
+                complete=False,
+            )
         if veh.id not in by_id:
             continue
         sched = result.vehicles[by_id[veh.id]]
@@ -238,20 +361,16 @@ def verify_result(
     delta = snapshot.roadmap.delta
     out = Verification(passed=False, problems=problems)
     ids = list(motions)
-    boxes = {vid: m.bounding_box() for vid, m in motions.items()}
-    for a in range(len(ids)):
-        for b in range(a + 1, len(ids)):
-            # Two AGVs whose whole motions stay in boxes farther apart than delta need no
-            # closer look; the box gap is a lower bound of their distance.
-            gap = _box_gap(boxes[ids[a]], boxes[ids[b]])
-            when = 0.0
-            if gap <= 2 * delta or out.min_separation is None or gap < out.min_separation:
-                gap, when = min_distance(motions[ids[a]], motions[ids[b]])
-            if out.min_separation is None or gap < out.min_separation:
-                out.min_separation, out.closest_pair, out.closest_time = gap, (ids[a], ids[b]), when
+    separation = _separation(ids, motions, delta, deadline)
+    if separation is None:
+        out.complete = False
+        problems.append(NOT_VERIFIED)
+    else:
+        gaps, (out.min_separation, out.closest_pair, out.closest_time) = separation
+        for (a, b), (gap, when) in gaps:
             if gap < delta * (1 - SEPARATION_RTOL):
                 problems.append(
-                    f"vehicles {ids[a]!r} and {ids[b]!r} come {gap:.6g} m apart at "
+                    f"vehicles {a!r} and {b!r} come {gap:.6g} m apart at "
                     f"t = {when:.6g} s, closer than delta = {delta:g} m"
                 )
     if out.min_separation is not None:
