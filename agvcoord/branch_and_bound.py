@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from agvcoord.deadline import Deadline
 from agvcoord.ordering import Orders, SearchOutcome, zone_classes
 from agvcoord.problem import Variables, waitable_positions
 from agvcoord.snapshot import Snapshot
@@ -41,13 +42,15 @@ def solve_branch_and_bound(
     node_limit: int = 200_000,
     incumbent: Orders | None = None,
     graph: ConstraintGraph | None = None,
+    deadline: Deadline | None = None,
 ) -> SearchOutcome:
     """Best orders of all zones (``forced`` ones fixed); ``incumbent`` seeds the bound.
 
     ``graph`` is the snapshot's :class:`ConstraintGraph` when the caller has it already.
+    ``deadline``, when given, replaces ``time_limit`` [s] from now.
     """
     start = time.perf_counter()
-    deadline = start + time_limit
+    deadline = Deadline.coerce(deadline, time_limit)
     classes = zone_classes(zones, forced)
     if classes is None:
         return SearchOutcome(
@@ -120,7 +123,7 @@ def solve_branch_and_bound(
         value, _, decided, t = heapq.heappop(heap)
         if prune(value):
             continue
-        if nodes >= node_limit or time.perf_counter() > deadline:
+        if nodes >= node_limit or deadline.check("search"):
             bound = min(value, best_value)
             status = "feasible" if best_orders is not None else "unknown"
             return SearchOutcome(

@@ -11,12 +11,13 @@ finer zone model would.
 from __future__ import annotations
 
 import dataclasses
-import time
+import functools
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from agvcoord.deadline import Deadline, TimeLimitReached
 from agvcoord.milp import solve_milp
 from agvcoord.ordering import forced_orders, is_acyclic
 from agvcoord.problem import build_variables
@@ -43,12 +44,23 @@ def feasible(
     css: Mapping[str, frozenset[str]],
     setting: Setting,
     zone_filter: set[int] | None = None,
+    deadline: Deadline | None = None,
 ) -> bool | None:
     """Whether a schedule exists; None when the search could not tell within its limit.
 
     ``zone_filter`` keeps only these zone indices (of :func:`build_zones`' numbering).
+    ``deadline`` bounds it too, on top of ``setting.time_limit``.
     """
-    zones = build_zones(snapshot, css, setting.zones)
+    if deadline is None:
+        deadline = Deadline(setting.time_limit)
+    elif deadline.remaining() > setting.time_limit:
+        deadline = deadline.share(setting.time_limit / deadline.remaining())
+    if deadline.expired():
+        return None
+    try:
+        zones = build_zones(snapshot, css, setting.zones, deadline)
+    except TimeLimitReached:
+        return None
     kept = zones if zone_filter is None else [z for z in zones if z.index in zone_filter]
     kept = [dataclasses.replace(z, index=i) for i, z in enumerate(kept)]
     forced, conflicts = forced_orders(kept)
@@ -56,7 +68,14 @@ def feasible(
         return False
     variables = build_variables(snapshot, zones, setting.allow_wait, setting.margin)
     out = solve_milp(
-        snapshot, kept, forced, variables, setting.objective, setting.margin, setting.time_limit
+        snapshot,
+        kept,
+        forced,
+        variables,
+        setting.objective,
+        setting.margin,
+        setting.time_limit,
+        deadline=deadline,
     )
     return {"optimal": True, "feasible": True, "infeasible": False}.get(out.status)
 
@@ -77,37 +96,44 @@ def diagnose(
     css: Mapping[str, frozenset[str]],
     setting: Setting,
     budget: float = 10.0,
+    deadline: Deadline | None = None,
 ) -> dict[str, Any]:
     """An irreducible infeasible core and the fixes found, as a JSON-ready dict.
 
-    ``budget`` bounds the wall-clock time [s]; what it cut short is said in ``incomplete``.
+    ``budget`` bounds the wall-clock time [s], or ``deadline`` when given; what it cut short
+    is said in ``incomplete``.
     """
-    deadline = time.perf_counter() + budget
+    deadline = Deadline.coerce(deadline, budget)
     names = [v.id for v in snapshot.vehicles]
     incomplete: list[str] = []
-    if feasible(snapshot, css, setting) is not False:
+    check = functools.partial(feasible, deadline=deadline.share(1.0, stage="diagnosis"))
+    if check(snapshot, css, setting) is not False:
         return {"proven": False, "note": "the exact search could not prove infeasibility in time"}
 
     # Irreducible set of AGVs: drop each while the rest stays infeasible.
     keep = list(range(len(snapshot.vehicles)))
     for i in range(len(snapshot.vehicles)):
-        if time.perf_counter() > deadline:
+        if deadline.check("diagnosis"):
             incomplete.append("vehicles")
             break
         kept = [k for k in keep if k != i]
-        if len(kept) >= 2 and feasible(subset(snapshot, kept), css, setting) is False:
+        if len(kept) >= 2 and check(subset(snapshot, kept), css, setting) is False:
             keep = kept
     core = subset(snapshot, keep)
 
     # Irreducible set of zones among them.
-    zones: list[Zone] = build_zones(core, css, setting.zones)
+    try:
+        zones: list[Zone] = build_zones(core, css, setting.zones, deadline)
+    except TimeLimitReached:
+        zones = []
+        incomplete.append("zones")
     zone_keep = {z.index for z in zones}
     for z in zones:
-        if time.perf_counter() > deadline:
+        if deadline.check("diagnosis"):
             incomplete.append("zones")
             break
         trial: set[int] = zone_keep - {z.index}
-        if feasible(core, css, setting, trial) is False:
+        if check(core, css, setting, trial) is False:
             zone_keep = trial
     core_names = [names[k] for k in keep]
     core_zones = [
@@ -125,8 +151,8 @@ def diagnose(
     fixes: list[dict[str, Any]] = []
     if (
         not setting.allow_wait
-        and time.perf_counter() < deadline
-        and feasible(snapshot, css, dataclasses.replace(setting, allow_wait=True))
+        and not deadline.check("diagnosis")
+        and check(snapshot, css, dataclasses.replace(setting, allow_wait=True))
     ):
         fixes.append(
             {
@@ -136,8 +162,8 @@ def diagnose(
         )
     if (
         setting.zones == "pair"
-        and time.perf_counter() < deadline
-        and feasible(snapshot, css, dataclasses.replace(setting, zones="segment"))
+        and not deadline.check("diagnosis")
+        and check(snapshot, css, dataclasses.replace(setting, zones="segment"))
     ):
         fixes.append(
             {
@@ -145,9 +171,9 @@ def diagnose(
                 "text": "the finer zone model (--zones segment: one window per pair of colliding segments) gives a schedule",
             }
         )
-    if setting.margin > 0 and time.perf_counter() < deadline:
+    if setting.margin > 0 and not deadline.check("diagnosis"):
         best = _largest(
-            lambda m: feasible(snapshot, css, dataclasses.replace(setting, margin=m)),
+            lambda m: check(snapshot, css, dataclasses.replace(setting, margin=m)),
             0.0,
             setting.margin,
         )
@@ -160,13 +186,13 @@ def diagnose(
                 }
             )
     for k in keep:
-        if time.perf_counter() > deadline:
+        if deadline.check("diagnosis"):
             incomplete.append("fixes")
             break
         v = snapshot.vehicles[k]
         current = float(np.max(v.v_lo))
         best = _largest(
-            lambda s, k=k: feasible(with_v_min(snapshot, k, s), css, setting),
+            lambda s, k=k: check(with_v_min(snapshot, k, s), css, setting),
             current * 1e-3,
             current,
         )

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from agvcoord.deadline import Deadline
 from agvcoord.ordering import (
     Orders,
     SearchOutcome,
@@ -47,10 +48,14 @@ def solve_heuristic(
     objective: str = "agv-time",
     margin: float = 0.0,
     time_limit: float = 10.0,
+    deadline: Deadline | None = None,
 ) -> SearchOutcome:
-    """Search orders by local improvement from the best of a few starting points."""
+    """Search orders by local improvement from the best of a few starting points.
+
+    ``deadline``, when given, replaces ``time_limit`` [s] from now.
+    """
     start = time.perf_counter()
-    deadline = start + time_limit
+    deadline = Deadline.coerce(deadline, time_limit)
     forced, conflicts = forced_orders(zones)
     classes = zone_classes(zones, forced)
     if conflicts or classes is None:
@@ -99,11 +104,11 @@ def solve_heuristic(
     free = [c for c, fixed in enumerate(classes.fixed) if fixed is None]
     passes = 0
     improved = best is not None
-    while improved and time.perf_counter() < deadline:
+    while improved and not deadline.check("search"):
         improved = False
         passes += 1
         for c in free:
-            if time.perf_counter() >= deadline:
+            if deadline.check("search"):
                 break
             assert best is not None
             # A class flips as one: its zones are a in all or b in all.

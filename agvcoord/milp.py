@@ -18,6 +18,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from agvcoord.deadline import Deadline
 from agvcoord.documents import stdout_to_stderr
 from agvcoord.ordering import Orders, SearchOutcome, zone_classes
 from agvcoord.problem import Variables, horizon, objective_vector, order_row
@@ -69,11 +70,30 @@ def solve_milp(
     objective: str = "agv-time",
     margin: float = 0.0,
     time_limit: float = 10.0,
+    deadline: Deadline | None = None,
 ) -> SearchOutcome:
-    """Find the best orders of all zones (``forced`` ones fixed) with HiGHS."""
+    """Find the best orders of all zones (``forced`` ones fixed) with HiGHS.
+
+    ``deadline``, when given, replaces ``time_limit`` [s] from now: it bounds building the
+    program (looked at between zone classes) and HiGHS (given what is left of it).
+    """
     from scipy.optimize import Bounds, LinearConstraint, milp
 
     start = time.perf_counter()
+    deadline = Deadline.coerce(deadline, time_limit)
+
+    def out_of_time() -> SearchOutcome:
+        return SearchOutcome(
+            "milp",
+            "unknown",
+            None,
+            np.inf,
+            -np.inf,
+            time.perf_counter() - start,
+            0,
+            "stopped by the time limit while building the program",
+        )
+
     classes = zone_classes(zones, forced)
     if classes is None:
         return SearchOutcome(
@@ -113,6 +133,8 @@ def solve_milp(
     for z in zones:
         members.setdefault(classes.label[z.index], []).append(z)
     for c, group in members.items():
+        if deadline.check("search"):
+            return out_of_time()
         fixed = classes.fixed[c]
         for side in ("a", "b"):
             if fixed is not None and fixed != (1 if side == "a" else 0):
@@ -154,7 +176,13 @@ def solve_milp(
     if rhs:
         A = sp.csr_matrix((vals, (rows, cols)), shape=(len(rhs), n))
         constraints.append(LinearConstraint(A, -np.inf, np.array(rhs)))
-    options = {"time_limit": max(time_limit, 1e-3), "mip_rel_gap": MIP_REL_GAP, "disp": False}
+    if deadline.check("search"):
+        return out_of_time()
+    options = {
+        "time_limit": max(deadline.remaining(), 1e-3),
+        "mip_rel_gap": MIP_REL_GAP,
+        "disp": False,
+    }
     with stdout_to_stderr():
         res = milp(
             c_vec,
@@ -174,6 +202,8 @@ def solve_milp(
                 options={**options, "presolve": False},
             )
     seconds = time.perf_counter() - start
+    if res.status == 1:  # HiGHS: time limit (or iteration limit) reached
+        deadline.note("search")
     bound = getattr(res, "mip_dual_bound", None)
     bound = float(bound) if bound is not None and np.isfinite(bound) else -np.inf
     message = f"{res.message} ({len(zones)} zones, {len(free_classes)} binaries)"

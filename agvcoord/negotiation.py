@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agvcoord.deadline import Deadline
 from agvcoord.ordering import Orders, arrival_rank, forced_orders
 from agvcoord.snapshot import Snapshot
 from agvcoord.zones import Zone
@@ -133,10 +134,15 @@ def search_priorities(
     seed: int = 0,
     restarts: int = 3,
     time_limit: float = 10.0,
+    deadline: Deadline | None = None,
 ) -> PrioritySearch:
-    """Hill climbing over priority orders from first come first served and random restarts."""
+    """Hill climbing over priority orders from first come first served and random restarts.
+
+    ``deadline``, when given, replaces ``time_limit`` [s] from now. The first run (first
+    come, first served) is always made: it is the answer when there is no time for more.
+    """
     start = time.perf_counter()
-    deadline = start + time_limit
+    deadline = Deadline.coerce(deadline, time_limit)
     rng = np.random.default_rng(seed)
     n = len(snapshot.vehicles)
     runs = deadlocks = 0
@@ -151,13 +157,15 @@ def search_priorities(
     best = run(arrival_rank(snapshot, zones))
     starts = [best.rank] + [tuple(int(x) for x in rng.permutation(n)) for _ in range(restarts)]
     for rank in starts:
+        if deadline.check("search"):
+            break
         current = run(rank) if rank != best.rank else best
         improved = True
-        while improved and time.perf_counter() < deadline:
+        while improved and not deadline.check("search"):
             improved = False
             for a in range(n):
                 for b in range(a + 1, n):
-                    if time.perf_counter() >= deadline:
+                    if deadline.check("search"):
                         break
                     swapped = list(current.rank)
                     swapped[a], swapped[b] = swapped[b], swapped[a]
@@ -168,8 +176,6 @@ def search_priorities(
                         current, improved = trial, True
         if _better(current.key(objective), best.key(objective)):
             best = current
-        if time.perf_counter() >= deadline:
-            break
     return PrioritySearch(best, best.value(objective), runs, deadlocks, time.perf_counter() - start)
 
 
