@@ -174,7 +174,11 @@ TimeLimitOpt = Annotated[
     typer.Option(
         "--time-limit",
         min=0.001,
-        help="Time limit of the order search, and again of the smoothing of its schedule [s].",
+        help="Wall-clock limit in seconds of the whole solve of a snapshot: conflict zones, order "
+        "search (auto splits it between its searches), smoothing, verification, and the "
+        "explanation and diagnosis of an infeasible snapshot; reading the input files is "
+        "outside it. Past it: the best verified schedule found (feasible), else infeasible "
+        "and not proven; report.time_limit_reached says the limit was hit.",
     ),
 ]
 SeedOpt = Annotated[
@@ -1068,7 +1072,12 @@ def bench_intersections(
         typer.Option("--quick", help="3 runs of 2, 4 and 6 AGVs: a check in well under a minute."),
     ] = False,
     time_limit: Annotated[
-        float, typer.Option("--time-limit", min=0.001, help="Per solve [s].")
+        float,
+        typer.Option(
+            "--time-limit",
+            min=0.001,
+            help="Seconds per solve, for the whole solve as in `solve --time-limit`.",
+        ),
     ] = 10.0,
     intersections: Annotated[
         str | None,

@@ -35,10 +35,12 @@ from typing import Any
 
 import numpy as np
 
+from agvcoord.deadline import Deadline, TimeLimitReached
 from agvcoord.errors import SolverError
 from agvcoord.ordering import (
     Orders,
     SearchOutcome,
+    TimeZeroConflict,
     fcfs_orders,
     forced_orders,
     is_acyclic,
@@ -65,6 +67,15 @@ SNAP_RTOL = 1e-8
 #: Waits shorter than this are taken as none [s].
 WAIT_TOL = 1e-7
 
+# How one time limit is split (each a share of the time left when the stage starts, so the
+# stages together never take longer than the limit). The search leaves a fifth for the
+# schedule and its verification, or for the explanation of an infeasible snapshot; in
+# ``auto`` the exact search takes three quarters of the search's time and the heuristic the
+# rest; the smoothing takes at most half of what the search left, verification the rest.
+SEARCH_SHARE = 0.8
+AUTO_EXACT_SHARE = 0.75
+SMOOTH_SHARE = 0.5
+
 
 @dataclass(frozen=True)
 class SolveOptions:
@@ -85,12 +96,18 @@ class SolveOptions:
         ``pair`` (one window per zone of a pair, DESIGN.md) or ``segment`` (one window per
         pair of colliding segments).
     time_limit
-        Wall-clock limit of the order search [s].
+        Wall-clock limit of the whole solve [s]: building the conflict zones, the order
+        search (shared between the searches ``auto`` runs), the smoothing of the schedule,
+        its verification and the explanation and diagnosis of an infeasible snapshot (see
+        :data:`SEARCH_SHARE`). Past it the answer is the best verified schedule found so
+        far (``feasible``, never ``optimal`` unless proven), or ``infeasible`` with
+        ``report.infeasibility_proven`` false; ``report.time_limit_reached`` says whether
+        any stage was cut short.
     node_limit
         Largest number of nodes ``exact`` may explore.
     diagnose
         On an infeasible snapshot, look for an irreducible core and fixes (costs extra
-        searches, at most about ``time_limit``).
+        searches, within what is left of ``time_limit``).
     seed
         Seed of the random restarts of the negotiated strategy's priority search.
     """
@@ -151,6 +168,10 @@ class _Job:
     )
     #: The negotiated strategy stands still by design, whatever the allow_wait option says.
     stands_still: bool = False
+    #: The one deadline of this solve (``options.time_limit`` from its start).
+    deadline: Deadline = field(default_factory=Deadline)
+    #: Zones two AGVs are both inside at time 0.
+    conflicts: list[TimeZeroConflict] = field(default_factory=list)
 
     @functools.cached_property
     def graph(self) -> ConstraintGraph:
@@ -172,8 +193,17 @@ class _Job:
     def names(self) -> list[str]:
         return [v.id for v in self.snapshot.vehicles]
 
+    def time_limit_report(self) -> dict[str, Any]:
+        """``time_limit_reached`` and, when it was, the stages it cut short."""
+        out: dict[str, Any] = {"time_limit_reached": self.deadline.reached}
+        if self.deadline.reached:
+            out["time_limit_stages"] = list(self.deadline.cut)
+        return out
+
     def finish(self, result: dict[str, Any]) -> Result:
-        result.setdefault("report", {}).update(self.report)
+        report = result.setdefault("report", {})
+        report.update(self.report)
+        report.update(self.time_limit_report())
         result["objective"] = self.options.objective
         result["options"] = self.options.summary()
         if self.stands_still:
@@ -195,7 +225,10 @@ class _Job:
 
 
 def solve_snapshot(
-    snapshot: Snapshot, css: Mapping[str, frozenset[str]], options: SolveOptions | None = None
+    snapshot: Snapshot,
+    css: Mapping[str, frozenset[str]],
+    options: SolveOptions | None = None,
+    deadline: Deadline | None = None,
 ) -> Result:
     """Solve one sector snapshot and verify the answer.
 
@@ -203,12 +236,15 @@ def solve_snapshot(
     ----------
     css
         Collision segment set of every segment (paper eq. 1), e.g. ``Precomputed.css``.
+    deadline
+        The deadline of the whole solve; by default ``options.time_limit`` from now.
 
     Returns
     -------
     A :class:`Result` whose ``status`` is ``optimal`` (proven for the model), ``feasible``
     (verified, optimality not proven) or ``infeasible`` (with a reason; proven or not is in
-    ``report.infeasibility_proven``).
+    ``report.infeasibility_proven``). ``report.time_limit_reached`` says whether the time
+    limit cut a stage short (``report.time_limit_stages``: which).
 
     Raises
     ------
@@ -216,24 +252,36 @@ def solve_snapshot(
         When the solver fails, or a schedule it claims does not pass verification.
     """
     options = options or SolveOptions()
+    deadline = deadline if deadline is not None else Deadline(options.time_limit)
     started = time.perf_counter()
-    zones = build_zones(snapshot, css, options.zones)
-    variables = build_variables(snapshot, zones, options.allow_wait, options.margin)
-    forced, conflicts = forced_orders(zones)
-    fcfs = fcfs_orders(snapshot, zones)
-    report: dict[str, Any] = {
-        "vehicles": len(snapshot.vehicles),
-        "zones": len(zones),
-        "forced_orders": len(forced),
-    }
-    job = _Job(snapshot, css, options, zones, variables, forced, report, started, fcfs)
-    # Repairing keeps every first-come order unless it would close a cycle, so the repaired
-    # orders differ from the first-come ones exactly when those are cyclic.
-    repaired = job.repaired
-    report["fcfs_cyclic"] = (
-        repaired != fcfs if repaired is not None else not is_acyclic(snapshot, zones, fcfs)
-    )
-    job.timings["zones"] = time.perf_counter() - started
+    try:
+        job = _prepare(snapshot, css, options, deadline, started)
+    except TimeLimitReached as stop:
+        job = _Job(
+            snapshot,
+            css,
+            options,
+            [],
+            build_variables(snapshot, [], options.allow_wait, options.margin),
+            {},
+            {"vehicles": len(snapshot.vehicles)},
+            started,
+            deadline=deadline,
+        )
+        job.timings["zones"] = time.perf_counter() - started
+        return job.finish(
+            _infeasible(
+                f"{_limit_text(options)} was reached while building the conflict zones "
+                f"({stop.stage}), before any schedule was searched; infeasibility is not proven (a longer --time-limit may give "
+                "a schedule)",
+                job.names,
+                [],
+                proven=False,
+            )
+        )
+    report = job.report
+    zones, forced, fcfs = job.zones, job.forced, job.fcfs
+    conflicts = job.conflicts
     names = job.names
 
     if conflicts:
@@ -292,6 +340,47 @@ def solve_snapshot(
     return _verified(job, draft)
 
 
+def _prepare(
+    snapshot: Snapshot,
+    css: Mapping[str, frozenset[str]],
+    options: SolveOptions,
+    deadline: Deadline,
+    started: float,
+) -> _Job:
+    """Zones, variables, forced and first-come orders: the job before any search.
+
+    Raises :class:`TimeLimitReached` past ``deadline``: without all zones nothing is safe.
+    """
+    zones = build_zones(snapshot, css, options.zones, deadline)
+    deadline.require("zones")
+    variables = build_variables(snapshot, zones, options.allow_wait, options.margin)
+    forced, conflicts = forced_orders(zones)
+    fcfs = fcfs_orders(snapshot, zones)
+    deadline.require("zones")
+    report: dict[str, Any] = {
+        "vehicles": len(snapshot.vehicles),
+        "zones": len(zones),
+        "forced_orders": len(forced),
+    }
+    job = _Job(
+        snapshot, css, options, zones, variables, forced, report, started, fcfs, deadline=deadline
+    )
+    job.conflicts = conflicts
+    # Repairing keeps every first-come order unless it would close a cycle, so the repaired
+    # orders differ from the first-come ones exactly when those are cyclic.
+    repaired = job.repaired
+    report["fcfs_cyclic"] = (
+        repaired != fcfs if repaired is not None else not is_acyclic(snapshot, zones, fcfs)
+    )
+    deadline.require("zones")
+    job.timings["zones"] = time.perf_counter() - started
+    return job
+
+
+def _limit_text(options: SolveOptions) -> str:
+    return f"the time limit of {options.time_limit:g} s (--time-limit)"
+
+
 def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
     """The columns of the earliest schedule of these orders, which is optimal for them.
 
@@ -325,9 +414,19 @@ def _search(job: _Job) -> SearchOutcome:
     o = job.options
     args = (job.snapshot, job.zones)
     outcomes: list[SearchOutcome] = []
+    # One budget for all searches: auto's heuristic gets what its exact search left.
+    search = job.deadline.share(SEARCH_SHARE)
     if o.method == "milp":
         outcomes.append(
-            solve_milp(*args, job.forced, job.variables, o.objective, o.margin, o.time_limit)
+            solve_milp(
+                *args,
+                job.forced,
+                job.variables,
+                o.objective,
+                o.margin,
+                o.time_limit,
+                deadline=search,
+            )
         )
     if o.method in ("exact", "auto"):
         # The first-come-first-served orders, made cycle-free, are an incumbent that costs
@@ -345,12 +444,17 @@ def _search(job: _Job) -> SearchOutcome:
                 o.node_limit,
                 seed,
                 job.graph,
+                deadline=search.share(AUTO_EXACT_SHARE) if o.method == "auto" else search,
             )
         )
     if o.method == "heuristic" or (
         o.method == "auto" and outcomes[-1].status not in ("optimal", "infeasible")
     ):
-        outcomes.append(solve_heuristic(*args, job.variables, o.objective, o.margin, o.time_limit))
+        outcomes.append(
+            solve_heuristic(
+                *args, job.variables, o.objective, o.margin, o.time_limit, deadline=search
+            )
+        )
     job.searches.extend(out.summary() for out in outcomes)
     found = [out for out in outcomes if out.orders is not None]
     if not found:
@@ -371,13 +475,21 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
     """
     o = job.options
     x = _least_schedule(job, orders)
+    # Smoothing is a nicety: when there is no time for it, the optimal schedule stands as is.
+    smoothing = job.deadline.share(SMOOTH_SHARE)
+    if smoothing.check("smoothing"):
+        return x
     started = time.perf_counter()
     lp = build_problem(job.snapshot, job.zones, orders, o.objective, o.margin, job.variables)
     built = time.perf_counter()
     job.add_time("build", built - started)
+    if smoothing.check("smoothing"):
+        return x
     try:
-        smooth = smooth_problem(lp, _objective_value(job, x), o.time_limit)
+        smooth = smooth_problem(lp, _objective_value(job, x), smoothing.remaining())
     except SolverError:
+        if smoothing.expired():
+            smoothing.note("smoothing")
         return x  # smoothing is a nicety; the optimal schedule stands without it
     finally:
         job.add_time("smoothing", time.perf_counter() - built)
@@ -411,16 +523,42 @@ def _snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarr
 def _verified(job: _Job, result: dict[str, Any]) -> Result:
     draft = job.finish(result)
     started = time.perf_counter()
-    check = verify_result(job.snapshot, draft, allow_wait=job.options.allow_wait)
+    check = verify_result(
+        job.snapshot, draft, allow_wait=job.options.allow_wait, deadline=job.deadline
+    )
+    if not check.complete:
+        return _unverified(job, draft, check, time.perf_counter() - started)
     if not check.passed:
         raise SolverError("the schedule failed its own verification: " + "; ".join(check.problems))
     return _with_verification(job, draft, check, time.perf_counter() - started)
+
+
+def _unverified(job: _Job, draft: Result, check: Any, seconds: float) -> Result:
+    """What is left when the time limit stopped verification: no schedule can be claimed."""
+    value = f"{draft.agv_time:.6g} s" if draft.agv_time is not None else "unknown"
+    out = job.finish(
+        _infeasible(
+            f"{_limit_text(job.options)} was reached while verifying the schedule found "
+            f"(AGV-Time {value}); a schedule that did not pass the whole verification is not "
+            "reported, and infeasibility is not proven (a longer --time-limit lets "
+            "verification finish)",
+            job.names,
+            [],
+            proven=False,
+        )
+    )
+    extra = _extra(out)
+    extra["report"]["verification"] = check.to_dict()
+    extra["timings"]["verification"] = seconds
+    extra["timings"]["total"] = time.perf_counter() - job.started
+    return out
 
 
 def _with_verification(job: _Job, draft: Result, check: Any, seconds: float) -> Result:
     """The result with its verification report and timing, without validating it again."""
     extra = _extra(draft)
     extra["report"]["verification"] = check.to_dict()
+    extra["report"].update(job.time_limit_report())
     extra["timings"]["verification"] = seconds
     extra["timings"]["total"] = time.perf_counter() - job.started
     return draft
@@ -439,7 +577,14 @@ def _solve_paper(job: _Job) -> Result:
     # The paper has no waiting; its program is in the speeds alone.
     variables = build_variables(job.snapshot, job.zones, False, o.margin)
     job = dataclasses.replace(job, variables=variables, schedule_by="SLSQP (the paper's eq. 36)")
-    out = solve_paper(job.snapshot, job.zones, variables, o.objective, o.margin)
+    out = solve_paper(
+        job.snapshot,
+        job.zones,
+        variables,
+        o.objective,
+        o.margin,
+        deadline=job.deadline.share(SEARCH_SHARE),
+    )
     job.searches.append(
         {
             "method": "paper",
@@ -451,10 +596,16 @@ def _solve_paper(job: _Job) -> Result:
     )
     job.timings["search"] = out.seconds
     if out.x is None:
+        why = (
+            f"{_limit_text(o)} stopped it after {out.iterations} iteration(s), before any "
+            "iterate satisfied every zone's constraint (eq. 17)"
+            if out.stopped
+            else out.message
+        )
         return job.finish(
             _infeasible(
                 f"the paper's method (SLSQP from the all-fastest start) found no schedule: "
-                f"{out.message}; infeasibility is not proven (try --method exact)",
+                f"{why}; infeasibility is not proven (try --method exact)",
                 job.names,
                 [],
                 proven=False,
@@ -468,7 +619,9 @@ def _solve_paper(job: _Job) -> Result:
     result = _schedule(job, orders, out.x, "feasible")
     draft = job.finish(result)
     started = time.perf_counter()
-    check = verify_result(job.snapshot, draft)
+    check = verify_result(job.snapshot, draft, deadline=job.deadline)
+    if not check.complete:
+        return _unverified(job, draft, check, time.perf_counter() - started)
     if not check.passed:
         return job.finish(
             _infeasible(
@@ -493,7 +646,7 @@ def _solve_negotiated(job: _Job) -> Result:
         job, schedule_by="event-driven negotiation by priority", stands_still=True
     )
     found = search_priorities(
-        snapshot, zones, o.objective, o.margin, o.seed, time_limit=o.time_limit
+        snapshot, zones, o.objective, o.margin, o.seed, deadline=job.deadline.share(SEARCH_SHARE)
     )
     job.searches.append(
         {
@@ -580,7 +733,9 @@ def _solve_negotiated(job: _Job) -> Result:
     }
     draft = job.finish(result)
     started = time.perf_counter()
-    check = verify_result(snapshot, draft)
+    check = verify_result(snapshot, draft, deadline=job.deadline)
+    if not check.complete:
+        return _unverified(job, draft, check, time.perf_counter() - started)
     if not check.passed:
         raise SolverError(
             "the negotiated schedule failed verification: " + "; ".join(check.problems)
@@ -591,7 +746,10 @@ def _solve_negotiated(job: _Job) -> Result:
 def _segment_model_hint(job: _Job) -> str:
     if job.options.zones != "pair":
         return ""
-    finer = build_zones(job.snapshot, job.css, "segment")
+    try:
+        finer = build_zones(job.snapshot, job.css, "segment", job.deadline.share(1.0, "hint"))
+    except TimeLimitReached:
+        return ""
     _, conflicts = forced_orders(finer)
     if conflicts:
         return ""
@@ -640,8 +798,13 @@ def _slack(graph: Any, zone: Zone, first: int, times: np.ndarray, margin: float)
 FILTER_BLOCK = 4
 
 
-def _deletion_filter(graph: Any, zones: list[Zone], orders: Orders, margin: float) -> Orders:
+def _deletion_filter(
+    graph: Any, zones: list[Zone], orders: Orders, margin: float, deadline: Deadline | None = None
+) -> Orders:
     """An irreducible infeasible subset of infeasible ``orders``: the deletion filter.
+
+    Past ``deadline`` it stops where it is (noted as the ``explanation`` cut short): what it
+    keeps is then still infeasible, but not irreducible.
 
     Zone by zone in index order, an order is dropped when the rest stays infeasible. Two
     shortcuts give the very same subset with fewer longest-path solves:
@@ -664,6 +827,8 @@ def _deletion_filter(graph: Any, zones: list[Zone], orders: Orders, margin: floa
 
     def visit(block: list[int]) -> None:
         nonlocal keep, times
+        if deadline is not None and deadline.check("explanation"):
+            return
         if len(block) > FILTER_BLOCK:
             found = without(set(block))
             if found is not None:
@@ -676,6 +841,8 @@ def _deletion_filter(graph: Any, zones: list[Zone], orders: Orders, margin: floa
             if times is not None and _slack(graph, zones[zi], keep[zi], times, margin) > SLACK_TOL:
                 del keep[zi]
                 continue
+            if deadline is not None and deadline.check("explanation"):
+                return
             found = without({zi})
             if found is not None:
                 keep, times = found
@@ -699,7 +866,7 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
     # Feasibility of fixed orders is a question of difference constraints: longest paths
     # answer it exactly and far faster than an LP solver, which matters with hundreds of zones.
     graph = job.graph
-    keep = _deletion_filter(graph, zones, dict(orders), o.margin)
+    keep = _deletion_filter(graph, zones, dict(orders), o.margin, job.deadline)
     fastest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
     slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]
     conflicting: list[dict[str, Any]] = []
@@ -731,6 +898,11 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
     involved = sorted(set(firsts) | set(seconds)) or names
     if proven:
         head = f"no schedule exists ({outcome.method} search: every order of the conflict zones is infeasible)"
+    elif "search" in job.deadline.cut:
+        head = (
+            f"no schedule was found: {_limit_text(o)} was reached before the {outcome.method} "
+            "search could find one or prove infeasibility"
+        )
     else:
         head = (
             f"no schedule was found ({outcome.method} search stopped before it could prove "
@@ -743,15 +915,19 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
         from agvcoord.diagnosis import Setting, diagnose
 
         setting = Setting(o.objective, o.margin, o.allow_wait, o.zones, min(2.0, o.time_limit))
-        found = diagnose(snapshot, job.css, setting, budget=o.time_limit)
+        found = diagnose(snapshot, job.css, setting, deadline=job.deadline)
         extra["diagnosis"] = found
         if found.get("proven"):
             proven = True
             involved = list(found["vehicles"])
+            cut = {"vehicles", "zones"} & set(found.get("incomplete", []))
+            core = (
+                "a core that the time limit left partly reduced" if cut else "an irreducible core"
+            )
             reason = (
                 f"no schedule exists: {', '.join(involved)} cannot all pass their "
-                f"{len(found['zones'])} shared zone(s) within their speed bounds (an irreducible "
-                f"core); {detail}"
+                f"{len(found['zones'])} shared zone(s) within their speed bounds ({core}); "
+                f"{detail}"
             )
             fixes = [f["text"] for f in found["fixes"]]
             reason += (

@@ -6,7 +6,7 @@ checked. Parsing allows unknown keys so that ``verify`` reads results of newer v
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, RootModel
 
@@ -55,10 +55,37 @@ class Fault(BaseModel):
     zones: list[str]
 
 
+class Report(BaseModel):
+    """The ``report`` of a result: how it was found and checked (more keys than these)."""
+
+    model_config = ConfigDict(extra="allow", title="Report")
+    time_limit_reached: bool = Field(
+        description="True when --time-limit cut a stage of the solve short. The answer is "
+        "then the best verified schedule found in time (optimal only if proven), or "
+        "infeasible: proven only when a search proved it before the limit."
+    )
+    time_limit_stages: list[str] | None = Field(
+        default=None,
+        description="When time_limit_reached, the stages it cut short: zones, search, "
+        "smoothing, verification, explanation, diagnosis, hint.",
+    )
+    infeasibility_proven: bool | None = Field(
+        default=None, description="For an infeasible result: whether no schedule exists."
+    )
+
+
+def _document_report(schema: dict[str, Any]) -> None:
+    """Put :class:`Report` into the schema; ``report`` stays an extra key of the model, a
+    plain dict to read and fill, as results of other versions may carry other keys."""
+    schema.setdefault("properties", {})["report"] = Report.model_json_schema()
+
+
 class Result(BaseModel):
     """Result file (DESIGN.md section 4)."""
 
-    model_config = ConfigDict(extra="allow", allow_inf_nan=False, title="Result")
+    model_config = ConfigDict(
+        extra="allow", allow_inf_nan=False, title="Result", json_schema_extra=_document_report
+    )
     status: Status
     agv_time: float | None = Field(description="Sum of completion times [s] (paper eq. 5).")
     clearing_time: float | None = Field(description="Largest completion time [s].")

@@ -1,0 +1,283 @@
+"""`--time-limit` bounds the whole solve (issue 13, item 4), checked through the mechanism.
+
+No wall-clock thresholds: a deadline on a clock the test moves makes each stage stop, and the
+result must say so honestly. Speed itself is measured by benchmarks/time_limit.py.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import SAMPLES, sample_snapshots
+from typer.testing import CliRunner
+
+import agvcoord.branch_and_bound
+import agvcoord.coordination as coordination
+import agvcoord.heuristic
+from agvcoord.cli import app
+from agvcoord.coordination import METHODS, SolveOptions, solve_snapshot
+from agvcoord.deadline import Deadline, TimeLimitReached
+from agvcoord.files import read_job
+from agvcoord.negotiation import search_priorities
+from agvcoord.paper import solve_paper
+from agvcoord.problem import build_variables
+from agvcoord.result import Result
+from agvcoord.verification import min_distance, motion_of, verify_result
+from agvcoord.zones import Zone, build_zones, pair_zones, segment_zones
+
+
+class Clock:
+    """A clock that stands still until the test moves it; ``tick`` advances every read."""
+
+    def __init__(self, tick: float = 0.0) -> None:
+        self.now = 0.0
+        self.tick = tick
+
+    def __call__(self) -> float:
+        self.now += self.tick
+        return self.now
+
+
+def report(result: Result) -> dict:
+    assert result.model_extra is not None
+    return result.model_extra["report"]
+
+
+def job_of(sample: str, snapshot: str):
+    return read_job(SAMPLES / sample / f"{snapshot}.json")
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_an_expired_deadline_gives_infeasible_not_proven(method):
+    job = job_of("tjunction", "three-movements")
+    clock = Clock()
+    deadline = Deadline(1.0, clock)
+    clock.now = 5.0
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method=method), deadline)
+    assert result.status == "infeasible"
+    assert report(result)["infeasibility_proven"] is False
+    assert report(result)["time_limit_reached"] is True
+    assert report(result)["time_limit_stages"] == ["zones"]
+    assert "time limit" in (result.reason or "")
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_within_the_limit_nothing_is_reported_cut(method):
+    job = job_of("tjunction", "three-movements")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method=method))
+    assert result.status in ("optimal", "feasible")
+    assert report(result)["time_limit_reached"] is False
+    assert "time_limit_stages" not in report(result)
+
+
+def test_zone_building_stops_at_the_deadline():
+    job = job_of("merge", "three")
+    clock = Clock()
+    deadline = Deadline(1.0, clock)
+    assert build_zones(job.snapshot, job.pre.css, "segment", deadline)  # in time: zones
+    clock.now = 2.0
+    with pytest.raises(TimeLimitReached):
+        build_zones(job.snapshot, job.pre.css, "segment", deadline)
+    assert deadline.cut == ["zones"]
+
+
+@pytest.mark.parametrize("snapshot", sample_snapshots(), ids=lambda p: f"{p.parent.name}/{p.stem}")
+@pytest.mark.parametrize("model", ["pair", "segment"])
+def test_zones_through_the_segment_index_are_those_of_all_pairs(snapshot, model):
+    """The index from segment id to AGVs finds exactly the zones of comparing every pair."""
+    job = read_job(snapshot)
+    vehicles = job.snapshot.vehicles
+    finder = pair_zones if model == "pair" else segment_zones
+    expected = []
+    for a in range(len(vehicles)):
+        for b in range(a + 1, len(vehicles)):
+            for pa, pb in finder(vehicles[a].path, vehicles[b].path, job.pre.css):
+                expected.append(Zone(len(expected), a, b, pa, pb))
+    assert build_zones(job.snapshot, job.pre.css, model) == expected
+
+
+def solved(sample="merge", snapshot="three", **options):
+    job = job_of(sample, snapshot)
+    return job, solve_snapshot(job.snapshot, job.pre.css, SolveOptions(**options))
+
+
+def test_verification_cut_short_does_not_pass():
+    job, result = solved()
+    assert verify_result(job.snapshot, result).passed
+    clock = Clock()
+    deadline = Deadline(1.0, clock)
+    clock.now = 2.0
+    check = verify_result(job.snapshot, result, deadline=deadline)
+    assert not check.passed and not check.complete
+    assert any("not verified" in p for p in check.problems)
+    assert deadline.cut == ["verification"]
+
+
+@pytest.mark.parametrize("method", ["exact", "paper", "negotiated"])
+def test_a_schedule_whose_verification_was_cut_is_not_reported(monkeypatch, method):
+    clock = Clock()
+    real = coordination.verify_result
+
+    def verify_late(*args, **kwargs):
+        clock.now = 100.0  # the deadline passes as verification starts
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(coordination, "verify_result", verify_late)
+    job = job_of("merge", "three")
+    result = solve_snapshot(
+        job.snapshot, job.pre.css, SolveOptions(method=method), Deadline(10.0, clock)
+    )
+    assert result.status == "infeasible" and result.vehicles == []
+    assert report(result)["infeasibility_proven"] is False
+    assert report(result)["time_limit_reached"] is True
+    assert "verification" in report(result)["time_limit_stages"]
+    assert report(result)["verification"]["complete"] is False
+    assert "verifying" in (result.reason or "")
+
+
+def brute_force_closest(snapshot, result):
+    """The smallest distance over every pair of AGVs, without any pruning."""
+    motions = []
+    for veh, sched in zip(snapshot.vehicles, result.vehicles, strict=True):
+        arrays = [
+            np.array([getattr(s, k) for s in sched.segments]) for k in ("enter", "wait", "exit")
+        ]
+        motions.append(motion_of(snapshot, veh, *arrays))
+    gaps = [
+        min_distance(motions[a], motions[b])[0]
+        for a in range(len(motions))
+        for b in range(a + 1, len(motions))
+    ]
+    return min(gaps) if gaps else None
+
+
+@pytest.mark.parametrize("sample,snapshot", [("merge", "three"), ("tjunction", "three-movements")])
+@pytest.mark.parametrize("scale", [1.0, 0.3, 0.6, 3.0])
+def test_pruned_separation_check_is_exact(sample, snapshot, scale):
+    """The sweep over bounding boxes finds the same closest approach and the same
+    violations as comparing every pair, also when every other AGV is made faster or slower
+    than solved (so that they collide)."""
+    job, result = solved(sample, snapshot)
+    data = result.model_dump()
+    for i, v in enumerate(data["vehicles"]):
+        f = scale if i % 2 == 0 else 1.0  # every other AGV faster or slower: they meet
+        for s in v["segments"]:
+            s["enter"] *= f
+            s["exit"] *= f
+            s["velocity"] /= f
+        v["completion_time"] *= f
+    done = [v["completion_time"] for v in data["vehicles"]]
+    data["agv_time"], data["clearing_time"] = sum(done), max(done)
+    changed = Result.model_validate(data)
+    check = verify_result(job.snapshot, changed)
+    expected = brute_force_closest(job.snapshot, changed)
+    assert check.min_separation == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    delta = job.snapshot.roadmap.delta
+    too_close = any("closer than delta" in p for p in check.problems)
+    assert too_close == (expected < delta * (1 - 1e-6))
+
+
+def test_paper_stops_at_the_deadline_with_a_verified_iterate_or_none():
+    job = job_of("crossing-4way", "follower")
+    zones = build_zones(job.snapshot, job.pre.css)
+    variables = build_variables(job.snapshot, zones)
+    full = solve_paper(job.snapshot, zones, variables, "clearing-time", isolate=False)
+    assert not full.stopped and full.iterations > 3
+    # Every read of the clock is a second: the deadline passes after a few iterations.
+    deadline = Deadline(4.0, Clock(tick=1.0))
+    cut = solve_paper(
+        job.snapshot, zones, variables, "clearing-time", deadline=deadline, isolate=False
+    )
+    assert cut.stopped and cut.iterations < full.iterations
+    assert deadline.cut == ["search"]
+
+
+def test_paper_in_a_child_process_is_stopped_at_the_deadline():
+    job = job_of("merge", "three")
+    zones = build_zones(job.snapshot, job.pre.css)
+    variables = build_variables(job.snapshot, zones)
+    alone = solve_paper(job.snapshot, zones, variables, isolate=False)
+    child = solve_paper(job.snapshot, zones, variables, deadline=Deadline(60.0), isolate=True)
+    assert child.x is not None and np.array_equal(child.x, alone.x)
+    clock = Clock()
+    deadline = Deadline(1.0, clock)
+    clock.now = 2.0
+    stopped = solve_paper(job.snapshot, zones, variables, deadline=deadline, isolate=True)
+    assert stopped.stopped and stopped.x is None
+    assert deadline.cut == ["search"]
+
+
+def test_auto_splits_one_budget_between_exact_and_the_heuristic(monkeypatch):
+    """The heuristic that auto runs after an unfinished exact search gets what is left of
+    the one search budget, not a fresh limit."""
+    seen: dict[str, Deadline] = {}
+    real_bb = agvcoord.branch_and_bound.solve_branch_and_bound
+    real_h = agvcoord.heuristic.solve_heuristic
+
+    def exact(*args, **kwargs):
+        seen["exact"] = kwargs["deadline"]
+        return real_bb(*args[:7], 0, *args[8:], **kwargs)  # node limit 0: never proves
+
+    def heuristic(*args, **kwargs):
+        seen["heuristic"] = kwargs["deadline"]
+        return real_h(*args, **kwargs)
+
+    monkeypatch.setattr(agvcoord.branch_and_bound, "solve_branch_and_bound", exact)
+    monkeypatch.setattr(agvcoord.heuristic, "solve_heuristic", heuristic)
+    job = job_of("tjunction", "three-movements")
+    clock = Clock()
+    overall = Deadline(10.0, clock)
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="auto"), overall)
+    assert result.status in ("optimal", "feasible")
+    assert seen["exact"].end <= seen["heuristic"].end <= overall.end
+    assert seen["exact"].end - overall.start <= 10.0 * 0.8 * 0.75 + 1e-9
+    assert seen["heuristic"].end - overall.start <= 10.0 * 0.8 + 1e-9
+
+
+def test_searches_stop_at_an_expired_deadline():
+    job = job_of("tjunction", "three-movements")
+    zones = build_zones(job.snapshot, job.pre.css)
+    clock = Clock()
+    deadline = Deadline(1.0, clock)
+    clock.now = 2.0
+    found = search_priorities(job.snapshot, zones, deadline=deadline)
+    assert found.runs == 1  # only the first-come run, which is always made
+    assert deadline.cut == ["search"]
+
+
+def test_the_explanation_of_an_infeasible_snapshot_keeps_to_the_limit(monkeypatch):
+    clock = Clock()
+    real = coordination._explain_infeasible
+
+    def explain_late(*args, **kwargs):
+        clock.now = 100.0
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(coordination, "_explain_infeasible", explain_late)
+    job = job_of("crossing-4way", "too-slow-to-clear")
+    result = solve_snapshot(
+        job.snapshot, job.pre.css, SolveOptions(method="exact"), Deadline(10.0, clock)
+    )
+    assert result.status == "infeasible" and result.reason
+    # The exact search proved it before the limit; only the explanation was cut.
+    assert report(result)["infeasibility_proven"] is True
+    assert report(result)["time_limit_reached"] is True
+    assert set(report(result)["time_limit_stages"]) <= {"explanation", "diagnosis"}
+
+
+def test_help_says_what_the_limit_covers():
+    runner = CliRunner()
+    for command in ("solve", "stream"):
+        out = runner.invoke(app, [command, "--help"], env={"COLUMNS": "200"}).stdout
+        text = " ".join(out.replace("│", " ").split())
+        assert "whole solve" in text and "outside it" in text, command
+
+
+def test_cli_result_reports_the_time_limit(tmp_path):
+    out = tmp_path / "result.json"
+    snapshot = SAMPLES / "merge" / "three.json"
+    result = CliRunner().invoke(app, ["solve", str(snapshot), "-o", str(out), "-q"])
+    assert result.exit_code == 0, result.stderr
+    assert json.loads(out.read_text())["report"]["time_limit_reached"] is False
