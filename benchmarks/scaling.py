@@ -34,9 +34,8 @@ to another time limit to infeasible snapshots). The time of a run is the wall ti
 whole solve_snapshot call: zones, order search, the final program and its smoothing, the
 verification, and for infeasible snapshots the explanation (a deletion filter over the
 first-come orders, which at thousands of zones can cost more than the search). The time limit
-bounds the order searches of exact, milp, heuristic and negotiated (auto runs exact and then,
-when that proves nothing, the heuristic, each with the full limit); `paper` (SLSQP, at most
-500 iterations) has no time limit at all.
+bounds the whole solve of every method (auto splits one budget between exact and the
+heuristic; paper's SLSQP is stopped at it), see benchmarks/time_limit.py.
 
 Skipping. A method whose search took more than `--skip-factor` times the time limit (default
 5 x 2 s = 10 s) in every run of one AGV count is not run at higher counts; the table says so.
