@@ -22,7 +22,7 @@ from typing import Annotated, Any, TypeVar
 import typer
 
 from agvcoord import __version__
-from agvcoord.errors import AgvcoordError, InputError
+from agvcoord.errors import AgvcoordError, InputError, bounded
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INFEASIBLE = 0, 1, 2, 3
 
@@ -89,7 +89,7 @@ def handle_errors(func: F) -> F:
             # usage line and exit code 2; it is not an internal error.
             raise
         except InputError as exc:
-            for problem in exc.problems:
+            for problem in bounded(exc.problems):  # the first 20 and a count of the rest
                 _say(f"error: {problem}")
             raise typer.Exit(EXIT_ERROR) from None
         except AgvcoordError as exc:
@@ -419,9 +419,9 @@ def stream(
 ) -> None:
     """Solve snapshots read as JSON lines on stdin; write one result line each on stdout.
 
-    Every non-blank input line is one snapshot of the cache's roadmap (the JSON of a snapshot file, on one line). Every output line is its result, in input order and flushed at once: the result of `solve` with `line` (the input line number) and `exit_code` (what `solve` would exit with: 0, 1 or 3).
+    Every non-blank input line is one snapshot of the cache's roadmap (the JSON of a snapshot file, on one line). Its `roadmap` may be left out; when given, it must be the served file (a relative path is taken from the current directory). An optional `id` (a string or a number) comes back on the line's result. Every output line is its result, in input order and flushed at once: the result of `solve` with `line` (the input line number) and `exit_code` (what `solve` would exit with: 0, 1 or 3).
 
-    A bad line gives {"line": N, "status": "error", "exit_code": 1, "errors": [...]} and the stream goes on. Exits 0 when the input ends, 1 when the cache or roadmap cannot be used. A summary goes to stderr at the end unless --quiet.
+    A bad line gives {"line": N, "status": "error", "exit_code": 1, "errors": [...]} (at most 20 errors and one counting the rest) and the stream goes on. Exits 0 when the input ends, 1 when the cache or roadmap cannot be used. A summary goes to stderr at the end unless --quiet.
 
     Unlike `solve`, the diagnosis of infeasible snapshots is off unless --diagnose: it costs 50 to 100 times a solve. An infeasible result still gives its reason and the AGVs and zones at fault.
     """
@@ -537,7 +537,7 @@ def schema(
     name: Annotated[
         str | None,
         typer.Argument(
-            help="roadmap, sectors, snapshot, result, tasks or stream-line.",
+            help="roadmap, sectors, snapshot, result, tasks, stream-line or stream-snapshot.",
             show_default=False,
             metavar="[NAME]",
         ),

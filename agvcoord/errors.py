@@ -6,7 +6,18 @@ exception carries its evidence so that the message can say what to fix.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+#: Problems reported for one input; one more line counts the rest. A person cannot act on a
+#: million lines, and a stream's error line must stay small whatever the input.
+MAX_PROBLEMS = 20
+
+#: Characters of an input value that a message quotes; a longer value is cut, its length said.
+MAX_QUOTED = 60
+
+#: Characters of one location or one message shown; longer ones are cut, their length said.
+MAX_TEXT = 1000
 
 
 @dataclass(frozen=True)
@@ -64,3 +75,47 @@ class CacheError(AgvcoordError):
 
 class SolverError(AgvcoordError):
     """The numerical solver failed for a reason other than infeasibility."""
+
+
+def quote(value: str) -> str:
+    """``repr(value)``, cut to :data:`MAX_QUOTED` characters of the value for a long one."""
+    if len(value) <= MAX_QUOTED:
+        return repr(value)
+    return f"{value[:MAX_QUOTED]!r}... ({len(value):,} characters)"
+
+
+def shorten(text: str, limit: int = MAX_TEXT) -> str:
+    """``text``, or its first ``limit`` characters and how long it was."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text):,} characters in all)"
+
+
+def bounded(
+    problems: Sequence[Problem], more: int = 0, what: str = "problems", at_least: bool = False
+) -> list[Problem]:
+    """The first :data:`MAX_PROBLEMS` problems, each shortened, and one line counting the rest.
+
+    Parameters
+    ----------
+    problems
+        The problems found, in the order to report them.
+    more
+        Problems found but not in ``problems`` (counted, never built).
+    what
+        What the rest are, for the counting line (``"overlapping pairs"``).
+    at_least
+        Whether ``more`` is a lower bound rather than an exact count.
+    """
+    rest = max(len(problems) - MAX_PROBLEMS, 0) + more
+    # One problem more is no longer than the line that would count it: show it instead.
+    shown = list(problems) if more == 0 and rest <= 1 else list(problems[:MAX_PROBLEMS])
+    out = [
+        replace(p, location=shorten(p.location, MAX_QUOTED), message=shorten(p.message))
+        for p in shown
+    ]
+    if len(shown) < len(problems) or more:
+        source = problems[0].source if problems else ""
+        count = f"at least {rest:,}" if at_least else f"{rest:,}"
+        out.append(Problem(source, "", f"... and {count} more {what}"))
+    return out

@@ -6,9 +6,13 @@ checked. Parsing allows unknown keys so that ``verify`` reads results of newer v
 
 from __future__ import annotations
 
-from typing import Literal
+import math
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, RootModel
+from pydantic import BaseModel, ConfigDict, Field, PlainValidator, RootModel, WithJsonSchema
+from pydantic_core import PydanticCustomError
+
+from agvcoord.errors import MAX_PROBLEMS
 
 _OPEN = ConfigDict(extra="allow", allow_inf_nan=False)
 
@@ -78,11 +82,45 @@ def result_to_dict(result: Result) -> dict[str, object]:
     return data
 
 
+#: Characters of a stream line's ``id``: it comes back on the result line, which stays small.
+MAX_LINE_ID = 256
+
+
+def _line_id(value: object) -> str | int | float:
+    # One message for a bad id, not one per member of a union.
+    if isinstance(value, bool):
+        fine = False  # JSON true is no number, though Python counts it as an int
+    elif isinstance(value, str):
+        fine = len(value) <= MAX_LINE_ID
+    elif isinstance(value, float):
+        fine = math.isfinite(value)
+    else:
+        fine = isinstance(value, int)
+    if not fine:
+        raise PydanticCustomError(
+            "line_id", f"must be a string of at most {MAX_LINE_ID} characters, or a number"
+        )
+    return value  # type: ignore[return-value]
+
+
+#: A stream line's ``id``: any JSON string (up to :data:`MAX_LINE_ID` characters) or number.
+LineId = Annotated[
+    str | int | float,
+    PlainValidator(_line_id),
+    WithJsonSchema({"anyOf": [{"type": "string", "maxLength": MAX_LINE_ID}, {"type": "number"}]}),
+]
+
+_LINE_ID_ECHO = (
+    "The `id` of the input line, as given; absent when it had none or it was unreadable."
+)
+
+
 class StreamResult(Result):
     """A line of ``agvcoord stream`` for a snapshot it solved: the result of ``solve``."""
 
     model_config = ConfigDict(extra="allow", allow_inf_nan=False, title="StreamResult")
     line: int = Field(ge=1, description="The input line this result answers (1-based).")
+    id: LineId | None = Field(default=None, description=_LINE_ID_ECHO)
     exit_code: Literal[0, 3] = Field(
         description="What `solve` would exit with: 0 a schedule, 3 infeasible."
     )
@@ -101,9 +139,15 @@ class StreamError(BaseModel):
 
     model_config = ConfigDict(extra="forbid", title="StreamError")
     line: int = Field(ge=1, description="The input line (1-based).")
+    id: LineId | None = Field(default=None, description=_LINE_ID_ECHO)
     status: Literal["error"]
     exit_code: Literal[1] = Field(description="What `solve` would exit with: 1.")
-    errors: list[StreamProblem] = Field(min_length=1)
+    errors: list[StreamProblem] = Field(
+        min_length=1,
+        description=(
+            f"At most {MAX_PROBLEMS} problems, then one that counts the rest; long values are cut."
+        ),
+    )
 
 
 class StreamLine(RootModel[StreamResult | StreamError]):

@@ -11,12 +11,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from typer.testing import CliRunner
 
 import agvcoord.documents
 from agvcoord.cli import app
+from agvcoord.errors import MAX_PROBLEMS
+from agvcoord.snapshot import _overlaps_tree
 
 runner = CliRunner()
 
@@ -710,6 +713,11 @@ SNAPSHOT_CASES = [
         id="unknown-segment",
     ),
     pytest.param(
+        edit(SNAPSHOT, '["s1", "s2"]', '["s1", "s22"]'),
+        [("vehicles[0].path[1]", "unknown segment 's22' (did you mean 's2'?)")],
+        id="unknown-segment-close-to-one",
+    ),
+    pytest.param(
         edit(SNAPSHOT, '"offset": 1.0', '"offset": 4.0'),
         [("vehicles[0].offset", "offset 4.0 is outside the first segment 's1', whose length is 4")],
         id="offset-equals-length",
@@ -751,6 +759,66 @@ SNAPSHOT_CASES = [
 def test_bad_snapshot(job: Path, text: str, expected: Expected) -> None:
     path = write(job, "snapshot.json", text)
     assert_bad_input(run("solve", path), path, expected)
+
+
+def test_a_long_value_is_quoted_cut_with_its_length(job: Path) -> None:
+    path = write(job, "snapshot.json", edit(SNAPSHOT, '"s2"]', '"' + "s" * 5000 + '"]'))
+    (line,) = run("solve", path).stderr.splitlines()
+    assert len(line) < 300, line  # not the 5,000 characters of the id
+    assert "(5,000 characters)" in line
+
+
+def pile(n: int, segment: str = "s1") -> str:
+    """A snapshot of ``n`` AGVs all at the start of one segment: every pair overlaps."""
+    vehicles = [{"id": f"agv-{i}", "path": [segment]} for i in range(n)]
+    return json.dumps({"roadmap": "roadmap.yaml", "vehicles": vehicles})
+
+
+@pytest.mark.parametrize("n", [30, 1000])
+def test_a_pile_of_agvs_gives_the_first_overlaps_and_a_count(job: Path, n: int) -> None:
+    """Issue 13 item 5: every overlapping pair used to be built (n x n) and reported."""
+    path = write(job, "snapshot.json", pile(n))
+    result = run("solve", path)
+    lines = result.stderr.splitlines()
+    assert result.exit_code == 1 and result.stdout == ""
+    assert len(lines) == MAX_PROBLEMS + 1
+    assert all("overlap at time 0" in line for line in lines[:-1])
+    assert lines[0].startswith(f"error: {path}: vehicles[1]: vehicles 'agv-0' and 'agv-1'")
+    rest = n * (n - 1) // 2 - MAX_PROBLEMS
+    assert lines[-1] == f"error: {path}: ... and {rest:,} more overlapping pairs"
+
+
+def test_many_problems_give_the_first_and_a_count(job: Path) -> None:
+    vehicles = [{"id": f"agv-{i}", "path": ["t1"], "offset": 9.0} for i in range(50)]
+    path = write(
+        job, "snapshot.json", json.dumps({"roadmap": "roadmap.yaml", "vehicles": vehicles})
+    )
+    lines = run("solve", path).stderr.splitlines()
+    assert len(lines) == MAX_PROBLEMS + 1
+    assert lines[-1] == f"error: {path}: ... and {50 - MAX_PROBLEMS} more problems"
+
+
+def brute_force_overlaps(starts: np.ndarray, delta: float) -> list[tuple[int, int]]:
+    diff = starts[:, None, :] - starts[None, :, :]
+    a, b = np.nonzero(np.triu(np.hypot(diff[..., 0], diff[..., 1]) < delta, k=1))
+    return list(zip(a.tolist(), b.tolist(), strict=True))
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_overlap_search_finds_what_comparing_every_pair_finds(seed: int) -> None:
+    """The k-d tree search of large snapshots against all pairs: piles, grids, pairs at delta."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 300))
+    spots = rng.uniform(0, rng.uniform(0.5, 30), (int(rng.integers(1, n + 1)), 2))
+    if seed % 3 == 0:
+        spots = np.round(spots * 2) / 2  # on a half-metre grid: many pairs exactly delta apart
+    starts = spots[rng.integers(0, len(spots), n)]
+    limit = int(rng.integers(0, 30))
+    found = _overlaps_tree(starts, 1.0, limit)
+    expected = brute_force_overlaps(starts, 1.0)
+    assert found.exact and found.total == len(expected)
+    assert [(a, b) for a, b, _ in found.pairs] == expected[:limit]
+    assert all(gap < 1.0 for _, _, gap in found.pairs)
 
 
 SNAPSHOT_YAML_CASES = [
