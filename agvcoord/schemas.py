@@ -9,7 +9,7 @@ from pydantic import BaseModel
 
 from agvcoord.result import Result, StreamLine
 from agvcoord.roadmap import RoadmapFile, SectorsFile
-from agvcoord.snapshot import SnapshotFile
+from agvcoord.snapshot import SnapshotFile, StreamSnapshot
 from agvcoord.tasks import TasksFile
 
 MODELS: dict[str, type[BaseModel]] = {
@@ -19,6 +19,7 @@ MODELS: dict[str, type[BaseModel]] = {
     "result": Result,
     "tasks": TasksFile,
     "stream-line": StreamLine,
+    "stream-snapshot": StreamSnapshot,
 }
 
 DESCRIPTIONS = {
@@ -27,6 +28,7 @@ DESCRIPTIONS = {
     "snapshot": "agvcoord snapshot: the AGVs of one sector at time 0.",
     "result": "agvcoord result of `solve`: speeds and times per AGV and segment, zone orders.",
     "stream-line": "agvcoord output line of `stream`: a result with its input line and exit code, or the errors of a bad line.",
+    "stream-snapshot": "agvcoord input line of `stream`: a snapshot whose roadmap may be left out (the served one), with an optional id for correlation.",
     "tasks": "agvcoord tasks file of `simulate`: AGVs with start nodes, pick-and-drop tasks, stations.",
 }
 

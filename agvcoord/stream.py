@@ -3,16 +3,25 @@
 An integration job that solves many snapshots of one roadmap pays for reading the roadmap and
 its cache once, not per snapshot as ``agvcoord solve`` does. Each input line is a snapshot
 (DESIGN.md section 3) as one JSON object; each output line is its result (section 4) with
-three fields more:
+these fields more:
 
 - ``line``: the input line it answers (1-based; blank lines are skipped but counted);
+- ``id``: the line's ``id``, when it has one (any JSON string of up to 256 characters, or
+  number): an envelope field of the stream for correlation, not part of the snapshot;
 - ``exit_code``: what ``agvcoord solve`` would have exited with for this snapshot alone: 0 a
   schedule, 1 bad input or another error, 3 infeasible;
 - ``sector``: the snapshot's sector, when it names one.
 
+A line may leave ``roadmap`` out: it means the served roadmap. When it names one, that must be
+the served file (compared by resolved path, a relative one taken from the current directory as
+for ``agvcoord solve -``): a snapshot of another site's ``roadmap.yaml`` is an error, not
+solved on this map.
+
 A line that cannot be solved (not JSON, not a snapshot, an unknown segment, a solver failure)
 gives an error result ``{"line": n, "status": "error", "exit_code": 1, "errors": [...]}`` with
-one ``{"source", "location", "message"}`` per problem, and the stream goes on.
+one ``{"source", "location", "message"}`` per problem (at most
+:data:`~agvcoord.errors.MAX_PROBLEMS`, then one that counts the rest; long values cut), and
+the stream goes on.
 """
 
 from __future__ import annotations
@@ -30,11 +39,19 @@ from typing import Any, TextIO
 
 from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.documents import Document, parse_text
-from agvcoord.errors import AgvcoordError, CacheError, InputError, Problem, SnapshotError
+from agvcoord.errors import (
+    AgvcoordError,
+    CacheError,
+    InputError,
+    Problem,
+    SnapshotError,
+    bounded,
+    quote,
+)
 from agvcoord.precompute import Precomputed
 from agvcoord.result import result_to_dict
 from agvcoord.roadmap import Roadmap
-from agvcoord.snapshot import build_snapshot, parse_snapshot
+from agvcoord.snapshot import build_snapshot, parse_stream_snapshot, readable_line_id
 
 EXIT_OK, EXIT_ERROR, EXIT_INFEASIBLE = 0, 1, 3
 
@@ -68,35 +85,50 @@ class Served:
     roadmap_path: Path
     pre: Precomputed
     sector_ids: frozenset[str] = frozenset()
+    resolved: Path | None = None  # roadmap_path, absolute and without symbolic links
 
     @classmethod
     def of(cls, roadmap: Roadmap, roadmap_path: Path, pre: Precomputed) -> Served:
         pre.css  # noqa: B018 -- build the collision sets now, not inside the first solve
-        return cls(roadmap, roadmap_path, pre, frozenset(s.id for s in pre.sectors))
+        sector_ids = frozenset(s.id for s in pre.sectors)
+        return cls(roadmap, roadmap_path, pre, sector_ids, roadmap_path.resolve())
+
+    def is_named_by(self, named: str) -> bool:
+        """Whether the path ``named`` (relative to the current directory) is the served file."""
+        try:
+            path = Path(named)
+            if path.resolve() == (self.resolved or self.roadmap_path.resolve()):
+                return True
+            return path.is_file() and os.path.samefile(path, self.roadmap_path)
+        except (OSError, ValueError):  # too long, a NUL byte, unreadable: not the served file
+            return False
 
 
 def solve_line(text: str, number: int, served: Served, options: SolveOptions) -> dict[str, Any]:
     """The result line (as a dict) for one input line; never raises for bad input."""
     source = f"<stdin>:{number}"
+    ident = None
     try:
         doc = parse_text(text, source, fmt="json")
         if not isinstance(doc.data, dict):
             raise SnapshotError(
                 [Problem(source, "", "expected a snapshot, a JSON object on one line")]
             )
-        spec = parse_snapshot(doc)
+        ident = readable_line_id(doc.data)
+        spec = parse_stream_snapshot(doc)
         _check_roadmap(spec.roadmap, doc, served)
         snapshot = build_snapshot(spec, doc, served.roadmap, served.sector_ids)
         result = solve_snapshot(snapshot, served.pre.css, options)
     except InputError as exc:
-        return _error(number, exc.problems)
+        return _error(number, ident, exc.problems)
     except AgvcoordError as exc:
-        return _error(number, [Problem(source, "", str(exc))])
+        return _error(number, ident, [Problem(source, "", str(exc))])
     except Exception as exc:  # a bug must not take the rest of the stream down with it
         if os.environ.get("AGVCOORD_DEBUG"):
             traceback.print_exc()
         return _error(
             number,
+            ident,
             [
                 Problem(
                     source,
@@ -109,34 +141,43 @@ def solve_line(text: str, number: int, served: Served, options: SolveOptions) ->
         )
     data = result_to_dict(result)
     code = EXIT_INFEASIBLE if result.status == "infeasible" else EXIT_OK
-    head: dict[str, Any] = {"line": number, "exit_code": code}
+    head: dict[str, Any] = {"line": number}
+    if ident is not None:
+        head["id"] = ident
+    head["exit_code"] = code
     if snapshot.sector is not None:
         head["sector"] = snapshot.sector
     return {**head, **data}
 
 
-def _check_roadmap(named: str, doc: Document, served: Served) -> None:
-    """A snapshot may name the served roadmap by any path that ends in its file name."""
-    if Path(named).name == served.roadmap_path.name:
+def _check_roadmap(named: str | None, doc: Document, served: Served) -> None:
+    """A line may leave its roadmap out; when it names one, it must name the served file."""
+    if named is None or served.is_named_by(named):
         return
     raise SnapshotError(
         [
             doc.problem(
                 ("roadmap",),
-                f"the snapshot is for roadmap {named!r}, but this stream serves "
-                f"{str(served.roadmap_path)!r}; start one stream per roadmap",
+                f"the snapshot is for roadmap {quote(named)}, but this stream serves "
+                f"{str(served.resolved or served.roadmap_path)!r}; a line's roadmap is "
+                f"taken relative to the current directory ({os.getcwd()!r}): leave "
+                "`roadmap` out to mean the served one, or start one stream per roadmap",
             )
         ]
     )
 
 
-def _error(number: int, problems: list[Problem]) -> dict[str, Any]:
+def _error(number: int, ident: str | int | float | None, problems: list[Problem]) -> dict[str, Any]:
+    head: dict[str, Any] = {"line": number}
+    if ident is not None:
+        head["id"] = ident
     return {
-        "line": number,
+        **head,
         "status": "error",
         "exit_code": EXIT_ERROR,
         "errors": [
-            {"source": p.source, "location": p.location, "message": p.message} for p in problems
+            {"source": p.source, "location": p.location, "message": p.message}
+            for p in bounded(problems)
         ],
     }
 

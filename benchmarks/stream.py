@@ -86,7 +86,10 @@ def run_stream(cache: Path, snapshots: Path, extra: list[str]) -> dict[str, obje
     statuses: collections.Counter[str] = collections.Counter()
     solve_seconds: list[float] = []
     with snapshots.open() as stdin:
-        proc = subprocess.Popen(command, stdin=stdin, stdout=subprocess.PIPE, text=True)
+        # The lines name "roadmap.yaml", relative to the current directory: the sample's folder.
+        proc = subprocess.Popen(
+            command, stdin=stdin, stdout=subprocess.PIPE, text=True, cwd=cache.parent
+        )
         assert proc.stdout is not None
         for line in proc.stdout:
             stamps.append(time.perf_counter())

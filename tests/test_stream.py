@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 
 from agvcoord.cli import app
 from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.errors import MAX_PROBLEMS
 from agvcoord.files import read_job
 from agvcoord.result import Result
 from agvcoord.verification import verify_result
@@ -33,8 +34,11 @@ def crossing(tmp_path):
     return target
 
 
-def line_of(path) -> str:
-    return json.dumps(json.loads(path.read_text()))
+def line_of(path, **fields) -> str:
+    """A snapshot file as a stream line: without its roadmap (the served one), with ``fields``."""
+    data = json.loads(path.read_text())
+    del data["roadmap"]  # relative to the snapshot's folder, which a line of stdin does not have
+    return json.dumps({**data, **fields})
 
 
 def stream(crossing, text: str, *options: str):
@@ -65,7 +69,7 @@ def test_one_result_per_line_in_order_matching_solve(crossing):
 
 def test_bad_lines_give_error_results_and_the_stream_goes_on(crossing):
     good = line_of(crossing / "two-crossing.json")
-    unknown = json.dumps({"roadmap": "roadmap.yaml", "vehicles": [{"id": "a", "path": ["nope"]}]})
+    unknown = json.dumps({"vehicles": [{"id": "a", "path": ["nope"]}]})
     other = json.dumps({"roadmap": "elsewhere.yaml", "vehicles": [{"id": "a", "path": ["e1"]}]})
     text = "\n".join(["{not json", good, "", unknown, "[1, 2]", other, good]) + "\n"
     result = stream(crossing, text, "-q")
@@ -177,7 +181,103 @@ def test_the_readme_stream_example_runs(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     lines = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
-    assert [(d["line"], d["status"], d["exit_code"]) for d in lines] == [
-        (1, "optimal", 0),
-        (2, "infeasible", 3),
+    assert [(d["line"], d["id"], d["status"], d["exit_code"]) for d in lines] == [
+        (1, "samples/crossing-4way/two-crossing.json", "optimal", 0),
+        (2, "samples/crossing-4way/follower.json", "infeasible", 3),
     ]
+
+
+def test_a_snapshot_of_another_sites_roadmap_is_refused(crossing, tmp_path, monkeypatch):
+    """Issue 13 item 9: any path ending in ``roadmap.yaml`` used to be solved on this map."""
+    site = tmp_path / "other-site"
+    site.mkdir()
+    shutil.copy(crossing / "roadmap.yaml", site / "roadmap.yaml")
+    monkeypatch.chdir(tmp_path)
+    served = crossing / "roadmap.yaml"
+    named = [
+        str(site / "roadmap.yaml"),  # the same name, the same content even: another file
+        "roadmap.yaml",  # relative to the current directory, where there is none
+        str(served),
+        str(served.relative_to(tmp_path)),  # relative to the current directory
+        str(served.parent / ".." / "crossing" / "roadmap.yaml"),
+    ]
+    text = "".join(line_of(crossing / "two-crossing.json", roadmap=n) + "\n" for n in named)
+    lines = [json.loads(line) for line in stream(crossing, text, "-q").stdout.splitlines()]
+    assert [d["status"] for d in lines] == ["error", "error", "optimal", "optimal", "optimal"]
+    for bad in lines[:2]:
+        (problem,) = bad["errors"]
+        assert problem["location"] == "roadmap"
+        assert f"this stream serves {str(served)!r}" in problem["message"]
+        assert "current directory" in problem["message"]
+
+
+def test_an_id_comes_back_on_result_and_error_lines(crossing):
+    good = crossing / "two-crossing.json"
+    lines_in = [
+        line_of(good, id="order-17"),
+        line_of(good, id=42),
+        line_of(good),
+        json.dumps({"id": "bad-1", "vehicles": [{"id": "a", "path": ["nope"]}]}),
+        json.dumps({"id": 2.5, "vehicles": "none"}),
+        '{"id": "truncated", "vehicles": [',  # not JSON: no id can be read
+        line_of(good, id=["a", "list"]),
+        line_of(good, id="x" * 257),
+    ]
+    out = stream(crossing, "\n".join(lines_in) + "\n", "-q")
+    lines = [json.loads(line) for line in out.stdout.splitlines()]
+    assert [d.get("id") for d in lines] == ["order-17", 42, None, "bad-1", 2.5, None, None, None]
+    assert [d["status"] for d in lines[:3]] == ["optimal"] * 3
+    assert [d["status"] for d in lines[3:]] == ["error"] * 5
+    assert "id" not in lines[2]
+    for bad in lines[6:]:
+        assert [e["location"] for e in bad["errors"]] == ["id"]
+        assert "at most 256 characters, or a number" in bad["errors"][0]["message"]
+
+
+def pile_line(n: int) -> str:
+    vehicles = [{"id": f"agv-{i}", "path": ["e1"]} for i in range(n)]
+    return json.dumps({"id": "pile", "vehicles": vehicles})
+
+
+def test_a_huge_bad_line_gives_a_bounded_error_line_and_the_stream_goes_on(crossing):
+    """Issue 13 items 5 and 10: 1,000 AGVs on one spot gave 499,500 problems on one line."""
+    n = 1000
+    text = pile_line(n) + "\n" + line_of(crossing / "two-crossing.json") + "\n"
+    out = stream(crossing, text, "-q")
+    assert out.exit_code == 0, out.stderr
+    first, second = out.stdout.splitlines()
+    assert len(first) < 10_000
+    error = json.loads(first)
+    assert error["status"] == "error" and error["id"] == "pile"
+    assert len(error["errors"]) == MAX_PROBLEMS + 1
+    rest = n * (n - 1) // 2 - MAX_PROBLEMS
+    assert error["errors"][-1]["message"] == f"... and {rest:,} more overlapping pairs"
+    assert json.loads(second)["status"] == "optimal"
+
+
+def test_error_lines_do_not_echo_huge_input(crossing):
+    """Issue 13 item 10: a 3 MB input gave a 104 MB error line."""
+    vehicles = [{"id": f"agv-{i}", "path": ["s" * 600]} for i in range(5000)]
+    many = json.dumps({"id": 1, "vehicles": vehicles})
+    key = json.dumps({"id": 2, "vehicles": vehicles[:1], "k" * 3_000_000: 1})
+    assert len(many) > 3_000_000
+    text = "\n".join([many, key, line_of(crossing / "two-crossing.json")]) + "\n"
+    first, second, third = stream(crossing, text, "-q").stdout.splitlines()
+    assert len(first) < 10_000 and len(second) < 10_000
+    errors = json.loads(first)["errors"]
+    assert len(errors) == MAX_PROBLEMS + 1
+    assert all("unknown segment 'sss" in e["message"] for e in errors[:-1])
+    assert all("(600 characters)" in e["message"] for e in errors[:-1])
+    assert errors[-1]["message"] == f"... and {5000 - MAX_PROBLEMS:,} more problems"
+    (unknown,) = json.loads(second)["errors"]
+    assert "unknown key" in unknown["message"] and "3,000,000 characters" in unknown["location"]
+    assert json.loads(third)["status"] == "optimal"
+
+
+def test_the_stream_snapshot_schema_takes_the_lines_the_stream_takes(crossing):
+    import jsonschema
+
+    schema = json.loads((SAMPLES.parent / "schemas" / "stream-snapshot.schema.json").read_text())
+    jsonschema.validate(json.loads(line_of(crossing / "two-crossing.json", id=3)), schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(json.loads(line_of(crossing / "two-crossing.json", id=[3])), schema)
