@@ -315,9 +315,11 @@ def verify_result(
         enter = np.array([s.enter for s in sched.segments])
         exit_ = np.array([s.exit for s in sched.segments])
         wait = np.array([s.wait for s in sched.segments])
+        found = len(problems)
         for k, sid in enumerate(veh.path):
             where = f"vehicle {veh.id!r} segment {sid!r}"
-            if v[k] < veh.v_lo[k] * (1 - SPEED_RTOL) or v[k] > veh.v_hi[k] * (1 + SPEED_RTOL):
+            in_bounds = veh.v_lo[k] * (1 - SPEED_RTOL) <= v[k] <= veh.v_hi[k] * (1 + SPEED_RTOL)
+            if not in_bounds:
                 problems.append(
                     f"{where}: velocity {v[k]:.9g} outside [{veh.v_lo[k]:.9g}, "
                     f"{veh.v_hi[k]:.9g}] m/s"
@@ -329,7 +331,9 @@ def verify_result(
                 problems.append(
                     f"{where}: enters at {enter[k]:.9g} s, expected {expected_enter:.9g} s"
                 )
-            travel = veh.d[k] / v[k] if v[k] > 0 else np.inf
+            if not in_bounds:
+                continue  # its travel time means nothing (d / v overflows at 1e-308 m/s)
+            travel = veh.d[k] / v[k]
             stated = exit_[k] - enter[k] - wait[k]
             if abs(stated - travel) > TIME_TOL * max(1.0, travel):
                 problems.append(
@@ -342,7 +346,10 @@ def verify_result(
                 f"not the exit of its last segment, {exit_[-1]:.9g} s"
             )
         completions.append(float(exit_[-1]))
-        motions[veh.id] = motion_of(snapshot, veh, enter, wait, exit_)
+        if len(problems) == found:
+            # Only a schedule that holds together has a motion to check the separation of;
+            # one that does not has failed already.
+            motions[veh.id] = motion_of(snapshot, veh, enter, wait, exit_)
 
     if completions and len(completions) == len(snapshot.vehicles):
         total, last = sum(completions), max(completions)

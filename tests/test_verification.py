@@ -174,3 +174,27 @@ def test_infeasible_needs_a_reason(solved):
     assert not check(snapshot, data).passed
     data["reason"] = "because"
     assert check(snapshot, data).passed
+
+
+@pytest.mark.parametrize(
+    ("field", "segment", "value"),
+    [
+        ("enter", 1, 1e308),
+        ("exit", 0, -1e308),
+        ("exit", 1, -1.0),
+        ("wait", 1, 1e308),
+        ("velocity", 0, 1e-308),
+        ("velocity", 1, 5e-324),
+    ],
+)
+def test_absurd_numbers_fail_cleanly(solved, field, segment, value):
+    """Numbers no schedule has are problems: no overflow warning, no crash in the separation
+    check (an exit of -1 s once left no instant to compare and raised ValueError)."""
+    import warnings
+
+    snapshot, data = solved
+    data["vehicles"][0]["segments"][segment][field] = value
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = check(snapshot, data)
+    assert not out.passed and out.problems
