@@ -506,9 +506,9 @@ def _parse_yaml_pure(text: str, source: str) -> Document:
 def _construct(loader: _StrictLoader, node: yaml.Node, source: str) -> Any:
     try:
         return loader.construct_document(node)
-    except (KeyError, AttributeError, TypeError) as exc:
+    except (KeyError, AttributeError, TypeError, IndexError) as exc:
         # PyYAML's constructors trust that a value fits its tag; with an explicit tag
-        # (`!!bool "maybe"`, `!!timestamp "soon"`) that need not be so.
+        # (`!!bool "maybe"`, `!!timestamp "soon"`, an empty `!!int`) that need not be so.
         raise InputError(
             [
                 Problem(

@@ -127,6 +127,7 @@ FALLBACK = [
     "a: 2001-13-45\n",  # a timestamp that is no date
     "a: !!bool 'maybe'\n",  # values that do not fit their explicit tag
     "a: !!timestamp 'soon'\n",
+    "a: !!int\n",
     "? [a, b]\n: c\n",  # a key that is no scalar
     "= : 1\n",
     "a: *undefined\n",
@@ -153,7 +154,15 @@ def test_deep_nesting_is_refused_without_a_crash() -> None:
         parse_text("[" * 100_000 + "]" * 100_000, "deep.yaml", "yaml")
 
 
-@pytest.mark.parametrize("text", ["a: !!bool 'maybe'\n", "a: !!timestamp 'soon'\n"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "a: !!bool 'maybe'\n",
+        "a: !!timestamp 'soon'\n",
+        "a: !!int\n",  # an empty value: PyYAML's int constructor raised IndexError
+        '? ""\n: !!int "0"\n"0": !!int #"0"',  # found by the random documents below
+    ],
+)
 def test_value_that_does_not_fit_its_tag_is_an_input_error(text: str) -> None:
     with pytest.raises(InputError, match="does not fit its explicit tag"):
         parse_text(text, "f.yaml", "yaml")
