@@ -126,6 +126,27 @@ def motion_of(
     )
 
 
+#: Times beyond this are no motion to check the separation of [s] (about 30,000 years; a
+#: time of 1e308 s overflows the arithmetic of positions).
+MAX_MOTION_TIME = 1e12
+
+
+def _is_motion(enter: np.ndarray, wait: np.ndarray, exit_: np.ndarray) -> bool:
+    """Whether stated times describe a motion: finite, not too large, never going back.
+
+    A schedule whose speeds or totals are wrong still has a motion whose separation is worth
+    reporting; one whose clock runs backwards or overflows has none (an exit at -1 s left no
+    instant to compare and crashed the check).
+    """
+    with np.errstate(over="ignore", invalid="ignore"):  # 1e308 + 1e308 is no motion either
+        times = np.stack((enter, enter + wait, exit_), axis=1).ravel()
+    return bool(
+        np.all(np.abs(times) <= MAX_MOTION_TIME)
+        and np.all(wait >= 0)
+        and np.all(np.diff(times) >= -TIME_TOL * np.maximum(1.0, np.abs(times[1:])))
+    )
+
+
 def min_distance(a: Motion, b: Motion) -> tuple[float, float]:
     """Smallest distance of two motions while both exist, and when it happens [m], [s].
 
@@ -316,40 +337,42 @@ def verify_result(
         exit_ = np.array([s.exit for s in sched.segments])
         wait = np.array([s.wait for s in sched.segments])
         found = len(problems)
-        for k, sid in enumerate(veh.path):
-            where = f"vehicle {veh.id!r} segment {sid!r}"
-            in_bounds = veh.v_lo[k] * (1 - SPEED_RTOL) <= v[k] <= veh.v_hi[k] * (1 + SPEED_RTOL)
-            if not in_bounds:
-                problems.append(
-                    f"{where}: velocity {v[k]:.9g} outside [{veh.v_lo[k]:.9g}, "
-                    f"{veh.v_hi[k]:.9g}] m/s"
-                )
-            if wait[k] > 0 and not allow_wait:
-                problems.append(f"{where}: waits {wait[k]:.9g} s, but waiting was not allowed")
-            expected_enter = 0.0 if k == 0 else exit_[k - 1]
-            if abs(enter[k] - expected_enter) > TIME_TOL * max(1.0, abs(expected_enter)):
-                problems.append(
-                    f"{where}: enters at {enter[k]:.9g} s, expected {expected_enter:.9g} s"
-                )
-            if not in_bounds:
-                continue  # its travel time means nothing (d / v overflows at 1e-308 m/s)
-            travel = veh.d[k] / v[k]
-            stated = exit_[k] - enter[k] - wait[k]
-            if abs(stated - travel) > TIME_TOL * max(1.0, travel):
-                problems.append(
-                    f"{where}: {veh.d[k]:.9g} m at {v[k]:.9g} m/s take {travel:.9g} s, "
-                    f"the result says {stated:.9g} s"
-                )
+        # Absurd times (1e308 s) overflow to infinity, which fails the checks below.
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k, sid in enumerate(veh.path):
+                where = f"vehicle {veh.id!r} segment {sid!r}"
+                in_bounds = veh.v_lo[k] * (1 - SPEED_RTOL) <= v[k] <= veh.v_hi[k] * (1 + SPEED_RTOL)
+                if not in_bounds:
+                    problems.append(
+                        f"{where}: velocity {v[k]:.9g} outside [{veh.v_lo[k]:.9g}, "
+                        f"{veh.v_hi[k]:.9g}] m/s"
+                    )
+                if wait[k] > 0 and not allow_wait:
+                    problems.append(f"{where}: waits {wait[k]:.9g} s, but waiting was not allowed")
+                expected_enter = 0.0 if k == 0 else exit_[k - 1]
+                if abs(enter[k] - expected_enter) > TIME_TOL * max(1.0, abs(expected_enter)):
+                    problems.append(
+                        f"{where}: enters at {enter[k]:.9g} s, expected {expected_enter:.9g} s"
+                    )
+                if not in_bounds:
+                    continue  # its travel time means nothing (d / v overflows at 1e-308 m/s)
+                travel = veh.d[k] / v[k]
+                stated = exit_[k] - enter[k] - wait[k]
+                if abs(stated - travel) > TIME_TOL * max(1.0, travel):
+                    problems.append(
+                        f"{where}: {veh.d[k]:.9g} m at {v[k]:.9g} m/s take {travel:.9g} s, "
+                        f"the result says {stated:.9g} s"
+                    )
         if abs(sched.completion_time - exit_[-1]) > TIME_TOL * max(1.0, exit_[-1]):
             problems.append(
                 f"vehicle {veh.id!r}: completion_time {sched.completion_time:.9g} s is "
                 f"not the exit of its last segment, {exit_[-1]:.9g} s"
             )
         completions.append(float(exit_[-1]))
-        if len(problems) == found:
-            # Only a schedule that holds together has a motion to check the separation of;
-            # one that does not has failed already.
+        if _is_motion(enter, wait, exit_):
             motions[veh.id] = motion_of(snapshot, veh, enter, wait, exit_)
+        elif len(problems) == found:
+            problems.append(f"vehicle {veh.id!r}: its times do not describe a motion")
 
     if completions and len(completions) == len(snapshot.vehicles):
         total, last = sum(completions), max(completions)

@@ -184,6 +184,15 @@ def test_solve_onto_the_cache_it_reads_is_refused(job: Path) -> None:
     assert snapshot_of(job) == before
 
 
+#: The tests that write to this machine's own /dev/null need it to be one. Old versions of
+#: agvcoord, run as root (another checkout's tests, say), replaced it with a regular file.
+needs_dev_null = pytest.mark.skipif(
+    not stat.S_ISCHR(os.stat("/dev/null").st_mode),
+    reason="this machine's /dev/null is not a character device: something replaced it",
+)
+
+
+@needs_dev_null
 def test_check_outputs_lets_devices_and_distinct_files_through(tmp_path: Path) -> None:
     from agvcoord.documents import check_outputs
 
@@ -251,6 +260,7 @@ def test_a_symlink_stays_a_link_and_its_target_gets_the_content(tmp_path: Path) 
     assert sorted(p.name for p in (tmp_path / "store").iterdir()) == ["later.json", "result.json"]
 
 
+@needs_dev_null
 def test_dev_null_and_dev_stdout_are_written_through(
     no_rename: None, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -275,6 +285,7 @@ def test_a_character_device_stays_one_through_the_cli(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["null", "roadmap.yaml"]
 
 
+@needs_dev_null
 def test_solve_to_dev_null_through_the_cli(job: Path, no_rename: None) -> None:
     result = run("solve", "two-crossing.json", "-o", "/dev/null", "-q")
     assert result.exit_code == 0, result.stderr

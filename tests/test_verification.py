@@ -185,6 +185,7 @@ def test_infeasible_needs_a_reason(solved):
         ("wait", 1, 1e308),
         ("velocity", 0, 1e-308),
         ("velocity", 1, 5e-324),
+        ("enter", 0, 1e308),  # with the wait below: their sum overflows
     ],
 )
 def test_absurd_numbers_fail_cleanly(solved, field, segment, value):
@@ -194,6 +195,8 @@ def test_absurd_numbers_fail_cleanly(solved, field, segment, value):
 
     snapshot, data = solved
     data["vehicles"][0]["segments"][segment][field] = value
+    if field == "enter" and segment == 0:
+        data["vehicles"][0]["segments"][0]["wait"] = 1e308
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         out = check(snapshot, data)
