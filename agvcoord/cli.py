@@ -920,7 +920,7 @@ def simulate(
 ) -> None:
     """Simulate a whole warehouse: tasks along shortest paths, sectors re-planned as AGVs come and go (the paper's Algorithm 1), or the negotiated strategy.
 
-    Writes a JSON summary (completion times, total_time, AGV-Time, waiting, re-solves); exit 0 when every task is done, 3 when the run stopped in a deadlock, 1 on an error (a separation breach is one, and says where).
+    Writes a JSON summary (completion times, total_time, AGV-Time, waiting, re-solves; min_separation is null when no two AGVs were ever on the floor at once); exit 0 when every task is done, 3 when the run stopped before (a deadlock, named in the summary's deadlock, or tasks no AGV can reach, in unreachable_tasks), 1 on an error (a separation breach is one, and says where). Waiting for a task's release is no deadlock: time jumps to it.
     """
     import dataclasses
 
@@ -979,12 +979,26 @@ def simulate(
     summary = {"roadmap": str(roadmap), "tasks": str(tasks), **result.to_dict()}
     write_atomic(output, dumps_json(summary))
     if not quiet:
-        state = "finished" if summary["finished"] else f"deadlock: {', '.join(result.deadlock)}"
+        if result.finished:
+            state = "finished"
+        elif result.stopped == "deadlock":
+            state = f"deadlock: {', '.join(result.deadlock)}"
+        elif result.stopped == "unreachable":
+            state = (
+                "stopped: no AGV can reach task(s) "
+                f"{', '.join(result.unreachable)} from where it stands"
+            )
+        else:
+            state = f"stopped at the time limit ({result.total_time:.1f} s)"
+        closest = (
+            "no two AGVs on the floor at once"
+            if result.min_separation is None
+            else f"closest approach {result.min_separation:.3f} m"
+        )
         _say(
             f"{strategy.value}: {state}; total time {result.total_time:.1f} s, AGV-Time {result.agv_time:.1f} s, "
             f"{result.tasks_done}/{result.tasks_total} tasks, waiting {sum(result.waiting.values()):.1f} s, "
-            f"{result.resolves} re-solves ({result.resolve_seconds:.2f} s), closest approach "
-            f"{result.min_separation:.3f} m"
+            f"{result.resolves} re-solves ({result.resolve_seconds:.2f} s), {closest}"
         )
     if not summary["finished"]:
         raise typer.Exit(EXIT_INFEASIBLE)
@@ -995,30 +1009,47 @@ def simulate(
 def verify_trace(
     roadmap: Annotated[
         Path,
-        typer.Argument(help="Roadmap file (for delta).", show_default=False, metavar="ROADMAP"),
+        typer.Argument(
+            help="Roadmap the trace was simulated on (for delta and the segments).",
+            show_default=False,
+            metavar="ROADMAP",
+        ),
     ],
     trace: Annotated[
         Path,
         typer.Argument(help="Trace of `simulate --trace`.", show_default=False, metavar="TRACE"),
     ],
+    tolerance: Annotated[
+        float,
+        typer.Option(
+            min=0.0,
+            help="How far (in metres) a position may lie from every segment and node of the roadmap.",
+        ),
+    ] = 1e-3,
 ) -> None:
-    """Check a simulation trace: every two AGVs at least delta apart at every step.
+    """Check a simulation trace: 2-D positions on the roadmap, times increasing from line to line, every two AGVs at least delta apart at every step.
 
-    Prints a JSON report; exit 0 when it holds, 1 when two AGVs come too close or a line is not a trace line.
+    Prints a JSON report (min_separation and closest are null when no line holds two AGVs); exit 0 when it all holds, 1 when it does not (one line per problem on stderr, the first 20 and a count) or a line is not a trace line.
     """
     from agvcoord.files import read_roadmap
     from agvcoord.traces import check_trace
 
     rm = read_roadmap(roadmap)
-    report = check_trace(trace, rm.delta)
+    report = check_trace(trace, rm, tolerance)
     print(json.dumps(report, indent=2))
     if not report["passed"]:
         for problem in report["problems"]:
             _say(f"error: {trace}: {problem}")
+        more = report["problem_count"] - len(report["problems"])
+        if more:
+            _say(f"error: {trace}: and {more} more problem(s) like these")
         raise typer.Exit(EXIT_ERROR)
-    _say(
-        f"ok: {report['steps']} steps, closest approach {report['min_separation']:.4f} m (delta {rm.delta} m)"
+    closest = (
+        "no two AGVs on the floor at once"
+        if report["min_separation"] is None
+        else f"closest approach {report['min_separation']:.4f} m"
     )
+    _say(f"ok: {report['steps']} steps, {closest} (delta {rm.delta} m)")
 
 
 bench_app = typer.Typer(

@@ -16,8 +16,13 @@ end of each step (an AGV that would come closer does not move; moving apart is a
 allowed), so that between steps, when each moves at most ``v_max step``, no two come closer
 than ``delta``: this is how an AGV keeps its distance from the one in front, and the last line
 of safety when a plan and reality part. The separation is checked at every step anyway, and
-a breach stops the simulation with an error. When no AGV has moved for ``deadlock_after``
-seconds while tasks remain, the run stops and reports a deadlock instead of running forever.
+a breach stops the simulation with an error.
+
+Waiting for a task's release is not a deadlock: when no AGV is on its way, or none has moved
+for ``deadlock_after`` seconds, and tasks wait for their release, time jumps to the next
+release. Otherwise, when no AGV has moved for ``deadlock_after`` seconds, the run stops and
+reports the AGVs in the deadlock; when no AGV is on its way and the released tasks left
+cannot be reached by any AGV from where it stands, it stops and names those tasks.
 """
 
 from __future__ import annotations
@@ -84,15 +89,22 @@ class SimulationResult:
     resolve_failures: int
     resolve_seconds: float
     guard_stops: int
-    min_separation: float
+    min_separation: float | None  # None: never two AGVs on the floor at once
     deadlock: list[str]
     steps: int
     wall_seconds: float
+    unreachable: list[str] = field(default_factory=list)  # tasks no AGV could reach
+    stopped: str | None = None  # why the run ended before every task was done
+
+    @property
+    def finished(self) -> bool:
+        return self.stopped is None and self.tasks_done == self.tasks_total
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "strategy": self.strategy,
-            "finished": not self.deadlock and self.tasks_done == self.tasks_total,
+            "finished": self.finished,
+            "stopped": self.stopped,
             "total_time": self.total_time,
             "agv_time": self.agv_time,
             "tasks_done": self.tasks_done,
@@ -104,6 +116,7 @@ class SimulationResult:
             "guard_stops": self.guard_stops,
             "min_separation": self.min_separation,
             "deadlock": self.deadlock,
+            "unreachable_tasks": self.unreachable,
             "steps": self.steps,
             "wall_seconds": self.wall_seconds,
             "vehicles": {
@@ -121,11 +134,12 @@ def simulate_warehouse(
     options: SolveOptions | None = None,
     step: float = 0.1,
     trace: IO[str] | None = None,
-    max_time: float = 3600.0,
+    max_time: float | None = None,
     deadlock_after: float = 60.0,
     progress: Callable[[int, int], None] | None = None,
 ) -> SimulationResult:
-    """Run the tasks to the end (or to a deadlock, or ``max_time``)."""
+    """Run the tasks to the end, or to a deadlock, or to ``max_time`` [s] of simulated time
+    (default: an hour after the last task's release)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {STRATEGIES}, not {strategy!r}")
     options = options or SolveOptions(
@@ -143,14 +157,17 @@ def simulate_warehouse(
     agvs = [Agv(aid, node) for aid, node in tasks.agvs.items()]
     pending = sorted(tasks.tasks, key=lambda t: (t.release, t.id))
     total_tasks = len(pending)
+    if max_time is None:
+        max_time = max((task.release for task in pending), default=0.0) + 3600.0
     queues: dict[str, frozenset[str]] = {}
     fallback: set[str] = set()
     last_plan: dict[str, float] = {}
     resolves = failures = guard_stops = 0
     resolve_seconds = 0.0
-    min_sep = np.inf
+    min_sep: float | None = None
     t = 0.0
     steps = 0
+    stopped: str | None = None
     last_move = 0.0
 
     def position(a: Agv) -> np.ndarray:
@@ -158,23 +175,33 @@ def simulate_warehouse(
             return segs[a.route[a.k]].point_at(a.s)
         return np.array(roadmap.nodes[a.node], dtype=float)
 
+    def routes(a: Agv) -> list[tuple[Task, list[str]]]:
+        """The released tasks ``a`` may do and can reach, first come first served."""
+        out = []
+        for task in pending:
+            if task.release <= t + 1e-9 and task.agv in (None, a.id):
+                to_pick = router.route(a.node, task.pick)
+                to_drop = router.route(task.pick, task.drop)
+                if to_pick is not None and to_drop is not None:
+                    out.append((task, to_pick + to_drop))
+        return out
+
     def assign() -> None:
         for a in agvs:
-            if a.task is not None or a.finished:
-                continue
-            for task in pending:
-                if task.release <= t + 1e-9 and task.agv in (None, a.id):
-                    to_pick = router.route(a.node, task.pick)
-                    to_drop = router.route(task.pick, task.drop)
-                    if to_pick is None or to_drop is None:
-                        continue
-                    pending.remove(task)
-                    a.task, a.route, a.k, a.s = task, to_pick + to_drop, 0, 0.0
-                    a.plan.clear()
+            while a.task is None and not a.finished:
+                choices = routes(a)
+                if not choices:
+                    if not any(task.agv in (None, a.id) for task in pending):
+                        a.finished = True  # no more work: it leaves the floor
                     break
-            else:
-                if not any(task.agv in (None, a.id) for task in pending):
-                    a.finished = True  # no more work: it leaves the floor
+                task, route = choices[0]
+                pending.remove(task)
+                if not route:  # it stands at the pick node, which is the drop node
+                    a.done_tasks.append(task.id)
+                    a.completion = t
+                    continue
+                a.task, a.route, a.k, a.s = task, route, 0, 0.0
+                a.plan.clear()
 
     def in_sector(a: Agv, sector: str) -> list[str]:
         out = []
@@ -359,7 +386,7 @@ def simulate_warehouse(
             gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
             np.fill_diagonal(gaps, np.inf)
             closest = float(gaps.min())
-            min_sep = min(min_sep, closest)
+            min_sep = closest if min_sep is None else min(min_sep, closest)
             if closest < delta * (1 - 1e-9):
                 i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
                 raise SimulationError(
@@ -383,11 +410,28 @@ def simulate_warehouse(
             progress(
                 total_tasks - len(pending) - sum(a.task is not None for a in agvs), total_tasks
             )
-        if all(a.finished for a in agvs) or (not pending and not any(a.active for a in agvs)):
+        busy = [a for a in agvs if a.active]
+        if all(a.finished for a in agvs) or (not pending and not busy):
             break
-        if t - last_move > deadlock_after:
+        if busy and t - last_move <= deadlock_after:
+            continue
+        # Nobody is on the way, or nobody has moved for a long time: a release to come may
+        # change that (waiting for it is no deadlock), else the run is over.
+        later = [task.release for task in pending if task.release > t + 1e-9]
+        if later:
+            release = min(later)
+            for a in busy:
+                a.waiting += release - t
+            t = last_move = release
+            assign()
+        elif busy:
+            stopped = "deadlock"
             break
-    stuck = [a.id for a in agvs if a.active] if t - last_move > deadlock_after else []
+        else:
+            stopped = "unreachable"
+            break
+    else:
+        stopped = "time limit"
     done = sum(len(a.done_tasks) for a in agvs)
     completion = {a.id: a.completion for a in agvs}
     return SimulationResult(
@@ -402,8 +446,10 @@ def simulate_warehouse(
         failures,
         resolve_seconds,
         guard_stops,
-        float(min_sep),
-        stuck,
+        min_sep,
+        [a.id for a in agvs if a.active] if stopped == "deadlock" else [],
         steps,
         time.perf_counter() - wall,
+        [task.id for task in pending] if stopped == "unreachable" else [],
+        stopped,
     )

@@ -96,7 +96,7 @@ def test_both_strategies_finish_safely(warehouse, strategy, tmp_path):
     assert not result.deadlock
     assert result.min_separation >= roadmap.delta
     assert result.total_time == max(result.completion.values())
-    report = check_trace(trace, roadmap.delta)
+    report = check_trace(trace, roadmap)
     assert report["passed"] and report["steps"] == result.steps
     assert report["min_separation"] == pytest.approx(result.min_separation, abs=1e-5)
     if strategy == "optimized":
@@ -219,3 +219,146 @@ def test_followers_across_a_sector_border(warehouse):
         result = simulate_warehouse(roadmap, pre, tasks, strategy)
         assert result.tasks_done == 3 and not result.deadlock, strategy
         assert result.min_separation >= roadmap.delta
+
+
+LINE = (
+    "vehicle: {diameter: 1.0, v_min: 0.2, v_max: 1.5}\nnodes:\n  - {id: A, x: 0, y: 0}\n"
+    "  - {id: M, x: 10, y: 0}\n  - {id: B, x: 20, y: 0}\n  - {id: C, x: 0, y: 10}\n"
+    "  - {id: D, x: 20, y: 10}\nsegments:\n  - {id: am, from: A, to: M}\n"
+    "  - {id: mb, from: M, to: B}\n  - {id: cd, from: C, to: D}\n"
+)
+
+
+def _strict_json(text):
+    """JSON as the standard says it: no Infinity or NaN."""
+
+    def refuse(name):
+        raise ValueError(f"{name} is not JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.mark.parametrize("strategy", ["optimized", "negotiated"])
+@pytest.mark.parametrize(
+    "tasks",
+    [
+        "agvs: [{id: a, start: A}]\ntasks: [{id: t, pick: M, drop: B}]\n",
+        "agvs: [{id: a, start: A}, {id: b, start: C}]\ntasks: []\n",
+        "agvs: [{id: a, start: A}, {id: b, start: C}]\ntasks: [{id: t, pick: M, drop: M}]\n",
+        "agvs: [{id: a, start: A}]\ntasks: [{id: t, pick: A, drop: A}]\n",
+    ],
+    ids=["one-agv", "no-tasks", "pick-is-drop", "pick-is-drop-where-it-stands"],
+)
+def test_at_most_one_agv_on_the_floor_has_no_closest_approach(tmp_path, tasks, strategy):
+    road, tasks_file, trace = tmp_path / "r.yaml", tmp_path / "t.yaml", tmp_path / "t.jsonl"
+    road.write_text(LINE)
+    tasks_file.write_text(tasks)
+    result = runner.invoke(
+        app, ["simulate", str(road), str(tasks_file), "--strategy", strategy, "--trace", str(trace)]
+    )
+    assert result.exit_code == 0, result.stderr
+    summary = _strict_json(result.stdout)
+    assert summary["finished"] is True and summary["tasks_done"] == summary["tasks_total"]
+    assert summary["min_separation"] is None
+    assert "no two AGVs on the floor at once" in result.stderr
+    check = runner.invoke(app, ["verify-trace", str(road), str(trace)])
+    assert check.exit_code == 0, check.stderr
+    report = _strict_json(check.stdout)
+    assert report["passed"] and report["min_separation"] is None and report["closest"] is None
+
+
+@pytest.mark.parametrize(
+    "text", ["", '{"t": 0.1, "positions": {"a": [0, 0]}}\n{"t": 0.2, "positions": {}}\n']
+)
+def test_verify_trace_without_two_agvs(tmp_path, text):
+    road, trace = tmp_path / "r.yaml", tmp_path / "t.jsonl"
+    road.write_text(LINE)
+    trace.write_text(text)
+    result = runner.invoke(app, ["verify-trace", str(road), str(trace)])
+    assert result.exit_code == 0, result.stderr
+    report = _strict_json(result.stdout)
+    assert report["passed"] and report["min_separation"] is None
+    assert "internal error" not in result.stderr and "no two AGVs" in result.stderr
+
+
+@pytest.mark.parametrize("strategy", ["optimized", "negotiated"])
+def test_tasks_released_late_are_waited_for_not_a_deadlock(tmp_path, strategy):
+    road, tasks_file, trace = tmp_path / "r.yaml", tmp_path / "t.yaml", tmp_path / "t.jsonl"
+    road.write_text(LINE)
+    tasks_file.write_text(
+        "agvs: [{id: a, start: A}, {id: b, start: C}]\n"
+        "tasks: [{id: t1, pick: M, drop: B, release: 100}, {id: t2, pick: C, drop: D, release: 100}]\n"
+    )
+    result = runner.invoke(
+        app,
+        ["simulate", str(road), str(tasks_file), "--strategy", strategy, "--trace", str(trace)],
+    )
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["finished"] and summary["tasks_done"] == 2 and summary["deadlock"] == []
+    # Both drive 20 m at 1.5 m/s once released, not before.
+    for vehicle in summary["vehicles"].values():
+        assert vehicle["completion_time"] >= 100 + 20 / 1.5 - 0.2
+    frames = [json.loads(line) for line in trace.read_text().splitlines()]
+    starts = {"a": [0.0, 0.0], "b": [0.0, 10.0]}
+    assert all(f["positions"][i] == starts[i] for f in frames if f["t"] < 100 for i in starts)
+    assert runner.invoke(app, ["verify-trace", str(road), str(trace)]).exit_code == 0
+
+
+def test_a_run_that_stops_says_why_and_a_deadlock_names_agvs(tmp_path):
+    road, tasks_file = tmp_path / "r.yaml", tmp_path / "t.yaml"
+    road.write_text(LINE)
+    # After t1 the AGV stands at B, from where A cannot be reached on the one-way lane.
+    tasks_file.write_text(
+        "agvs: [{id: a, start: A}]\n"
+        "tasks: [{id: t1, pick: M, drop: B, agv: a}, {id: t2, pick: A, drop: M, agv: a}]\n"
+    )
+    result = runner.invoke(app, ["simulate", str(road), str(tasks_file)])
+    assert result.exit_code == 3
+    summary = json.loads(result.stdout)
+    assert summary["tasks_done"] == 1 and not summary["finished"]
+    assert summary["stopped"] == "unreachable" and summary["unreachable_tasks"] == ["t2"]
+    assert summary["deadlock"] == [] and "deadlock" not in result.stderr
+    assert "no AGV can reach task(s) t2" in result.stderr
+
+
+def test_verify_trace_rejects_3d_positions_time_going_back_and_positions_off_the_roadmap(
+    tmp_path,
+):
+    road, trace = tmp_path / "r.yaml", tmp_path / "t.jsonl"
+    road.write_text(LINE)
+
+    def check(lines, *options):
+        trace.write_text("".join(json.dumps(line) + "\n" for line in lines))
+        result = runner.invoke(app, ["verify-trace", str(road), str(trace), *options])
+        return result, json.loads(result.stdout)
+
+    good = {"a": [1.0, 0.0], "b": [5.0, 10.0]}
+    result, report = check([{"t": 0.1, "positions": good}, {"t": 0.2, "positions": good}])
+    assert result.exit_code == 0 and report["passed"]
+
+    result, report = check([{"t": 0.1, "positions": {"a": [1.0, 0.0, 7.0], "b": [5.0, 10.0]}}])
+    assert result.exit_code == 1 and not report["passed"]
+    assert "the position of 'a' is [1.0, 0.0, 7.0], not [x, y]" in result.stderr
+
+    for times in ([0.2, 0.1], [0.1, 0.1]):
+        result, _ = check([{"t": t, "positions": good} for t in times])
+        assert result.exit_code == 1
+        assert f"line 2: t = {times[1]:g} s is not after t = {times[0]:g} s of line 1" in (
+            result.stderr
+        )
+
+    off = {"a": [1.0, 0.5], "b": [5.0, 10.0]}  # 0.5 m beside segment am
+    result, _ = check([{"t": 0.1, "positions": off}])
+    assert result.exit_code == 1
+    assert "'a' at (1, 0.5) is 0.5 m off the roadmap" in result.stderr
+    result, _ = check([{"t": 0.1, "positions": off}], "--tolerance", "0.6")
+    assert result.exit_code == 0, result.stderr
+
+    # Many faults: one line each for the first 20, then a count.
+    result, report = check([{"t": 1.0, "positions": off}] * 100)
+    assert result.exit_code == 1
+    assert report["problem_count"] == 100 + 99 and len(report["problems"]) == 20
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 21 and lines[-1].endswith("and 179 more problem(s) like these")
+    assert "Traceback" not in result.stderr
