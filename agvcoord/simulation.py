@@ -7,7 +7,12 @@ Time advances in steps of ``step`` seconds. Every AGV follows the shortest path 
   of AGVs in the sector whose remaining path there crosses the area; whenever that queue
   changes, the sector's snapshot (every AGV in the sector, from its current position, on its
   remaining path in the sector) is solved again and the new speeds (and waits, with
-  ``allow_wait``) are applied. Outside planned sectors AGVs drive at their top speed.
+  ``allow_wait``) are applied. Outside planned sectors AGVs drive at their top speed. An
+  AGV standing still (held at the area's entrance, stopped by the guard) is planned as one
+  that may go on standing where it is, not as one bound to drive on at ``v_min`` at least.
+  When no schedule exists for them all, the AGVs already in the area are planned alone and
+  the others wait at its entrance; when not even that has one, the sector lets one AGV at a
+  time into its area until a plan succeeds, and those inside keep their last plan.
 - ``negotiated`` strategy: top speed; an intersection area is a resource held by one AGV at a
   time, granted first come first served; the others stand at its entrance.
 
@@ -48,6 +53,13 @@ STRATEGIES = ("optimized", "negotiated")
 #: A sector is planned again when one of its AGVs has been stopped by the guard this long [s].
 STUCK_REPLAN = 2.0
 
+#: An AGV standing still when its sector is planned may stand on for this long in the plan [s].
+STAND_MAX = 120.0
+
+#: The least distance left on its segment with which a standing AGV is planned [m] (keeps
+#: the lowest speed of that segment, ``STAND_ROOM / STAND_MAX``, well scaled).
+STAND_ROOM = 1e-3
+
 
 class SimulationError(AgvcoordError):
     """Two AGVs came closer than delta: a bug, never an outcome."""
@@ -69,6 +81,7 @@ class Agv:
     holds: str | None = None  # the intersection area it is in
     held: bool = False  # optimized: left out of its sector's last plan
     stopped_since: float | None = None  # when the guard last began to stop it
+    standing: bool = True  # it did not move in the last step
     finished: bool = False
 
     @property
@@ -221,7 +234,7 @@ def simulate_warehouse(
         return np.inf
 
     def replan(sector: str) -> None:
-        nonlocal resolves, failures, resolve_seconds
+        nonlocal failures
         members = sorted(
             (a for a in agvs if a.active and sector_of.get(a.route[a.k]) == sector),
             key=lambda a: (to_area(a, sector), a.id),
@@ -241,37 +254,80 @@ def simulate_warehouse(
             planned.append(a)
         if not planned:
             return
+        outcome = solve_for(sector, planned)
+        if outcome is None:
+            # No schedule for them all from where they are (reality has parted from the
+            # last plan: the guard stopped one, say). Those already in the area are planned
+            # alone, and the others wait at its entrance until the next plan takes them in.
+            inside = [a for a in planned if a.route[a.k] in area_of]
+            if inside and len(inside) < len(planned):
+                outcome = solve_for(sector, inside)
+                if outcome is not None:
+                    for a in planned:
+                        if a not in inside:
+                            a.plan.clear()
+                            a.wait_left = 0.0
+                            a.held = True
+                    planned = inside
+        last_plan[sector] = t
+        if outcome is None:
+            # Until a plan succeeds, one AGV at a time into the area; those in it keep the
+            # last plan that coordinated them rather than each driving at top speed into
+            # the others' way.
+            failures += 1
+            fallback.add(sector)
+            for a in planned:
+                a.held = True
+            return
+        fallback.discard(sector)
+        vehicles, result = outcome
+        by_id = {v.id: v for v in result.vehicles}
+        for a, vehicle in zip(planned, vehicles, strict=True):
+            a.plan.clear()
+            a.held = False
+            segments = by_id[a.id].segments
+            for n, seg in enumerate(segments):
+                a.plan[a.k + n] = (seg.velocity, seg.wait)
+            a.wait_left = a.plan.get(a.k, (0.0, 0.0))[1]
+            if a.standing:
+                # Whole-segment windows: standing first and then driving at top speed
+                # occupies the segment for the same time as the planned crawl.
+                top = float(vehicle.v_hi[0])
+                drive = (segs[a.route[a.k]].length - a.s) / top
+                a.plan[a.k] = (top, 0.0)
+                a.wait_left = max(0.0, segments[0].exit - drive)
+
+    def solve_for(sector: str, group: list[Agv]) -> tuple[list[Vehicle], Any] | None:
+        """The sector's schedule for ``group`` from where they are now, None if none found."""
+        nonlocal resolves, resolve_seconds
         vehicles = []
-        for a in planned:
+        for a in group:
             path = tuple(in_sector(a, sector))
             d = np.array([segs[p].length for p in path])
-            d[0] = max(d[0] - a.s, 1e-9)
+            v_lo = np.full(len(path), roadmap.v_min)
             v_hi = np.array([min(roadmap.v_max, segs[p].v_max or np.inf) for p in path])
-            vehicles.append(Vehicle(a.id, path, a.s, d, np.full(len(path), roadmap.v_min), v_hi))
+            offset = a.s
+            d[0] = max(d[0] - a.s, 1e-9)
+            if a.standing:
+                # It stands (held at the area's entrance, stopped by the guard, waiting) and
+                # can go on standing: v_min does not bind it on the rest of its segment, or
+                # the plan would have to drive it on at once, into the area behind or across
+                # an AGV inside, and a sector with a schedule would be called infeasible.
+                d[0] = max(d[0], min(STAND_ROOM, segs[path[0]].length))
+                offset = segs[path[0]].length - d[0]
+                v_lo[0] = min(v_lo[0], d[0] / STAND_MAX)
+            vehicles.append(Vehicle(a.id, path, offset, d, v_lo, v_hi))
         snapshot = Snapshot(roadmap, sector, tuple(vehicles), "<simulation>")
         start = time.perf_counter()
         try:
             result = solve_snapshot(snapshot, pre.css, options)
-            feasible = result.status != "infeasible"
         except AgvcoordError:
-            feasible = False
+            result = None
         resolve_seconds += time.perf_counter() - start
         resolves += 1
-        last_plan[sector] = t
-        for a in planned:
-            a.plan.clear()
-            a.wait_left = 0.0
-            a.held = not feasible
-        if not feasible:
-            failures += 1
-            fallback.add(sector)  # until a plan succeeds: one AGV at a time in the area
-            return
-        fallback.discard(sector)
-        by_id = {v.id: v for v in result.vehicles}
-        for a in planned:
-            for n, seg in enumerate(by_id[a.id].segments):
-                a.plan[a.k + n] = (seg.velocity, seg.wait)
-            a.wait_left = a.plan.get(a.k, (0.0, 0.0))[1]
+        if result is None or result.status == "infeasible":
+            return None
+        return vehicles, result
 
     def may_enter(a: Agv, sid: str) -> bool:
         """Whether ``a`` may drive onto segment ``sid`` now.
@@ -330,6 +386,7 @@ def simulate_warehouse(
         for a in agvs:
             if not a.active:
                 continue
+            a.standing = True
             if a.wait_left > 0:
                 a.wait_left = max(0.0, a.wait_left - step)
                 a.waiting += step
@@ -361,6 +418,8 @@ def simulate_warehouse(
             a.stopped_since = None
             if (k, s) != (a.k, a.s):
                 moved = True
+                # Come to a stop at an area's entrance (see advance), it stands from now on.
+                a.standing = k < len(a.route) and s >= segs[a.route[k]].length - 1e-6
             else:
                 a.waiting += step  # held at an area's entrance
             area_now = area_of.get(a.route[k]) if k < len(a.route) else None
@@ -376,6 +435,7 @@ def simulate_warehouse(
                 a.task, a.route, a.k, a.s, a.plan, a.holds = None, [], 0, 0.0, {}, None
             elif entered_new:
                 a.wait_left = a.plan.get(a.k, (0.0, 0.0))[1]
+                a.standing = a.standing or a.wait_left > 0
         t += step
         steps += 1
         if moved:

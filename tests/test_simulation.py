@@ -10,6 +10,7 @@ from conftest import SAMPLES
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
+from agvcoord.coordination import SolveOptions
 from agvcoord.documents import parse_text, read_document
 from agvcoord.errors import SnapshotError
 from agvcoord.files import read_roadmap
@@ -362,3 +363,71 @@ def test_verify_trace_rejects_3d_positions_time_going_back_and_positions_off_the
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 21 and lines[-1].endswith("and 179 more problem(s) like these")
     assert "Traceback" not in result.stderr
+
+
+CLI_OPTIONS = SolveOptions(zones="segment", allow_wait=False, diagnose=False, time_limit=2.0)
+
+
+def test_an_agv_held_at_the_entrance_is_planned_standing(warehouse):
+    """``follow`` is left out of the first plan of J32 (its segment touches ``lead``'s) and
+    stops at the area's entrance; a later plan takes it in from there. Planned as if it still
+    drove at v_min or more, it had to enter at once, behind ``lead``: no schedule, and the
+    sector fell back to one AGV at a time with those inside at top speed."""
+    roadmap, pre, _ = warehouse
+    tasks = Tasks(
+        {"lead": "J31J32N5", "follow": "J31J32N4", "west": "J22J32N9"},
+        (
+            Task("turn", "J31J32N6", "J32J22N4", 0.0, "lead"),
+            Task("behind", "J31J32N6", "J32J22N4", 0.0, "follow"),
+            Task("across", "J22J32N10", "J32J33N4", 0.0, "west"),
+        ),
+    )
+    result = simulate_warehouse(roadmap, pre, tasks, "optimized", CLI_OPTIONS)
+    assert result.finished and result.tasks_done == 3
+    assert result.resolve_failures == 0
+    assert result.min_separation >= roadmap.delta
+
+
+def test_agvs_crossing_inside_an_area_do_not_lock_each_other(warehouse):
+    """Four AGVs through the centre junction J22 (reduced from the 40-task runs of seeds 3
+    and 4). A failed plan let the AGVs inside the area drive at top speed; two on crossing
+    paths came nose to nose, the guard stopped both for good, and the run deadlocked."""
+    roadmap, pre, _ = warehouse
+    tasks = Tasks(
+        {"v0": "J32J22N7", "v1": "J12J22N4", "v2": "J12J22N5", "v3": "J21J22N7"},
+        (
+            Task("t0", "J32J22N8", "J22J21N4", 0.0, "v0"),
+            Task("t1", "J12J22N5", "J22J23N4", 0.0, "v1"),
+            Task("t2", "J12J22N6", "J22J32N4", 0.0, "v2"),
+            Task("t3", "J22SI", "J22J21N4", 0.0, "v3"),
+        ),
+    )
+    for strategy in ("optimized", "negotiated"):
+        result = simulate_warehouse(roadmap, pre, tasks, strategy, CLI_OPTIONS)
+        assert result.finished and not result.deadlock, strategy
+        assert result.tasks_done == 4 and result.min_separation >= roadmap.delta
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_forty_random_tasks_finish_under_the_optimized_strategy(seed, tmp_path):
+    trace = tmp_path / "t.jsonl"
+    result = runner.invoke(
+        app,
+        [
+            "simulate",
+            str(WAREHOUSE / "roadmap.yaml"),
+            str(WAREHOUSE / "tasks.yaml"),
+            "--random-tasks",
+            "40",
+            "--seed",
+            str(seed),
+            "--trace",
+            str(trace),
+            "-q",
+        ],
+    )
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["finished"] and summary["tasks_done"] == 40 and summary["deadlock"] == []
+    check = runner.invoke(app, ["verify-trace", str(WAREHOUSE / "roadmap.yaml"), str(trace)])
+    assert check.exit_code == 0, check.stderr
