@@ -1181,27 +1181,46 @@ def bench_warehouse(
     agvs: Annotated[
         str, typer.Option(help="AGV counts: a range 8..20 or a list 8,14,20.")
     ] = "8..20",
-    runs: Annotated[int, typer.Option(min=1, help="Random task sets per AGV count.")] = 10,
+    runs: Annotated[
+        int, typer.Option(min=1, help="Random task sets per AGV count, --tasks-per-agv each.")
+    ] = 10,
     seed: Annotated[
         int, typer.Option(help="Seed of the random tasks (the same for both strategies).")
     ] = 1,
     tasks_per_agv: Annotated[
         int, typer.Option("--tasks-per-agv", min=1, help="Random tasks per AGV.")
     ] = 2,
+    tasks: Annotated[
+        int,
+        typer.Option(
+            "--tasks",
+            min=0,
+            help="Also run task sets of this many tasks whatever the fleet size (0: none).",
+        ),
+    ] = 40,
+    tasks_runs: Annotated[
+        int, typer.Option("--tasks-runs", min=1, help="Task sets of --tasks per AGV count.")
+    ] = 20,
     jobs: Annotated[int, typer.Option(min=1, help="Parallel worker processes.")] = 1,
     out: Annotated[
         Path, typer.Option(help="Folder for runs.csv, summary.json and the figure.")
     ] = Path("warehouse-study"),
-    quick: Annotated[bool, typer.Option("--quick", help="2 runs of 8 and 14 AGVs.")] = False,
+    quick: Annotated[
+        bool,
+        typer.Option(
+            "--quick", help="8 and 14 AGVs: 2 task sets per AGV count, 1 of --tasks tasks."
+        ),
+    ] = False,
 ) -> None:
     """The paper's whole-warehouse comparison (section 5.2): both strategies on the same random tasks in samples/warehouse.
 
-    Writes OUT/runs.csv, OUT/summary.json (with the t-test per AGV count, as in Table 1) and OUT/fig10_total_time.png; prints a table on stderr.
+    Two series: --runs task sets of --tasks-per-agv tasks per AGV, and --tasks-runs sets of --tasks tasks in all, for every AGV count. Writes OUT/runs.csv, OUT/summary.json (per series and AGV count: runs finished, deadlocks and their share per strategy, the t-test as in Table 1) and OUT/fig10_total_time.png; prints a table on stderr.
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
     from rich.table import Table
 
     from agvcoord.study import (
+        WarehouseSeries,
         plot_warehouse,
         run_warehouse_study,
         summarize_warehouse,
@@ -1211,6 +1230,10 @@ def bench_warehouse(
 
     counts = [8, 14] if quick else _int_range(agvs)
     runs = 2 if quick else runs
+    tasks_runs = 1 if quick else tasks_runs
+    series = [WarehouseSeries(tasks_per_agv, True, runs)]
+    if tasks:
+        series.append(WarehouseSeries(tasks, False, tasks_runs))
     out.mkdir(parents=True, exist_ok=True)
     console = _console()
     started = time.perf_counter()
@@ -1221,21 +1244,21 @@ def bench_warehouse(
         TimeRemainingColumn(),
         console=console,
     ) as bar:
-        task = bar.add_task("warehouse study", total=len(counts) * runs)
+        task = bar.add_task("warehouse study", total=len(counts) * sum(k.runs for k in series))
         rows = run_warehouse_study(
             counts,
-            runs,
+            series,
             seed,
-            tasks_per_agv,
             jobs=jobs,
             progress=lambda done, total: bar.update(task, completed=done),
         )
     summary = summarize_warehouse(rows)
     meta = {
-        "runs": runs,
         "agvs": counts,
+        "series": [
+            {"name": k.name, "tasks": k.tasks, "per_agv": k.per_agv, "runs": k.runs} for k in series
+        ],
         "seed": seed,
-        "tasks_per_agv": tasks_per_agv,
         "jobs": jobs,
         "seconds": time.perf_counter() - started,
         "version": __version__,
@@ -1248,6 +1271,7 @@ def bench_warehouse(
         title_justify="left",
     )
     for name in (
+        "tasks",
         "AGVs",
         "runs",
         "optimized",
@@ -1268,6 +1292,7 @@ def bench_warehouse(
             )
 
         table.add_row(
+            e["series"],
             str(e["n_agvs"]),
             f"{e['both_finished']}/{e['runs']}",
             ms("optimized"),
@@ -1278,6 +1303,14 @@ def bench_warehouse(
             "-" if e["t_test_h"] is None else str(e["t_test_h"]),
         )
     console.print(table)
+    for name in [k.name for k in series]:
+        group = [e for e in summary if e["series"] == name]
+        total = sum(e["runs"] for e in group)
+        shares = ", ".join(
+            f"{s} {sum(e[f'{s}_deadlocks'] for e in group)}/{total}"
+            for s in ("optimized", "negotiated")
+        )
+        _say(f"{name}: runs that deadlocked: {shares}")
     for path in [out / "runs.csv", out / "summary.json", figure]:
         _say(f"wrote {path}")
     print(json.dumps({"out": str(out), "rows": len(rows), "seconds": meta["seconds"]}))

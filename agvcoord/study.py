@@ -375,15 +375,19 @@ def _save(fig: Any, path: Path) -> Path:
 # --- the whole-warehouse study (section 5.2, Fig. 10, Table 1) ---------------------------
 
 WAREHOUSE_COLUMNS = (
+    "series",
     "n_agvs",
     "run",
     "strategy",
     "finished",
+    "deadlocked",
     "total_time",
     "agv_time",
     "waiting_time",
     "tasks_done",
+    "tasks_total",
     "resolves",
+    "resolve_failures",
     "resolve_seconds",
     "guard_stops",
     "min_separation",
@@ -392,11 +396,24 @@ WAREHOUSE_COLUMNS = (
 
 
 @dataclass(frozen=True)
+class WarehouseSeries:
+    """Random task sets of one kind: ``tasks`` per AGV (``per_agv``) or ``tasks`` in all."""
+
+    tasks: int
+    per_agv: bool
+    runs: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.tasks} per AGV" if self.per_agv else f"{self.tasks} tasks"
+
+
+@dataclass(frozen=True)
 class WarehouseCase:
     n_agvs: int
     run: int
     seed: int
-    tasks_per_agv: int
+    series: WarehouseSeries
     step: float
 
 
@@ -416,13 +433,22 @@ def run_warehouse_case(case: WarehouseCase) -> list[dict[str, Any]]:
         base = load_tasks(read_document(samples_dir() / "warehouse" / "tasks.yaml"), roadmap)
         _LOADED[key] = (roadmap, precompute(roadmap), base)
     roadmap, pre, base = _LOADED[key]
-    rng = np.random.default_rng([case.seed, case.n_agvs, case.run])
-    tasks = random_tasks(base, case.tasks_per_agv * case.n_agvs, rng, case.n_agvs)
+    series = case.series
+    if series.per_agv:
+        # The seeds of the per-AGV series are those of the study before it had two series.
+        rng = np.random.default_rng([case.seed, case.n_agvs, case.run])
+        n_tasks = series.tasks * case.n_agvs
+    else:
+        rng = np.random.default_rng([case.seed, case.n_agvs, case.run, series.tasks])
+        n_tasks = series.tasks
+    tasks = random_tasks(base, n_tasks, rng, case.n_agvs)
     rows = []
     for strategy in STRATEGIES:
         result = simulate_warehouse(roadmap, pre, tasks, strategy, step=case.step).to_dict()
+        result["deadlocked"] = bool(result["deadlock"])
         rows.append(
             {
+                "series": series.name,
                 "n_agvs": case.n_agvs,
                 "run": case.run,
                 **{k: result[k] for k in WAREHOUSE_COLUMNS if k in result},
@@ -433,14 +459,20 @@ def run_warehouse_case(case: WarehouseCase) -> list[dict[str, Any]]:
 
 def run_warehouse_study(
     agvs: Iterable[int],
-    runs: int,
+    series: Iterable[WarehouseSeries],
     seed: int = 1,
-    tasks_per_agv: int = 2,
     step: float = 0.1,
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:
-    cases = [WarehouseCase(n, r, seed, tasks_per_agv, step) for n in agvs for r in range(runs)]
+    """Every series for every AGV count, in parallel processes when ``jobs > 1``."""
+    counts = list(agvs)
+    cases = [
+        WarehouseCase(n, r, seed, kind, step)
+        for kind in series
+        for n in counts
+        for r in range(kind.runs)
+    ]
     rows: list[dict[str, Any]] = []
     if jobs <= 1:
         for k, case in enumerate(cases):
@@ -459,44 +491,53 @@ def run_warehouse_study(
 
 
 def summarize_warehouse(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per AGV count: total time of each strategy (mean, std over runs both finished), t-test."""
+    """Per series and AGV count: how many runs each strategy finished and how many stopped
+    in a deadlock (and their share), the total time of each strategy (mean, std over the
+    runs both finished), the waiting time and the t-test."""
     from scipy.stats import ttest_ind
 
     out = []
-    for n in sorted({r["n_agvs"] for r in rows}):
-        group = [r for r in rows if r["n_agvs"] == n]
-        by = {s: {r["run"]: r for r in group if r["strategy"] == s} for s in STRATEGIES}
-        both = [
-            run
-            for run in by["optimized"]
-            if run in by["negotiated"]
-            and by["optimized"][run]["finished"]
-            and by["negotiated"][run]["finished"]
-        ]
-        entry: dict[str, Any] = {
-            "n_agvs": n,
-            "runs": len(by["optimized"]),
-            "both_finished": len(both),
-        }
-        for s in STRATEGIES:
-            entry[f"{s}_finished"] = sum(1 for r in by[s].values() if r["finished"])
-            entry[f"{s}_deadlocks"] = sum(1 for r in by[s].values() if r.get("deadlock"))
-            values = [float(by[s][run]["total_time"]) for run in both]
-            entry[f"{s}_total_mean"], entry[f"{s}_total_std"] = _mean_std(values)
-            entry[f"{s}_waiting_mean"] = (
-                statistics.fmean([float(by[s][run]["waiting_time"]) for run in both])
-                if both
-                else None
-            )
-        a = [float(by["optimized"][run]["total_time"]) for run in both]
-        b = [float(by["negotiated"][run]["total_time"]) for run in both]
-        h = p = None
-        if len(both) >= 2 and (np.std(a) > 0 or np.std(b) > 0):
-            test = ttest_ind(a, b, equal_var=True)
-            p = float(test.pvalue)
-            h = int(p < 0.05) if math.isfinite(p) else None
-        entry["t_test_h"], entry["t_test_p"] = h, p
-        out.append(entry)
+    names = list(dict.fromkeys(r["series"] for r in rows))
+    for name in names:
+        for n in sorted({r["n_agvs"] for r in rows if r["series"] == name}):
+            group = [r for r in rows if r["n_agvs"] == n and r["series"] == name]
+            by = {s: {r["run"]: r for r in group if r["strategy"] == s} for s in STRATEGIES}
+            both = [
+                run
+                for run in by["optimized"]
+                if run in by["negotiated"]
+                and by["optimized"][run]["finished"]
+                and by["negotiated"][run]["finished"]
+            ]
+            entry: dict[str, Any] = {
+                "series": name,
+                "n_agvs": n,
+                "runs": len(by["optimized"]),
+                "both_finished": len(both),
+            }
+            for s in STRATEGIES:
+                runs = list(by[s].values())
+                entry[f"{s}_finished"] = sum(1 for r in runs if r["finished"])
+                entry[f"{s}_deadlocks"] = sum(1 for r in runs if r["deadlocked"])
+                entry[f"{s}_deadlock_share"] = entry[f"{s}_deadlocks"] / len(runs) if runs else None
+                values = [float(by[s][run]["total_time"]) for run in both]
+                entry[f"{s}_total_mean"], entry[f"{s}_total_std"] = _mean_std(values)
+                entry[f"{s}_waiting_mean"] = (
+                    statistics.fmean([float(by[s][run]["waiting_time"]) for run in both])
+                    if both
+                    else None
+                )
+                seps = [r["min_separation"] for r in runs if r["min_separation"] is not None]
+                entry[f"{s}_min_separation"] = min(seps, default=None)
+            a = [float(by["optimized"][run]["total_time"]) for run in both]
+            b = [float(by["negotiated"][run]["total_time"]) for run in both]
+            h = p = None
+            if len(both) >= 2 and (np.std(a) > 0 or np.std(b) > 0):
+                test = ttest_ind(a, b, equal_var=True)
+                p = float(test.pvalue)
+                h = int(p < 0.05) if math.isfinite(p) else None
+            entry["t_test_h"], entry["t_test_p"] = h, p
+            out.append(entry)
     return out
 
 
@@ -505,28 +546,34 @@ def write_warehouse_rows(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 def plot_warehouse(summary: list[dict[str, Any]], out: Path) -> Path:
-    """Total time against the number of AGVs, mean and standard deviation (cf. Fig. 10)."""
+    """Total time against the number of AGVs, mean and standard deviation (cf. Fig. 10),
+    one panel per series."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    entries = [e for e in summary if e["both_finished"]]
-    for s, colour in (("optimized", "tab:blue"), ("negotiated", "tab:orange")):
-        ax.errorbar(
-            [e["n_agvs"] for e in entries],
-            [e[f"{s}_total_mean"] for e in entries],
-            yerr=[e[f"{s}_total_std"] for e in entries],
-            marker="o",
-            capsize=3,
-            label=s,
-            color=colour,
-        )
-    ax.set_xlabel("number of AGVs")
-    ax.set_ylabel("total time to finish every task [s]")
-    ax.set_title("Whole warehouse: total time (cf. paper Fig. 10)")
-    ax.grid(alpha=0.3)
-    ax.legend()
+    names = list(dict.fromkeys(e["series"] for e in summary)) or [""]
+    fig, axes = plt.subplots(
+        1, len(names), figsize=(6.0 * len(names), 4.8), squeeze=False, sharey=False
+    )
+    for ax, name in zip(axes[0], names, strict=True):
+        entries = [e for e in summary if e["series"] == name and e["both_finished"]]
+        for s, colour in (("optimized", "tab:blue"), ("negotiated", "tab:orange")):
+            ax.errorbar(
+                [e["n_agvs"] for e in entries],
+                [e[f"{s}_total_mean"] for e in entries],
+                yerr=[e[f"{s}_total_std"] for e in entries],
+                marker="o",
+                capsize=3,
+                label=s,
+                color=colour,
+            )
+        ax.set_xlabel("number of AGVs")
+        ax.set_ylabel("total time to finish every task [s]")
+        ax.set_title(f"random tasks: {name}" if name else "")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.suptitle("Whole warehouse: total time, runs both strategies finished (cf. paper Fig. 10)")
     fig.tight_layout()
     return _save(fig, out / "fig10_total_time.png")

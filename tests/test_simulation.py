@@ -193,13 +193,72 @@ def test_verify_trace_catches_a_collision_and_bad_lines(tmp_path):
 
 
 def test_warehouse_study_rows_and_summary():
-    from agvcoord.study import run_warehouse_study, summarize_warehouse
+    from agvcoord.study import WarehouseSeries, run_warehouse_study, summarize_warehouse
 
-    rows = run_warehouse_study([3], runs=2, seed=4, tasks_per_agv=1)
-    assert len(rows) == 4 and {r["strategy"] for r in rows} == {"optimized", "negotiated"}
+    series = [WarehouseSeries(1, True, 2), WarehouseSeries(4, False, 1)]
+    rows = run_warehouse_study([3], series, seed=4)
+    assert len(rows) == 2 * (2 + 1) and {r["strategy"] for r in rows} == {"optimized", "negotiated"}
+    assert {r["tasks_total"] for r in rows if r["series"] == "1 per AGV"} == {3}
+    assert {r["tasks_total"] for r in rows if r["series"] == "4 tasks"} == {4}
+    per_agv, fixed = summarize_warehouse(rows)
+    assert (per_agv["series"], fixed["series"]) == ("1 per AGV", "4 tasks")
+    assert per_agv["n_agvs"] == 3 and per_agv["both_finished"] == 2 and fixed["runs"] == 1
+    assert per_agv["optimized_total_mean"] > 0 and per_agv["negotiated_total_mean"] > 0
+    assert per_agv["optimized_deadlocks"] == 0 and per_agv["optimized_deadlock_share"] == 0.0
+
+
+def test_warehouse_summary_counts_deadlocked_runs():
+    """The summary counted deadlocks from a field the rows never had: always 0."""
+    from agvcoord.study import summarize_warehouse
+
+    def row(strategy, run, deadlocked):
+        return {
+            "series": "2 per AGV",
+            "n_agvs": 4,
+            "run": run,
+            "strategy": strategy,
+            "finished": not deadlocked,
+            "deadlocked": deadlocked,
+            "total_time": 100.0 + run,
+            "waiting_time": 1.0,
+            "min_separation": 1.3,
+        }
+
+    rows = [row("optimized", r, r == 0) for r in range(4)]
+    rows += [row("negotiated", r, False) for r in range(4)]
     (entry,) = summarize_warehouse(rows)
-    assert entry["n_agvs"] == 3 and entry["both_finished"] == 2
-    assert entry["optimized_total_mean"] > 0 and entry["negotiated_total_mean"] > 0
+    assert entry["optimized_deadlocks"] == 1 and entry["optimized_deadlock_share"] == 0.25
+    assert entry["negotiated_deadlocks"] == 0 and entry["both_finished"] == 3
+
+
+def test_cli_warehouse_study_runs_both_series(tmp_path):
+    out = tmp_path / "study"
+    result = runner.invoke(
+        app,
+        [
+            "bench",
+            "warehouse",
+            "--agvs",
+            "3",
+            "--runs",
+            "1",
+            "--tasks-per-agv",
+            "1",
+            "--tasks",
+            "2",
+            "--tasks-runs",
+            "1",
+            "--out",
+            str(out),
+        ],
+    )
+    assert result.exit_code == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert [g["series"] for g in summary["groups"]] == ["1 per AGV", "2 tasks"]
+    assert "runs that deadlocked: optimized 0/1, negotiated 0/1" in result.stderr
+    header = (out / "runs.csv").read_text().splitlines()[0].split(",")
+    assert "series" in header and "deadlocked" in header
+    assert (out / "fig10_total_time.png").read_bytes().startswith(b"\x89PNG")
 
 
 def test_followers_across_a_sector_border(warehouse):
