@@ -56,7 +56,7 @@ app = typer.Typer(
         "inside mutually colliding parts of their paths at once. `verify` checks a result "
         "without trusting the solver.\n\n"
         "Exit codes: 0 ok, 1 bad input or error, 2 usage error, 3 infeasible snapshot (for "
-        "simulate: a deadlock)."
+        "simulate: the run stopped before every task was done)."
     ),
     no_args_is_help=True,
     add_completion=False,
