@@ -57,7 +57,7 @@ app = typer.Typer(
         "inside mutually colliding parts of their paths at once. `verify` checks a result "
         "without trusting the solver.\n\n"
         "Exit codes: 0 ok, 1 bad input or error, 2 usage error, 3 infeasible snapshot (for "
-        "simulate: a deadlock)."
+        "simulate: the run stopped before every task was done)."
     ),
     no_args_is_help=True,
     add_completion=False,
@@ -974,7 +974,7 @@ def simulate(
 ) -> None:
     """Simulate a whole warehouse: tasks along shortest paths, sectors re-planned as AGVs come and go (the paper's Algorithm 1), or the negotiated strategy.
 
-    Writes a JSON summary (completion times, total_time, AGV-Time, waiting, re-solves); exit 0 when every task is done, 3 when the run stopped in a deadlock, 1 on an error (a separation breach is one, and says where).
+    Writes a JSON summary (completion times, total_time, AGV-Time, waiting, re-solves; min_separation is null when no two AGVs were ever on the floor at once); exit 0 when every task is done, 3 when the run stopped before (a deadlock, named in the summary's deadlock, or tasks no AGV can reach, in unreachable_tasks), 1 on an error (a separation breach is one, and says where). Waiting for a task's release is no deadlock: time jumps to it.
     """
     import dataclasses
 
@@ -1040,12 +1040,26 @@ def simulate(
     summary = {"roadmap": str(roadmap), "tasks": str(tasks), **result.to_dict()}
     write_atomic(output, dumps_json(summary))
     if not quiet:
-        state = "finished" if summary["finished"] else f"deadlock: {', '.join(result.deadlock)}"
+        if result.finished:
+            state = "finished"
+        elif result.stopped == "deadlock":
+            state = f"deadlock: {', '.join(result.deadlock)}"
+        elif result.stopped == "unreachable":
+            state = (
+                "stopped: no AGV can reach task(s) "
+                f"{', '.join(result.unreachable)} from where it stands"
+            )
+        else:
+            state = f"stopped at the time limit ({result.total_time:.1f} s)"
+        closest = (
+            "no two AGVs on the floor at once"
+            if result.min_separation is None
+            else f"closest approach {result.min_separation:.3f} m"
+        )
         _say(
             f"{strategy.value}: {state}; total time {result.total_time:.1f} s, AGV-Time {result.agv_time:.1f} s, "
             f"{result.tasks_done}/{result.tasks_total} tasks, waiting {sum(result.waiting.values()):.1f} s, "
-            f"{result.resolves} re-solves ({result.resolve_seconds:.2f} s), closest approach "
-            f"{result.min_separation:.3f} m"
+            f"{result.resolves} re-solves ({result.resolve_seconds:.2f} s), {closest}"
         )
     if not summary["finished"]:
         raise typer.Exit(EXIT_INFEASIBLE)
@@ -1056,30 +1070,47 @@ def simulate(
 def verify_trace(
     roadmap: Annotated[
         Path,
-        typer.Argument(help="Roadmap file (for delta).", show_default=False, metavar="ROADMAP"),
+        typer.Argument(
+            help="Roadmap the trace was simulated on (for delta and the segments).",
+            show_default=False,
+            metavar="ROADMAP",
+        ),
     ],
     trace: Annotated[
         Path,
         typer.Argument(help="Trace of `simulate --trace`.", show_default=False, metavar="TRACE"),
     ],
+    tolerance: Annotated[
+        float,
+        typer.Option(
+            min=0.0,
+            help="How far (in metres) a position may lie from every segment and node of the roadmap.",
+        ),
+    ] = 1e-3,
 ) -> None:
-    """Check a simulation trace: every two AGVs at least delta apart at every step.
+    """Check a simulation trace: 2-D positions on the roadmap, times increasing from line to line, every two AGVs at least delta apart at every step.
 
-    Prints a JSON report; exit 0 when it holds, 1 when two AGVs come too close or a line is not a trace line.
+    Prints a JSON report (min_separation and closest are null when no line holds two AGVs); exit 0 when it all holds, 1 when it does not (one line per problem on stderr, the first 20 and a count) or a line is not a trace line.
     """
     from agvcoord.files import read_roadmap
     from agvcoord.traces import check_trace
 
     rm = read_roadmap(roadmap)
-    report = check_trace(trace, rm.delta)
+    report = check_trace(trace, rm, tolerance)
     print(json.dumps(report, indent=2))
     if not report["passed"]:
         for problem in report["problems"]:
             _say(f"error: {trace}: {problem}")
+        more = report["problem_count"] - len(report["problems"])
+        if more:
+            _say(f"error: {trace}: and {more} more problem(s) like these")
         raise typer.Exit(EXIT_ERROR)
-    _say(
-        f"ok: {report['steps']} steps, closest approach {report['min_separation']:.4f} m (delta {rm.delta} m)"
+    closest = (
+        "no two AGVs on the floor at once"
+        if report["min_separation"] is None
+        else f"closest approach {report['min_separation']:.4f} m"
     )
+    _say(f"ok: {report['steps']} steps, {closest} (delta {rm.delta} m)")
 
 
 bench_app = typer.Typer(
@@ -1223,22 +1254,40 @@ def bench_warehouse(
     agvs: Annotated[
         str, typer.Option(help="AGV counts: a range 8..20 or a list 8,14,20.")
     ] = "8..20",
-    runs: Annotated[int, typer.Option(min=1, help="Random task sets per AGV count.")] = 10,
+    runs: Annotated[
+        int, typer.Option(min=1, help="Random task sets per AGV count, --tasks-per-agv each.")
+    ] = 10,
     seed: Annotated[
         int, typer.Option(help="Seed of the random tasks (the same for both strategies).")
     ] = 1,
     tasks_per_agv: Annotated[
         int, typer.Option("--tasks-per-agv", min=1, help="Random tasks per AGV.")
     ] = 2,
+    tasks: Annotated[
+        int,
+        typer.Option(
+            "--tasks",
+            min=0,
+            help="Also run task sets of this many tasks whatever the fleet size (0: none).",
+        ),
+    ] = 40,
+    tasks_runs: Annotated[
+        int, typer.Option("--tasks-runs", min=1, help="Task sets of --tasks per AGV count.")
+    ] = 20,
     jobs: Annotated[int, typer.Option(min=1, help="Parallel worker processes.")] = 1,
     out: Annotated[
         Path, typer.Option(help="Folder for runs.csv, summary.json and the figure.")
     ] = Path("warehouse-study"),
-    quick: Annotated[bool, typer.Option("--quick", help="2 runs of 8 and 14 AGVs.")] = False,
+    quick: Annotated[
+        bool,
+        typer.Option(
+            "--quick", help="8 and 14 AGVs: 2 task sets per AGV count, 1 of --tasks tasks."
+        ),
+    ] = False,
 ) -> None:
     """The paper's whole-warehouse comparison (section 5.2): both strategies on the same random tasks in samples/warehouse.
 
-    Writes OUT/runs.csv, OUT/summary.json (with the t-test per AGV count, as in Table 1) and OUT/fig10_total_time.png; prints a table on stderr.
+    Two series: --runs task sets of --tasks-per-agv tasks per AGV, and --tasks-runs sets of --tasks tasks in all, for every AGV count. Writes OUT/runs.csv, OUT/summary.json (per series and AGV count: runs finished, deadlocks and their share per strategy, the t-test as in Table 1) and OUT/fig10_total_time.png; prints a table on stderr.
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
     from rich.table import Table
@@ -1247,6 +1296,7 @@ def bench_warehouse(
     from agvcoord.samples import samples_dir
     from agvcoord.study import (
         WAREHOUSE_FIGURE,
+        WarehouseSeries,
         plot_warehouse,
         run_warehouse_study,
         summarize_warehouse,
@@ -1261,6 +1311,10 @@ def bench_warehouse(
         {name: out / name for name in ("runs.csv", "summary.json", WAREHOUSE_FIGURE)},
         {"roadmap": warehouse / "roadmap.yaml", "tasks file": warehouse / "tasks.yaml"},
     )
+    tasks_runs = 1 if quick else tasks_runs
+    series = [WarehouseSeries(tasks_per_agv, True, runs)]
+    if tasks:
+        series.append(WarehouseSeries(tasks, False, tasks_runs))
     out.mkdir(parents=True, exist_ok=True)
     console = _console()
     started = time.perf_counter()
@@ -1271,21 +1325,21 @@ def bench_warehouse(
         TimeRemainingColumn(),
         console=console,
     ) as bar:
-        task = bar.add_task("warehouse study", total=len(counts) * runs)
+        task = bar.add_task("warehouse study", total=len(counts) * sum(k.runs for k in series))
         rows = run_warehouse_study(
             counts,
-            runs,
+            series,
             seed,
-            tasks_per_agv,
             jobs=jobs,
             progress=lambda done, total: bar.update(task, completed=done),
         )
     summary = summarize_warehouse(rows)
     meta = {
-        "runs": runs,
         "agvs": counts,
+        "series": [
+            {"name": k.name, "tasks": k.tasks, "per_agv": k.per_agv, "runs": k.runs} for k in series
+        ],
         "seed": seed,
-        "tasks_per_agv": tasks_per_agv,
         "jobs": jobs,
         "seconds": time.perf_counter() - started,
         "version": __version__,
@@ -1298,6 +1352,7 @@ def bench_warehouse(
         title_justify="left",
     )
     for name in (
+        "tasks",
         "AGVs",
         "runs",
         "optimized",
@@ -1318,6 +1373,7 @@ def bench_warehouse(
             )
 
         table.add_row(
+            e["series"],
             str(e["n_agvs"]),
             f"{e['both_finished']}/{e['runs']}",
             ms("optimized"),
@@ -1328,6 +1384,14 @@ def bench_warehouse(
             "-" if e["t_test_h"] is None else str(e["t_test_h"]),
         )
     console.print(table)
+    for name in [k.name for k in series]:
+        group = [e for e in summary if e["series"] == name]
+        total = sum(e["runs"] for e in group)
+        shares = ", ".join(
+            f"{s} {sum(e[f'{s}_deadlocks'] for e in group)}/{total}"
+            for s in ("optimized", "negotiated")
+        )
+        _say(f"{name}: runs that deadlocked: {shares}")
     for path in [out / "runs.csv", out / "summary.json", figure]:
         _say(f"wrote {path}")
     print(json.dumps({"out": str(out), "rows": len(rows), "seconds": meta["seconds"]}))

@@ -7,7 +7,12 @@ Time advances in steps of ``step`` seconds. Every AGV follows the shortest path 
   of AGVs in the sector whose remaining path there crosses the area; whenever that queue
   changes, the sector's snapshot (every AGV in the sector, from its current position, on its
   remaining path in the sector) is solved again and the new speeds (and waits, with
-  ``allow_wait``) are applied. Outside planned sectors AGVs drive at their top speed.
+  ``allow_wait``) are applied. Outside planned sectors AGVs drive at their top speed. An
+  AGV standing still (held at the area's entrance, stopped by the guard) is planned as one
+  that may go on standing where it is, not as one bound to drive on at ``v_min`` at least.
+  When no schedule exists for them all, the AGVs already in the area are planned alone and
+  the others wait at its entrance; when not even that has one, the sector lets one AGV at a
+  time into its area until a plan succeeds, and those inside keep their last plan.
 - ``negotiated`` strategy: top speed; an intersection area is a resource held by one AGV at a
   time, granted first come first served; the others stand at its entrance.
 
@@ -16,8 +21,13 @@ end of each step (an AGV that would come closer does not move; moving apart is a
 allowed), so that between steps, when each moves at most ``v_max step``, no two come closer
 than ``delta``: this is how an AGV keeps its distance from the one in front, and the last line
 of safety when a plan and reality part. The separation is checked at every step anyway, and
-a breach stops the simulation with an error. When no AGV has moved for ``deadlock_after``
-seconds while tasks remain, the run stops and reports a deadlock instead of running forever.
+a breach stops the simulation with an error.
+
+Waiting for a task's release is not a deadlock: when no AGV is on its way, or none has moved
+for ``deadlock_after`` seconds, and tasks wait for their release, time jumps to the next
+release. Otherwise, when no AGV has moved for ``deadlock_after`` seconds, the run stops and
+reports the AGVs in the deadlock; when no AGV is on its way and the released tasks left
+cannot be reached by any AGV from where it stands, it stops and names those tasks.
 """
 
 from __future__ import annotations
@@ -43,6 +53,13 @@ STRATEGIES = ("optimized", "negotiated")
 #: A sector is planned again when one of its AGVs has been stopped by the guard this long [s].
 STUCK_REPLAN = 2.0
 
+#: An AGV standing still when its sector is planned may stand on for this long in the plan [s].
+STAND_MAX = 120.0
+
+#: The least distance left on its segment with which a standing AGV is planned [m] (keeps
+#: the lowest speed of that segment, ``STAND_ROOM / STAND_MAX``, well scaled).
+STAND_ROOM = 1e-3
+
 
 class SimulationError(AgvcoordError):
     """Two AGVs came closer than delta: a bug, never an outcome."""
@@ -64,6 +81,7 @@ class Agv:
     holds: str | None = None  # the intersection area it is in
     held: bool = False  # optimized: left out of its sector's last plan
     stopped_since: float | None = None  # when the guard last began to stop it
+    standing: bool = True  # it did not move in the last step
     finished: bool = False
 
     @property
@@ -84,15 +102,22 @@ class SimulationResult:
     resolve_failures: int
     resolve_seconds: float
     guard_stops: int
-    min_separation: float
+    min_separation: float | None  # None: never two AGVs on the floor at once
     deadlock: list[str]
     steps: int
     wall_seconds: float
+    unreachable: list[str] = field(default_factory=list)  # tasks no AGV could reach
+    stopped: str | None = None  # why the run ended before every task was done
+
+    @property
+    def finished(self) -> bool:
+        return self.stopped is None and self.tasks_done == self.tasks_total
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "strategy": self.strategy,
-            "finished": not self.deadlock and self.tasks_done == self.tasks_total,
+            "finished": self.finished,
+            "stopped": self.stopped,
             "total_time": self.total_time,
             "agv_time": self.agv_time,
             "tasks_done": self.tasks_done,
@@ -104,6 +129,7 @@ class SimulationResult:
             "guard_stops": self.guard_stops,
             "min_separation": self.min_separation,
             "deadlock": self.deadlock,
+            "unreachable_tasks": self.unreachable,
             "steps": self.steps,
             "wall_seconds": self.wall_seconds,
             "vehicles": {
@@ -121,11 +147,12 @@ def simulate_warehouse(
     options: SolveOptions | None = None,
     step: float = 0.1,
     trace: IO[str] | None = None,
-    max_time: float = 3600.0,
+    max_time: float | None = None,
     deadlock_after: float = 60.0,
     progress: Callable[[int, int], None] | None = None,
 ) -> SimulationResult:
-    """Run the tasks to the end (or to a deadlock, or ``max_time``)."""
+    """Run the tasks to the end, or to a deadlock, or to ``max_time`` [s] of simulated time
+    (default: an hour after the last task's release)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {STRATEGIES}, not {strategy!r}")
     options = options or SolveOptions(
@@ -143,14 +170,17 @@ def simulate_warehouse(
     agvs = [Agv(aid, node) for aid, node in tasks.agvs.items()]
     pending = sorted(tasks.tasks, key=lambda t: (t.release, t.id))
     total_tasks = len(pending)
+    if max_time is None:
+        max_time = max((task.release for task in pending), default=0.0) + 3600.0
     queues: dict[str, frozenset[str]] = {}
     fallback: set[str] = set()
     last_plan: dict[str, float] = {}
     resolves = failures = guard_stops = 0
     resolve_seconds = 0.0
-    min_sep = np.inf
+    min_sep: float | None = None
     t = 0.0
     steps = 0
+    stopped: str | None = None
     last_move = 0.0
 
     def position(a: Agv) -> np.ndarray:
@@ -158,23 +188,33 @@ def simulate_warehouse(
             return segs[a.route[a.k]].point_at(a.s)
         return np.array(roadmap.nodes[a.node], dtype=float)
 
+    def routes(a: Agv) -> list[tuple[Task, list[str]]]:
+        """The released tasks ``a`` may do and can reach, first come first served."""
+        out = []
+        for task in pending:
+            if task.release <= t + 1e-9 and task.agv in (None, a.id):
+                to_pick = router.route(a.node, task.pick)
+                to_drop = router.route(task.pick, task.drop)
+                if to_pick is not None and to_drop is not None:
+                    out.append((task, to_pick + to_drop))
+        return out
+
     def assign() -> None:
         for a in agvs:
-            if a.task is not None or a.finished:
-                continue
-            for task in pending:
-                if task.release <= t + 1e-9 and task.agv in (None, a.id):
-                    to_pick = router.route(a.node, task.pick)
-                    to_drop = router.route(task.pick, task.drop)
-                    if to_pick is None or to_drop is None:
-                        continue
-                    pending.remove(task)
-                    a.task, a.route, a.k, a.s = task, to_pick + to_drop, 0, 0.0
-                    a.plan.clear()
+            while a.task is None and not a.finished:
+                choices = routes(a)
+                if not choices:
+                    if not any(task.agv in (None, a.id) for task in pending):
+                        a.finished = True  # no more work: it leaves the floor
                     break
-            else:
-                if not any(task.agv in (None, a.id) for task in pending):
-                    a.finished = True  # no more work: it leaves the floor
+                task, route = choices[0]
+                pending.remove(task)
+                if not route:  # it stands at the pick node, which is the drop node
+                    a.done_tasks.append(task.id)
+                    a.completion = t
+                    continue
+                a.task, a.route, a.k, a.s = task, route, 0, 0.0
+                a.plan.clear()
 
     def in_sector(a: Agv, sector: str) -> list[str]:
         out = []
@@ -194,7 +234,7 @@ def simulate_warehouse(
         return np.inf
 
     def replan(sector: str) -> None:
-        nonlocal resolves, failures, resolve_seconds
+        nonlocal failures
         members = sorted(
             (a for a in agvs if a.active and sector_of.get(a.route[a.k]) == sector),
             key=lambda a: (to_area(a, sector), a.id),
@@ -214,37 +254,80 @@ def simulate_warehouse(
             planned.append(a)
         if not planned:
             return
+        outcome = solve_for(sector, planned)
+        if outcome is None:
+            # No schedule for them all from where they are (reality has parted from the
+            # last plan: the guard stopped one, say). Those already in the area are planned
+            # alone, and the others wait at its entrance until the next plan takes them in.
+            inside = [a for a in planned if a.route[a.k] in area_of]
+            if inside and len(inside) < len(planned):
+                outcome = solve_for(sector, inside)
+                if outcome is not None:
+                    for a in planned:
+                        if a not in inside:
+                            a.plan.clear()
+                            a.wait_left = 0.0
+                            a.held = True
+                    planned = inside
+        last_plan[sector] = t
+        if outcome is None:
+            # Until a plan succeeds, one AGV at a time into the area; those in it keep the
+            # last plan that coordinated them rather than each driving at top speed into
+            # the others' way.
+            failures += 1
+            fallback.add(sector)
+            for a in planned:
+                a.held = True
+            return
+        fallback.discard(sector)
+        vehicles, result = outcome
+        by_id = {v.id: v for v in result.vehicles}
+        for a, vehicle in zip(planned, vehicles, strict=True):
+            a.plan.clear()
+            a.held = False
+            segments = by_id[a.id].segments
+            for n, seg in enumerate(segments):
+                a.plan[a.k + n] = (seg.velocity, seg.wait)
+            a.wait_left = a.plan.get(a.k, (0.0, 0.0))[1]
+            if a.standing:
+                # Whole-segment windows: standing first and then driving at top speed
+                # occupies the segment for the same time as the planned crawl.
+                top = float(vehicle.v_hi[0])
+                drive = (segs[a.route[a.k]].length - a.s) / top
+                a.plan[a.k] = (top, 0.0)
+                a.wait_left = max(0.0, segments[0].exit - drive)
+
+    def solve_for(sector: str, group: list[Agv]) -> tuple[list[Vehicle], Any] | None:
+        """The sector's schedule for ``group`` from where they are now, None if none found."""
+        nonlocal resolves, resolve_seconds
         vehicles = []
-        for a in planned:
+        for a in group:
             path = tuple(in_sector(a, sector))
             d = np.array([segs[p].length for p in path])
-            d[0] = max(d[0] - a.s, 1e-9)
+            v_lo = np.full(len(path), roadmap.v_min)
             v_hi = np.array([min(roadmap.v_max, segs[p].v_max or np.inf) for p in path])
-            vehicles.append(Vehicle(a.id, path, a.s, d, np.full(len(path), roadmap.v_min), v_hi))
+            offset = a.s
+            d[0] = max(d[0] - a.s, 1e-9)
+            if a.standing:
+                # It stands (held at the area's entrance, stopped by the guard, waiting) and
+                # can go on standing: v_min does not bind it on the rest of its segment, or
+                # the plan would have to drive it on at once, into the area behind or across
+                # an AGV inside, and a sector with a schedule would be called infeasible.
+                d[0] = max(d[0], min(STAND_ROOM, segs[path[0]].length))
+                offset = segs[path[0]].length - d[0]
+                v_lo[0] = min(v_lo[0], d[0] / STAND_MAX)
+            vehicles.append(Vehicle(a.id, path, offset, d, v_lo, v_hi))
         snapshot = Snapshot(roadmap, sector, tuple(vehicles), "<simulation>")
         start = time.perf_counter()
         try:
             result = solve_snapshot(snapshot, pre.css, options)
-            feasible = result.status != "infeasible"
         except AgvcoordError:
-            feasible = False
+            result = None
         resolve_seconds += time.perf_counter() - start
         resolves += 1
-        last_plan[sector] = t
-        for a in planned:
-            a.plan.clear()
-            a.wait_left = 0.0
-            a.held = not feasible
-        if not feasible:
-            failures += 1
-            fallback.add(sector)  # until a plan succeeds: one AGV at a time in the area
-            return
-        fallback.discard(sector)
-        by_id = {v.id: v for v in result.vehicles}
-        for a in planned:
-            for n, seg in enumerate(by_id[a.id].segments):
-                a.plan[a.k + n] = (seg.velocity, seg.wait)
-            a.wait_left = a.plan.get(a.k, (0.0, 0.0))[1]
+        if result is None or result.status == "infeasible":
+            return None
+        return vehicles, result
 
     def may_enter(a: Agv, sid: str) -> bool:
         """Whether ``a`` may drive onto segment ``sid`` now.
@@ -303,6 +386,7 @@ def simulate_warehouse(
         for a in agvs:
             if not a.active:
                 continue
+            a.standing = True
             if a.wait_left > 0:
                 a.wait_left = max(0.0, a.wait_left - step)
                 a.waiting += step
@@ -334,6 +418,8 @@ def simulate_warehouse(
             a.stopped_since = None
             if (k, s) != (a.k, a.s):
                 moved = True
+                # Come to a stop at an area's entrance (see advance), it stands from now on.
+                a.standing = k < len(a.route) and s >= segs[a.route[k]].length - 1e-6
             else:
                 a.waiting += step  # held at an area's entrance
             area_now = area_of.get(a.route[k]) if k < len(a.route) else None
@@ -349,6 +435,7 @@ def simulate_warehouse(
                 a.task, a.route, a.k, a.s, a.plan, a.holds = None, [], 0, 0.0, {}, None
             elif entered_new:
                 a.wait_left = a.plan.get(a.k, (0.0, 0.0))[1]
+                a.standing = a.standing or a.wait_left > 0
         t += step
         steps += 1
         if moved:
@@ -359,7 +446,7 @@ def simulate_warehouse(
             gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
             np.fill_diagonal(gaps, np.inf)
             closest = float(gaps.min())
-            min_sep = min(min_sep, closest)
+            min_sep = closest if min_sep is None else min(min_sep, closest)
             if closest < delta * (1 - 1e-9):
                 i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
                 raise SimulationError(
@@ -383,11 +470,28 @@ def simulate_warehouse(
             progress(
                 total_tasks - len(pending) - sum(a.task is not None for a in agvs), total_tasks
             )
-        if all(a.finished for a in agvs) or (not pending and not any(a.active for a in agvs)):
+        busy = [a for a in agvs if a.active]
+        if all(a.finished for a in agvs) or (not pending and not busy):
             break
-        if t - last_move > deadlock_after:
+        if busy and t - last_move <= deadlock_after:
+            continue
+        # Nobody is on the way, or nobody has moved for a long time: a release to come may
+        # change that (waiting for it is no deadlock), else the run is over.
+        later = [task.release for task in pending if task.release > t + 1e-9]
+        if later:
+            release = min(later)
+            for a in busy:
+                a.waiting += release - t
+            t = last_move = release
+            assign()
+        elif busy:
+            stopped = "deadlock"
             break
-    stuck = [a.id for a in agvs if a.active] if t - last_move > deadlock_after else []
+        else:
+            stopped = "unreachable"
+            break
+    else:
+        stopped = "time limit"
     done = sum(len(a.done_tasks) for a in agvs)
     completion = {a.id: a.completion for a in agvs}
     return SimulationResult(
@@ -402,8 +506,10 @@ def simulate_warehouse(
         failures,
         resolve_seconds,
         guard_stops,
-        float(min_sep),
-        stuck,
+        min_sep,
+        [a.id for a in agvs if a.active] if stopped == "deadlock" else [],
         steps,
         time.perf_counter() - wall,
+        [task.id for task in pending] if stopped == "unreachable" else [],
+        stopped,
     )
