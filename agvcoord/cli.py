@@ -573,14 +573,14 @@ def schema(
     ] = None,
 ) -> None:
     """Print the JSON Schema of a file format, or write all of them with --write DIR."""
-    from agvcoord.documents import check_outputs, write_atomic
+    from agvcoord.documents import check_outputs, make_directory, write_atomic
     from agvcoord.schemas import MODELS, schema_filename, schema_text
 
     if write is not None:
         if name is not None:
             raise typer.BadParameter("give either NAME or --write, not both")
         check_outputs({f"{each} schema": write / schema_filename(each) for each in MODELS})
-        write.mkdir(parents=True, exist_ok=True)
+        make_directory(write)
         for each in MODELS:
             write_atomic(write / schema_filename(each), schema_text(each))
             _say(f"wrote {write / schema_filename(each)}")
@@ -1147,7 +1147,7 @@ def bench_intersections(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from agvcoord.documents import check_outputs
+    from agvcoord.documents import check_outputs, make_directory
     from agvcoord.report import study_table
     from agvcoord.samples import samples_dir
     from agvcoord.study import (
@@ -1172,7 +1172,7 @@ def bench_intersections(
         {name: out / name for name in ("runs.csv", "summary.json", *INTERSECTION_FIGURES)},
         {f"{name} roadmap": samples_dir() / name / "roadmap.yaml" for name in names},
     )
-    out.mkdir(parents=True, exist_ok=True)
+    make_directory(out)
     console = _console()
     started = time.perf_counter()
     with Progress(
@@ -1243,7 +1243,7 @@ def bench_warehouse(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
     from rich.table import Table
 
-    from agvcoord.documents import check_outputs
+    from agvcoord.documents import check_outputs, make_directory
     from agvcoord.samples import samples_dir
     from agvcoord.study import (
         WAREHOUSE_FIGURE,
@@ -1261,7 +1261,7 @@ def bench_warehouse(
         {name: out / name for name in ("runs.csv", "summary.json", WAREHOUSE_FIGURE)},
         {"roadmap": warehouse / "roadmap.yaml", "tasks file": warehouse / "tasks.yaml"},
     )
-    out.mkdir(parents=True, exist_ok=True)
+    make_directory(out)
     console = _console()
     started = time.perf_counter()
     with Progress(

@@ -678,6 +678,23 @@ def _file_identity(path: str | Path, reading: bool) -> tuple[Any, ...] | None:
     return None
 
 
+def make_directory(path: str | Path) -> None:
+    """Create the folder ``path`` (and its parents) for outputs; an existing folder is fine.
+
+    Raises
+    ------
+    agvcoord.errors.AgvcoordError
+        When it cannot be made (a file in the way, no permission); it says which and why.
+    """
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise AgvcoordError(
+            f"{path}: cannot make the folder: {exc.strerror or exc}"
+            + (" (a file of that name is in the way)" if isinstance(exc, FileExistsError) else "")
+        ) from exc
+
+
 def write_atomic(path: str | Path, text: str | bytes) -> None:
     """Write ``text`` (or bytes) to ``path`` so that no reader ever sees half a file.
 

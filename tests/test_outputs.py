@@ -416,3 +416,14 @@ def test_an_old_unlocked_temporary_is_removed_even_when_its_pid_is_reused(
     os.utime(old, (an_hour_ago, an_hour_ago))
     write_atomic(target, "x\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == [fresh.name, "out.json"]
+
+
+def test_schema_write_onto_a_file_is_an_input_error_not_a_crash(tmp_path: Path) -> None:
+    # Second sweep of issue 13: `schema --write FILE` crashed with FileExistsError.
+    in_the_way = tmp_path / "schemas"
+    in_the_way.write_text("keep me")
+    result = run("schema", "--write", in_the_way)
+    assert result.exit_code == 1
+    assert "internal error" not in result.stderr
+    assert result.stderr.startswith(f"error: {in_the_way}: cannot make the folder")
+    assert in_the_way.read_text() == "keep me"
