@@ -415,3 +415,19 @@ def test_random_text_raises_only_input_errors(text):
         assert all(p.source == "<random>" and p.message for p in exc.problems)
     else:
         load_roadmap(Document(result.roadmap, "<random>"))
+
+
+@pytest.mark.parametrize("cell", [1e300, 1e308, 4e8, 1e-9, 5e-324])
+def test_a_cell_size_the_coordinates_cannot_hold_is_one_input_error(tmp_path, cell):
+    # Second sweep of issue 13: --cell 1e300 leaked numpy overflow warnings and gave one
+    # "nodes[i].x: must be finite" per node; --cell 1e-9 gave a roadmap of zero-length segments.
+    source = write(tmp_path, RING)
+    result = CliRunner().invoke(
+        app,
+        ["import", "movingai", str(source), "-o", str(tmp_path / "r.yaml"), "--cell", repr(cell)],
+    )
+    assert result.exit_code == 1
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert f"a cell size of {cell:g} m does not fit a 3 x 3 map" in lines[0]
+    assert not (tmp_path / "r.yaml").exists()

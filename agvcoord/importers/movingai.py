@@ -23,6 +23,7 @@ import numpy as np
 from agvcoord.documents import read_bytes
 from agvcoord.errors import InputError, Problem
 from agvcoord.importers import ImportResult
+from agvcoord.roadmap import MIN_SEGMENT_LENGTH
 
 #: Characters of a passable cell and of an obstacle (swamp ``S`` is passable from plain
 #: terrain; water ``W`` is not, so on a one-terrain roadmap it is an obstacle).
@@ -33,6 +34,11 @@ DEFAULT_V_MIN = 0.2
 DEFAULT_V_MAX = 1.5
 #: The default vehicle diameter, as a fraction of the cell size: neighbouring lanes stay apart.
 DEFAULT_DIAMETER_PER_CELL = 0.8
+
+#: Largest extent of a map, cells times cell size [m]: beyond it coordinates no longer resolve
+#: the micrometres a segment needs (doubles near 1e9 are 1e-7 apart), and rounding them to
+#: the nanometre overflows near 1e299.
+MAX_EXTENT = 1e9
 
 #: Row faults of one kind reported one by one before the rest are summed up in one problem.
 MAX_ROW_PROBLEMS = 10
@@ -101,6 +107,7 @@ def parse_movingai(
     # Trailing blanks and carriage returns (Windows line ends) are not part of a row.
     lines = [line.rstrip(" \t\r") for line in text.split("\n")]
     height, width, first_row, kind = _header(lines, source)
+    _check_extent(source, cell, height, width)
     if kind != "octile":
         warnings.append(
             f"the map's type is {kind!r}, not 'octile'; it is read as a 4-connected grid anyway"
@@ -212,6 +219,24 @@ def _vehicle(
     if problems:
         raise InputError([Problem(source, "", message) for message in problems])
     return {"diameter": float(delta), "v_min": float(low), "v_max": float(high)}
+
+
+def _check_extent(source: str, cell: float, height: int, width: int) -> None:
+    """Raise unless every cell centre has a coordinate and a neighbour at least 1e-6 m away."""
+    extent = max(height, width) * cell
+    if cell >= MIN_SEGMENT_LENGTH and extent <= MAX_EXTENT:
+        return
+    raise InputError(
+        [
+            Problem(
+                source,
+                "",
+                f"a cell size of {cell:g} m does not fit a {height} x {width} map: give --cell "
+                f"from {MIN_SEGMENT_LENGTH:g} m (the shortest segment) up to "
+                f"{MAX_EXTENT / max(height, width):g} m (a map at most {MAX_EXTENT:g} m across)",
+            )
+        ]
+    )
 
 
 def _header(lines: list[str], source: str) -> tuple[int, int, int, str]:
