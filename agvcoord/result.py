@@ -10,7 +10,15 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PlainValidator, RootModel, WithJsonSchema
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PlainValidator,
+    RootModel,
+    WithJsonSchema,
+    model_validator,
+)
 from pydantic_core import PydanticCustomError
 
 from agvcoord.errors import MAX_PROBLEMS
@@ -39,11 +47,15 @@ class VehicleSchedule(BaseModel):
     segments: list[SegmentTiming]
 
 
+#: A time window ``[enter, exit]`` [s].
+Window = Annotated[list[float], Field(min_length=2, max_length=2)]
+
+
 class Conflict(BaseModel):
     model_config = _OPEN
     vehicles: list[str] = Field(min_length=2, max_length=2)
     first: str
-    windows: dict[str, list[float]] = Field(description="[enter, exit] of each AGV [s].")
+    windows: dict[str, Window] = Field(description="[enter, exit] of each AGV [s].")
     zone: str | None = None
     segments: dict[str, list[str]] | None = Field(
         default=None, description="The zone's path segments of each AGV."
@@ -52,6 +64,23 @@ class Conflict(BaseModel):
     forced: bool | None = Field(
         default=None, description="True when the start positions decide it."
     )
+
+    @model_validator(mode="after")
+    def _two_agvs_one_first(self) -> Conflict:
+        # Readers of a result (plots, verify) take `first` and "the other one" from here.
+        if self.vehicles[0] == self.vehicles[1]:
+            raise PydanticCustomError(
+                "conflict_vehicles", "a conflict is between two different AGVs, not one twice"
+            )
+        if self.first not in self.vehicles:
+            raise PydanticCustomError(
+                "conflict_first", "`first` must be one of the conflict's two `vehicles`"
+            )
+        if set(self.windows) != set(self.vehicles):
+            raise PydanticCustomError(
+                "conflict_windows", "`windows` must hold one window for each of the two `vehicles`"
+            )
+        return self
 
 
 class Fault(BaseModel):

@@ -113,3 +113,34 @@ def test_bad_picture_suffix_is_a_usage_error(tmp_path):
     )
     assert result.exit_code == 2
     assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda c: c.update(vehicles=[c["first"], c["first"]]), "two different AGVs"),
+        (lambda c: c.update(first="nobody"), "`first` must be one of"),
+        (lambda c: c["windows"].update({c["first"]: [1.0, 2.0, 3.0]}), "at most 2 items"),
+        (lambda c: c["windows"].update({c["first"]: [1.0]}), "at least 2 items"),
+        (lambda c: c.update(windows={}), "one window for each"),
+    ],
+)
+def test_a_malformed_conflict_is_an_input_error_not_a_crash(solved, tmp_path, change, message):
+    # Second sweep of issue 13: a conflict of one AGV twice, a `first` outside it or a window
+    # of one or three times crashed `plot schedule` and `plot coordination` (StopIteration,
+    # KeyError, ValueError: not enough values to unpack).
+    snapshot, out = solved
+    data = json.loads(out.read_text())
+    pair = data["conflicts"][0]["vehicles"]
+    change(data["conflicts"][0])
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    for args in (["schedule"], ["coordination", "--pair", *pair]):
+        result = runner.invoke(
+            app,
+            ["plot", args[0], str(snapshot), str(bad), *args[1:], "-o", str(tmp_path / "p.png")],
+        )
+        assert result.exit_code == 1, result.stderr
+        assert "internal error" not in result.stderr
+        assert result.stderr.startswith(f"error: {bad}: conflicts[0]")
+        assert message in result.stderr
