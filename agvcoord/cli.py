@@ -167,7 +167,10 @@ ZonesOpt = Annotated[
 TimeMarginOpt = Annotated[
     float,
     typer.Option(
-        "--time-margin", min=0.0, help="Least time between two AGVs' windows in a zone \\[s]."
+        "--time-margin",
+        min=0.0,
+        max=1e6,  # coordination.MAX_MARGIN; not imported, the CLI starts without numpy
+        help="Least time between two AGVs' windows in a zone \\[s].",
     ),
 ]
 TimeLimitOpt = Annotated[

@@ -62,6 +62,11 @@ from agvcoord.zones import ZONE_MODELS, Zone, build_zones, window
 
 METHODS = ("auto", "exact", "milp", "heuristic", "paper", "negotiated")
 
+#: Largest time margin [s] (11.6 days). Beyond it, times of a few seconds vanish next to the
+#: margin in floating point (the negotiated schedule of a 1e12 s margin failed verification)
+#: and the paper's squared windows overflow (1e200 s).
+MAX_MARGIN = 1e6
+
 #: Relative distance to a speed bound under which a speed is put on the bound.
 SNAP_RTOL = 1e-8
 #: Waits shorter than this are taken as none [s].
@@ -130,8 +135,8 @@ class SolveOptions:
         ):
             if value not in choices:
                 raise ValueError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
-        if not (self.margin >= 0 and np.isfinite(self.margin)):
-            raise ValueError(f"margin must be a finite number >= 0, not {self.margin!r}")
+        if not 0 <= self.margin <= MAX_MARGIN:
+            raise ValueError(f"margin must be in [0, {MAX_MARGIN:g}] s, not {self.margin!r}")
         if not self.time_limit > 0:
             raise ValueError(f"time_limit must be > 0, not {self.time_limit!r}")
 

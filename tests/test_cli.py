@@ -236,3 +236,26 @@ def test_help_keeps_the_units():
             assert unit in shown.output, (words, unit)
         checked += 1
     assert checked >= 5
+
+
+@pytest.mark.parametrize("margin", ["inf", "1e300", "1e12"])
+def test_a_time_margin_beyond_the_bound_is_a_usage_error(tmp_path, margin):
+    # Second sweep of issue 13: --time-margin inf was an internal error (ValueError), 1e200 leaked
+    # numpy overflow warnings from the paper's method, and 1e12 made the negotiated schedule fail
+    # its own verification (seconds lost next to the margin in floating point).
+    snapshot = SAMPLES / "crossing-4way" / "two-crossing.json"
+    for command in (["solve", str(snapshot), "-o", str(tmp_path / "r.json")], ["stream"]):
+        extra = ["--cache", str(tmp_path / "none.cache")] if command == ["stream"] else []
+        result = runner.invoke(app, [*command, *extra, "--time-margin", margin], input="")
+        assert result.exit_code == 2, result.stderr
+        assert "internal error" not in result.stderr
+        assert "--time-margin" in result.stderr
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_solve_options_refuse_a_margin_beyond_max_margin():
+    from agvcoord.coordination import MAX_MARGIN, SolveOptions
+
+    assert SolveOptions(margin=MAX_MARGIN).margin == MAX_MARGIN
+    with pytest.raises(ValueError, match="margin must be in"):
+        SolveOptions(margin=MAX_MARGIN * 10)
