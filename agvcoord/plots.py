@@ -146,7 +146,7 @@ def plot_roadmap(
                     [],
                     [],
                     color=SECTOR_COLOURS[k % len(SECTOR_COLOURS)],
-                    label=f"sector {sector.id}",
+                    label=f"sector {_label(sector.id)}",
                 )
             )
     elif pre.sectors:
@@ -204,7 +204,7 @@ def plot_roadmap(
                 [lines[index[segment]]], colors="black", linewidths=max(4 * lw, 2.0), zorder=6
             )
         )
-        handles.append(Line2D([], [], color="black", linewidth=2, label=f"segment {segment}"))
+        handles.append(Line2D([], [], color="black", linewidth=2, label=f"segment {_label(segment)}"))
         if n > LABEL_LIMIT:
             # On a large map a few red segments are a speck: ring them and name the segment.
             mid = mids[index[segment]]
@@ -218,7 +218,7 @@ def plot_roadmap(
                 zorder=6,
             )
             ax.annotate(
-                segment,
+                _label(segment),
                 mid,
                 xytext=(12, 12),
                 textcoords="offset points",
@@ -232,7 +232,7 @@ def plot_roadmap(
                 [],
                 color="red",
                 linewidth=2,
-                label=f"CSS of {segment} ({_count(len(css), 'segment')})",
+                label=f"CSS of {_label(segment)} ({_count(len(css), 'segment')})",
             )
         )
 
@@ -259,7 +259,7 @@ def plot_roadmap(
         normals = np.column_stack((-tangents[:, 1], tangents[:, 0])) * 4.0
         for sid, mid, normal in zip(ids, mids, normals, strict=True):
             ax.annotate(
-                sid,
+                _label(sid),
                 mid,
                 xytext=tuple(normal),
                 textcoords="offset points",
@@ -273,11 +273,11 @@ def plot_roadmap(
 
     name = roadmap.name or Path(roadmap.source).stem
     title = (
-        f"Roadmap {name}: {_count(n, 'segment')}, {_count(len(pre.sectors), 'sector')}, "
+        f"Roadmap {_label(name)}: {_count(n, 'segment')}, {_count(len(pre.sectors), 'sector')}, "
         f"{_count(len(pre.areas), 'intersection area')}"
     )
     if segment is not None:
-        title += f"\ncollision set of {segment}"
+        title += f"\ncollision set of {_label(segment)}"
     ax.set_title(title)
     _map_axes(ax)
     _legend(fig, handles, handle_labels, loc="outside right upper", fontsize=8)
@@ -405,7 +405,7 @@ def plot_schedule(snapshot: Snapshot, result: Result) -> Figure:
     _draw_time_chart(fig, ax_time, snapshot, result, schedules, colours)
 
     agv_time = f"{result.agv_time:.2f} s" if result.agv_time is not None else "none"
-    sector = f" of sector {snapshot.sector}" if snapshot.sector else ""
+    sector = f" of sector {_label(snapshot.sector)}" if snapshot.sector else ""
     fig.suptitle(f"Schedule{sector}: {result.status}, AGV-Time {agv_time}")
     return _settled(fig)
 
@@ -423,14 +423,14 @@ def _draw_paths(ax: Axes, snapshot: Snapshot, colours: Mapping[str, Any]) -> Non
         pts = _path_points(roadmap, v)
         drawn.append(pts)
         colour = colours[v.id]
-        ax.plot(pts[:, 0], pts[:, 1], color=colour, linewidth=2.0, zorder=3, label=v.id)
+        ax.plot(pts[:, 0], pts[:, 1], color=colour, linewidth=2.0, zorder=3, label=_label(v.id))
         ax.plot(*pts[0], "o", color=colour, markersize=7, markeredgecolor="black", zorder=4)
         ax.plot(*pts[-1], ">", color=colour, markersize=6, zorder=4)
         ax.annotate(
-            v.id, pts[0], xytext=(4, 4), textcoords="offset points", fontsize=8, color=colour
+            _label(v.id), pts[0], xytext=(4, 4), textcoords="offset points", fontsize=8, color=colour
         )
     handles += [
-        Line2D([], [], color=colours[v.id], linewidth=2, label=v.id) for v in snapshot.vehicles
+        Line2D([], [], color=colours[v.id], linewidth=2, label=_label(v.id)) for v in snapshot.vehicles
     ]
     handles.append(
         Line2D(
@@ -507,7 +507,7 @@ def _draw_time_chart(
                 ax.text(
                     (start + seg.exit) / 2,
                     y,
-                    seg.id,
+                    _label(seg.id),
                     ha="center",
                     va="center",
                     fontsize=7,
@@ -544,7 +544,7 @@ def _draw_time_chart(
             ax.text(
                 w0,
                 y - height / 2 - pad - 0.02 if above else y + height / 2 + pad + 0.02,
-                f"{c.zone or 'zone'} {rank}",
+                f"{_label(c.zone or 'zone')} {rank}",
                 fontsize=7,
                 va="bottom" if above else "top",
                 ha="left",
@@ -580,7 +580,7 @@ def _draw_time_chart(
         )
     ax.set_xlim(0.0, end * 1.03)
     ax.set_ylim(len(rows) - 0.3, -0.7)
-    ax.set_yticks(range(len(rows)), [v.id for v in snapshot.vehicles])
+    ax.set_yticks(range(len(rows)), [_label(v.id) for v in snapshot.vehicles])
     for tick, v in zip(ax.get_yticklabels(), snapshot.vehicles, strict=True):
         tick.set_color(colours[v.id])
     ax.set_xlabel("time [s]")
@@ -658,7 +658,7 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     handles: list[Any] = []
     for name in (a, b):
         t, s = curves[name]
-        (line,) = ax.plot(t, s, color=colours[name], linewidth=2.0, label=f"$s_{{{name}}}(t)$")
+        (line,) = ax.plot(t, s, color=colours[name], linewidth=2.0, label=f"$s(t)$ of {_label(name)}")
         handles.append(line)
     for k, c in enumerate(shared):
         second = b if c.first == a else a
@@ -671,7 +671,7 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
                 alpha=0.12,
                 linewidth=0,
                 zorder=0,
-                label=f"collision region of {name}" if k == 0 else None,
+                label=f"collision region of {_label(name)}" if k == 0 else None,
             )
             w0, w1 = c.windows[name]
             ax.axvspan(w0, w1, color=colours[name], alpha=0.1, linewidth=0, zorder=0)
@@ -682,16 +682,16 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
                 linewidth=6,
                 solid_capstyle="butt",
                 zorder=3,
-                label=f"time window $\\Omega$ of {name}" if k == 0 else None,
+                label=f"time window $\\Omega$ of {_label(name)}" if k == 0 else None,
             )
             ax.text(
-                w0, hi, f" {c.zone or 'zone'}: {name}", fontsize=7, va="bottom", color=colours[name]
+                w0, hi, f" {_label(c.zone or 'zone')}: {_label(name)}", fontsize=7, va="bottom", color=colours[name]
             )
             if k == 0:
                 handles.append(band)
         gap = c.windows[second][0] - c.windows[c.first][1]
         ax.annotate(
-            f"{c.zone or 'zone'}: {c.first} first, gap {gap:.2f} s",
+            f"{_label(c.zone or 'zone')}: {_label(c.first)} first, gap {gap:.2f} s",
             xy=((c.windows[c.first][1] + c.windows[second][0]) / 2, floor / 2),
             xytext=(0, 14 + 12 * k),
             textcoords="offset points",
@@ -702,16 +702,16 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     if shared:
         handles += [
             Line2D(
-                [], [], color=colours[name], linewidth=6, label=f"time window $\\Omega$ of {name}"
+                [], [], color=colours[name], linewidth=6, label=f"time window $\\Omega$ of {_label(name)}"
             )
             for name in (a, b)
         ]
         title = (
-            f"Coordination space of {a} and {b}: {len(shared)} shared zone"
+            f"Coordination space of {_label(a)} and {_label(b)}: {len(shared)} shared zone"
             f"{'s' if len(shared) > 1 else ''}, windows disjoint"
         )
     else:
-        title = f"Coordination space of {a} and {b}: no shared conflict zone"
+        title = f"Coordination space of {_label(a)} and {_label(b)}: no shared conflict zone"
     ax.axhline(0.0, color="0.5", linewidth=0.6)
     ax.set_xlim(0.0, t_end * 1.03)
     ax.set_ylim(floor, s_top * 1.08)
@@ -848,7 +848,7 @@ class _TraceScene:
         self.ax.add_collection(self.discs)
         self.labels = {
             vid: self.ax.text(
-                0, 0, vid, fontsize=7, ha="left", va="bottom", zorder=4, visible=False
+                0, 0, _label(vid), fontsize=7, ha="left", va="bottom", zorder=4, visible=False
             )
             for vid in ids
         }
@@ -959,6 +959,20 @@ def _count(n: int, word: str) -> str:
 def _choices(names: Sequence[str], limit: int = 8) -> str:
     shown = ", ".join(repr(n) for n in names[:limit])
     return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
+
+
+#: Characters of an id that a picture shows; a longer one is cut. matplotlib lays out every
+#: character, and a 100,000-character AGV id took minutes to draw.
+MAX_LABEL = 40
+
+
+def _label(text: str) -> str:
+    """An id as a picture shows it: cut to :data:`MAX_LABEL` characters, and its dollar signs
+    escaped, so that matplotlib never reads part of an id as mathtext (``a$b$`` or ``\\b``
+    made the label unparsable)."""
+    if len(text) > MAX_LABEL:
+        text = text[: MAX_LABEL - 1] + "…"
+    return text.replace("$", r"\$")
 
 
 def _legend(fig: Figure, handles: list[Any], labels: Mapping[int, str], **kwargs: Any) -> None:

@@ -144,3 +144,24 @@ def test_a_malformed_conflict_is_an_input_error_not_a_crash(solved, tmp_path, ch
         assert "internal error" not in result.stderr
         assert result.stderr.startswith(f"error: {bad}: conflicts[0]")
         assert message in result.stderr
+
+
+@pytest.mark.parametrize("name", ["a\\b", "{x", "a^_b", "$x$", "x" * 5000])
+def test_any_agv_id_is_drawn_as_text(tmp_path, name):
+    # Second sweep of issue 13: ids went into mathtext (`$s_{id}(t)$`), so `plot coordination`
+    # refused `a\b` or `{x` as "Invalid value for --pair: ParseSyntaxException"; a long id
+    # leaked matplotlib's constrained_layout UserWarning (100,000 characters: over a minute).
+    snapshot = json.loads((SAMPLES / "crossing-4way" / "two-crossing.json").read_text())
+    snapshot["roadmap"] = str(SAMPLES / "crossing-4way" / "roadmap.yaml")
+    snapshot["vehicles"][0]["id"] = name
+    other = snapshot["vehicles"][1]["id"]
+    path, out = tmp_path / "s.json", tmp_path / "r.json"
+    path.write_text(json.dumps(snapshot))
+    assert runner.invoke(app, ["solve", str(path), "-o", str(out), "-q"]).exit_code == 0
+    for args in (["schedule"], ["coordination", "--pair", name, other]):
+        picture = tmp_path / "p.svg"
+        result = runner.invoke(
+            app, ["plot", args[0], str(path), str(out), *args[1:], "-o", str(picture)]
+        )
+        assert result.exit_code == 0, result.stderr
+        assert result.stderr.startswith(f"wrote {picture}"), result.stderr
