@@ -39,6 +39,7 @@ from matplotlib.patches import Patch, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
 
 from agvcoord.documents import write_atomic
+from agvcoord.errors import AgvcoordError, shorten
 from agvcoord.precompute import Precomputed
 from agvcoord.result import Conflict, Result, VehicleSchedule
 from agvcoord.roadmap import Roadmap, Segment
@@ -393,7 +394,7 @@ def plot_schedule(snapshot: Snapshot, result: Result) -> Figure:
 
     Raises
     ------
-    ValueError
+    agvcoord.errors.AgvcoordError
         When the result schedules an AGV the snapshot does not have.
     """
     schedules = _schedules(snapshot, result)
@@ -607,9 +608,13 @@ def _schedules(snapshot: Snapshot, result: Result) -> dict[str, VehicleSchedule]
     known = {v.id for v in snapshot.vehicles}
     unknown = [s.id for s in result.vehicles if s.id not in known]
     if unknown:
-        raise ValueError(
-            f"the result schedules {', '.join(map(repr, unknown))}, which the snapshot does not "
-            f"have (it has {', '.join(map(repr, sorted(known)))}); is it the snapshot's result?"
+        # The two files do not belong together: an input error, not a choice of --pair.
+        raise AgvcoordError(
+            shorten(
+                f"the result schedules {_choices(unknown)}, which the "
+                f"snapshot does not have (it has {_choices(sorted(known))}); is it "
+                "the snapshot's result?"
+            )
         )
     return {s.id: s for s in result.vehicles}
 
@@ -629,6 +634,8 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     ------
     ValueError
         When ``a`` or ``b`` is not an AGV of the result's schedule, or they are the same.
+    agvcoord.errors.AgvcoordError
+        When the result is not one of the snapshot (other AGVs, other paths).
     """
     schedules = _schedules(snapshot, result)
     available = ", ".join(repr(v.id) for v in snapshot.vehicles if v.id in schedules)
@@ -729,9 +736,11 @@ def _abscissa_curve(
     """Knots ``(t, s)`` of the piecewise linear ``s(t)`` of one AGV, from its offset [s], [m]."""
     timed = [s.id for s in schedule.segments]
     if timed != list(vehicle.path):
-        raise ValueError(
-            f"the result's segments of {vehicle.id!r} ({', '.join(timed)}) are not its path in "
-            f"the snapshot ({', '.join(vehicle.path)}); is it the snapshot's result?"
+        raise AgvcoordError(
+            shorten(
+                f"the result's segments of {vehicle.id!r} ({', '.join(timed)}) are not its "
+                f"path in the snapshot ({', '.join(vehicle.path)}); is it the snapshot's result?"
+            )
         )
     starts = _path_starts(roadmap, vehicle)
     t: list[float] = []

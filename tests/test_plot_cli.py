@@ -165,3 +165,31 @@ def test_any_agv_id_is_drawn_as_text(tmp_path, name):
         )
         assert result.exit_code == 0, result.stderr
         assert result.stderr.startswith(f"wrote {picture}"), result.stderr
+
+
+def test_a_result_of_another_snapshot_is_an_input_error(solved, tmp_path):
+    # Second sweep of issue 13: `plot schedule` of a result that schedules an AGV the snapshot
+    # does not have was an internal error (ValueError); `plot coordination` called it an
+    # invalid --pair (exit 2), as it did a result whose path differs from the snapshot's.
+    snapshot, out = solved
+    data = json.loads(out.read_text())
+    pair = [v["id"] for v in data["vehicles"]][:2]
+    ghost = json.loads(json.dumps(data))
+    ghost["vehicles"].append({**data["vehicles"][0], "id": "ghost"})
+    detour = json.loads(json.dumps(data))
+    detour["vehicles"][0]["segments"] = detour["vehicles"][0]["segments"][:-1]
+    cases = [
+        (ghost, ["schedule"], "the result schedules 'ghost'"),
+        (ghost, ["coordination", "--pair", *pair], "the result schedules 'ghost'"),
+        (detour, ["coordination", "--pair", *pair], "are not its path in the snapshot"),
+    ]
+    for data, args, message in cases:
+        bad = tmp_path / "other.json"
+        bad.write_text(json.dumps(data))
+        result = runner.invoke(
+            app,
+            ["plot", args[0], str(snapshot), str(bad), *args[1:], "-o", str(tmp_path / "p.png")],
+        )
+        assert result.exit_code == 1, result.stderr
+        assert result.stderr.startswith("error: ") and message in result.stderr, result.stderr
+        assert "internal error" not in result.stderr
