@@ -919,11 +919,13 @@ def dumps_json(data: Any) -> str:
 
 
 @contextlib.contextmanager
-def stdout_to_stderr() -> Iterator[None]:
-    """Send what native code prints on file descriptor 1 to stderr meanwhile.
+def native_stdout_silenced() -> Iterator[None]:
+    """Drop what native code prints on file descriptor 1 meanwhile.
 
-    HiGHS prints some diagnostics with printf even when told to be quiet; on stdout they
-    would corrupt the JSON a pipeline reads.
+    HiGHS prints some diagnostics with printf even when told to be quiet (such as
+    ``HighsMipSolverData::transformNewIntegerFeasibleSolution tmpSolver.run();``). On stdout
+    they would corrupt the JSON a pipeline reads; on stderr they broke ``--quiet`` and told
+    a person nothing: the library does not print, and a failed solve says so by its status.
     """
     sys.stdout.flush()
     try:
@@ -932,13 +934,19 @@ def stdout_to_stderr() -> Iterator[None]:
         yield
         return
     try:
-        os.dup2(2, 1)
+        sink = os.open(os.devnull, os.O_WRONLY)
+    except OSError:
+        sink = 2  # no /dev/null to write to: stderr, as the lesser harm
+    try:
+        os.dup2(sink, 1)
         yield
     finally:
         sys.stdout.flush()
-        _flush_c_stdio()  # what native code buffered belongs to stderr too
+        _flush_c_stdio()  # what native code buffered goes with the rest
         os.dup2(saved, 1)
         os.close(saved)
+        if sink != 2:
+            os.close(sink)
 
 
 def _flush_c_stdio() -> None:

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from agvcoord.deadline import Deadline
-from agvcoord.documents import stdout_to_stderr
+from agvcoord.documents import native_stdout_silenced
 from agvcoord.ordering import Orders, SearchOutcome, zone_classes
 from agvcoord.problem import Variables, horizon, objective_vector, order_row
 from agvcoord.snapshot import Snapshot
@@ -183,7 +183,7 @@ def solve_milp(
         "mip_rel_gap": MIP_REL_GAP,
         "disp": False,
     }
-    with stdout_to_stderr():
+    with native_stdout_silenced():
         res = milp(
             c_vec,
             integrality=integrality,

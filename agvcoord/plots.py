@@ -205,7 +205,9 @@ def plot_roadmap(
                 [lines[index[segment]]], colors="black", linewidths=max(4 * lw, 2.0), zorder=6
             )
         )
-        handles.append(Line2D([], [], color="black", linewidth=2, label=f"segment {_label(segment)}"))
+        handles.append(
+            Line2D([], [], color="black", linewidth=2, label=f"segment {_label(segment)}")
+        )
         if n > LABEL_LIMIT:
             # On a large map a few red segments are a speck: ring them and name the segment.
             mid = mids[index[segment]]
@@ -428,10 +430,16 @@ def _draw_paths(ax: Axes, snapshot: Snapshot, colours: Mapping[str, Any]) -> Non
         ax.plot(*pts[0], "o", color=colour, markersize=7, markeredgecolor="black", zorder=4)
         ax.plot(*pts[-1], ">", color=colour, markersize=6, zorder=4)
         ax.annotate(
-            _label(v.id), pts[0], xytext=(4, 4), textcoords="offset points", fontsize=8, color=colour
+            _label(v.id),
+            pts[0],
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=8,
+            color=colour,
         )
     handles += [
-        Line2D([], [], color=colours[v.id], linewidth=2, label=_label(v.id)) for v in snapshot.vehicles
+        Line2D([], [], color=colours[v.id], linewidth=2, label=_label(v.id))
+        for v in snapshot.vehicles
     ]
     handles.append(
         Line2D(
@@ -665,7 +673,9 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     handles: list[Any] = []
     for name in (a, b):
         t, s = curves[name]
-        (line,) = ax.plot(t, s, color=colours[name], linewidth=2.0, label=f"$s(t)$ of {_label(name)}")
+        (line,) = ax.plot(
+            t, s, color=colours[name], linewidth=2.0, label=f"$s(t)$ of {_label(name)}"
+        )
         handles.append(line)
     for k, c in enumerate(shared):
         second = b if c.first == a else a
@@ -692,7 +702,12 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
                 label=f"time window $\\Omega$ of {_label(name)}" if k == 0 else None,
             )
             ax.text(
-                w0, hi, f" {_label(c.zone or 'zone')}: {_label(name)}", fontsize=7, va="bottom", color=colours[name]
+                w0,
+                hi,
+                f" {_label(c.zone or 'zone')}: {_label(name)}",
+                fontsize=7,
+                va="bottom",
+                color=colours[name],
             )
             if k == 0:
                 handles.append(band)
@@ -709,7 +724,11 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     if shared:
         handles += [
             Line2D(
-                [], [], color=colours[name], linewidth=6, label=f"time window $\\Omega$ of {_label(name)}"
+                [],
+                [],
+                color=colours[name],
+                linewidth=6,
+                label=f"time window $\\Omega$ of {_label(name)}",
             )
             for name in (a, b)
         ]

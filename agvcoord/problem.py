@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from agvcoord.documents import stdout_to_stderr
+from agvcoord.documents import native_stdout_silenced
 from agvcoord.errors import SolverError
 from agvcoord.snapshot import Snapshot
 from agvcoord.zones import Zone
@@ -267,7 +267,7 @@ def _highs_lp(lp: LinearProgram, start: float, cause: SolverError) -> LPSolution
     from scipy.optimize import linprog
 
     called = time.perf_counter()
-    with stdout_to_stderr():
+    with native_stdout_silenced():
         res = linprog(
             lp.c, A_ub=lp.G, b_ub=lp.h, bounds=np.column_stack((lp.lb, lp.ub)), method="highs"
         )

@@ -259,3 +259,35 @@ def test_solve_options_refuse_a_margin_beyond_max_margin():
     assert SolveOptions(margin=MAX_MARGIN).margin == MAX_MARGIN
     with pytest.raises(ValueError, match="margin must be in"):
         SolveOptions(margin=MAX_MARGIN * 10)
+
+
+def test_quiet_milp_solve_prints_nothing_even_from_highs(tmp_path):
+    # Second sweep of issue 13: HiGHS printf()s "HighsMipSolverData::
+    # transformNewIntegerFeasibleSolution tmpSolver.run();" on this snapshot; it was sent to
+    # stderr, so `solve -q` was not quiet. Native output is dropped now (a subprocess: the
+    # print goes to file descriptor 1, which CliRunner does not capture).
+    roadmap = SAMPLES / "double-lane" / "roadmap.yaml"
+    vehicles = [
+        ("v0", ["s2_straight1", "s2_straight2"], 0.5),
+        ("v1", ["w1_in7", "w1_straight1", "w1_straight2", "w1_straight3"], None),
+        ("v2", ["s1_in5", "s1_in6", "s1_in7", "s1_straight1", "s1_straight2"], None),
+        ("v3", ["e1_in7", *(f"e1_straight{k}" for k in range(1, 5)), "w1_out1"], 0.5),
+    ]
+    snapshot = {
+        "roadmap": str(roadmap),
+        "vehicles": [
+            {"id": i, "path": p, "offset": 0.0, **({"v_max": v} if v else {})}
+            for i, p, v in vehicles
+        ],
+    }
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(snapshot))
+    proc = subprocess.run(
+        [sys.executable, "-m", "agvcoord", "solve", str(path), "--method", "milp", "-q", "-o", "-"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert json.loads(proc.stdout)["status"] == "optimal"
