@@ -448,6 +448,20 @@ def parse_text(text: str, source: str, fmt: str | None = None) -> Document:
         raise InputError(
             [Problem(source, "", "the file is empty; expected a YAML or JSON document")]
         )
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        # Standard input decodes bytes that are not UTF-8 as lone surrogates; the YAML
+        # reader crashed on them and JSON passed them on into ids and results.
+        raise InputError(
+            [
+                Problem(
+                    source,
+                    f"character {exc.start + 1}",
+                    "not UTF-8 text; expected a YAML or JSON document",
+                )
+            ]
+        ) from None
     if fmt is None:
         fmt = "json" if text.lstrip()[:1] in "{[" else "yaml"
     if fmt == "json":

@@ -143,12 +143,22 @@ def result_to_dict(result: Result) -> dict[str, object]:
 MAX_LINE_ID = 256
 
 
+def _is_unicode(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
 def _line_id(value: object) -> str | int | float:
     # One message for a bad id, not one per member of a union.
     if isinstance(value, bool):
         fine = False  # JSON true is no number, though Python counts it as an int
     elif isinstance(value, str):
-        fine = len(value) <= MAX_LINE_ID
+        # A lone surrogate (an escaped UTF-16 half in the JSON) would come back in the result
+        # line, which strict JSON readers refuse.
+        fine = len(value) <= MAX_LINE_ID and _is_unicode(value)
     elif isinstance(value, float):
         fine = math.isfinite(value)
     else:

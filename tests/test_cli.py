@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -291,3 +292,26 @@ def test_quiet_milp_solve_prints_nothing_even_from_highs(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
     assert json.loads(proc.stdout)["status"] == "optimal"
+
+
+@pytest.mark.parametrize("command", ["solve", "verify"])
+def test_stdin_that_is_not_utf8_is_one_input_error(command):
+    # Second sweep of issue 13: `solve -` and `verify SNAPSHOT -` crashed on such bytes
+    # ("internal error (UnicodeEncodeError: ... surrogates not allowed)") in the YAML reader.
+    snapshot = SAMPLES / "crossing-4way" / "two-crossing.json"
+    args = ["solve", "-", "-r", str(SAMPLES / "crossing-4way" / "roadmap.yaml"), "-o", "-"]
+    if command == "verify":
+        args = ["verify", str(snapshot), "-"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "agvcoord", *args],
+        input=b"a: \xff\xfe",
+        capture_output=True,
+        check=False,
+        env={**os.environ, "LC_ALL": "C.UTF-8"},
+    )
+    assert proc.returncode == 1
+    assert (
+        proc.stderr.decode()
+        == "error: <stdin>: character 4: not UTF-8 text; expected a YAML or JSON document\n"
+    )
+    assert proc.stdout == b""

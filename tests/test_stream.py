@@ -281,3 +281,33 @@ def test_the_stream_snapshot_schema_takes_the_lines_the_stream_takes(crossing):
     jsonschema.validate(json.loads(line_of(crossing / "two-crossing.json", id=3)), schema)
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(json.loads(line_of(crossing / "two-crossing.json", id=[3])), schema)
+
+
+def test_bytes_that_are_not_utf8_give_an_error_line_and_no_surrogate_comes_back(crossing):
+    # Second sweep of issue 13: stdin decodes bad bytes as lone surrogates, and a line
+    # `{"id": "<byte 0xc3>", ...}` came back as `"id": "\udcc3"`, which strict JSON readers
+    # refuse; an escaped lone surrogate in the JSON came back the same way.
+    cache = crossing / "roadmap.agvcache.json"
+    good = line_of(crossing / "two-crossing.json")
+    lines = [
+        good.encode(),
+        good[:-1].encode() + b', "id": "\xc3"}',
+        line_of(crossing / "two-crossing.json", id="\udcc3").encode(),  # json.dumps escapes it
+        b"\xff\xfe{}",
+        good.encode(),
+    ]
+    proc = subprocess.run(
+        [sys.executable, "-m", "agvcoord", "stream", "--cache", str(cache), "-q"],
+        input=b"\n".join(lines) + b"\n",
+        capture_output=True,
+        check=False,
+        env={**os.environ, "LC_ALL": "C.UTF-8"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = [json.loads(line) for line in proc.stdout.decode("utf-8").splitlines()]
+    assert [o["status"] for o in out] == ["optimal", "error", "error", "error", "optimal"]
+    assert out[1]["errors"][0]["message"].startswith("not UTF-8 text")
+    assert out[3]["errors"][0]["message"].startswith("not UTF-8 text")
+    assert "id" not in out[2] and out[2]["errors"][0]["location"] == "id"
+    proc.stdout.decode("utf-8").encode("utf-8")  # no lone surrogate escaped anywhere
+    assert b"\\udc" not in proc.stdout
