@@ -531,7 +531,7 @@ def _draw_time_chart(
         for vid, style, rank in ((c.first, "-", "1st"), (second, "--", "2nd")):
             if vid not in rows or vid not in c.windows:
                 continue
-            w0, w1 = c.windows[vid]
+            w0, w1 = _window(c, vid, end)
             k = on_row.get(vid, 0)
             on_row[vid] = k + 1
             pad = 0.07 + 0.06 * k
@@ -690,7 +690,7 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
                 zorder=0,
                 label=f"collision region of {_label(name)}" if k == 0 else None,
             )
-            w0, w1 = c.windows[name]
+            w0, w1 = _window(c, name, t_end)
             ax.axvspan(w0, w1, color=colours[name], alpha=0.1, linewidth=0, zorder=0)
             ax.plot(
                 [w0, w1],
@@ -711,10 +711,10 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
             )
             if k == 0:
                 handles.append(band)
-        gap = c.windows[second][0] - c.windows[c.first][1]
+        gap = _window(c, second, t_end)[0] - _window(c, c.first, t_end)[1]
         ax.annotate(
             f"{_label(c.zone or 'zone')}: {_label(c.first)} first, gap {gap:.2f} s",
-            xy=((c.windows[c.first][1] + c.windows[second][0]) / 2, floor / 2),
+            xy=((_window(c, c.first, t_end)[1] + _window(c, second, t_end)[0]) / 2, floor / 2),
             xytext=(0, 14 + 12 * k),
             textcoords="offset points",
             ha="center",
@@ -982,6 +982,14 @@ def _settled(fig: Figure) -> Figure:
 
 def _count(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def _window(conflict: Conflict, vehicle: str, end: float) -> tuple[float, float]:
+    """The AGV's window in the conflict [s], clipped to the schedule's ``[0, end]``: a
+    result's windows are not verified, and one of 1e30 s took matplotlib half a minute (1e308:
+    overflow warnings) to lay out."""
+    w0, w1 = conflict.windows[vehicle]
+    return min(max(w0, 0.0), end), min(max(w1, 0.0), end)
 
 
 def _choices(names: Sequence[str], limit: int = 8) -> str:

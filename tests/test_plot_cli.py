@@ -146,6 +146,7 @@ def test_a_malformed_conflict_is_an_input_error_not_a_crash(solved, tmp_path, ch
         assert message in result.stderr
 
 
+@pytest.mark.filterwarnings("error")  # a warning is what a user would see on stderr
 @pytest.mark.parametrize("name", ["a\\b", "{x", "a^_b", "$x$", "x" * 5000])
 def test_any_agv_id_is_drawn_as_text(tmp_path, name):
     # Second sweep of issue 13: ids went into mathtext (`$s_{id}(t)$`), so `plot coordination`
@@ -193,3 +194,26 @@ def test_a_result_of_another_snapshot_is_an_input_error(solved, tmp_path):
         assert result.exit_code == 1, result.stderr
         assert result.stderr.startswith("error: ") and message in result.stderr, result.stderr
         assert "internal error" not in result.stderr
+
+
+@pytest.mark.filterwarnings("error")  # a warning is what a user would see on stderr
+@pytest.mark.parametrize("window", [[0.0, 1e308], [5.0, -1e308], [0.0, 1e30]])
+def test_an_absurd_conflict_window_is_drawn_within_the_schedule(solved, tmp_path, window):
+    # Second sweep of issue 13: windows are not verified; one of [0, 1e308] leaked numpy
+    # overflow warnings from matplotlib's transforms, one of [0, 1e30] took `plot schedule`
+    # half a minute. They are clipped to the schedule's time span.
+    snapshot, out = solved
+    data = json.loads(out.read_text())
+    conflict = data["conflicts"][0]
+    conflict["windows"][conflict["first"]] = window
+    odd = tmp_path / "odd.json"
+    odd.write_text(json.dumps(data))
+    for args in (["schedule"], ["coordination", "--pair", *conflict["vehicles"]]):
+        picture = tmp_path / "p.png"
+        result = runner.invoke(
+            app, ["plot", args[0], str(snapshot), str(odd), *args[1:], "-o", str(picture)]
+        )
+        assert result.exit_code == 0, result.stderr
+        assert result.stderr.startswith(f"wrote {picture}"), result.stderr
+        seconds = float(result.stderr.split("(")[1].split(" s)")[0])
+        assert seconds < 10
