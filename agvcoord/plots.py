@@ -15,11 +15,13 @@ regions and disjoint time windows, eq. 14).
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import tempfile
 import textwrap
-from collections.abc import Iterable, Mapping, Sequence
+import warnings
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -673,9 +675,7 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     handles: list[Any] = []
     for name in (a, b):
         t, s = curves[name]
-        (line,) = ax.plot(
-            t, s, color=colours[name], linewidth=2.0, label=f"$s(t)$ of {_label(name)}"
-        )
+        (line,) = ax.plot(t, s, color=colours[name], linewidth=2.0, label=f"s(t) of {_label(name)}")
         handles.append(line)
     for k, c in enumerate(shared):
         second = b if c.first == a else a
@@ -699,7 +699,7 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
                 linewidth=6,
                 solid_capstyle="butt",
                 zorder=3,
-                label=f"time window $\\Omega$ of {_label(name)}" if k == 0 else None,
+                label=f"time window Ω of {_label(name)}" if k == 0 else None,
             )
             ax.text(
                 w0,
@@ -728,7 +728,7 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
                 [],
                 color=colours[name],
                 linewidth=6,
-                label=f"time window $\\Omega$ of {_label(name)}",
+                label=f"time window Ω of {_label(name)}",
             )
             for name in (a, b)
         ]
@@ -952,7 +952,7 @@ def save_figure(fig: Figure, path: Path) -> Path:
         )
     buffer = io.BytesIO()
     metadata = {"Date": None} if fmt == "svg" else None
-    with matplotlib.rc_context({"svg.hashsalt": "agvcoord"}):
+    with matplotlib.rc_context({"svg.hashsalt": "agvcoord"}), _missing_glyphs_unsaid():
         fig.savefig(buffer, format=fmt, metadata=metadata)
     write_atomic(path, buffer.getvalue())
     return path
@@ -968,6 +968,18 @@ def _figure(size: tuple[float, float], dpi: float) -> Figure:
     return fig
 
 
+@contextlib.contextmanager
+def _missing_glyphs_unsaid() -> Iterator[None]:
+    """Silence matplotlib's "Glyph N missing from font(s)" warnings meanwhile.
+
+    An id in a script the bundled font lacks (Japanese, Fraktur) is drawn as boxes; the
+    warning, one per character and draw, told the person on stderr nothing they could act on.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", r"Glyph \d+ .*missing from font", UserWarning)
+        yield
+
+
 def _settled(fig: Figure) -> Figure:
     """Lay the figure out once and keep that layout.
 
@@ -975,7 +987,8 @@ def _settled(fig: Figure) -> Figure:
     axes, does not settle: left on, every save would move the axes a little, and the same
     figure would not give the same SVG twice.
     """
-    fig.draw_without_rendering()
+    with _missing_glyphs_unsaid():
+        fig.draw_without_rendering()
     fig.set_layout_engine("none")
     return fig
 

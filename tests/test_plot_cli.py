@@ -217,3 +217,27 @@ def test_an_absurd_conflict_window_is_drawn_within_the_schedule(solved, tmp_path
         assert result.stderr.startswith(f"wrote {picture}"), result.stderr
         seconds = float(result.stderr.split("(")[1].split(" s)")[0])
         assert seconds < 10
+
+
+@pytest.mark.filterwarnings("error")  # a warning is what a user would see on stderr
+def test_an_id_the_font_lacks_draws_without_a_word_on_stderr(tmp_path, caplog):
+    # Second sweep of issue 13: an AGV id in Japanese (or 𝔘) gave one "Glyph N missing from
+    # font(s) DejaVu Sans" UserWarning per character and draw, and in the coordination plot's
+    # mathtext labels one logged "Font 'default' does not have a glyph" line each.
+    name = "日本語𝔘"
+    snapshot = json.loads((SAMPLES / "crossing-4way" / "two-crossing.json").read_text())
+    snapshot["roadmap"] = str(SAMPLES / "crossing-4way" / "roadmap.yaml")
+    snapshot["vehicles"][0]["id"] = name
+    other = snapshot["vehicles"][1]["id"]
+    path, out = tmp_path / "s.json", tmp_path / "r.json"
+    path.write_text(json.dumps(snapshot))
+    assert runner.invoke(app, ["solve", str(path), "-o", str(out), "-q"]).exit_code == 0
+    for args in (["schedule"], ["coordination", "--pair", name, other]):
+        picture = tmp_path / "p.png"
+        caplog.clear()
+        result = runner.invoke(
+            app, ["plot", args[0], str(path), str(out), *args[1:], "-o", str(picture)]
+        )
+        assert result.exit_code == 0, result.stderr
+        assert result.stderr.startswith(f"wrote {picture}"), result.stderr
+        assert not [r for r in caplog.records if r.levelname == "WARNING"], caplog.text
