@@ -167,7 +167,10 @@ ZonesOpt = Annotated[
 TimeMarginOpt = Annotated[
     float,
     typer.Option(
-        "--time-margin", min=0.0, help="Least time between two AGVs' windows in a zone \\[s]."
+        "--time-margin",
+        min=0.0,
+        max=1e6,  # coordination.MAX_MARGIN; not imported, the CLI starts without numpy
+        help="Least time between two AGVs' windows in a zone \\[s].",
     ),
 ]
 TimeLimitOpt = Annotated[
@@ -573,14 +576,14 @@ def schema(
     ] = None,
 ) -> None:
     """Print the JSON Schema of a file format, or write all of them with --write DIR."""
-    from agvcoord.documents import check_outputs, write_atomic
+    from agvcoord.documents import check_outputs, make_directory, write_atomic
     from agvcoord.schemas import MODELS, schema_filename, schema_text
 
     if write is not None:
         if name is not None:
             raise typer.BadParameter("give either NAME or --write, not both")
         check_outputs({f"{each} schema": write / schema_filename(each) for each in MODELS})
-        write.mkdir(parents=True, exist_ok=True)
+        make_directory(write)
         for each in MODELS:
             write_atomic(write / schema_filename(each), schema_text(each))
             _say(f"wrote {write / schema_filename(each)}")
@@ -1178,7 +1181,7 @@ def bench_intersections(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from agvcoord.documents import check_outputs
+    from agvcoord.documents import check_outputs, make_directory
     from agvcoord.report import study_table
     from agvcoord.samples import samples_dir
     from agvcoord.study import (
@@ -1203,7 +1206,7 @@ def bench_intersections(
         {name: out / name for name in ("runs.csv", "summary.json", *INTERSECTION_FIGURES)},
         {f"{name} roadmap": samples_dir() / name / "roadmap.yaml" for name in names},
     )
-    out.mkdir(parents=True, exist_ok=True)
+    make_directory(out)
     console = _console()
     started = time.perf_counter()
     with Progress(
@@ -1292,7 +1295,7 @@ def bench_warehouse(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
     from rich.table import Table
 
-    from agvcoord.documents import check_outputs
+    from agvcoord.documents import check_outputs, make_directory
     from agvcoord.samples import samples_dir
     from agvcoord.study import (
         WAREHOUSE_FIGURE,
@@ -1315,7 +1318,7 @@ def bench_warehouse(
     series = [WarehouseSeries(tasks_per_agv, True, runs)]
     if tasks:
         series.append(WarehouseSeries(tasks, False, tasks_runs))
-    out.mkdir(parents=True, exist_ok=True)
+    make_directory(out)
     console = _console()
     started = time.perf_counter()
     with Progress(

@@ -448,6 +448,20 @@ def parse_text(text: str, source: str, fmt: str | None = None) -> Document:
         raise InputError(
             [Problem(source, "", "the file is empty; expected a YAML or JSON document")]
         )
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        # Standard input decodes bytes that are not UTF-8 as lone surrogates; the YAML
+        # reader crashed on them and JSON passed them on into ids and results.
+        raise InputError(
+            [
+                Problem(
+                    source,
+                    f"character {exc.start + 1}",
+                    "not UTF-8 text; expected a YAML or JSON document",
+                )
+            ]
+        ) from None
     if fmt is None:
         fmt = "json" if text.lstrip()[:1] in "{[" else "yaml"
     if fmt == "json":
@@ -678,6 +692,23 @@ def _file_identity(path: str | Path, reading: bool) -> tuple[Any, ...] | None:
     return None
 
 
+def make_directory(path: str | Path) -> None:
+    """Create the folder ``path`` (and its parents) for outputs; an existing folder is fine.
+
+    Raises
+    ------
+    agvcoord.errors.AgvcoordError
+        When it cannot be made (a file in the way, no permission); it says which and why.
+    """
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise AgvcoordError(
+            f"{path}: cannot make the folder: {exc.strerror or exc}"
+            + (" (a file of that name is in the way)" if isinstance(exc, FileExistsError) else "")
+        ) from exc
+
+
 def write_atomic(path: str | Path, text: str | bytes) -> None:
     """Write ``text`` (or bytes) to ``path`` so that no reader ever sees half a file.
 
@@ -902,11 +933,13 @@ def dumps_json(data: Any) -> str:
 
 
 @contextlib.contextmanager
-def stdout_to_stderr() -> Iterator[None]:
-    """Send what native code prints on file descriptor 1 to stderr meanwhile.
+def native_stdout_silenced() -> Iterator[None]:
+    """Drop what native code prints on file descriptor 1 meanwhile.
 
-    HiGHS prints some diagnostics with printf even when told to be quiet; on stdout they
-    would corrupt the JSON a pipeline reads.
+    HiGHS prints some diagnostics with printf even when told to be quiet (such as
+    ``HighsMipSolverData::transformNewIntegerFeasibleSolution tmpSolver.run();``). On stdout
+    they would corrupt the JSON a pipeline reads; on stderr they broke ``--quiet`` and told
+    a person nothing: the library does not print, and a failed solve says so by its status.
     """
     sys.stdout.flush()
     try:
@@ -915,13 +948,19 @@ def stdout_to_stderr() -> Iterator[None]:
         yield
         return
     try:
-        os.dup2(2, 1)
+        sink = os.open(os.devnull, os.O_WRONLY)
+    except OSError:
+        sink = 2  # no /dev/null to write to: stderr, as the lesser harm
+    try:
+        os.dup2(sink, 1)
         yield
     finally:
         sys.stdout.flush()
-        _flush_c_stdio()  # what native code buffered belongs to stderr too
+        _flush_c_stdio()  # what native code buffered goes with the rest
         os.dup2(saved, 1)
         os.close(saved)
+        if sink != 2:
+            os.close(sink)
 
 
 def _flush_c_stdio() -> None:

@@ -15,11 +15,13 @@ regions and disjoint time windows, eq. 14).
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import tempfile
 import textwrap
-from collections.abc import Iterable, Mapping, Sequence
+import warnings
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +41,7 @@ from matplotlib.patches import Patch, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
 
 from agvcoord.documents import write_atomic
+from agvcoord.errors import AgvcoordError, shorten
 from agvcoord.precompute import Precomputed
 from agvcoord.result import Conflict, Result, VehicleSchedule
 from agvcoord.roadmap import Roadmap, Segment
@@ -146,7 +149,7 @@ def plot_roadmap(
                     [],
                     [],
                     color=SECTOR_COLOURS[k % len(SECTOR_COLOURS)],
-                    label=f"sector {sector.id}",
+                    label=f"sector {_label(sector.id)}",
                 )
             )
     elif pre.sectors:
@@ -204,7 +207,9 @@ def plot_roadmap(
                 [lines[index[segment]]], colors="black", linewidths=max(4 * lw, 2.0), zorder=6
             )
         )
-        handles.append(Line2D([], [], color="black", linewidth=2, label=f"segment {segment}"))
+        handles.append(
+            Line2D([], [], color="black", linewidth=2, label=f"segment {_label(segment)}")
+        )
         if n > LABEL_LIMIT:
             # On a large map a few red segments are a speck: ring them and name the segment.
             mid = mids[index[segment]]
@@ -218,7 +223,7 @@ def plot_roadmap(
                 zorder=6,
             )
             ax.annotate(
-                segment,
+                _label(segment),
                 mid,
                 xytext=(12, 12),
                 textcoords="offset points",
@@ -232,7 +237,7 @@ def plot_roadmap(
                 [],
                 color="red",
                 linewidth=2,
-                label=f"CSS of {segment} ({_count(len(css), 'segment')})",
+                label=f"CSS of {_label(segment)} ({_count(len(css), 'segment')})",
             )
         )
 
@@ -259,7 +264,7 @@ def plot_roadmap(
         normals = np.column_stack((-tangents[:, 1], tangents[:, 0])) * 4.0
         for sid, mid, normal in zip(ids, mids, normals, strict=True):
             ax.annotate(
-                sid,
+                _label(sid),
                 mid,
                 xytext=tuple(normal),
                 textcoords="offset points",
@@ -273,11 +278,11 @@ def plot_roadmap(
 
     name = roadmap.name or Path(roadmap.source).stem
     title = (
-        f"Roadmap {name}: {_count(n, 'segment')}, {_count(len(pre.sectors), 'sector')}, "
+        f"Roadmap {_label(name)}: {_count(n, 'segment')}, {_count(len(pre.sectors), 'sector')}, "
         f"{_count(len(pre.areas), 'intersection area')}"
     )
     if segment is not None:
-        title += f"\ncollision set of {segment}"
+        title += f"\ncollision set of {_label(segment)}"
     ax.set_title(title)
     _map_axes(ax)
     _legend(fig, handles, handle_labels, loc="outside right upper", fontsize=8)
@@ -393,7 +398,7 @@ def plot_schedule(snapshot: Snapshot, result: Result) -> Figure:
 
     Raises
     ------
-    ValueError
+    agvcoord.errors.AgvcoordError
         When the result schedules an AGV the snapshot does not have.
     """
     schedules = _schedules(snapshot, result)
@@ -405,7 +410,7 @@ def plot_schedule(snapshot: Snapshot, result: Result) -> Figure:
     _draw_time_chart(fig, ax_time, snapshot, result, schedules, colours)
 
     agv_time = f"{result.agv_time:.2f} s" if result.agv_time is not None else "none"
-    sector = f" of sector {snapshot.sector}" if snapshot.sector else ""
+    sector = f" of sector {_label(snapshot.sector)}" if snapshot.sector else ""
     fig.suptitle(f"Schedule{sector}: {result.status}, AGV-Time {agv_time}")
     return _settled(fig)
 
@@ -423,14 +428,20 @@ def _draw_paths(ax: Axes, snapshot: Snapshot, colours: Mapping[str, Any]) -> Non
         pts = _path_points(roadmap, v)
         drawn.append(pts)
         colour = colours[v.id]
-        ax.plot(pts[:, 0], pts[:, 1], color=colour, linewidth=2.0, zorder=3, label=v.id)
+        ax.plot(pts[:, 0], pts[:, 1], color=colour, linewidth=2.0, zorder=3, label=_label(v.id))
         ax.plot(*pts[0], "o", color=colour, markersize=7, markeredgecolor="black", zorder=4)
         ax.plot(*pts[-1], ">", color=colour, markersize=6, zorder=4)
         ax.annotate(
-            v.id, pts[0], xytext=(4, 4), textcoords="offset points", fontsize=8, color=colour
+            _label(v.id),
+            pts[0],
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=8,
+            color=colour,
         )
     handles += [
-        Line2D([], [], color=colours[v.id], linewidth=2, label=v.id) for v in snapshot.vehicles
+        Line2D([], [], color=colours[v.id], linewidth=2, label=_label(v.id))
+        for v in snapshot.vehicles
     ]
     handles.append(
         Line2D(
@@ -507,7 +518,7 @@ def _draw_time_chart(
                 ax.text(
                     (start + seg.exit) / 2,
                     y,
-                    seg.id,
+                    _label(seg.id),
                     ha="center",
                     va="center",
                     fontsize=7,
@@ -522,7 +533,7 @@ def _draw_time_chart(
         for vid, style, rank in ((c.first, "-", "1st"), (second, "--", "2nd")):
             if vid not in rows or vid not in c.windows:
                 continue
-            w0, w1 = c.windows[vid]
+            w0, w1 = _window(c, vid, end)
             k = on_row.get(vid, 0)
             on_row[vid] = k + 1
             pad = 0.07 + 0.06 * k
@@ -544,7 +555,7 @@ def _draw_time_chart(
             ax.text(
                 w0,
                 y - height / 2 - pad - 0.02 if above else y + height / 2 + pad + 0.02,
-                f"{c.zone or 'zone'} {rank}",
+                f"{_label(c.zone or 'zone')} {rank}",
                 fontsize=7,
                 va="bottom" if above else "top",
                 ha="left",
@@ -580,7 +591,7 @@ def _draw_time_chart(
         )
     ax.set_xlim(0.0, end * 1.03)
     ax.set_ylim(len(rows) - 0.3, -0.7)
-    ax.set_yticks(range(len(rows)), [v.id for v in snapshot.vehicles])
+    ax.set_yticks(range(len(rows)), [_label(v.id) for v in snapshot.vehicles])
     for tick, v in zip(ax.get_yticklabels(), snapshot.vehicles, strict=True):
         tick.set_color(colours[v.id])
     ax.set_xlabel("time [s]")
@@ -607,9 +618,13 @@ def _schedules(snapshot: Snapshot, result: Result) -> dict[str, VehicleSchedule]
     known = {v.id for v in snapshot.vehicles}
     unknown = [s.id for s in result.vehicles if s.id not in known]
     if unknown:
-        raise ValueError(
-            f"the result schedules {', '.join(map(repr, unknown))}, which the snapshot does not "
-            f"have (it has {', '.join(map(repr, sorted(known)))}); is it the snapshot's result?"
+        # The two files do not belong together: an input error, not a choice of --pair.
+        raise AgvcoordError(
+            shorten(
+                f"the result schedules {_choices(unknown)}, which the "
+                f"snapshot does not have (it has {_choices(sorted(known))}); is it "
+                "the snapshot's result?"
+            )
         )
     return {s.id: s for s in result.vehicles}
 
@@ -629,6 +644,8 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     ------
     ValueError
         When ``a`` or ``b`` is not an AGV of the result's schedule, or they are the same.
+    agvcoord.errors.AgvcoordError
+        When the result is not one of the snapshot (other AGVs, other paths).
     """
     schedules = _schedules(snapshot, result)
     available = ", ".join(repr(v.id) for v in snapshot.vehicles if v.id in schedules)
@@ -658,7 +675,7 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     handles: list[Any] = []
     for name in (a, b):
         t, s = curves[name]
-        (line,) = ax.plot(t, s, color=colours[name], linewidth=2.0, label=f"$s_{{{name}}}(t)$")
+        (line,) = ax.plot(t, s, color=colours[name], linewidth=2.0, label=f"s(t) of {_label(name)}")
         handles.append(line)
     for k, c in enumerate(shared):
         second = b if c.first == a else a
@@ -671,9 +688,9 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
                 alpha=0.12,
                 linewidth=0,
                 zorder=0,
-                label=f"collision region of {name}" if k == 0 else None,
+                label=f"collision region of {_label(name)}" if k == 0 else None,
             )
-            w0, w1 = c.windows[name]
+            w0, w1 = _window(c, name, t_end)
             ax.axvspan(w0, w1, color=colours[name], alpha=0.1, linewidth=0, zorder=0)
             ax.plot(
                 [w0, w1],
@@ -682,17 +699,22 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
                 linewidth=6,
                 solid_capstyle="butt",
                 zorder=3,
-                label=f"time window $\\Omega$ of {name}" if k == 0 else None,
+                label=f"time window Ω of {_label(name)}" if k == 0 else None,
             )
             ax.text(
-                w0, hi, f" {c.zone or 'zone'}: {name}", fontsize=7, va="bottom", color=colours[name]
+                w0,
+                hi,
+                f" {_label(c.zone or 'zone')}: {_label(name)}",
+                fontsize=7,
+                va="bottom",
+                color=colours[name],
             )
             if k == 0:
                 handles.append(band)
-        gap = c.windows[second][0] - c.windows[c.first][1]
+        gap = _window(c, second, t_end)[0] - _window(c, c.first, t_end)[1]
         ax.annotate(
-            f"{c.zone or 'zone'}: {c.first} first, gap {gap:.2f} s",
-            xy=((c.windows[c.first][1] + c.windows[second][0]) / 2, floor / 2),
+            f"{_label(c.zone or 'zone')}: {_label(c.first)} first, gap {gap:.2f} s",
+            xy=((_window(c, c.first, t_end)[1] + _window(c, second, t_end)[0]) / 2, floor / 2),
             xytext=(0, 14 + 12 * k),
             textcoords="offset points",
             ha="center",
@@ -702,16 +724,20 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
     if shared:
         handles += [
             Line2D(
-                [], [], color=colours[name], linewidth=6, label=f"time window $\\Omega$ of {name}"
+                [],
+                [],
+                color=colours[name],
+                linewidth=6,
+                label=f"time window Ω of {_label(name)}",
             )
             for name in (a, b)
         ]
         title = (
-            f"Coordination space of {a} and {b}: {len(shared)} shared zone"
+            f"Coordination space of {_label(a)} and {_label(b)}: {len(shared)} shared zone"
             f"{'s' if len(shared) > 1 else ''}, windows disjoint"
         )
     else:
-        title = f"Coordination space of {a} and {b}: no shared conflict zone"
+        title = f"Coordination space of {_label(a)} and {_label(b)}: no shared conflict zone"
     ax.axhline(0.0, color="0.5", linewidth=0.6)
     ax.set_xlim(0.0, t_end * 1.03)
     ax.set_ylim(floor, s_top * 1.08)
@@ -729,9 +755,11 @@ def _abscissa_curve(
     """Knots ``(t, s)`` of the piecewise linear ``s(t)`` of one AGV, from its offset [s], [m]."""
     timed = [s.id for s in schedule.segments]
     if timed != list(vehicle.path):
-        raise ValueError(
-            f"the result's segments of {vehicle.id!r} ({', '.join(timed)}) are not its path in "
-            f"the snapshot ({', '.join(vehicle.path)}); is it the snapshot's result?"
+        raise AgvcoordError(
+            shorten(
+                f"the result's segments of {vehicle.id!r} ({', '.join(timed)}) are not its "
+                f"path in the snapshot ({', '.join(vehicle.path)}); is it the snapshot's result?"
+            )
         )
     starts = _path_starts(roadmap, vehicle)
     t: list[float] = []
@@ -848,7 +876,7 @@ class _TraceScene:
         self.ax.add_collection(self.discs)
         self.labels = {
             vid: self.ax.text(
-                0, 0, vid, fontsize=7, ha="left", va="bottom", zorder=4, visible=False
+                0, 0, _label(vid), fontsize=7, ha="left", va="bottom", zorder=4, visible=False
             )
             for vid in ids
         }
@@ -924,7 +952,7 @@ def save_figure(fig: Figure, path: Path) -> Path:
         )
     buffer = io.BytesIO()
     metadata = {"Date": None} if fmt == "svg" else None
-    with matplotlib.rc_context({"svg.hashsalt": "agvcoord"}):
+    with matplotlib.rc_context({"svg.hashsalt": "agvcoord"}), _missing_glyphs_unsaid():
         fig.savefig(buffer, format=fmt, metadata=metadata)
     write_atomic(path, buffer.getvalue())
     return path
@@ -940,6 +968,18 @@ def _figure(size: tuple[float, float], dpi: float) -> Figure:
     return fig
 
 
+@contextlib.contextmanager
+def _missing_glyphs_unsaid() -> Iterator[None]:
+    """Silence matplotlib's "Glyph N missing from font(s)" warnings meanwhile.
+
+    An id in a script the bundled font lacks (Japanese, Fraktur) is drawn as boxes; the
+    warning, one per character and draw, told the person on stderr nothing they could act on.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", r"Glyph \d+ .*missing from font", UserWarning)
+        yield
+
+
 def _settled(fig: Figure) -> Figure:
     """Lay the figure out once and keep that layout.
 
@@ -947,7 +987,8 @@ def _settled(fig: Figure) -> Figure:
     axes, does not settle: left on, every save would move the axes a little, and the same
     figure would not give the same SVG twice.
     """
-    fig.draw_without_rendering()
+    with _missing_glyphs_unsaid():
+        fig.draw_without_rendering()
     fig.set_layout_engine("none")
     return fig
 
@@ -956,9 +997,31 @@ def _count(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
+def _window(conflict: Conflict, vehicle: str, end: float) -> tuple[float, float]:
+    """The AGV's window in the conflict [s], clipped to the schedule's ``[0, end]``: a
+    result's windows are not verified, and one of 1e30 s took matplotlib half a minute (1e308:
+    overflow warnings) to lay out."""
+    w0, w1 = conflict.windows[vehicle]
+    return min(max(w0, 0.0), end), min(max(w1, 0.0), end)
+
+
 def _choices(names: Sequence[str], limit: int = 8) -> str:
     shown = ", ".join(repr(n) for n in names[:limit])
     return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
+
+
+#: Characters of an id that a picture shows; a longer one is cut. matplotlib lays out every
+#: character, and a 100,000-character AGV id took minutes to draw.
+MAX_LABEL = 40
+
+
+def _label(text: str) -> str:
+    """An id as a picture shows it: cut to :data:`MAX_LABEL` characters, and its dollar signs
+    escaped, so that matplotlib never reads part of an id as mathtext (``a$b$`` or ``\\b``
+    made the label unparsable)."""
+    if len(text) > MAX_LABEL:
+        text = text[: MAX_LABEL - 1] + "…"
+    return text.replace("$", r"\$")
 
 
 def _legend(fig: Figure, handles: list[Any], labels: Mapping[int, str], **kwargs: Any) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -236,3 +237,81 @@ def test_help_keeps_the_units():
             assert unit in shown.output, (words, unit)
         checked += 1
     assert checked >= 5
+
+
+@pytest.mark.parametrize("margin", ["inf", "1e300", "1e12"])
+def test_a_time_margin_beyond_the_bound_is_a_usage_error(tmp_path, margin):
+    # Second sweep of issue 13: --time-margin inf was an internal error (ValueError), 1e200 leaked
+    # numpy overflow warnings from the paper's method, and 1e12 made the negotiated schedule fail
+    # its own verification (seconds lost next to the margin in floating point).
+    snapshot = SAMPLES / "crossing-4way" / "two-crossing.json"
+    for command in (["solve", str(snapshot), "-o", str(tmp_path / "r.json")], ["stream"]):
+        extra = ["--cache", str(tmp_path / "none.cache")] if command == ["stream"] else []
+        result = runner.invoke(app, [*command, *extra, "--time-margin", margin], input="")
+        assert result.exit_code == 2, result.stderr
+        assert "internal error" not in result.stderr
+        assert "--time-margin" in result.stderr
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_solve_options_refuse_a_margin_beyond_max_margin():
+    from agvcoord.coordination import MAX_MARGIN, SolveOptions
+
+    assert SolveOptions(margin=MAX_MARGIN).margin == MAX_MARGIN
+    with pytest.raises(ValueError, match="margin must be in"):
+        SolveOptions(margin=MAX_MARGIN * 10)
+
+
+def test_quiet_milp_solve_prints_nothing_even_from_highs(tmp_path):
+    # Second sweep of issue 13: HiGHS printf()s "HighsMipSolverData::
+    # transformNewIntegerFeasibleSolution tmpSolver.run();" on this snapshot; it was sent to
+    # stderr, so `solve -q` was not quiet. Native output is dropped now (a subprocess: the
+    # print goes to file descriptor 1, which CliRunner does not capture).
+    roadmap = SAMPLES / "double-lane" / "roadmap.yaml"
+    vehicles = [
+        ("v0", ["s2_straight1", "s2_straight2"], 0.5),
+        ("v1", ["w1_in7", "w1_straight1", "w1_straight2", "w1_straight3"], None),
+        ("v2", ["s1_in5", "s1_in6", "s1_in7", "s1_straight1", "s1_straight2"], None),
+        ("v3", ["e1_in7", *(f"e1_straight{k}" for k in range(1, 5)), "w1_out1"], 0.5),
+    ]
+    snapshot = {
+        "roadmap": str(roadmap),
+        "vehicles": [
+            {"id": i, "path": p, "offset": 0.0, **({"v_max": v} if v else {})}
+            for i, p, v in vehicles
+        ],
+    }
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(snapshot))
+    proc = subprocess.run(
+        [sys.executable, "-m", "agvcoord", "solve", str(path), "--method", "milp", "-q", "-o", "-"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert json.loads(proc.stdout)["status"] == "optimal"
+
+
+@pytest.mark.parametrize("command", ["solve", "verify"])
+def test_stdin_that_is_not_utf8_is_one_input_error(command):
+    # Second sweep of issue 13: `solve -` and `verify SNAPSHOT -` crashed on such bytes
+    # ("internal error (UnicodeEncodeError: ... surrogates not allowed)") in the YAML reader.
+    snapshot = SAMPLES / "crossing-4way" / "two-crossing.json"
+    args = ["solve", "-", "-r", str(SAMPLES / "crossing-4way" / "roadmap.yaml"), "-o", "-"]
+    if command == "verify":
+        args = ["verify", str(snapshot), "-"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "agvcoord", *args],
+        input=b"a: \xff\xfe",
+        capture_output=True,
+        check=False,
+        env={**os.environ, "LC_ALL": "C.UTF-8"},
+    )
+    assert proc.returncode == 1
+    assert (
+        proc.stderr.decode()
+        == "error: <stdin>: character 4: not UTF-8 text; expected a YAML or JSON document\n"
+    )
+    assert proc.stdout == b""
