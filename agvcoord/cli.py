@@ -521,7 +521,10 @@ def verify(
 @handle_errors
 def demo(
     sample: Annotated[str, typer.Option(help="Bundled sample roadmap.")] = "crossing-4way",
-    snapshot: Annotated[str, typer.Option(help="Snapshot of that sample.")] = "four-cyclic",
+    snapshot: Annotated[
+        str | None,
+        typer.Option(help="Snapshot of that sample (default: four-cyclic, or its first)."),
+    ] = None,
     list_samples: Annotated[bool, typer.Option("--list", help="List the bundled samples.")] = False,
 ) -> None:
     """Run the main job on a bundled sample: precompute, solve a snapshot, show the schedule.

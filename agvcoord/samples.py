@@ -30,11 +30,26 @@ def sample_catalog() -> dict[str, list[str]]:
     }
 
 
-def sample_path(sample: str, snapshot: str) -> tuple[Path, Path]:
-    """Paths of a sample's roadmap and one of its snapshots."""
+#: The snapshot ``demo`` solves when none is named, where the sample has it.
+DEMO_SNAPSHOT = "four-cyclic"
+
+
+def sample_path(sample: str, snapshot: str | None = None) -> tuple[Path, Path]:
+    """Paths of a sample's roadmap and one of its snapshots.
+
+    Without ``snapshot``: :data:`DEMO_SNAPSHOT` where the sample has it, else its first.
+    """
     catalog = sample_catalog()
     if sample not in catalog:
         raise AgvcoordError(f"unknown sample {sample!r}; choose one of {', '.join(catalog)}")
+    if not catalog[sample]:
+        with_snapshots = ", ".join(name for name, snaps in catalog.items() if snaps)
+        raise AgvcoordError(
+            f"sample {sample!r} has no snapshot to solve (it is a roadmap for studies); "
+            f"these have: {with_snapshots}"
+        )
+    if snapshot is None:
+        snapshot = DEMO_SNAPSHOT if DEMO_SNAPSHOT in catalog[sample] else catalog[sample][0]
     if snapshot not in catalog[sample]:
         raise AgvcoordError(
             f"sample {sample!r} has no snapshot {snapshot!r}; choose one of "

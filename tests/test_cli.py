@@ -141,6 +141,23 @@ def test_demo_prints_summary_and_json():
     assert "who goes first" in result.stderr
 
 
+def test_demo_of_another_sample_solves_its_first_snapshot():
+    """--sample alone used to ask for crossing-4way's four-cyclic in every sample."""
+    result = run("demo", "--sample", "merge")
+    assert result.exit_code in (0, 3), result.stderr
+    assert json.loads(result.stdout)["snapshot"].endswith("follower.json")
+    assert "solve merge/follower.json" in result.stderr
+
+
+def test_demo_of_a_sample_without_snapshots_names_those_with():
+    result = run("demo", "--sample", "double-lane")
+    assert result.exit_code == 1
+    assert result.stderr.strip() == (
+        "error: sample 'double-lane' has no snapshot to solve (it is a roadmap for studies); "
+        "these have: crossing-4way, merge, tjunction"
+    )
+
+
 def test_demo_lists_samples():
     result = run("demo", "--list")
     assert result.exit_code == 0
