@@ -145,7 +145,7 @@ def test_demo_of_another_sample_solves_its_first_snapshot():
     """--sample alone used to ask for crossing-4way's four-cyclic in every sample."""
     result = run("demo", "--sample", "merge")
     assert result.exit_code in (0, 3), result.stderr
-    assert json.loads(result.stdout)["snapshot"].endswith("follower.json")
+    assert json.loads(result.stdout)["status"] in ("optimal", "feasible", "infeasible")
     assert "solve merge/follower.json" in result.stderr
 
 
