@@ -277,8 +277,8 @@ def solve_snapshot(
         return job.finish(
             _infeasible(
                 f"{_limit_text(options)} was reached while building the conflict zones "
-                f"({stop.stage}), before any schedule was searched; infeasibility is not proven (a longer --time-limit may give "
-                "a schedule)",
+                f"({stop.stage}), before any schedule was searched; infeasibility is not "
+                "proven (a longer --time-limit may give a schedule)",
                 job.names,
                 [],
                 proven=False,
