@@ -209,6 +209,11 @@ class _Job:
         report = result.setdefault("report", {})
         report.update(self.report)
         report.update(self.time_limit_report())
+        # What coordination costs: every AGV alone at its top speed is a lower bound.
+        free_flow = float(sum(np.sum(v.d / v.v_hi) for v in self.snapshot.vehicles))
+        report["free_flow_agv_time"] = free_flow
+        if result.get("agv_time") is not None and free_flow > 0:
+            report["agv_time_over_free_flow"] = result["agv_time"] / free_flow
         result["objective"] = self.options.objective
         result["options"] = self.options.summary()
         if self.stands_still:

@@ -106,6 +106,16 @@ class Report(BaseModel):
     infeasibility_proven: bool | None = Field(
         default=None, description="For an infeasible result: whether no schedule exists."
     )
+    free_flow_agv_time: float | None = Field(
+        default=None,
+        description="AGV-Time with every AGV alone at its top speed [s]: a lower bound of "
+        "every schedule's, whatever the model.",
+    )
+    agv_time_over_free_flow: float | None = Field(
+        default=None,
+        description="agv_time / free_flow_agv_time, for a schedule: what coordination costs "
+        "(1 when nobody is slowed).",
+    )
 
 
 def _document_report(schema: dict[str, Any]) -> None:

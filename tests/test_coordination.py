@@ -62,6 +62,17 @@ def test_two_crossing_hand_optimum(load_job):
     assert verify_result(job.snapshot, result).passed
 
 
+def test_the_result_says_what_coordination_costs(load_job):
+    """Free flow, both AGVs alone at top speed: 2 x 22 m / 1.5 m/s; the optimum is 92/3 s."""
+    job = load_job("crossing-4way", "two-crossing")
+    report = solve_snapshot(job.snapshot, job.pre.css).model_extra["report"]
+    assert report["free_flow_agv_time"] == pytest.approx(88 / 3, rel=1e-12)
+    assert report["agv_time_over_free_flow"] == pytest.approx(92 / 88, rel=1e-8)
+    job = load_job("crossing-4way", "already-in-conflict")
+    report = solve_snapshot(job.snapshot, job.pre.css).model_extra["report"]
+    assert report["free_flow_agv_time"] > 0 and "agv_time_over_free_flow" not in report
+
+
 def test_two_crossing_each_order_by_hand(load_job):
     job = load_job("crossing-4way", "two-crossing")
     snapshot = job.snapshot

@@ -206,6 +206,9 @@ def check_snapshot(snapshot: Snapshot, pre, zones: str, seed: int, tally: Counte
         else:
             check = verify_result(snapshot, result)
             assert check.passed, (method, check.problems)
+            # nobody is faster than alone at top speed
+            free_flow = result.model_extra["report"]["free_flow_agv_time"]
+            assert result.agv_time >= free_flow * (1 - 1e-9), method
     exact = results["exact"]
     for method in ("milp", "heuristic", "paper"):
         other = results[method]
