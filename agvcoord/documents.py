@@ -623,8 +623,31 @@ def _message(err: Any, schema: str | None = None) -> str:
         shown = repr(got) if not isinstance(got, (dict, list)) else type(got).__name__
         if len(shown) > 40:
             shown = shown[:37] + "..."
-        return f"{msg[0].lower()}{msg[1:]} (got {shown})"
+        hint = _yaml11_number_hint(got) if kind in ("float_type", "int_type") else ""
+        return f"{msg[0].lower()}{msg[1:]} (got {shown}){hint}"
     return msg[0].lower() + msg[1:]
+
+
+#: A number with an exponent as YAML 1.2 and JSON write it; YAML 1.1 (PyYAML) takes it for a
+#: float only with a dot and a signed exponent (``1.0e-3``), and reads ``1e-3`` as text.
+_EXPONENT_NUMBER = re.compile(r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)[eE][-+]?\d+")
+_YAML11_FLOAT = re.compile(r"[-+]?(?:\d[\d_]*)?\.[\d._]*(?:[eE][-+]\d+)?")
+
+
+def _yaml11_number_hint(got: Any) -> str:
+    """Why ``1e-3`` came out as text, and how to write it, for a number that YAML 1.1 reads
+    as a string; empty for anything else."""
+    if not isinstance(got, str) or not _EXPONENT_NUMBER.fullmatch(got):
+        return ""
+    if _YAML11_FLOAT.fullmatch(got):
+        return ""
+    mantissa, _, exponent = repr(float(got)).partition("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    if exponent and exponent[0] not in "+-":
+        exponent = "+" + exponent
+    written = f"{mantissa}e{exponent}" if exponent else mantissa
+    return f"; YAML reads an exponent without a dot and a sign as text: write {written}"
 
 
 def check_outputs(

@@ -269,6 +269,16 @@ ROADMAP_CASES = [
         id="zero-segment-v-max",
     ),
     pytest.param(
+        edit(ROADMAP, "v_min: 0.2", "v_min: 2e-1"),  # YAML 1.1 reads it as text
+        [("vehicle.v_min (line 2)", "(got '2e-1'); YAML reads an exponent without a dot")],
+        id="yaml-1.1-exponent-without-a-dot",
+    ),
+    pytest.param(
+        edit(ROADMAP, "{id: A, x: 0.0, y: 0.0}", "{id: A, x: 1e3, y: 0.0}"),
+        [("nodes[0].x (line 4)", "as text: write 1000.0")],
+        id="yaml-1.1-exponent-of-a-coordinate",
+    ),
+    pytest.param(
         edit(ROADMAP, "v_min: 0.2", "v_min: 1.0e-320"),
         [("vehicle.v_min", "greater than or equal to 0.000001")],
         id="v-min-whose-inverse-overflows",
