@@ -18,7 +18,6 @@ colliding segments: the situations a conflict model has to answer well.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any
 
 import numpy as np
 
@@ -80,27 +79,22 @@ def random_snapshot(
         When no such snapshot was drawn in ``max_tries`` attempts (too many AGVs for the
         approaches of this sector).
     """
-    sectors = {s.id: s for s in pre.sectors}
-    chosen = (
-        sectors[sector] if sector is not None else max(pre.sectors, key=lambda s: len(s.segments))
-    )
+    chosen = _sector_of(pre, sector)
     members = set(chosen.segments)
-    in_area = {pre.segment_ids[m] for area in pre.areas for m in area} & members
+    in_area = _area_segments(pre, members)
     sources, successors = _routes_graph(roadmap, members)
     if not sources:
         raise AgvcoordError(f"sector {chosen.id!r} has no segment where a route could start")
     css = pre.css
     for _ in range(max_tries):
-        vehicles: list[dict[str, Any]] = []
+        placed: list[tuple[list[str], float]] = []
         taken: list[str] = []
-        for k in range(n_agvs):
+        for _k in range(n_agvs):
             for _ in range(PLACE_TRIES):
                 route = random_route(rng, sources, successors)
-                inside = [i for i, sid in enumerate(route) if sid in in_area]
-                if inside:
-                    route = route[: inside[-1] + 1 + exit_segments]
-                first_area = inside[0] if inside else len(route)
-                last_start = inside[-1] + 1 if inside and start_inside else first_area
+                area = _through_area(route, in_area, exit_segments)
+                first_area = area[0] if area else len(route)
+                last_start = area[1] + 1 if area and start_inside else first_area
                 start = int(rng.integers(max(1, last_start)))
                 current = route[start]
                 if not any(current == t or current in css[t] for t in taken):
@@ -109,16 +103,9 @@ def random_snapshot(
                 break  # this AGV found no free place: start the whole draw again
             taken.append(current)
             offset = float(rng.uniform(0.0, 0.95)) * roadmap.segments[current].length
-            vehicles.append(
-                {"id": f"agv-{k + 1}", "path": route[start:], "offset": round(offset, 6)}
-            )
+            placed.append((route[start:], round(offset, 6)))
         else:
-            spec = SnapshotFile.model_validate(
-                {"roadmap": roadmap.source, "sector": chosen.id, "vehicles": vehicles}
-            )
-            return build_snapshot(
-                spec, Document(spec.model_dump(), "<random>"), roadmap, set(sectors)
-            )
+            return _snapshot_of(roadmap, pre, chosen, placed)
     raise AgvcoordError(
         f"could not place {n_agvs} AGVs in sector {chosen.id!r} without a conflict at time 0 "
         f"in {max_tries} draws; the sector's approaches are too short for so many"
@@ -134,6 +121,11 @@ def _sector_of(pre: Precomputed, sector: str | None) -> Sector:
             return candidate
     names = ", ".join(repr(s.id) for s in pre.sectors)
     raise AgvcoordError(f"unknown sector {sector!r}; the roadmap has {names}")
+
+
+def _area_segments(pre: Precomputed, members: set[str]) -> set[str]:
+    """The ids of the segments of ``members`` that lie in an intersection area."""
+    return {pre.segment_ids[m] for area in pre.areas for m in area} & members
 
 
 def _starts(
@@ -242,7 +234,7 @@ def queued_snapshot(
         raise AgvcoordError(f"queues must be between 1 and n_agvs = {n_agvs}, not {queues}")
     chosen = _sector_of(pre, sector)
     members = set(chosen.segments)
-    in_area = {pre.segment_ids[m] for area in pre.areas for m in area} & members
+    in_area = _area_segments(pre, members)
     sources, successors = _routes_graph(roadmap, members)
     if not sources or not in_area:
         raise AgvcoordError(
@@ -335,7 +327,7 @@ def merge_snapshot(
             f"sector {chosen.id!r} has no merge (a node where two or more segments end and "
             "one leaves)"
         )
-    in_area = {pre.segment_ids[m] for area in pre.areas for m in area} & members
+    in_area = _area_segments(pre, members)
     _, successors = _routes_graph(roadmap, members)
     ending: dict[str, list[str]] = {}
     for sid in sorted(members):
