@@ -43,6 +43,7 @@ from agvcoord.ordering import (
     TimeZeroConflict,
     fcfs_orders,
     forced_orders,
+    free_flow_times,
     is_acyclic,
     repair_orders,
 )
@@ -210,7 +211,7 @@ class _Job:
         report.update(self.report)
         report.update(self.time_limit_report())
         # What coordination costs: every AGV alone at its top speed is a lower bound.
-        free_flow = float(sum(np.sum(v.d / v.v_hi) for v in self.snapshot.vehicles))
+        free_flow = float(sum(t[-1] for t in free_flow_times(self.snapshot)))
         report["free_flow_agv_time"] = free_flow
         if result.get("agv_time") is not None and free_flow > 0:
             report["agv_time_over_free_flow"] = result["agv_time"] / free_flow

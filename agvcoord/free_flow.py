@@ -10,8 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
+from agvcoord.ordering import free_flow_times
 from agvcoord.result import Result
 from agvcoord.snapshot import Snapshot
 
@@ -24,8 +23,7 @@ def free_flow_result(snapshot: Snapshot) -> Result:
     no conflicts, since no zone was ordered to build it.
     """
     vehicles: list[dict[str, Any]] = []
-    for v in snapshot.vehicles:
-        times = np.concatenate(([0.0], np.cumsum(v.d / v.v_hi)))
+    for v, times in zip(snapshot.vehicles, free_flow_times(snapshot), strict=True):
         segments = [
             {
                 "id": sid,
