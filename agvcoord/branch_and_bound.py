@@ -69,6 +69,10 @@ def solve_branch_and_bound(
     class_start = np.searchsorted(label[by_class], np.arange(n_classes))
     ends = graph.ends[by_class]
     exit_a, exit_b, enter_a, enter_b = ends[:, 2], ends[:, 3], ends[:, 4], ends[:, 5]
+    # the length of each zone's order arc, a or b first (the margin, less any slack)
+    every = np.arange(len(zones))[by_class]
+    arc_a = graph.order_weights(every, np.ones(len(every), dtype=bool), margin)
+    arc_b = graph.order_weights(every, np.zeros(len(every), dtype=bool), margin)
     last = np.array(
         [graph.base[i] + len(v.path) for i, v in enumerate(snapshot.vehicles)], dtype=int
     )
@@ -137,9 +141,9 @@ def solve_branch_and_bound(
                 f"stopped by its node or time limit after {nodes} nodes",
             )
         # How far each order is from holding in each class: a first needs
-        # exit_a + margin <= enter_b in every zone of the class, b first the other way.
-        overlap_a = np.maximum.reduceat(t[exit_a] + margin - t[enter_b], class_start)
-        overlap_b = np.maximum.reduceat(t[exit_b] + margin - t[enter_a], class_start)
+        # exit_a + arc <= enter_b in every zone of the class, b first the other way.
+        overlap_a = np.maximum.reduceat(t[exit_a] + arc_a - t[enter_b], class_start)
+        overlap_b = np.maximum.reduceat(t[exit_b] + arc_b - t[enter_a], class_start)
         need = np.minimum(overlap_a, overlap_b)
         undecided = is_open.copy()
         if decided:

@@ -43,6 +43,7 @@ class Objective(str, Enum):
 
 
 class ZoneModel(str, Enum):
+    geometry = "geometry"
     pair = "pair"
     segment = "segment"
 
@@ -160,8 +161,10 @@ AllowWaitOpt = Annotated[
 ZonesOpt = Annotated[
     ZoneModel,
     typer.Option(
-        help="pair: one window per conflict zone of two AGVs (the paper's); segment: one per "
-        "pair of colliding segments, so an AGV may follow another along a lane.",
+        help="geometry (the default): the colliding parts of two paths in arc length, from the "
+        "exact polylines, so conflicts start and end inside segments and a follower keeps delta "
+        "behind its leader; pair: one window of whole segments per conflict zone of two AGVs "
+        "(the paper's); segment: one per pair of colliding segments.",
     ),
 ]
 TimeMarginOpt = Annotated[
@@ -318,7 +321,7 @@ def solve(
     method: MethodOpt = Method.auto,
     objective: ObjectiveOpt = Objective.agv_time,
     allow_wait: AllowWaitOpt = False,
-    zones: ZonesOpt = ZoneModel.pair,
+    zones: ZonesOpt = ZoneModel.geometry,
     time_margin: TimeMarginOpt = 0.0,
     time_limit: TimeLimitOpt = 10.0,
     seed: SeedOpt = 0,
@@ -438,7 +441,7 @@ def stream(
     method: MethodOpt = Method.auto,
     objective: ObjectiveOpt = Objective.agv_time,
     allow_wait: AllowWaitOpt = False,
-    zones: ZonesOpt = ZoneModel.pair,
+    zones: ZonesOpt = ZoneModel.geometry,
     time_margin: TimeMarginOpt = 0.0,
     time_limit: TimeLimitOpt = 10.0,
     seed: SeedOpt = 0,
@@ -959,8 +962,9 @@ def simulate(
         bool, typer.Option("--allow-wait", help="Plans may let AGVs wait outside the zones.")
     ] = False,
     zones: Annotated[
-        ZoneModel, typer.Option(help="Zone model of the sector plans (segment lets AGVs follow).")
-    ] = ZoneModel.segment,
+        ZoneModel,
+        typer.Option(help="Zone model of the sector plans (see solve --zones)."),
+    ] = ZoneModel.geometry,
     step: Annotated[float, typer.Option(min=0.01, max=1.0, help="Time step \\[s].")] = 0.1,
     seed: Annotated[int, typer.Option(help="Seed of --random-tasks.")] = 0,
     random_tasks_n: Annotated[
@@ -1158,9 +1162,10 @@ def bench_intersections(
     zones: Annotated[
         ZoneModel,
         typer.Option(
-            help="Zone model of both strategies (pair has no schedules for dense traffic)."
+            help="Zone model of both strategies (see solve --zones; pair, the paper's, has no "
+            "schedules for dense traffic)."
         ),
-    ] = ZoneModel.segment,
+    ] = ZoneModel.geometry,
     quick: Annotated[
         bool,
         typer.Option("--quick", help="3 runs of 2, 4 and 6 AGVs: a check in well under a minute."),

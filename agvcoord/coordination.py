@@ -37,6 +37,7 @@ import numpy as np
 
 from agvcoord.deadline import Deadline, TimeLimitReached
 from agvcoord.errors import SolverError
+from agvcoord.free_flow import free_flow_result
 from agvcoord.ordering import (
     Orders,
     SearchOutcome,
@@ -46,6 +47,7 @@ from agvcoord.ordering import (
     free_flow_times,
     is_acyclic,
     repair_orders,
+    zone_window,
 )
 from agvcoord.problem import (
     OBJECTIVES,
@@ -59,7 +61,7 @@ from agvcoord.result import Result
 from agvcoord.snapshot import Snapshot
 from agvcoord.timing import LATE_TOL, ConstraintGraph
 from agvcoord.verification import verify_result
-from agvcoord.zones import ZONE_MODELS, Zone, build_zones, window
+from agvcoord.zones import DEFAULT_ZONE_MODEL, ZONE_MODELS, Zone, build_zones
 
 METHODS = ("auto", "exact", "milp", "heuristic", "paper", "negotiated")
 
@@ -99,8 +101,11 @@ class SolveOptions:
     allow_wait
         Let AGVs stand still at the start of segments outside every zone.
     zones
-        ``pair`` (one window per zone of a pair, docs/format.md) or ``segment`` (one window per
-        pair of colliding segments).
+        ``geometry`` (the default: the colliding parts of two paths in arc length, a
+        follower ``delta`` behind its leader, docs/format.md section 1), ``pair`` (one window
+        of whole segments per zone of a pair, the paper's) or ``segment`` (one window per
+        pair of colliding segments). The ``paper`` method always runs on ``pair`` zones when
+        given ``geometry``: its program knows windows of whole segments only.
     time_limit
         Wall-clock limit of the whole solve [s]: building the conflict zones, the order
         search (shared between the searches ``auto`` runs), the smoothing of the schedule,
@@ -122,7 +127,7 @@ class SolveOptions:
     objective: str = "agv-time"
     margin: float = 0.0
     allow_wait: bool = False
-    zones: str = "pair"
+    zones: str = DEFAULT_ZONE_MODEL
     time_limit: float = 10.0
     node_limit: int = 200_000
     diagnose: bool = True
@@ -295,24 +300,37 @@ def solve_snapshot(
     conflicts = job.conflicts
     names = job.names
 
+    if options.method != "paper":
+        answer = _free_flow_answer(job)
+        if answer is not None:
+            return answer
     if conflicts:
-        described = "; ".join(
-            f"{names[c.zone.a]} on {snapshot.vehicles[c.zone.a].path[0]} and {names[c.zone.b]} "
-            f"on {snapshot.vehicles[c.zone.b].path[0]} ({zone_name(c.zone)})"
-            for c in conflicts
-        )
-        hint = _segment_model_hint(job)
+        if all(c.zone.a_span is not None for c in conflicts):
+            described = "; ".join(
+                f"{names[c.zone.a]} and {names[c.zone.b]} ({zone_name(c.zone)})"
+                for c in conflicts
+            )
+            reason = (
+                f"already in each other's way at time 0: {described}; each stands within delta "
+                "of the path the other still has to drive, so neither can pass first and no "
+                "admissible speeds keep them delta apart"
+            )
+        else:
+            described = "; ".join(
+                f"{names[c.zone.a]} on {snapshot.vehicles[c.zone.a].path[0]} and "
+                f"{names[c.zone.b]} on {snapshot.vehicles[c.zone.b].path[0]} ({zone_name(c.zone)})"
+                for c in conflicts
+            )
+            reason = (
+                f"already in conflict at time 0: {described}; both AGVs are inside the same "
+                "conflict zone, so neither can go first and no choice of speeds helps"
+                + _segment_model_hint(job)
+            )
         vehicles = sorted(
             {names[c.zone.a] for c in conflicts} | {names[c.zone.b] for c in conflicts}
         )
         return job.finish(
-            _infeasible(
-                f"already in conflict at time 0: {described}; both AGVs are inside the same "
-                f"conflict zone, so neither can go first and no choice of speeds helps{hint}",
-                vehicles,
-                [zone_name(c.zone) for c in conflicts],
-                proven=True,
-            )
+            _infeasible(reason, vehicles, [zone_name(c.zone) for c in conflicts], proven=True)
         )
     if not is_acyclic(snapshot, zones, forced, options.margin):
         involved = sorted({names[zones[z].a] for z in forced} | {names[zones[z].b] for z in forced})
@@ -362,7 +380,7 @@ def _prepare(
 
     Raises :class:`TimeLimitReached` past ``deadline``: without all zones nothing is safe.
     """
-    zones = build_zones(snapshot, css, options.zones, deadline)
+    zones = build_zones(snapshot, css, zone_model(options), deadline)
     deadline.require("zones")
     variables = build_variables(snapshot, zones, options.allow_wait, options.margin)
     forced, conflicts = forced_orders(zones)
@@ -388,6 +406,13 @@ def _prepare(
     deadline.require("zones")
     job.timings["zones"] = time.perf_counter() - started
     return job
+
+
+def zone_model(options: SolveOptions) -> str:
+    """The zone model a solve runs on: the paper's program knows whole segments only."""
+    if options.method == "paper" and options.zones == "geometry":
+        return "pair"
+    return options.zones
 
 
 def _limit_text(options: SolveOptions) -> str:
@@ -546,6 +571,37 @@ def _verified(job: _Job, result: dict[str, Any]) -> Result:
     return _with_verification(job, draft, check, time.perf_counter() - started)
 
 
+def _free_flow_answer(job: _Job) -> Result | None:
+    """Every AGV at its top speed, when that passes verification: then nothing is faster.
+
+    Each completion time is then the least it can be, so the free-flow AGV-Time (and
+    clearing time) bounds every schedule from below and this one attains it: ``optimal``,
+    whatever the zone model would have said. None when it is not safe, or when the time
+    limit stopped the check.
+    """
+    started = time.perf_counter()
+    draft = free_flow_result(job.snapshot).model_dump(exclude_none=True)
+    draft.pop("solver", None)
+    draft["report"] = {
+        "free_flow": True,
+        "bound": draft["agv_time"] if job.options.objective == "agv-time" else draft["clearing_time"],
+        "gap": 0.0,
+    }
+    job = dataclasses.replace(
+        job,
+        schedule_by="free flow: every AGV at its top speed, verified collision-free, so no "
+        "schedule is faster",
+    )
+    out = job.finish(draft)
+    check = verify_result(job.snapshot, out, deadline=job.deadline)
+    seconds = time.perf_counter() - started
+    job.add_time("free_flow", seconds)
+    if not (check.complete and check.passed):
+        return None
+    _extra(out)["timings"]["free_flow"] = seconds
+    return _with_verification(job, out, check, seconds)
+
+
 def _unverified(job: _Job, draft: Result, check: Any, seconds: float) -> Result:
     """What is left when the time limit stopped verification: no schedule can be claimed."""
     value = f"{draft.agv_time:.6g} s" if draft.agv_time is not None else "unknown"
@@ -626,7 +682,12 @@ def _solve_paper(job: _Job) -> Result:
         )
     times = variables.times(out.x)
     orders = {
-        z.index: (z.a if window(z, z.a, times)[0] <= window(z, z.b, times)[0] else z.b)
+        z.index: (
+            z.a
+            if zone_window(z, z.a, times, job.snapshot)[0]
+            <= zone_window(z, z.b, times, job.snapshot)[0]
+            else z.b
+        )
         for z in job.zones
     }
     result = _schedule(job, orders, out.x, "feasible")
@@ -760,14 +821,15 @@ def _segment_model_hint(job: _Job) -> str:
     if job.options.zones != "pair":
         return ""
     try:
-        finer = build_zones(job.snapshot, job.css, "segment", job.deadline.share(1.0, "hint"))
+        finer = build_zones(job.snapshot, job.css, "geometry", job.deadline.share(1.0, "hint"))
     except TimeLimitReached:
         return ""
     _, conflicts = forced_orders(finer)
     if conflicts:
         return ""
     return (
-        "; the finer model (--zones segment) has no conflict at time 0 here and may give a schedule"
+        "; the exact geometry (--zones geometry, the default) has no conflict at time 0 here "
+        "and may give a schedule"
     )
 
 
@@ -799,11 +861,12 @@ SLACK_TOL = 1e-7
 
 
 def _slack(graph: Any, zone: Zone, first: int, times: np.ndarray, margin: float) -> float:
-    """``T(second enters) - T(first exits) - margin`` in ``times``: how loose the order is."""
+    """``T(second enters) - T(first exits) - margin`` in ``times``: how loose the order is
+    (through the zone's order arc, which its slack shortens)."""
     second = zone.other(first)
     leaves = times[graph.base[first] + zone.exit_boundary(first)]
     enters = times[graph.base[second] + zone.enter_boundary(second)]
-    return float(enters - leaves - margin)
+    return float(enters - leaves - margin + zone.slack(first))
 
 
 #: Runs of zones at most this long are filtered one by one; longer ones are first tried whole
@@ -886,7 +949,9 @@ def _explain_infeasible(job: _Job, outcome: SearchOutcome, orders: Orders) -> di
     for zi, first in sorted(keep.items()):
         z = zones[zi]
         second = z.other(first)
-        earliest_exit = float(fastest[first][z.exit_boundary(first)])
+        # through the order arc: the part of the boundary segments outside the zone, at top
+        # speed, is the zone's slack
+        earliest_exit = float(fastest[first][z.exit_boundary(first)]) - z.slack(first)
         latest_enter = float(slowest[second][z.enter_boundary(second)])
         inside = " (it is already inside)" if zi in job.forced else ""
         conflicting.append(
@@ -995,21 +1060,28 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
     for z in zones:
         first = orders[z.index]
         second = z.other(first)
-        w_first, w_second = window(z, first, times), window(z, second, times)
-        conflicts.append(
-            {
-                "zone": zone_name(z),
-                "vehicles": [names[z.a], names[z.b]],
-                "first": names[first],
-                "windows": {names[first]: list(w_first), names[second]: list(w_second)},
-                "segments": {
-                    names[z.a]: _zone_segments(snapshot, z, z.a),
-                    names[z.b]: _zone_segments(snapshot, z, z.b),
-                },
-                "slack": w_second[0] - w_first[1],
-                "forced": z.index in job.forced,
-            }
-        )
+        w_first = zone_window(z, first, times, snapshot)
+        w_second = zone_window(z, second, times, snapshot)
+        entry: dict[str, Any] = {
+            "zone": zone_name(z),
+            "vehicles": [names[z.a], names[z.b]],
+            "first": names[first],
+            "windows": {names[first]: list(w_first), names[second]: list(w_second)},
+            "segments": {
+                names[z.a]: _zone_segments(snapshot, z, z.a),
+                names[z.b]: _zone_segments(snapshot, z, z.b),
+            },
+            "slack": float(
+                times[second][z.enter_boundary(second)]
+                - times[first][z.exit_boundary(first)]
+                + z.slack(first)
+            ),
+            "forced": z.index in job.forced,
+        }
+        if z.a_span is not None and z.b_span is not None:
+            entry["intervals"] = {names[z.a]: list(z.a_span), names[z.b]: list(z.b_span)}
+            entry["group"] = f"g{z.group + 1}"
+        conflicts.append(entry)
     completions = [float(t[-1]) for t in times]
     return {
         "status": status,

@@ -22,7 +22,7 @@ from agvcoord.milp import solve_milp
 from agvcoord.ordering import forced_orders, is_acyclic
 from agvcoord.problem import build_variables
 from agvcoord.snapshot import Snapshot
-from agvcoord.zones import Zone, build_zones
+from agvcoord.zones import DEFAULT_ZONE_MODEL, Zone, build_zones
 
 #: Bisection steps for a number that would fix the snapshot.
 BISECTION_STEPS = 20
@@ -35,7 +35,7 @@ class Setting:
     objective: str = "agv-time"
     margin: float = 0.0
     allow_wait: bool = False
-    zones: str = "pair"
+    zones: str = DEFAULT_ZONE_MODEL
     time_limit: float = 2.0
 
 

@@ -43,21 +43,26 @@ def _time_bounds(
     return early, late
 
 
-def _pareto(rows: list[tuple[int, int, Zone]]) -> list[Zone]:
-    """Zones whose order row is not implied by another's: ``(exit of first, enter of second)``.
+def _pareto(rows: list[tuple[int, int, float, Zone]]) -> list[Zone]:
+    """Zones whose order row is not implied by another's: ``(exit of first, enter of second,
+    slack)``.
 
-    With the same order, ``T_f(exit) <= T_s(enter)`` for a later exit and an earlier enter
-    implies it for an earlier exit and a later enter: only the extremes need a row.
+    With the same order, ``T_f(exit) + margin - slack <= T_s(enter)`` for a later exit, an
+    earlier enter and a smaller slack implies it for an earlier exit, a later enter and a
+    larger slack: only the extremes need a row.
     """
     keep = []
-    for ex, en, z in rows:
-        if not any((ex2 >= ex and en2 <= en) and (ex2, en2) != (ex, en) for ex2, en2, _ in rows):
+    for ex, en, sl, z in rows:
+        if not any(
+            (ex2 >= ex and en2 <= en and sl2 <= sl) and (ex2, en2, sl2) != (ex, en, sl)
+            for ex2, en2, sl2, _ in rows
+        ):
             keep.append(z)
-    seen: set[tuple[int, int]] = set()
+    seen: set[tuple[int, int, float]] = set()
     out = []
-    for z, (ex, en) in ((z, (ex, en)) for ex, en, z in rows if z in keep):
-        if (ex, en) not in seen:
-            seen.add((ex, en))
+    for z, key in ((z, (ex, en, sl)) for ex, en, sl, z in rows if z in keep):
+        if key not in seen:
+            seen.add(key)
             out.append(z)
     return out
 
@@ -142,7 +147,7 @@ def solve_milp(
             firsts = [getattr(z, side) for z in group]
             needed = _pareto(
                 [
-                    (z.exit_boundary(f), z.enter_boundary(z.other(f)), z)
+                    (z.exit_boundary(f), z.enter_boundary(z.other(f)), z.slack(f), z)
                     for z, f in zip(group, firsts, strict=True)
                 ]
             )
@@ -150,19 +155,20 @@ def solve_milp(
                 first = getattr(z, side)
                 second = z.other(first)
                 rc, rv = order_row(variables, z, first)
+                arc = margin - z.slack(first)
                 if fixed is not None:
-                    add(rc, rv, -margin)
+                    add(rc, rv, -arc)
                     continue
                 big = max(
                     0.0,
                     late[first][z.exit_boundary(first)]
                     - early[second][z.enter_boundary(second)]
-                    + margin,
+                    + arc,
                 )
                 if side == "a":  # binding when y = 1
-                    add([*rc, column[c]], [*rv, big], big - margin)
+                    add([*rc, column[c]], [*rv, big], big - arc)
                 else:  # binding when y = 0
-                    add([*rc, column[c]], [*rv, -big], -margin)
+                    add([*rc, column[c]], [*rv, -big], -arc)
     for later, earlier in classes.edges:
         if later in column and earlier in column:
             add([column[later], column[earlier]], [1.0, -1.0], 0.0)

@@ -9,6 +9,7 @@ means ``t < t`` and has no schedule.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -32,23 +33,38 @@ def forced_orders(zones: Iterable[Zone]) -> tuple[Orders, list[TimeZeroConflict]
     """Orders that the start positions decide.
 
     An AGV whose window starts at time 0 (it is already in the zone) must go first; two such
-    AGVs in one zone are a conflict at time 0.
+    AGVs in one zone are a conflict at time 0. Zones of one group (``geometry`` model) share
+    their order, so an AGV forced first in one zone of a group is first in all of them, and
+    a group where each AGV is forced somewhere is a conflict at time 0 too.
     """
     forced: Orders = {}
     conflicts: list[TimeZeroConflict] = []
+    by_group: dict[int, list[Zone]] = {}
     for z in zones:
-        a_in, b_in = z.a_positions[0] == 0, z.b_positions[0] == 0
+        a_in, b_in = z.inside_at_start(z.a), z.inside_at_start(z.b)
         if a_in and b_in:
             conflicts.append(TimeZeroConflict(z))
         elif a_in:
             forced[z.index] = z.a
         elif b_in:
             forced[z.index] = z.b
+        if z.group >= 0:
+            by_group.setdefault(z.group, []).append(z)
+    for members in by_group.values():
+        firsts = {forced[z.index] for z in members if z.index in forced}
+        if len(firsts) > 1:
+            if not any(c.zone.group == members[0].group for c in conflicts):
+                conflicts.append(TimeZeroConflict(members[0]))
+            continue
+        if firsts:
+            (first,) = firsts
+            for z in members:
+                forced[z.index] = first
     return forced, conflicts
 
 
 class PrecedenceGraph:
-    """Boundary times of every AGV as nodes; arcs ``u -> v`` mean ``t(u) <= t(v)``.
+    """Boundary times of every AGV as nodes; arcs ``u -> v`` mean ``t(u) + w <= t(v)``.
 
     Node ``(i, b)`` is the time AGV ``i`` passes boundary ``b`` of its path (``b = 0`` is now,
     ``b = k`` the end of path segment ``k - 1``). Consecutive boundaries of one AGV are linked
@@ -59,25 +75,44 @@ class PrecedenceGraph:
     holds a travel arc, or any one when the margin is positive. A cycle of order arcs alone
     says that some boundary times are equal, which a schedule can do (two AGVs each leaving a
     zone at the instant the other enters it).
+
+    With ``durations`` (each AGV's segment times at top speed), order arcs may be shorter
+    than the margin (the ``geometry`` model's slack, :attr:`Zone.slack`), a travel arc is as
+    long as its segment at top speed, and a cycle is weighed: it is a contradiction when its
+    length is positive.
     """
 
-    def __init__(self, sizes: list[int], margin: float = 0.0) -> None:
+    def __init__(
+        self, sizes: list[int], margin: float = 0.0, durations: list[np.ndarray] | None = None
+    ) -> None:
         self.base = np.concatenate(([0], np.cumsum([m + 1 for m in sizes]))).astype(int).tolist()
         n = self.base[-1]
         self.strict_orders = margin > 0
+        self.margin = margin
         # travel arcs (i, b) -> (i, b + 1) are implicit: every node but an AGV's last has one
         self.last = np.zeros(n, dtype=bool)
         self.last[np.asarray(self.base[1:], dtype=int) - 1] = True
         self.succ: list[list[int]] = [[] for _ in range(n)]
+        self.weighted = durations is not None
+        if durations is not None:
+            travel = np.zeros(n)
+            for i, d in enumerate(durations):
+                travel[self.base[i] : self.base[i] + len(d)] = d
+            self.travel = travel.tolist()
+            self.weights: list[list[float]] = [[] for _ in range(n)]
 
     def node(self, vehicle: int, boundary: int) -> int:
         return self.base[vehicle] + boundary
 
-    def closes_cycle(self, src: int, dst: int) -> bool:
+    def closes_cycle(self, src: int, dst: int, weight: float | None = None) -> bool:
         """Whether an order arc ``src -> dst`` would close a cycle longer than zero.
 
-        A search over (node, whether a strict arc was passed) from ``dst`` back to ``src``.
+        A search over (node, whether a strict arc was passed) from ``dst`` back to ``src``;
+        in a weighted graph, the longest path from ``dst`` to ``src`` plus the arc's
+        ``weight`` (the margin less the zone's slack).
         """
+        if self.weighted:
+            return self._longest(dst, src) + (self.margin if weight is None else weight) > CYCLE_TOL
         start = (dst, self.strict_orders)
         seen = {start}
         stack = [start]
@@ -94,8 +129,45 @@ class PrecedenceGraph:
                     stack.append(state)
         return False
 
-    def add(self, src: int, dst: int) -> None:
+    def _longest(self, start: int, goal: int) -> float:
+        """The longest path from ``start`` to ``goal`` (``-inf`` if none); the graph holds no
+        cycle longer than zero, which the callers keep so."""
+        best = {start: 0.0}
+        queue = deque([start])
+        queued = {start}
+        travel, last, succ, weights = self.travel, self.last, self.succ, self.weights
+        while queue:
+            cur = queue.popleft()
+            queued.discard(cur)
+            here = best[cur]
+            steps = list(zip(succ[cur], weights[cur], strict=True))
+            if not last[cur]:
+                steps.append((cur + 1, travel[cur]))
+            for nxt, w in steps:
+                value = here + w
+                if value > best.get(nxt, -np.inf) + CYCLE_TOL:
+                    best[nxt] = value
+                    if nxt not in queued:
+                        queued.add(nxt)
+                        queue.append(nxt)
+        return best.get(goal, -np.inf)
+
+    def add(self, src: int, dst: int, weight: float | None = None) -> None:
         self.succ[src].append(dst)
+        if self.weighted:
+            self.weights[src].append(self.margin if weight is None else weight)
+
+
+#: Length of a cycle of precedences [s] under which it is round-off, not a contradiction.
+CYCLE_TOL = 1e-9
+
+
+def precedence_graph(snapshot: Snapshot, zones: list[Zone], margin: float) -> PrecedenceGraph:
+    """The empty precedence graph of a snapshot: weighted when some zone has slack."""
+    sizes = [len(v.path) for v in snapshot.vehicles]
+    if any(z.slack_a or z.slack_b for z in zones):
+        return PrecedenceGraph(sizes, margin, [v.d / v.v_hi for v in snapshot.vehicles])
+    return PrecedenceGraph(sizes, margin)
 
 
 def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -107,19 +179,26 @@ def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]
 def creates_cycle(graph: PrecedenceGraph, zone: Zone, first: int) -> bool:
     """Whether this order would close a cycle of precedences that no schedule satisfies."""
     (f, fb), (s, sb) = order_arc(zone, first)
-    return graph.closes_cycle(graph.node(f, fb), graph.node(s, sb))
+    return graph.closes_cycle(
+        graph.node(f, fb), graph.node(s, sb), graph.margin - zone.slack(first)
+    )
+
+
+def add_order(graph: PrecedenceGraph, zone: Zone, first: int) -> None:
+    """Add this zone order's arc to the graph."""
+    (f, fb), (s, sb) = order_arc(zone, first)
+    graph.add(graph.node(f, fb), graph.node(s, sb), graph.margin - zone.slack(first))
 
 
 def is_acyclic(
     snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int], margin: float = 0.0
 ) -> bool:
     """Whether these orders are free of cycles longer than zero (see :class:`PrecedenceGraph`)."""
-    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles], margin)
+    graph = precedence_graph(snapshot, zones, margin)
     for zi, first in orders.items():
         if creates_cycle(graph, zones[zi], first):
             return False
-        (f, fb), (s, sb) = order_arc(zones[zi], first)
-        graph.add(graph.node(f, fb), graph.node(s, sb))
+        add_order(graph, zones[zi], first)
     return True
 
 
@@ -128,13 +207,30 @@ def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
     return [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
 
 
+def zone_window(
+    zone: Zone, vehicle: int, times: list[np.ndarray], snapshot: Snapshot
+) -> tuple[float, float]:
+    """When ``vehicle`` enters and leaves ``zone`` given its boundary times [s].
+
+    For a zone with an arc-length span (``geometry``), the times at the span's ends, each
+    interpolated inside its segment (exact for one speed per segment and no wait).
+    """
+    t = times[vehicle]
+    span = zone.span(vehicle)
+    if span is None:
+        return float(t[zone.enter_boundary(vehicle)]), float(t[zone.exit_boundary(vehicle)])
+    at = np.concatenate(([0.0], np.cumsum(snapshot.vehicles[vehicle].d)))
+    enter, leave = np.interp(span, at, t)
+    return float(enter), float(leave)
+
+
 def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
     """Priorities by who reaches its first zone first at top speed (first come, first served)."""
     times = free_flow_times(snapshot)
     first = [np.inf] * len(snapshot.vehicles)
     for z in zones:
         for v in (z.a, z.b):
-            first[v] = min(first[v], float(times[v][z.enter_boundary(v)]))
+            first[v] = min(first[v], zone_window(z, v, times, snapshot)[0])
     order = sorted(range(len(snapshot.vehicles)), key=lambda v: (first[v], v))
     rank = [0] * len(order)
     for r, v in enumerate(order):
@@ -155,9 +251,35 @@ def fcfs_orders(snapshot: Snapshot, zones: list[Zone]) -> Orders:
         if z.index in forced:
             orders[z.index] = forced[z.index]
             continue
-        key_a = (times[z.a][z.enter_boundary(z.a)], times[z.a][z.exit_boundary(z.a)], z.a)
-        key_b = (times[z.b][z.enter_boundary(z.b)], times[z.b][z.exit_boundary(z.b)], z.b)
+        key_a = (*zone_window(z, z.a, times, snapshot), z.a)
+        key_b = (*zone_window(z, z.b, times, snapshot), z.b)
         orders[z.index] = z.a if key_a <= key_b else z.b
+    return _agree_in_groups(zones, orders, times, snapshot, forced)
+
+
+def _agree_in_groups(
+    zones: list[Zone],
+    orders: Orders,
+    times: list[np.ndarray],
+    snapshot: Snapshot,
+    forced: Orders,
+) -> Orders:
+    """Zones of one group take the order of the group's earliest arrival (or forced one)."""
+    first_of: dict[int, tuple[float, int]] = {}
+    for z in zones:
+        if z.group < 0:
+            continue
+        arrival = min(
+            zone_window(z, z.a, times, snapshot)[0], zone_window(z, z.b, times, snapshot)[0]
+        )
+        if z.index in forced:
+            arrival = -np.inf
+        best = first_of.get(z.group)
+        if best is None or arrival < best[0]:
+            first_of[z.group] = (arrival, orders[z.index])
+    for z in zones:
+        if z.group >= 0:
+            orders[z.index] = first_of[z.group][1]
     return orders
 
 
@@ -175,11 +297,11 @@ def repair_orders(
     if conflicts:
         return None
     times = free_flow_times(snapshot)
-    graph = PrecedenceGraph([len(v.path) for v in snapshot.vehicles], margin)
+    graph = precedence_graph(snapshot, zones, margin)
     out: Orders = {}
 
     def arrival(z: Zone) -> float:
-        return float(min(times[z.a][z.enter_boundary(z.a)], times[z.b][z.enter_boundary(z.b)]))
+        return min(zone_window(z, z.a, times, snapshot)[0], zone_window(z, z.b, times, snapshot)[0])
 
     ordered = sorted(zones, key=lambda z: (z.index not in forced, arrival(z), z.index))
     for z in ordered:
@@ -190,8 +312,7 @@ def repair_orders(
         )
         for first in choices:
             if not creates_cycle(graph, z, first):
-                (f, fb), (s, sb) = order_arc(z, first)
-                graph.add(graph.node(f, fb), graph.node(s, sb))
+                add_order(graph, z, first)
                 out[z.index] = first
                 break
         else:
@@ -254,6 +375,10 @@ def implications(zones: list[Zone]) -> list[tuple[Zone, Zone]]:
     """
     by_pair: dict[tuple[int, int], list[Zone]] = {}
     for z in zones:
+        if z.group >= 0:
+            # geometry zones: their slack breaks the cycle argument between boundaries, and
+            # the zones that must agree already share a group (see zone_classes)
+            continue
         by_pair.setdefault((z.a, z.b), []).append(z)
     out: list[tuple[Zone, Zone]] = []
     for group in by_pair.values():
@@ -356,7 +481,15 @@ def zone_classes(zones: list[Zone], forced: Orders) -> ZoneClasses | None:
     n = len(zones)
     if n == 0:
         return ZoneClasses([], [], [])
-    count, label = strong_components(n, [(z2.index, z1.index) for z2, z1 in pairs])
+    arcs = [(z2.index, z1.index) for z2, z1 in pairs]
+    previous: dict[int, int] = {}
+    for z in zones:  # one group, one order: a cycle through its zones
+        if z.group >= 0:
+            if z.group in previous:
+                arcs.append((previous[z.group], z.index))
+                arcs.append((z.index, previous[z.group]))
+            previous[z.group] = z.index
+    count, label = strong_components(n, arcs)
     fixed: list[int | None] = [None] * count
     for zi, first in forced.items():
         value = 1 if first == zones[zi].a else 0

@@ -203,7 +203,7 @@ def build_problem(
         cols += rc
         vals += rv
         rows.extend([len(h)] * len(rc))
-        h.append(-margin)
+        h.append(zones[zi].slack(first) - margin)
         row_zone.append(zi)
     if objective == "clearing-time":
         z = variables.n

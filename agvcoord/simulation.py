@@ -46,6 +46,7 @@ from agvcoord.precompute import Precomputed
 from agvcoord.roadmap import Roadmap
 from agvcoord.snapshot import Snapshot, Vehicle
 from agvcoord.tasks import Router, Task, Tasks
+from agvcoord.zones import DEFAULT_ZONE_MODEL
 
 STRATEGIES = ("optimized", "negotiated")
 
@@ -156,7 +157,7 @@ def simulate_warehouse(
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {STRATEGIES}, not {strategy!r}")
     options = options or SolveOptions(
-        zones="segment", allow_wait=True, diagnose=False, time_limit=2.0
+        zones=DEFAULT_ZONE_MODEL, allow_wait=True, diagnose=False, time_limit=2.0
     )
     wall = time.perf_counter()
     router = Router(roadmap)

@@ -26,6 +26,7 @@ import numpy as np
 from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.documents import write_atomic
 from agvcoord.errors import AgvcoordError
+from agvcoord.zones import DEFAULT_ZONE_MODEL
 
 #: The four junctions of the study, in order of complexity.
 INTERSECTIONS = ("plain-crossing", "crossing-turns", "t-junction", "double-lane")
@@ -161,7 +162,7 @@ def run_study(
     agvs: Iterable[int],
     runs: int,
     seed: int = 1,
-    zones: str = "segment",
+    zones: str = DEFAULT_ZONE_MODEL,
     time_limit: float = 10.0,
     jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,

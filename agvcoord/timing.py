@@ -43,6 +43,8 @@ class ConstraintGraph:
     ends: np.ndarray
     size: int
     chains: _Chains | None = None
+    #: per zone, how much shorter than the margin its arc is when ``a`` / ``b`` goes first [s]
+    slacks: np.ndarray | None = None
 
     @classmethod
     def of(
@@ -81,6 +83,7 @@ class ConstraintGraph:
         ).reshape(-1, 6)
         no_waits = waitable is None or not any(waitable)
         empty = [np.zeros(0, dtype=int)]
+        slacks = np.array([(z.slack_a, z.slack_b) for z in zones], dtype=float).reshape(-1, 2)
         return cls(
             base,
             np.concatenate(src or empty).astype(int),
@@ -90,7 +93,14 @@ class ConstraintGraph:
             ends,
             int(sum(sizes)),
             _Chains.of(snapshot, base) if no_waits and snapshot.vehicles else None,
+            slacks if slacks.any() else None,
         )
+
+    def order_weights(self, zi: np.ndarray, a_first: np.ndarray, margin: float) -> np.ndarray:
+        """The length of each order arc: the margin, less the zone's slack [s]."""
+        if self.slacks is None:
+            return np.full(len(zi), margin)
+        return margin - np.where(a_first, self.slacks[zi, 0], self.slacks[zi, 1])
 
     def earliest(self, orders: Orders, margin: float = 0.0) -> tuple[np.ndarray | None, float]:
         """The least times for these orders, or None, and how far from feasible they are.
@@ -138,18 +148,20 @@ class ConstraintGraph:
         # (exit node of the first, enter node of the second) for each ordered zone
         extra_src = np.where(a_first, ends[zi, 2], ends[zi, 3])
         extra_dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
+        extra_w = self.order_weights(zi, a_first, margin)
         if self.chains is not None:
-            found = self.chains.earliest(extra_src, extra_dst, margin, below, late_ok)
+            found = self.chains.earliest(extra_src, extra_dst, extra_w, below, late_ok)
             if found is not None:
                 return found
             # Not settled within its rounds: most likely a cycle of precedences, which the
             # chain passes would only find after a round per order arc. Look for one
-            # directly; Bellman-Ford decides what remains within a pass per node.
-            if self._precedence_cycle(extra_src, extra_dst, margin):
+            # directly (only sound when no order arc is shorter than zero); Bellman-Ford
+            # decides what remains within a pass per node.
+            if (extra_w >= 0).all() and self._precedence_cycle(extra_src, extra_dst, margin):
                 return None, np.inf
         src = np.concatenate((self.src, extra_src))
         dst = np.concatenate((self.dst, extra_dst))
-        w = np.concatenate((self.w, np.full(len(extra_src), margin)))
+        w = np.concatenate((self.w, extra_w))
         by_dst = np.argsort(dst, kind="stable")
         src, dst, w = src[by_dst], dst[by_dst], w[by_dst]
         heads, first_arc = np.unique(dst, return_index=True)
@@ -272,7 +284,7 @@ class _Chains:
         self,
         src: np.ndarray,
         dst: np.ndarray,
-        margin: float,
+        weights: np.ndarray,
         below: np.ndarray | None,
         late_ok: bool = False,
     ) -> tuple[np.ndarray | None, float] | None:
@@ -286,7 +298,7 @@ class _Chains:
             grid[self.flat] = below
         to, frm = self.flat[dst], self.flat[src]
         order = np.argsort(to, kind="stable")
-        to, frm = to[order], frm[order]
+        to, frm, weights = to[order], frm[order], weights[order]
         # the arcs into each head are consecutive now: where a new head starts
         first = np.flatnonzero(np.concatenate((to[:1] == to[:1], to[1:] != to[:-1])))
         heads = to[first]
@@ -300,7 +312,7 @@ class _Chains:
             grid[pad] = -np.inf  # what ran into the padding is not a boundary
             if len(heads) == 0:
                 break
-            best = np.maximum.reduceat(grid[frm] + margin, first)
+            best = np.maximum.reduceat(grid[frm] + weights, first)
             # The running maxima round ``(t - A) + A``: a rise below that is no rise.
             current = grid[heads]
             rising = best > current + RISE_TOL * np.maximum(1.0, np.abs(current))

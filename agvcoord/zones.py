@@ -25,6 +25,12 @@ class Zone:
     ``a_positions``/``b_positions`` are the path positions of each inside the zone. A vehicle's
     window starts at the boundary ``first`` (entering that position) and ends at boundary
     ``last + 1`` (leaving that position).
+
+    The ``geometry`` model (:mod:`agvcoord.conflicts`) adds what whole segments do not say:
+    ``slack_a``/``slack_b`` [s] shorten the order arc when ``a``/``b`` goes first (the part
+    of the boundary segments outside the conflict, at top speed), ``a_span``/``b_span`` are
+    the zone's arc-length interval on each path [m from where the AGV stands], and zones of
+    one ``group`` (a connected part of the colliding set) must all have the same order.
     """
 
     index: int
@@ -32,9 +38,28 @@ class Zone:
     b: int
     a_positions: tuple[int, ...]
     b_positions: tuple[int, ...]
+    slack_a: float = 0.0
+    slack_b: float = 0.0
+    a_span: tuple[float, float] | None = None
+    b_span: tuple[float, float] | None = None
+    group: int = -1
 
     def positions(self, vehicle: int) -> tuple[int, ...]:
         return self.a_positions if vehicle == self.a else self.b_positions
+
+    def slack(self, first: int) -> float:
+        """How much shorter than the margin the order arc is when ``first`` goes first [s]."""
+        return self.slack_a if first == self.a else self.slack_b
+
+    def span(self, vehicle: int) -> tuple[float, float] | None:
+        return self.a_span if vehicle == self.a else self.b_span
+
+    def inside_at_start(self, vehicle: int) -> bool:
+        """Whether ``vehicle`` is in the zone at time 0, so that it must go first."""
+        span = self.span(vehicle)
+        if span is None:
+            return self.positions(vehicle)[0] == 0
+        return span[0] <= START_TOL
 
     def enter_boundary(self, vehicle: int) -> int:
         return self.positions(vehicle)[0]
@@ -98,7 +123,11 @@ def segment_zones(
     return [((k,), (m,)) for k, m in _edges(path_a, path_b, css)]
 
 
-ZONE_MODELS = ("pair", "segment")
+ZONE_MODELS = ("geometry", "pair", "segment")
+#: The model of ``solve``, ``stream``, ``simulate`` and the studies unless told otherwise.
+DEFAULT_ZONE_MODEL = "geometry"
+#: A zone starting this close to an AGV's position [m] holds it at time 0.
+START_TOL = 1e-9
 
 #: AGVs whose collisions are looked up between two looks at the clock.
 CHECK_EVERY = 64
@@ -139,7 +168,7 @@ def colliding_positions(
 def build_zones(
     snapshot: Snapshot,
     css: Mapping[str, frozenset[str]],
-    model: str = "pair",
+    model: str = DEFAULT_ZONE_MODEL,
     deadline: Deadline | None = None,
 ) -> list[Zone]:
     """All conflict zones of a snapshot, pair by pair in vehicle order.
@@ -147,6 +176,10 @@ def build_zones(
     Parameters
     ----------
     model
+        ``"geometry"``: the colliding parts of two paths in arc length, from the exact
+        polylines (:mod:`agvcoord.conflicts`): a conflict starts and ends inside segments,
+        the already-travelled part of the first segment is left out, and a follower keeps
+        ``delta`` behind its leader instead of waiting for the whole shared stretch.
         ``"pair"``: the components of the bipartite collision graph of two paths (the
         paper's one window per pair, docs/format.md section 1). ``"segment"``: one zone per pair
         of colliding segments, which is still sound (two AGVs are never on colliding
@@ -159,6 +192,29 @@ def build_zones(
     if model not in ZONE_MODELS:
         raise ValueError(f"zone model must be one of {ZONE_MODELS}, not {model!r}")
     pairs = colliding_positions(snapshot, css, deadline)
+    if model == "geometry":
+        from agvcoord.conflicts import geometry_rows
+
+        found: list[Zone] = []
+        groups: dict[tuple[int, int, int], int] = {}
+        for a, b, row in geometry_rows(snapshot, pairs, deadline, CHECK_EVERY):
+            g, pos, lo, hi, s_a, s_b, p1, p2, q1, q2 = row
+            group = groups.setdefault((a, b, g), len(groups))
+            found.append(
+                Zone(
+                    len(found),
+                    a,
+                    b,
+                    (pos,),
+                    tuple(range(lo, hi + 1)),
+                    s_a,
+                    s_b,
+                    (p1, p2),
+                    (q1, q2),
+                    group,
+                )
+            )
+        return found
     vehicles = snapshot.vehicles
     zones: list[Zone] = []
     for n, (a, b) in enumerate(sorted(pairs)):

@@ -70,6 +70,7 @@ SAMPLES = ROOT / "samples"
 #: The conflict models compared, by name: the options of ``solve_snapshot`` that select
 #: each. A new model is one more entry (and its name in ``--models``).
 MODELS: dict[str, dict[str, Any]] = {
+    "geometry": {"zones": "geometry"},
     "pair": {"zones": "pair"},
     "segment": {"zones": "segment"},
 }
