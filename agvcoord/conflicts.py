@@ -32,9 +32,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from agvcoord.deadline import Deadline
-from agvcoord.snapshot import Snapshot, Vehicle
+from agvcoord.roadmap import Roadmap
+from agvcoord.snapshot import Snapshot
 
 #: Rows per ``delta`` of path: the follower keeps ``delta`` plus at most a row behind [-].
 ROWS_PER_DELTA = 8
@@ -44,56 +47,106 @@ ROWS_PER_DELTA = 8
 START_REFINEMENT = 5
 #: Arc length below which two positions are the same [m].
 POSITION_TOL = 1e-9
+#: Ranges of one row closer than this are merged into one [m].
+MERGE_TOL = 1e-6
 
 Edges = list[tuple[int, int]]
+#: ``(group, a position, b first position, b last position, slack a first, slack b first,
+#: a from, a to, b from, b to)``: one zone (see :func:`geometry_rows`).
+ZoneRow = tuple[int, int, int, int, float, float, float, float, float, float]
 
 
-class _Path:
-    """The straight pieces of an AGV's remaining path, in metres from where it stands."""
+class _Pieces:
+    """The straight pieces of every segment of a roadmap, flat: piece ``j`` of segment ``s``
+    is row ``first[s] + j``, with its start point, unit direction, start arc length on the
+    segment and length."""
 
-    def __init__(self, snapshot: Snapshot, vehicle: Vehicle) -> None:
-        self.vehicle = vehicle
-        self.boundaries = np.concatenate(([0.0], np.cumsum(vehicle.d)))
-        self._pieces: dict[int, tuple[np.ndarray, ...]] = {}
-        self._roadmap = snapshot.roadmap
-
-    def pieces(self, position: int) -> tuple[np.ndarray, ...]:
-        """``(start, unit direction, path coordinate of the start, length)`` per piece."""
-        found = self._pieces.get(position)
-        if found is None:
-            seg = self._roadmap.segments[self.vehicle.path[position]]
-            skip = self.vehicle.offset if position == 0 else 0.0
-            cum, pts = seg.cumulative, seg.points
-            lo = np.maximum(cum[:-1], skip)
-            hi = cum[1:]
-            keep = hi - lo > POSITION_TOL
-            lo, hi = lo[keep], hi[keep]
-            vec = (pts[1:] - pts[:-1])[keep]
-            span = (cum[1:] - cum[:-1])[keep]
-            unit = vec / span[:, None]
-            start = pts[:-1][keep] + unit * (lo - cum[:-1][keep])[:, None]
-            coord = self.boundaries[position] + (lo - skip)
-            found = (start, unit, coord, hi - lo)
-            self._pieces[position] = found
-        return found
+    def __init__(self, roadmap: Roadmap) -> None:
+        starts, units, at, lengths, first = [], [], [], [], [0]
+        for seg in roadmap.segments.values():
+            pts, cum = seg.points, seg.cumulative
+            span = cum[1:] - cum[:-1]
+            keep = span > POSITION_TOL
+            starts.append(pts[:-1][keep])
+            units.append(((pts[1:] - pts[:-1])[keep]) / span[keep][:, None])
+            at.append(cum[:-1][keep])
+            lengths.append(span[keep])
+            first.append(first[-1] + int(keep.sum()))
+        self.start = np.concatenate(starts) if starts else np.zeros((0, 2))
+        self.unit = np.concatenate(units) if units else np.zeros((0, 2))
+        self.at = np.concatenate(at) if at else np.zeros(0)
+        self.length = np.concatenate(lengths) if lengths else np.zeros(0)
+        self.first = np.asarray(first, dtype=int)
+        self.index = {sid: i for i, sid in enumerate(roadmap.segments)}
 
 
-def _rows(path: _Path, position: int, width: float) -> tuple[np.ndarray, ...]:
-    """Rows of one path position: start point, direction, ``p1``, ``p2``."""
-    start, unit, coord, length = path.pieces(position)
-    starts, units, p1, p2 = [], [], [], []
-    for s, u, c, n in zip(start, unit, coord, length, strict=True):
-        count = max(1, int(np.ceil(n / width - 1e-9)))
-        edges = np.linspace(0.0, n, count + 1)
-        if c <= POSITION_TOL:
-            first = edges[1]
-            fine = first / 2.0 ** np.arange(START_REFINEMENT, 0, -1)
-            edges = np.concatenate(([0.0], fine, edges[1:]))
-        starts.append(s + edges[:-1, None] * u[None, :])
-        units.append(np.repeat(u[None, :], len(edges) - 1, axis=0))
-        p1.append(c + edges[:-1])
-        p2.append(c + edges[1:])
-    return (np.concatenate(starts), np.concatenate(units), np.concatenate(p1), np.concatenate(p2))
+_PIECES: dict[str, _Pieces] = {}
+
+
+def _pieces_of(roadmap: Roadmap) -> _Pieces:
+    found = _PIECES.get(roadmap.content_hash)
+    if found is None:
+        if len(_PIECES) >= 8:
+            _PIECES.pop(next(iter(_PIECES)))
+        found = _PIECES[roadmap.content_hash] = _Pieces(roadmap)
+    return found
+
+
+class _Table:
+    """Straight pieces of the (vehicle, path position)s that may collide, in path coordinates
+    (metres from where the vehicle stands), and the rows cut from them."""
+
+    def __init__(self, snapshot: Snapshot, needed: list[tuple[int, int]], width: float) -> None:
+        lib = _pieces_of(snapshot.roadmap)
+        vehicles = snapshot.vehicles
+        self.boundaries = [np.concatenate(([0.0], np.cumsum(v.d))) for v in vehicles]
+        seg = np.array([lib.index[vehicles[i].path[k]] for i, k in needed], dtype=int)
+        offset = np.array([vehicles[i].offset if k == 0 else 0.0 for i, k in needed])
+        base = np.array([self.boundaries[i][k] for i, k in needed])
+        count = lib.first[seg + 1] - lib.first[seg]
+        owner = np.repeat(np.arange(len(needed)), count)
+        local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        j = lib.first[seg][owner] + local
+        lo = np.maximum(lib.at[j], offset[owner])
+        hi = lib.at[j] + lib.length[j]
+        keep = hi - lo > POSITION_TOL
+        owner, j, lo, hi = owner[keep], j[keep], lo[keep], hi[keep]
+        # pieces: start point, direction, path coordinate of the start, length, owner
+        self.unit = lib.unit[j]
+        self.start = lib.start[j] + self.unit * (lo - lib.at[j])[:, None]
+        self.coord = base[owner] + (lo - offset[owner])
+        self.length = hi - lo
+        self.owner = owner
+        self.piece_range = np.searchsorted(owner, np.arange(len(needed) + 1))
+        # rows: pieces cut into equal parts no wider than ``width``, the first part of a
+        # vehicle's path cut again into halves towards its start
+        parts = np.maximum(1, np.ceil(self.length / width - 1e-9).astype(int))
+        piece = np.repeat(np.arange(len(self.length)), parts)
+        part = np.arange(int(parts.sum())) - np.repeat(np.cumsum(parts) - parts, parts)
+        e1 = self.length[piece] * part / parts[piece]
+        e2 = self.length[piece] * (part + 1) / parts[piece]
+        at_start = (self.coord[piece] <= POSITION_TOL) & (part == 0)
+        if at_start.any():
+            halves = 2.0 ** -np.arange(START_REFINEMENT, -1, -1)  # 1/32 ... 1/2, 1
+            extra_piece = np.repeat(piece[at_start], len(halves))
+            extra_hi = (e2[at_start][:, None] * halves[None, :]).ravel()
+            extra_lo = np.concatenate(
+                [np.concatenate(([0.0], row[:-1])) for row in extra_hi.reshape(-1, len(halves))]
+            )
+            piece = np.concatenate((piece[~at_start], extra_piece))
+            e1 = np.concatenate((e1[~at_start], extra_lo))
+            e2 = np.concatenate((e2[~at_start], extra_hi))
+            order = np.lexsort((e1, piece))
+            piece, e1, e2 = piece[order], e1[order], e2[order]
+        self.row_piece = piece
+        self.row_start = self.start[piece] + self.unit[piece] * e1[:, None]
+        self.row_unit = self.unit[piece]
+        self.row_p1 = self.coord[piece] + e1
+        self.row_p2 = self.coord[piece] + e2
+        self.row_owner = owner[piece]
+        self.row_range = np.searchsorted(self.row_owner, np.arange(len(needed) + 1))
+        self.position = np.array([k for _, k in needed], dtype=int)
+        self.vehicle = np.array([i for i, _ in needed], dtype=int)
 
 
 def _interval(
@@ -161,195 +214,185 @@ def capsule_ranges(
     return np.maximum(t_lo, 0.0), np.minimum(t_hi, b_len)
 
 
-class Rectangles:
-    """The colliding set of two AGVs covered by rectangles, grouped into connected parts.
-
-    Arrays per rectangle: ``row`` (``a``'s path position), ``p1``, ``p2`` (on ``a``'s path),
-    ``q1``, ``q2`` (on ``b``'s), ``group`` (connected part, numbered from 0).
-    """
-
-    def __init__(
-        self,
-        row: np.ndarray,
-        p1: np.ndarray,
-        p2: np.ndarray,
-        q1: np.ndarray,
-        q2: np.ndarray,
-        group: np.ndarray,
-    ) -> None:
-        self.row, self.p1, self.p2, self.q1, self.q2, self.group = row, p1, p2, q1, q2, group
-
-    def __len__(self) -> int:
-        return len(self.p1)
-
-
-def pair_rectangles(
-    path_a: _Path, path_b: _Path, edges: Edges, delta: float
-) -> Rectangles:
-    """The rectangles of two AGVs whose path positions ``edges`` ``(k, m)`` may collide."""
-    width = delta / ROWS_PER_DELTA
-    rows: dict[int, tuple[np.ndarray, ...]] = {}
-    for k in sorted({k for k, _ in edges}):
-        rows[k] = _rows(path_a, k, width)
-    row_index: dict[int, np.ndarray] = {}
-    starts, units, p1s, p2s, positions = [], [], [], [], []
-    n = 0
-    for k, (s, u, p1, p2) in rows.items():
-        row_index[k] = np.arange(n, n + len(p1))
-        n += len(p1)
-        starts.append(s)
-        units.append(u)
-        p1s.append(p1)
-        p2s.append(p2)
-        positions.append(np.full(len(p1), k))
-    a_start, a_unit = np.concatenate(starts), np.concatenate(units)
-    a_p1, a_p2, a_pos = np.concatenate(p1s), np.concatenate(p2s), np.concatenate(positions)
-    piece_parts = []
-    piece_index: dict[int, np.ndarray] = {}
-    m_total = 0
-    for m in sorted({m for _, m in edges}):
-        pieces = path_b.pieces(m)
-        piece_index[m] = np.arange(m_total, m_total + len(pieces[0]))
-        m_total += len(pieces[0])
-        piece_parts.append(pieces)
-    b_start = np.concatenate([p[0] for p in piece_parts])
-    b_unit = np.concatenate([p[1] for p in piece_parts])
-    b_coord = np.concatenate([p[2] for p in piece_parts])
-    b_len = np.concatenate([p[3] for p in piece_parts])
-    ri = np.concatenate(
-        [np.repeat(row_index[k], len(piece_index[m])) for k, m in edges]
-    )
-    pi = np.concatenate([np.tile(piece_index[m], len(row_index[k])) for k, m in edges])
-    t_lo, t_hi = capsule_ranges(
-        a_start[ri], a_unit[ri], a_p2[ri] - a_p1[ri], b_start[pi], b_unit[pi], b_len[pi], delta
-    )
-    hit = t_lo <= t_hi
-    ri, q1, q2 = ri[hit], b_coord[pi[hit]] + t_lo[hit], b_coord[pi[hit]] + t_hi[hit]
-    if len(ri) == 0:
-        empty = np.zeros(0)
-        return Rectangles(empty.astype(int), empty, empty, empty, empty, empty.astype(int))
-    # Per row, merge the ranges that touch (consecutive pieces of b's path are contiguous).
-    order = np.lexsort((q1, ri))
-    ri, q1, q2 = ri[order], q1[order], q2[order]
-    reach = _running_max_per_group(q2, ri)
-    new = np.ones(len(ri), dtype=bool)
-    new[1:] = (ri[1:] != ri[:-1]) | (q1[1:] > reach[:-1] + POSITION_TOL)
-    item = np.cumsum(new) - 1
-    count = int(item[-1]) + 1
-    r_row = ri[new]
-    r_q1 = q1[new]
-    r_q2 = np.full(count, -np.inf)
-    np.maximum.at(r_q2, item, q2)
-    # Rectangles in consecutive, contiguous rows whose ranges meet are connected.
-    big = float(path_b.boundaries[-1]) + 1.0
-    key_lo = r_row * big + r_q1
-    key_hi = r_row * big + r_q2
-    nxt = r_row + 1
-    adjacent = (nxt < n) & (np.abs(a_p1[np.minimum(nxt, n - 1)] - a_p2[r_row]) <= POSITION_TOL)
-    adjacent &= a_pos[np.minimum(nxt, n - 1)] >= a_pos[r_row]
-    first = np.searchsorted(key_hi, nxt * big + r_q1 - POSITION_TOL, side="left")
-    last = np.searchsorted(key_lo, nxt * big + r_q2 + POSITION_TOL, side="right")
-    span = np.where(adjacent, np.maximum(last - first, 0), 0)
-    src = np.repeat(np.arange(count), span)
-    dst = np.concatenate([np.arange(f, f + s) for f, s in zip(first, span, strict=True)] or [[]])
-    group = _components(count, src, dst.astype(int))
-    return Rectangles(a_pos[r_row], a_p1[r_row], a_p2[r_row], r_q1, r_q2, group)
-
-
-def _running_max_per_group(values: np.ndarray, groups: np.ndarray) -> np.ndarray:
-    """Running maximum of ``values`` restarting at each new value of sorted ``groups``."""
-    out = values.copy()
-    start = np.flatnonzero(np.concatenate(([True], groups[1:] != groups[:-1])))
-    for s, e in zip(start, np.append(start[1:], len(values)), strict=True):
-        out[s:e] = np.maximum.accumulate(values[s:e])
-    return out
-
-
-def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """Connected components of ``0..n-1`` under the edges, numbered by smallest member."""
-    parent = np.arange(n)
-
-    def find(x: int) -> int:
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = int(parent[x])
-        return x
-
-    for u, v in zip(src.tolist(), dst.tolist(), strict=True):
-        ru, rv = find(u), find(v)
-        if ru != rv:
-            parent[max(ru, rv)] = min(ru, rv)
-    roots = np.array([find(x) for x in range(n)], dtype=int)
-    _, label = np.unique(roots, return_inverse=True)
-    return label.astype(int)
-
-
-def zone_rows(
-    rect: Rectangles, path_a: _Path, path_b: _Path
-) -> list[tuple[int, int, int, int, float, float, float, float, float, float]]:
-    """Zones of one pair from its rectangles: rectangles with the same group, ``a`` segment
-    and ``b`` segments become one zone, keeping the tightest order arcs.
-
-    Each tuple: ``(group, a position, b first position, b last position, slack a first,
-    slack b first, a from, a to, b from, b to)``.
-    """
-    va, vb = path_a.vehicle, path_b.vehicle
-    sa, sb = path_a.boundaries, path_b.boundaries
-    l = rect.row
-    k_lo = np.clip(np.searchsorted(sb, rect.q1 + POSITION_TOL, side="right") - 1, 0, len(vb.d) - 1)
-    k_hi = np.clip(np.searchsorted(sb, rect.q2 - POSITION_TOL, side="left") - 1, 0, len(vb.d) - 1)
-    k_hi = np.maximum(k_hi, k_lo)
-    # a first: T_a(p2) <= T_a(end of l) - (end - p2) / v_max, T_b(q1) >= T_b(start of k_lo) + ...
-    slack_a = np.maximum(sa[l + 1] - rect.p2, 0.0) / va.v_hi[l] + np.maximum(
-        rect.q1 - sb[k_lo], 0.0
-    ) / vb.v_hi[k_lo]
-    # b first: T_b(q2) <= T_b(end of k_hi) - ..., T_a(p1) >= T_a(start of l) + ...
-    slack_b = np.maximum(sb[k_hi + 1] - rect.q2, 0.0) / vb.v_hi[k_hi] + np.maximum(
-        rect.p1 - sa[l], 0.0
-    ) / va.v_hi[l]
-    merged: dict[tuple[int, int, int, int], list[float]] = {}
-    for g, pos, lo, hi, s_a, s_b, p1, p2, q1, q2 in zip(
-        rect.group.tolist(),
-        l.tolist(),
-        k_lo.tolist(),
-        k_hi.tolist(),
-        slack_a.tolist(),
-        slack_b.tolist(),
-        rect.p1.tolist(),
-        rect.p2.tolist(),
-        rect.q1.tolist(),
-        rect.q2.tolist(),
-        strict=True,
-    ):
-        key = (g, pos, lo, hi)
-        cur = merged.get(key)
-        if cur is None:
-            merged[key] = [s_a, s_b, p1, p2, q1, q2]
-        else:
-            cur[0] = min(cur[0], s_a)
-            cur[1] = min(cur[1], s_b)
-            cur[2] = min(cur[2], p1)
-            cur[3] = max(cur[3], p2)
-            cur[4] = min(cur[4], q1)
-            cur[5] = max(cur[5], q2)
-    return [(*key, *(float(x) for x in vals)) for key, vals in sorted(merged.items())]
+def _blocks(
+    first_a: np.ndarray, count_a: np.ndarray, first_b: np.ndarray, count_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every ``(i, j)`` of the blocks ``first_a[e] + [0, count_a[e])`` x ``first_b[e] + ...``,
+    with the block ``e`` of each."""
+    size = count_a * count_b
+    block = np.repeat(np.arange(len(size)), size)
+    local = np.arange(int(size.sum())) - np.repeat(np.cumsum(size) - size, size)
+    return first_a[block] + local // count_b[block], first_b[block] + local % count_b[block], block
 
 
 def geometry_rows(
     snapshot: Snapshot,
     pairs: Mapping[tuple[int, int], Edges],
     deadline: Deadline | None = None,
-    check_every: int = 16,
-) -> list[tuple[int, int, tuple[int, int, int, int, float, float, float, float, float, float]]]:
-    """``(a, b, zone row)`` for every pair of AGVs and every zone of it (see :func:`zone_rows`)."""
-    paths = [_Path(snapshot, v) for v in snapshot.vehicles]
-    out = []
+) -> list[tuple[int, int, ZoneRow]]:
+    """``(a, b, zone)`` for every pair of AGVs ``a < b`` and every zone between them.
+
+    All pairs at once: the rows of ``a``'s colliding path positions against the pieces of
+    ``b``'s (``pairs`` says which positions may collide), the exact ranges, the rectangles
+    per row (ranges of consecutive pieces that touch are one), the connected parts, and the
+    rectangles of one part, ``a`` segment and ``b`` segments merged into one zone that keeps
+    the tightest order arcs.
+    """
     delta = snapshot.roadmap.delta
-    for n, (a, b) in enumerate(sorted(pairs)):
-        if deadline is not None and n % check_every == 0:
-            deadline.require("zones")
-        rect = pair_rectangles(paths[a], paths[b], pairs[a, b], delta)
-        if len(rect) == 0:
-            continue
-        out.extend((a, b, row) for row in zone_rows(rect, paths[a], paths[b]))
-    return out
+    edge_list = [(a, b, k, m) for (a, b), edges in sorted(pairs.items()) for k, m in edges]
+    if not edge_list:
+        return []
+    needed = sorted(
+        {(int(a), int(k)) for a, _, k, _ in edge_list}
+        | {(int(b), int(m)) for _, b, _, m in edge_list}
+    )
+    slot = {key: n for n, key in enumerate(needed)}
+    table = _Table(snapshot, needed, delta / ROWS_PER_DELTA)
+    if deadline is not None:
+        deadline.require("zones")
+    pair_keys = sorted(pairs)
+    pair_of = {key: n for n, key in enumerate(pair_keys)}
+    edge_pair = np.array([pair_of[int(a), int(b)] for a, b, _, _ in edge_list], dtype=int)
+    sa = np.array([slot[int(a), int(k)] for a, _, k, _ in edge_list], dtype=int)
+    sb = np.array([slot[int(b), int(m)] for _, b, _, m in edge_list], dtype=int)
+    ri, pi, block = _blocks(
+        table.row_range[sa],
+        table.row_range[sa + 1] - table.row_range[sa],
+        table.piece_range[sb],
+        table.piece_range[sb + 1] - table.piece_range[sb],
+    )
+    t_lo, t_hi = capsule_ranges(
+        table.row_start[ri],
+        table.row_unit[ri],
+        table.row_p2[ri] - table.row_p1[ri],
+        table.start[pi],
+        table.unit[pi],
+        table.length[pi],
+        delta,
+    )
+    hit = t_lo <= t_hi
+    if not hit.any():
+        return []
+    ri, pi, pair = ri[hit], pi[hit], edge_pair[block[hit]]
+    q1, q2 = table.coord[pi] + t_lo[hit], table.coord[pi] + t_hi[hit]
+    if deadline is not None:
+        deadline.require("zones")
+    # Per pair and row, the ranges in order along b's path, merged where they touch: a
+    # running maximum of their ends per row (the rows shifted apart, so that one running
+    # maximum serves all; the shift costs a few nanometres, and ranges closer than
+    # MERGE_TOL are merged, which only makes a rectangle cover a little more).
+    n_rows = len(table.row_p1)
+    cell = pair.astype(np.int64) * n_rows + ri
+    order = np.lexsort((q2, q1, cell))
+    cell, q1, q2, ri, pair = cell[order], q1[order], q2[order], ri[order], pair[order]
+    first_of_cell = np.concatenate(([True], cell[1:] != cell[:-1]))
+    rank = np.cumsum(first_of_cell) - 1
+    shift = rank * (float(max(bd[-1] for bd in table.boundaries)) + 1.0)
+    reach = np.maximum.accumulate(q2 + shift)
+    new = first_of_cell.copy()
+    new[1:] |= q1[1:] + shift[1:] > reach[:-1] + MERGE_TOL
+    item = np.cumsum(new) - 1
+    count = int(item[-1]) + 1
+    i_cell, i_row, i_pair, i_q1 = cell[new], ri[new], pair[new], q1[new]
+    i_q2 = np.full(count, -np.inf)
+    np.maximum.at(i_q2, item, q2)
+    # Rectangles in consecutive, contiguous rows of one vehicle whose ranges meet touch.
+    nxt = np.minimum(i_row + 1, n_rows - 1)
+    contiguous = (
+        (i_row + 1 < n_rows)
+        & (table.row_owner[nxt] >= 0)
+        & (table.vehicle[table.row_owner[nxt]] == table.vehicle[table.row_owner[i_row]])
+        & (np.abs(table.row_p1[nxt] - table.row_p2[i_row]) <= POSITION_TOL)
+    )
+    lo = np.searchsorted(i_cell, i_cell + 1, side="left")
+    hi = np.searchsorted(i_cell, i_cell + 1, side="right")
+    span = np.where(contiguous, hi - lo, 0)
+    src = np.repeat(np.arange(count), span)
+    dst = np.repeat(lo, span) + (
+        np.arange(int(span.sum())) - np.repeat(np.cumsum(span) - span, span)
+    )
+    touch = (i_q1[dst] <= i_q2[src] + POSITION_TOL) & (i_q1[src] <= i_q2[dst] + POSITION_TOL)
+    src, dst = src[touch], dst[touch]
+    graph = coo_matrix((np.ones(len(src)), (src, dst)), shape=(count, count))
+    _, group = connected_components(graph, directed=False)
+    return _zones(snapshot, table, pair_keys, i_pair, i_row, i_q1, i_q2, group)
+
+
+def _zones(
+    snapshot: Snapshot,
+    table: _Table,
+    pair_keys: list[tuple[int, int]],
+    i_pair: np.ndarray,
+    i_row: np.ndarray,
+    q1: np.ndarray,
+    q2: np.ndarray,
+    group: np.ndarray,
+) -> list[tuple[int, int, ZoneRow]]:
+    """The rectangles as zones: one per connected part, ``a`` segment and ``b`` segments."""
+    vehicles = snapshot.vehicles
+    keys = np.asarray(pair_keys, dtype=int)
+    a, b = keys[i_pair, 0], keys[i_pair, 1]
+    owner = table.row_owner[i_row]
+    seg = table.position[owner]
+    p1, p2 = table.row_p1[i_row], table.row_p2[i_row]
+    # b's segment of q1 and of q2, through one sorted array of every vehicle's boundaries
+    # shifted apart by vehicle
+    lengths = np.array([bd[-1] for bd in table.boundaries])
+    shift = np.concatenate(([0.0], np.cumsum(lengths + 1.0)))[:-1]
+    flat = np.concatenate([bd + s for bd, s in zip(table.boundaries, shift, strict=True)])
+    first = np.concatenate(([0], np.cumsum([len(bd) for bd in table.boundaries])))[:-1]
+    n_seg = np.array([len(v.d) for v in vehicles], dtype=int)
+    k_lo = np.searchsorted(flat, q1 + shift[b] + POSITION_TOL, side="right") - 1 - first[b]
+    k_hi = np.searchsorted(flat, q2 + shift[b] - POSITION_TOL, side="left") - 1 - first[b]
+    k_lo = np.clip(k_lo, 0, n_seg[b] - 1)
+    k_hi = np.clip(np.maximum(k_hi, k_lo), 0, n_seg[b] - 1)
+    bound_a = flat[first[a] + seg], flat[first[a] + seg + 1]
+    s_a0, s_a1 = bound_a[0] - shift[a], bound_a[1] - shift[a]
+    s_b_lo = flat[first[b] + k_lo] - shift[b]
+    s_b_hi = flat[first[b] + k_hi + 1] - shift[b]
+    v_hi = np.concatenate([v.v_hi for v in vehicles])
+    seg_first = np.concatenate(([0], np.cumsum(n_seg)))[:-1]
+    va = v_hi[seg_first[a] + seg]
+    vb_lo = v_hi[seg_first[b] + k_lo]
+    vb_hi = v_hi[seg_first[b] + k_hi]
+    # a first: T_a(p2) <= T_a(end of l) - (end - p2) / v_max; T_b(q1) >= T_b(start of k_lo) + ..
+    slack_a = np.maximum(s_a1 - p2, 0.0) / va + np.maximum(q1 - s_b_lo, 0.0) / vb_lo
+    # b first: T_b(q2) <= T_b(end of k_hi) - ...; T_a(p1) >= T_a(start of l) + ...
+    slack_b = np.maximum(s_b_hi - q2, 0.0) / vb_hi + np.maximum(p1 - s_a0, 0.0) / va
+    # merge rectangles of one part, a segment and b segments
+    order = np.lexsort((k_hi, k_lo, seg, group))
+    g, seg, k_lo, k_hi = group[order], seg[order], k_lo[order], k_hi[order]
+    starts = np.flatnonzero(
+        np.concatenate(
+            (
+                [True],
+                (g[1:] != g[:-1])
+                | (seg[1:] != seg[:-1])
+                | (k_lo[1:] != k_lo[:-1])
+                | (k_hi[1:] != k_hi[:-1]),
+            )
+        )
+    )
+    least = np.minimum.reduceat
+    most = np.maximum.reduceat
+    out_a, out_b = a[order][starts], b[order][starts]
+    fields = (
+        g[starts],
+        seg[starts],
+        k_lo[starts],
+        k_hi[starts],
+        least(slack_a[order], starts),
+        least(slack_b[order], starts),
+        least(p1[order], starts),
+        most(p2[order], starts),
+        least(q1[order], starts),
+        most(q2[order], starts),
+    )
+    rows = list(zip(*(f.tolist() for f in fields), strict=True))
+    return [
+        (int(x), int(y), row)
+        for x, y, row in sorted(
+            zip(out_a.tolist(), out_b.tolist(), rows, strict=True),
+            key=lambda r: (r[0], r[1], r[2][0], r[2][1], r[2][2], r[2][3]),
+        )
+    ]

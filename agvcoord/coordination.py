@@ -48,6 +48,7 @@ from agvcoord.ordering import (
     is_acyclic,
     repair_orders,
     zone_window,
+    zone_windows,
 )
 from agvcoord.problem import (
     OBJECTIVES,
@@ -201,6 +202,11 @@ class _Job:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
 
     @property
+    def free_flow_value(self) -> float:
+        """The AGV-Time of every AGV at its top speed, a lower bound of every schedule [s]."""
+        return float(sum(t[-1] for t in free_flow_times(self.snapshot)))
+
+    @property
     def names(self) -> list[str]:
         return [v.id for v in self.snapshot.vehicles]
 
@@ -307,8 +313,7 @@ def solve_snapshot(
     if conflicts:
         if all(c.zone.a_span is not None for c in conflicts):
             described = "; ".join(
-                f"{names[c.zone.a]} and {names[c.zone.b]} ({zone_name(c.zone)})"
-                for c in conflicts
+                f"{names[c.zone.a]} and {names[c.zone.b]} ({zone_name(c.zone)})" for c in conflicts
             )
             reason = (
                 f"already in each other's way at time 0: {described}; each stands within delta "
@@ -513,6 +518,8 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
     """
     o = job.options
     x = _least_schedule(job, orders)
+    if o.objective == "agv-time" and _objective_value(job, x) <= job.free_flow_value * (1 + 1e-12):
+        return x  # every AGV at its top speed: the only schedule of that AGV-Time
     # Smoothing is a nicety: when there is no time for it, the optimal schedule stands as is.
     smoothing = job.deadline.share(SMOOTH_SHARE)
     if smoothing.check("smoothing"):
@@ -580,11 +587,15 @@ def _free_flow_answer(job: _Job) -> Result | None:
     limit stopped the check.
     """
     started = time.perf_counter()
+    if _model_allows_free_flow(job):
+        return None  # the search finds it, as its optimum, and names the zones' orders
     draft = free_flow_result(job.snapshot).model_dump(exclude_none=True)
     draft.pop("solver", None)
     draft["report"] = {
         "free_flow": True,
-        "bound": draft["agv_time"] if job.options.objective == "agv-time" else draft["clearing_time"],
+        "bound": draft["agv_time"]
+        if job.options.objective == "agv-time"
+        else draft["clearing_time"],
         "gap": 0.0,
     }
     job = dataclasses.replace(
@@ -600,6 +611,29 @@ def _free_flow_answer(job: _Job) -> Result | None:
         return None
     _extra(out)["timings"]["free_flow"] = seconds
     return _with_verification(job, out, check, seconds)
+
+
+def _model_allows_free_flow(job: _Job) -> bool:
+    """Whether every AGV at its top speed keeps the zone model's orders one way or the other
+    (a forced order its way; one order per group), so that the order search returns it."""
+    times = free_flow_times(job.snapshot)
+    margin = job.options.margin
+    group_ok: dict[int, set[int]] = {}
+    for z in job.zones:
+        holds = set()
+        for first in (z.a, z.b):
+            second = z.other(first)
+            leaves = times[first][z.exit_boundary(first)] - z.slack(first) + margin
+            if leaves <= times[second][z.enter_boundary(second)] + 1e-9:
+                holds.add(first)
+        if z.index in job.forced:
+            holds &= {job.forced[z.index]}
+        if z.group >= 0:
+            holds = group_ok.setdefault(z.group, holds) & holds
+            group_ok[z.group] = holds
+        if not holds:
+            return False
+    return not job.conflicts
 
 
 def _unverified(job: _Job, draft: Result, check: Any, seconds: float) -> Result:
@@ -1057,11 +1091,11 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
             segs.append(seg)
         vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segs})
     conflicts = []
-    for z in zones:
+    windows = zone_windows(snapshot, zones, times).tolist()
+    for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
         first = orders[z.index]
         second = z.other(first)
-        w_first = zone_window(z, first, times, snapshot)
-        w_second = zone_window(z, second, times, snapshot)
+        w_first, w_second = ((a_in, a_out), (b_in, b_out))[:: 1 if first == z.a else -1]
         entry: dict[str, Any] = {
             "zone": zone_name(z),
             "vehicles": [names[z.a], names[z.b]],

@@ -96,10 +96,17 @@ class PrecedenceGraph:
         self.weighted = durations is not None
         if durations is not None:
             travel = np.zeros(n)
+            potential = np.zeros(n)
             for i, d in enumerate(durations):
                 travel[self.base[i] : self.base[i] + len(d)] = d
+                potential[self.base[i] : self.base[i] + len(d) + 1] = np.concatenate(
+                    ([0.0], np.cumsum(d))
+                )
             self.travel = travel.tolist()
             self.weights: list[list[float]] = [[] for _ in range(n)]
+            # Times that every arc so far keeps (t(v) >= t(u) + w): an arc they keep too
+            # cannot close a positive cycle, and needs no search.
+            self.potential = potential.tolist()
 
     def node(self, vehicle: int, boundary: int) -> int:
         return self.base[vehicle] + boundary
@@ -112,7 +119,10 @@ class PrecedenceGraph:
         ``weight`` (the margin less the zone's slack).
         """
         if self.weighted:
-            return self._longest(dst, src) + (self.margin if weight is None else weight) > CYCLE_TOL
+            w = self.margin if weight is None else weight
+            if self.potential[dst] >= self.potential[src] + w:
+                return False
+            return self._longest(dst, src) + w > CYCLE_TOL
         start = (dst, self.strict_orders)
         seen = {start}
         stack = [start]
@@ -155,7 +165,32 @@ class PrecedenceGraph:
     def add(self, src: int, dst: int, weight: float | None = None) -> None:
         self.succ[src].append(dst)
         if self.weighted:
-            self.weights[src].append(self.margin if weight is None else weight)
+            w = self.margin if weight is None else weight
+            self.weights[src].append(w)
+            if self.potential[dst] < self.potential[src] + w:
+                self._raise(dst, self.potential[src] + w)
+
+    def _raise(self, node: int, value: float) -> None:
+        """Raise the potential of ``node`` and what depends on it until every arc holds."""
+        potential, travel, last, succ, weights = (
+            self.potential,
+            self.travel,
+            self.last,
+            self.succ,
+            self.weights,
+        )
+        potential[node] = value
+        queue = deque([node])
+        while queue:
+            cur = queue.popleft()
+            here = potential[cur]
+            steps = list(zip(succ[cur], weights[cur], strict=True))
+            if not last[cur]:
+                steps.append((cur + 1, travel[cur]))
+            for nxt, w in steps:
+                if potential[nxt] < here + w - CYCLE_TOL:
+                    potential[nxt] = here + w
+                    queue.append(nxt)
 
 
 #: Length of a cycle of precedences [s] under which it is round-off, not a contradiction.
@@ -224,13 +259,40 @@ def zone_window(
     return float(enter), float(leave)
 
 
+def zone_windows(snapshot: Snapshot, zones: list[Zone], times: list[np.ndarray]) -> np.ndarray:
+    """:func:`zone_window` of every zone at once: rows ``(a enters, a leaves, b enters, b
+    leaves)`` [s]."""
+    out = np.zeros((len(zones), 4))
+    if not zones:
+        return out
+    if zones[0].a_span is None:
+        for n, z in enumerate(zones):
+            out[n] = (
+                times[z.a][z.enter_boundary(z.a)],
+                times[z.a][z.exit_boundary(z.a)],
+                times[z.b][z.enter_boundary(z.b)],
+                times[z.b][z.exit_boundary(z.b)],
+            )
+        return out
+    spans = np.array([(*z.a_span, *z.b_span) for z in zones if z.a_span and z.b_span])
+    owners = np.array([(z.a, z.b) for z in zones], dtype=int)
+    for i, v in enumerate(snapshot.vehicles):
+        at = np.concatenate(([0.0], np.cumsum(v.d)))
+        for side in (0, 1):
+            mine = owners[:, side] == i
+            if mine.any():
+                cols = slice(2 * side, 2 * side + 2)
+                out[mine, cols] = np.interp(spans[mine, cols], at, times[i])
+    return out
+
+
 def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
     """Priorities by who reaches its first zone first at top speed (first come, first served)."""
-    times = free_flow_times(snapshot)
+    windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
     first = [np.inf] * len(snapshot.vehicles)
-    for z in zones:
-        for v in (z.a, z.b):
-            first[v] = min(first[v], zone_window(z, v, times, snapshot)[0])
+    for z, w in zip(zones, windows.tolist(), strict=True):
+        first[z.a] = min(first[z.a], w[0])
+        first[z.b] = min(first[z.b], w[2])
     order = sorted(range(len(snapshot.vehicles)), key=lambda v: (first[v], v))
     rank = [0] * len(order)
     for r, v in enumerate(order):
@@ -242,38 +304,22 @@ def fcfs_orders(snapshot: Snapshot, zones: list[Zone]) -> Orders:
     """First come, first served: in each zone, who would enter first at top speed goes first.
 
     Ties go to the one that would leave first, then to the vehicle listed first. Forced
-    orders are kept. The result may be cyclic; see :func:`repair_orders`.
+    orders are kept. Zones of one group all take the order of the group's forced zone, or
+    else of its zone entered first. The result may be cyclic; see :func:`repair_orders`.
     """
     forced, _ = forced_orders(zones)
-    times = free_flow_times(snapshot)
+    windows = zone_windows(snapshot, zones, free_flow_times(snapshot)).tolist()
     orders: Orders = {}
-    for z in zones:
+    for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
         if z.index in forced:
             orders[z.index] = forced[z.index]
             continue
-        key_a = (*zone_window(z, z.a, times, snapshot), z.a)
-        key_b = (*zone_window(z, z.b, times, snapshot), z.b)
-        orders[z.index] = z.a if key_a <= key_b else z.b
-    return _agree_in_groups(zones, orders, times, snapshot, forced)
-
-
-def _agree_in_groups(
-    zones: list[Zone],
-    orders: Orders,
-    times: list[np.ndarray],
-    snapshot: Snapshot,
-    forced: Orders,
-) -> Orders:
-    """Zones of one group take the order of the group's earliest arrival (or forced one)."""
+        orders[z.index] = z.a if (a_in, a_out, z.a) <= (b_in, b_out, z.b) else z.b
     first_of: dict[int, tuple[float, int]] = {}
-    for z in zones:
+    for z, w in zip(zones, windows, strict=True):
         if z.group < 0:
             continue
-        arrival = min(
-            zone_window(z, z.a, times, snapshot)[0], zone_window(z, z.b, times, snapshot)[0]
-        )
-        if z.index in forced:
-            arrival = -np.inf
+        arrival = -np.inf if z.index in forced else min(w[0], w[2])
         best = first_of.get(z.group)
         if best is None or arrival < best[0]:
             first_of[z.group] = (arrival, orders[z.index])
@@ -296,14 +342,15 @@ def repair_orders(
     forced, conflicts = forced_orders(zones)
     if conflicts:
         return None
-    times = free_flow_times(snapshot)
+    windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
+    arrival = {
+        z.index: a
+        for z, a in zip(zones, np.minimum(windows[:, 0], windows[:, 2]).tolist(), strict=True)
+    }
     graph = precedence_graph(snapshot, zones, margin)
     out: Orders = {}
 
-    def arrival(z: Zone) -> float:
-        return min(zone_window(z, z.a, times, snapshot)[0], zone_window(z, z.b, times, snapshot)[0])
-
-    ordered = sorted(zones, key=lambda z: (z.index not in forced, arrival(z), z.index))
+    ordered = sorted(zones, key=lambda z: (z.index not in forced, arrival[z.index], z.index))
     for z in ordered:
         choices = (
             [forced[z.index]]

@@ -12,8 +12,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-import numpy as np
-
 from agvcoord.deadline import Deadline
 from agvcoord.snapshot import Snapshot
 
@@ -195,14 +193,14 @@ def build_zones(
     if model == "geometry":
         from agvcoord.conflicts import geometry_rows
 
-        found: list[Zone] = []
+        geometric: list[Zone] = []
         groups: dict[tuple[int, int, int], int] = {}
-        for a, b, row in geometry_rows(snapshot, pairs, deadline, CHECK_EVERY):
+        for a, b, row in geometry_rows(snapshot, pairs, deadline):
             g, pos, lo, hi, s_a, s_b, p1, p2, q1, q2 = row
             group = groups.setdefault((a, b, g), len(groups))
-            found.append(
+            geometric.append(
                 Zone(
-                    len(found),
+                    len(geometric),
                     a,
                     b,
                     (pos,),
@@ -214,7 +212,7 @@ def build_zones(
                     group,
                 )
             )
-        return found
+        return geometric
     vehicles = snapshot.vehicles
     zones: list[Zone] = []
     for n, (a, b) in enumerate(sorted(pairs)):
@@ -228,9 +226,3 @@ def build_zones(
         for pa, pb in found:
             zones.append(Zone(len(zones), a, b, pa, pb))
     return zones
-
-
-def window(zone: Zone, vehicle: int, times: list[np.ndarray]) -> tuple[float, float]:
-    """``[enter, exit]`` of ``vehicle`` in ``zone`` given its boundary times [s]."""
-    t = times[vehicle]
-    return float(t[zone.enter_boundary(vehicle)]), float(t[zone.exit_boundary(vehicle)])
