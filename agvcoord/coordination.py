@@ -587,8 +587,12 @@ def _free_flow_answer(job: _Job) -> Result | None:
     limit stopped the check.
     """
     started = time.perf_counter()
-    if _model_allows_free_flow(job):
+    doubtful = _free_flow_doubts(job)
+    if not doubtful:
         return None  # the search finds it, as its optimum, and names the zones' orders
+    if _free_flow_collides(job.snapshot, doubtful):
+        job.add_time("free_flow", time.perf_counter() - started)
+        return None
     draft = free_flow_result(job.snapshot).model_dump(exclude_none=True)
     draft.pop("solver", None)
     draft["report"] = {
@@ -613,12 +617,14 @@ def _free_flow_answer(job: _Job) -> Result | None:
     return _with_verification(job, out, check, seconds)
 
 
-def _model_allows_free_flow(job: _Job) -> bool:
-    """Whether every AGV at its top speed keeps the zone model's orders one way or the other
-    (a forced order its way; one order per group), so that the order search returns it."""
+def _free_flow_doubts(job: _Job) -> set[tuple[int, int]]:
+    """The pairs of AGVs whose zones every AGV at its top speed does not keep one way or the
+    other (a forced order its way; one order per group). Empty: the order search returns
+    free flow as its optimum."""
     times = free_flow_times(job.snapshot)
     margin = job.options.margin
     group_ok: dict[int, set[int]] = {}
+    doubts: set[tuple[int, int]] = set()
     for z in job.zones:
         holds = set()
         for first in (z.a, z.b):
@@ -632,8 +638,27 @@ def _model_allows_free_flow(job: _Job) -> bool:
             holds = group_ok.setdefault(z.group, holds) & holds
             group_ok[z.group] = holds
         if not holds:
-            return False
-    return not job.conflicts
+            doubts.add((z.a, z.b))
+    if job.conflicts:
+        doubts |= {(c.zone.a, c.zone.b) for c in job.conflicts}
+    return doubts
+
+
+def _free_flow_collides(snapshot: Snapshot, pairs: set[tuple[int, int]]) -> bool:
+    """Whether two of these AGVs come closer than ``delta`` at their top speeds: the exact
+    distance of the doubtful pairs only, before the whole verification."""
+    from agvcoord.verification import SEPARATION_RTOL, min_distance, motion_of
+
+    times = free_flow_times(snapshot)
+    motions = {}
+    for i in {i for pair in pairs for i in pair}:
+        t = times[i]
+        motions[i] = motion_of(snapshot, snapshot.vehicles[i], t[:-1], np.zeros(len(t) - 1), t[1:])
+    delta = snapshot.roadmap.delta
+    return any(
+        min_distance(motions[a], motions[b])[0] < delta * (1 - SEPARATION_RTOL)
+        for a, b in sorted(pairs)
+    )
 
 
 def _unverified(job: _Job, draft: Result, check: Any, seconds: float) -> Result:
@@ -1090,31 +1115,52 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
                 seg["bound"] = bound
             segs.append(seg)
         vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segs})
-    conflicts = []
+    conflicts: list[dict[str, Any]] = []
+    of_group: dict[int, dict[str, Any]] = {}
     windows = zone_windows(snapshot, zones, times).tolist()
     for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
         first = orders[z.index]
         second = z.other(first)
-        w_first, w_second = ((a_in, a_out), (b_in, b_out))[:: 1 if first == z.a else -1]
-        entry: dict[str, Any] = {
+        slack = float(
+            times[second][z.enter_boundary(second)]
+            - times[first][z.exit_boundary(first)]
+            + z.slack(first)
+        )
+        entry = of_group.get(z.group) if z.group >= 0 else None
+        if entry is not None:
+            # one conflict per connected part: the hull of its zones
+            for name, (lo, hi), span in (
+                (names[z.a], (a_in, a_out), z.a_span),
+                (names[z.b], (b_in, b_out), z.b_span),
+            ):
+                w = entry["windows"][name]
+                entry["windows"][name] = [min(w[0], lo), max(w[1], hi)]
+                iv = entry["intervals"][name]
+                if span is not None:
+                    entry["intervals"][name] = [min(iv[0], span[0]), max(iv[1], span[1])]
+            for vehicle in (z.a, z.b):
+                listed = entry["segments"][names[vehicle]]
+                for sid in _zone_segments(snapshot, z, vehicle):
+                    if sid not in listed:
+                        listed.append(sid)
+            entry["slack"] = min(entry["slack"], slack)
+            entry["forced"] = entry["forced"] or z.index in job.forced
+            continue
+        entry = {
             "zone": zone_name(z),
             "vehicles": [names[z.a], names[z.b]],
             "first": names[first],
-            "windows": {names[first]: list(w_first), names[second]: list(w_second)},
+            "windows": {names[z.a]: [a_in, a_out], names[z.b]: [b_in, b_out]},
             "segments": {
                 names[z.a]: _zone_segments(snapshot, z, z.a),
                 names[z.b]: _zone_segments(snapshot, z, z.b),
             },
-            "slack": float(
-                times[second][z.enter_boundary(second)]
-                - times[first][z.exit_boundary(first)]
-                + z.slack(first)
-            ),
+            "slack": slack,
             "forced": z.index in job.forced,
         }
         if z.a_span is not None and z.b_span is not None:
             entry["intervals"] = {names[z.a]: list(z.a_span), names[z.b]: list(z.b_span)}
-            entry["group"] = f"g{z.group + 1}"
+            of_group[z.group] = entry
         conflicts.append(entry)
     completions = [float(t[-1]) for t in times]
     return {

@@ -198,7 +198,18 @@ def build_problem(
     vals: list[float] = []
     h: list[float] = []
     row_zone: list[int] = []
+    # Zones whose order arcs join the same two boundaries need one row, the tightest (the
+    # least slack); the geometry model has many such.
+    tightest: dict[tuple[int, int, int, int], int] = {}
     for zi, first in sorted(orders.items()):
+        z = zones[zi]
+        second = z.other(first)
+        key = (first, z.exit_boundary(first), second, z.enter_boundary(second))
+        kept = tightest.get(key)
+        if kept is None or z.slack(first) < zones[kept].slack(first):
+            tightest[key] = zi
+    for zi in sorted(tightest.values()):
+        first = orders[zi]
         rc, rv = order_row(variables, zones[zi], first)
         cols += rc
         vals += rv
