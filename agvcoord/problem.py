@@ -202,11 +202,11 @@ def build_problem(
     # least slack); the geometry model has many such.
     tightest: dict[tuple[int, int, int, int], int] = {}
     for zi, first in sorted(orders.items()):
-        z = zones[zi]
-        second = z.other(first)
-        key = (first, z.exit_boundary(first), second, z.enter_boundary(second))
+        zone = zones[zi]
+        second = zone.other(first)
+        key = (first, zone.exit_boundary(first), second, zone.enter_boundary(second))
         kept = tightest.get(key)
-        if kept is None or z.slack(first) < zones[kept].slack(first):
+        if kept is None or zone.slack(first) < zones[kept].slack(first):
             tightest[key] = zi
     for zi in sorted(tightest.values()):
         first = orders[zi]
