@@ -60,7 +60,21 @@ class Conflict(BaseModel):
     segments: dict[str, list[str]] | None = Field(
         default=None, description="The zone's path segments of each AGV."
     )
-    slack: float | None = Field(default=None, description="Second's enter minus first's exit [s].")
+    slack: float | None = Field(
+        default=None,
+        description=(
+            "How much later the second could arrive without breaking the order [s]: the "
+            "second's enter minus the first's exit for whole-segment zones; through the order "
+            "arc of the tightest rectangle for geometry conflicts."
+        ),
+    )
+    intervals: dict[str, Window] | None = Field(
+        default=None,
+        description=(
+            "Geometry conflicts: [from, to] of each AGV's path in the conflict [m from where it "
+            "stood at time 0]."
+        ),
+    )
     forced: bool | None = Field(
         default=None, description="True when the start positions decide it."
     )
