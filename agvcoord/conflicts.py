@@ -230,18 +230,39 @@ def geometry_rows(
     pairs: Mapping[tuple[int, int], Edges],
     deadline: Deadline | None = None,
 ) -> list[tuple[int, int, ZoneRow]]:
-    """``(a, b, zone)`` for every pair of AGVs ``a < b`` and every zone between them.
+    """``(a, b, zone)`` for every pair of AGVs ``a < b`` and every zone between them: the
+    rectangles of :func:`rectangles`, those of one connected part, ``a`` segment and ``b``
+    segments merged into one zone that keeps the tightest order arcs."""
+    found = rectangles(snapshot, pairs, deadline)
+    if found is None:
+        return []
+    return _zones(snapshot, *found)
+
+
+Rectangles = tuple[
+    "_Table", list[tuple[int, int]], np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]
+
+
+def rectangles(
+    snapshot: Snapshot,
+    pairs: Mapping[tuple[int, int], Edges],
+    deadline: Deadline | None = None,
+) -> Rectangles | None:
+    """Every rectangle of every pair of AGVs ``a < b``: ``(table, pairs, pair, row, q1, q2,
+    group)``, one array entry per rectangle (``pairs[pair]`` is ``(a, b)``; the row's
+    ``table.row_p1``/``row_p2`` on ``a``'s path, its position ``table.position[
+    table.row_owner[row]]``; ``[q1, q2]`` on ``b``'s; ``group`` its connected part). None
+    when no two paths come within ``delta``.
 
     All pairs at once: the rows of ``a``'s colliding path positions against the pieces of
     ``b``'s (``pairs`` says which positions may collide), the exact ranges, the rectangles
-    per row (ranges of consecutive pieces that touch are one), the connected parts, and the
-    rectangles of one part, ``a`` segment and ``b`` segments merged into one zone that keeps
-    the tightest order arcs.
+    per row (ranges of consecutive pieces that touch are one) and the connected parts.
     """
     delta = snapshot.roadmap.delta
     edge_list = [(a, b, k, m) for (a, b), edges in sorted(pairs.items()) for k, m in edges]
     if not edge_list:
-        return []
+        return None
     needed = sorted(
         {(int(a), int(k)) for a, _, k, _ in edge_list}
         | {(int(b), int(m)) for _, b, _, m in edge_list}
@@ -272,7 +293,7 @@ def geometry_rows(
     )
     hit = t_lo <= t_hi
     if not hit.any():
-        return []
+        return None
     ri, pi, pair = ri[hit], pi[hit], edge_pair[block[hit]]
     q1, q2 = table.coord[pi] + t_lo[hit], table.coord[pi] + t_hi[hit]
     if deadline is not None:
@@ -315,7 +336,7 @@ def geometry_rows(
     src, dst = src[touch], dst[touch]
     graph = coo_matrix((np.ones(len(src)), (src, dst)), shape=(count, count))
     _, group = connected_components(graph, directed=False)
-    return _zones(snapshot, table, pair_keys, i_pair, i_row, i_q1, i_q2, group)
+    return table, pair_keys, i_pair, i_row, i_q1, i_q2, group
 
 
 def _zones(

@@ -194,10 +194,9 @@ def build_zones(
         from agvcoord.conflicts import geometry_rows
 
         geometric: list[Zone] = []
-        groups: dict[tuple[int, int, int], int] = {}
+        # a group is a connected part of one pair's colliding set, numbered across pairs
         for a, b, row in geometry_rows(snapshot, pairs, deadline):
-            g, pos, lo, hi, s_a, s_b, p1, p2, q1, q2 = row
-            group = groups.setdefault((a, b, g), len(groups))
+            group, pos, lo, hi, s_a, s_b, p1, p2, q1, q2 = row
             geometric.append(
                 Zone(
                     len(geometric),
