@@ -52,8 +52,9 @@ MERGE_TOL = 1e-6
 
 Edges = list[tuple[int, int]]
 #: ``(group, a position, b first position, b last position, slack a first, slack b first,
-#: a from, a to, b from, b to)``: one zone (see :func:`geometry_rows`).
-ZoneRow = tuple[int, int, int, int, float, float, float, float, float, float]
+#: a from, a to, b from, b to, relaxed slack a first, relaxed slack b first)``: one zone (see
+#: :func:`zone_rows`).
+ZoneRow = tuple[int, int, int, int, float, float, float, float, float, float, float, float]
 
 
 class _Pieces:
@@ -225,20 +226,6 @@ def _blocks(
     return first_a[block] + local // count_b[block], first_b[block] + local % count_b[block], block
 
 
-def geometry_rows(
-    snapshot: Snapshot,
-    pairs: Mapping[tuple[int, int], Edges],
-    deadline: Deadline | None = None,
-) -> list[tuple[int, int, ZoneRow]]:
-    """``(a, b, zone)`` for every pair of AGVs ``a < b`` and every zone between them: the
-    rectangles of :func:`rectangles`, those of one connected part, ``a`` segment and ``b``
-    segments merged into one zone that keeps the tightest order arcs."""
-    found = rectangles(snapshot, pairs, deadline)
-    if found is None:
-        return []
-    return _zones(snapshot, *found)
-
-
 Rectangles = tuple[
     "_Table", list[tuple[int, int]], np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
 ]
@@ -339,7 +326,7 @@ def rectangles(
     return table, pair_keys, i_pair, i_row, i_q1, i_q2, group
 
 
-def _zones(
+def zone_rows(
     snapshot: Snapshot,
     table: _Table,
     pair_keys: list[tuple[int, int]],
@@ -380,6 +367,14 @@ def _zones(
     slack_a = np.maximum(s_a1 - p2, 0.0) / va + np.maximum(q1 - s_b_lo, 0.0) / vb_lo
     # b first: T_b(q2) <= T_b(end of k_hi) - ...; T_a(p1) >= T_a(start of l) + ...
     slack_b = np.maximum(s_b_hi - q2, 0.0) / vb_hi + np.maximum(p1 - s_a0, 0.0) / va
+    # The relaxation, through the other ends: a first needs at least
+    # T_a(start of l) + (p2 - start) / v_max + margin <= T_b(end of k_lo) - (end - q1) / v_max
+    # (an arc from a's boundary l to b's boundary k_lo + 1, longer than the margin), b first
+    # T_b(start of k_hi) + (q2 - start) / v_max + margin <= T_a(end of l) - (end - p1) / v_max.
+    s_b_lo_end = flat[first[b] + k_lo + 1] - shift[b]
+    s_b_hi_start = flat[first[b] + k_hi] - shift[b]
+    relax_a = -(np.maximum(p2 - s_a0, 0.0) / va + np.maximum(s_b_lo_end - q1, 0.0) / vb_lo)
+    relax_b = -(np.maximum(q2 - s_b_hi_start, 0.0) / vb_hi + np.maximum(s_a1 - p1, 0.0) / va)
     # merge rectangles of one part, a segment and b segments
     order = np.lexsort((k_hi, k_lo, seg, group))
     g, seg, k_lo, k_hi = group[order], seg[order], k_lo[order], k_hi[order]
@@ -408,6 +403,8 @@ def _zones(
         most(p2[order], starts),
         least(q1[order], starts),
         most(q2[order], starts),
+        least(relax_a[order], starts),
+        least(relax_b[order], starts),
     )
     rows = list(zip(*(f.tolist() for f in fields), strict=True))
     return [

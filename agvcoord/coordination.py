@@ -62,7 +62,14 @@ from agvcoord.result import Result
 from agvcoord.snapshot import Snapshot
 from agvcoord.timing import LATE_TOL, ConstraintGraph
 from agvcoord.verification import verify_result
-from agvcoord.zones import DEFAULT_ZONE_MODEL, ZONE_MODELS, Zone, build_zones
+from agvcoord.zones import (
+    DEFAULT_ZONE_MODEL,
+    ZONE_MODELS,
+    Zone,
+    build_geometry,
+    build_zones,
+    relaxed,
+)
 
 METHODS = ("auto", "exact", "milp", "heuristic", "paper", "negotiated")
 
@@ -184,6 +191,14 @@ class _Job:
     deadline: Deadline = field(default_factory=Deadline)
     #: Zones two AGVs are both inside at time 0.
     conflicts: list[TimeZeroConflict] = field(default_factory=list)
+    #: ``geometry``: the rectangles of :func:`agvcoord.conflicts.rectangles`, for the
+    #: program with exact times
+    rects: Any = None
+
+    @functools.cached_property
+    def relaxation(self) -> _Job:
+        """The same job on the relaxation of its ``geometry`` zones (:func:`relaxed`)."""
+        return dataclasses.replace(self, zones=relaxed(self.zones))
 
     @functools.cached_property
     def graph(self) -> ConstraintGraph:
@@ -357,13 +372,18 @@ def solve_snapshot(
     job.timings["search"] = time.perf_counter() - started - job.timings["zones"]
     if outcome.orders is None:
         explaining = time.perf_counter()
-        why = _explain_infeasible(job, outcome, job.repaired or fcfs)
+        # geometry: what the relaxation cannot satisfy is what no schedule can
+        explained = job.relaxation if job.rects is not None else job
+        why = _explain_infeasible(explained, outcome, explained.repaired or fcfs)
         job.add_time("explanation", time.perf_counter() - explaining)
         return job.finish(why)
     status = "optimal" if outcome.status == "optimal" else "feasible"
     if status == "feasible" and np.isfinite(outcome.bound):
         report.update({"bound": outcome.bound, "gap": outcome.gap})
-    if outcome.method == "heuristic":
+    if outcome.x is not None:
+        x = outcome.x
+        job.schedule_by = "the program with exact times (HiGHS), not smoothed"
+    elif outcome.method == "heuristic":
         x = _least_schedule(job, outcome.orders)
         job.schedule_by = "longest paths (the least solution of the orders' difference constraints)"
     else:
@@ -385,7 +405,11 @@ def _prepare(
 
     Raises :class:`TimeLimitReached` past ``deadline``: without all zones nothing is safe.
     """
-    zones = build_zones(snapshot, css, zone_model(options), deadline)
+    rects = None
+    if zone_model(options) == "geometry":
+        zones, rects = build_geometry(snapshot, css, deadline)
+    else:
+        zones = build_zones(snapshot, css, zone_model(options), deadline)
     deadline.require("zones")
     variables = build_variables(snapshot, zones, options.allow_wait, options.margin)
     forced, conflicts = forced_orders(zones)
@@ -400,6 +424,7 @@ def _prepare(
         snapshot, css, options, zones, variables, forced, report, started, fcfs, deadline=deadline
     )
     job.conflicts = conflicts
+    job.rects = rects
     # Repairing keeps every first-come order unless it would close a cycle, so the repaired
     # orders differ from the first-come ones exactly when those are cyclic.
     repaired = job.repaired
@@ -450,6 +475,99 @@ def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
 
 
 def _search(job: _Job) -> SearchOutcome:
+    if job.rects is not None or (job.zones and job.zones[0].relax is not None):
+        return _search_geometry(job)
+    return _search_orders(job)
+
+
+#: Relative difference under which the two bounds of the geometry search meet.
+BOUNDS_RTOL = 1e-9
+
+
+def _search_geometry(job: _Job) -> SearchOutcome:
+    """The order search of the ``geometry`` model, whose times inside segments are exact.
+
+    The order searches run on difference constraints that bound those times from both
+    sides: the restriction (``job.zones``, through the top speed of each segment's far
+    side: every schedule it has is one of the model's) and the relaxation
+    (:func:`relaxed`: every schedule of the model keeps it). Where the restriction's optimum
+    meets the relaxation's (or free flow), it is the model's optimum; where the relaxation
+    has none, the model has none. Otherwise the program with exact times
+    (:func:`agvcoord.milp.solve_geometry_milp`) decides, in the time that is left.
+    ``--method milp`` is that program alone, ``heuristic`` the restriction's.
+    """
+    from agvcoord.milp import solve_geometry_milp
+
+    o = job.options
+    search = job.deadline.share(SEARCH_SHARE)
+    if o.method == "milp":
+        if job.rects is None:
+            return SearchOutcome("milp", "infeasible", None, np.inf, np.inf, 0.0)
+        out = solve_geometry_milp(
+            job.snapshot,
+            job.zones,
+            job.rects,
+            job.forced,
+            job.variables,
+            o.objective,
+            o.margin,
+            search,
+        )
+        job.searches.append(out.summary())
+        return out
+    upper = _search_orders(
+        job, search.share(AUTO_EXACT_SHARE) if o.method != "heuristic" else search
+    )
+    floor = job.free_flow_value if o.objective == "agv-time" else -np.inf
+    if upper.orders is not None and upper.value <= floor * (1 + BOUNDS_RTOL):
+        return dataclasses.replace(upper, status="optimal", bound=upper.value)
+    if o.method == "heuristic":
+        return dataclasses.replace(upper, status="feasible") if upper.orders else upper
+    lower = _search_orders(
+        dataclasses.replace(job.relaxation, searches=job.searches),
+        search.share(AUTO_EXACT_SHARE),
+        relaxation=True,
+    )
+    if lower.status == "infeasible":
+        return dataclasses.replace(
+            lower, method="exact", detail="the relaxation has no schedule: " + lower.detail
+        )
+    low = lower.value if lower.status == "optimal" else lower.bound
+    if (
+        upper.orders is not None
+        and upper.status == "optimal"
+        and low >= upper.value * (1 - BOUNDS_RTOL)
+    ):
+        return dataclasses.replace(upper, bound=upper.value)
+    if job.rects is None or search.check("search"):
+        if upper.orders is None:
+            return dataclasses.replace(upper, status="unknown", bound=low)
+        return dataclasses.replace(upper, status="feasible", bound=max(low, -np.inf))
+    exact = solve_geometry_milp(
+        job.snapshot,
+        job.zones,
+        job.rects,
+        job.forced,
+        job.variables,
+        o.objective,
+        o.margin,
+        search,
+        method="exact",
+    )
+    job.searches.append(exact.summary())
+    if exact.status in ("optimal", "infeasible"):
+        return exact
+    candidates = [out for out in (upper, exact) if out.orders is not None]
+    if not candidates:
+        return dataclasses.replace(exact, bound=max(low, exact.bound))
+    best = min(candidates, key=lambda out: out.value)
+    return dataclasses.replace(best, status="feasible", bound=max(low, exact.bound))
+
+
+def _search_orders(
+    job: _Job, search: Deadline | None = None, relaxation: bool = False
+) -> SearchOutcome:
+    """The order searches of ``options.method`` on the job's zones (difference constraints)."""
     from agvcoord.branch_and_bound import solve_branch_and_bound
     from agvcoord.heuristic import solve_heuristic
     from agvcoord.milp import solve_milp
@@ -458,7 +576,8 @@ def _search(job: _Job) -> SearchOutcome:
     args = (job.snapshot, job.zones)
     outcomes: list[SearchOutcome] = []
     # One budget for all searches: auto's heuristic gets what its exact search left.
-    search = job.deadline.share(SEARCH_SHARE)
+    if search is None:
+        search = job.deadline.share(SEARCH_SHARE)
     if o.method == "milp":
         outcomes.append(
             solve_milp(
@@ -471,7 +590,7 @@ def _search(job: _Job) -> SearchOutcome:
                 deadline=search,
             )
         )
-    if o.method in ("exact", "auto"):
+    if o.method in ("exact", "auto") or relaxation:
         # The first-come-first-served orders, made cycle-free, are an incumbent that costs
         # one longest-path pass. A heuristic incumbent prunes more, but on the samples its
         # own search cost more than the branch and bound saved (benchmarks/README.md).
@@ -490,15 +609,21 @@ def _search(job: _Job) -> SearchOutcome:
                 deadline=search.share(AUTO_EXACT_SHARE) if o.method == "auto" else search,
             )
         )
-    if o.method == "heuristic" or (
-        o.method == "auto" and outcomes[-1].status not in ("optimal", "infeasible")
+    if not relaxation and (
+        o.method == "heuristic"
+        or (o.method == "auto" and outcomes[-1].status not in ("optimal", "infeasible"))
     ):
         outcomes.append(
             solve_heuristic(
                 *args, job.variables, o.objective, o.margin, o.time_limit, deadline=search
             )
         )
-    job.searches.extend(out.summary() for out in outcomes)
+    job.searches.extend(
+        {**out.summary(), "zones": "relaxation" if relaxation else "restriction"}
+        if job.rects is not None
+        else out.summary()
+        for out in outcomes
+    )
     found = [out for out in outcomes if out.orders is not None]
     if not found:
         proven = next((out for out in outcomes if out.status == "infeasible"), None)
@@ -1143,7 +1268,6 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
                 for sid in _zone_segments(snapshot, z, vehicle):
                     if sid not in listed:
                         listed.append(sid)
-            entry["slack"] = min(entry["slack"], slack)
             entry["forced"] = entry["forced"] or z.index in job.forced
             continue
         entry = {
@@ -1155,12 +1279,14 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
                 names[z.a]: _zone_segments(snapshot, z, z.a),
                 names[z.b]: _zone_segments(snapshot, z, z.b),
             },
-            "slack": slack,
             "forced": z.index in job.forced,
         }
         if z.a_span is not None and z.b_span is not None:
+            # a geometry conflict has no one slack: its windows may overlap (a follower)
             entry["intervals"] = {names[z.a]: list(z.a_span), names[z.b]: list(z.b_span)}
             of_group[z.group] = entry
+        else:
+            entry["slack"] = slack
         conflicts.append(entry)
     completions = [float(t[-1]) for t in times]
     return {

@@ -385,6 +385,8 @@ class SearchOutcome:
     seconds: float
     lp_solves: int = 0
     detail: str = ""
+    #: the schedule's columns (speeds, waits) when the search solved the timing itself
+    x: np.ndarray | None = None
 
     @property
     def gap(self) -> float:

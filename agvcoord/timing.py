@@ -72,10 +72,10 @@ class ConstraintGraph:
                 (
                     z.a,
                     z.b,
-                    starts[z.a] + z.a_positions[-1] + 1,
-                    starts[z.b] + z.b_positions[-1] + 1,
-                    starts[z.a] + z.a_positions[0],
-                    starts[z.b] + z.b_positions[0],
+                    starts[z.a] + z.exit_boundary(z.a),
+                    starts[z.b] + z.exit_boundary(z.b),
+                    starts[z.a] + z.enter_boundary(z.a),
+                    starts[z.b] + z.enter_boundary(z.b),
                 )
                 for z in zones
             ],

@@ -9,11 +9,16 @@ the two windows must be disjoint (eq. 14), so one of the two goes first.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from agvcoord.deadline import Deadline
 from agvcoord.snapshot import Snapshot
+
+if TYPE_CHECKING:
+    from agvcoord.conflicts import Rectangles
 
 
 @dataclass(frozen=True)
@@ -41,6 +46,11 @@ class Zone:
     a_span: tuple[float, float] | None = None
     b_span: tuple[float, float] | None = None
     group: int = -1
+    #: ``geometry``: the slacks of the relaxation's arcs (negative: longer than the margin),
+    #: see :func:`relaxed`
+    relax: tuple[float, float] | None = None
+    #: explicit ``(a enters, a exits, b enters, b exits)`` boundaries, for relaxed zones
+    bounds: tuple[int, int, int, int] | None = None
 
     def positions(self, vehicle: int) -> tuple[int, ...]:
         return self.a_positions if vehicle == self.a else self.b_positions
@@ -60,9 +70,13 @@ class Zone:
         return span[0] <= START_TOL
 
     def enter_boundary(self, vehicle: int) -> int:
+        if self.bounds is not None:
+            return self.bounds[0] if vehicle == self.a else self.bounds[2]
         return self.positions(vehicle)[0]
 
     def exit_boundary(self, vehicle: int) -> int:
+        if self.bounds is not None:
+            return self.bounds[1] if vehicle == self.a else self.bounds[3]
         return self.positions(vehicle)[-1] + 1
 
     def other(self, vehicle: int) -> int:
@@ -189,29 +203,9 @@ def build_zones(
     """
     if model not in ZONE_MODELS:
         raise ValueError(f"zone model must be one of {ZONE_MODELS}, not {model!r}")
-    pairs = colliding_positions(snapshot, css, deadline)
     if model == "geometry":
-        from agvcoord.conflicts import geometry_rows
-
-        geometric: list[Zone] = []
-        # a group is a connected part of one pair's colliding set, numbered across pairs
-        for a, b, row in geometry_rows(snapshot, pairs, deadline):
-            group, pos, lo, hi, s_a, s_b, p1, p2, q1, q2 = row
-            geometric.append(
-                Zone(
-                    len(geometric),
-                    a,
-                    b,
-                    (pos,),
-                    tuple(range(lo, hi + 1)),
-                    s_a,
-                    s_b,
-                    (p1, p2),
-                    (q1, q2),
-                    group,
-                )
-            )
-        return geometric
+        return build_geometry(snapshot, css, deadline)[0]
+    pairs = colliding_positions(snapshot, css, deadline)
     vehicles = snapshot.vehicles
     zones: list[Zone] = []
     for n, (a, b) in enumerate(sorted(pairs)):
@@ -225,3 +219,59 @@ def build_zones(
         for pa, pb in found:
             zones.append(Zone(len(zones), a, b, pa, pb))
     return zones
+
+
+def build_geometry(
+    snapshot: Snapshot, css: Mapping[str, frozenset[str]], deadline: Deadline | None = None
+) -> tuple[list[Zone], Rectangles | None]:
+    """The ``geometry`` zones of a snapshot and the rectangles they merge (None: none)."""
+    from agvcoord.conflicts import rectangles, zone_rows
+
+    pairs = colliding_positions(snapshot, css, deadline)
+    rects = rectangles(snapshot, pairs, deadline)
+    geometric: list[Zone] = []
+    if rects is not None:
+        # a group is a connected part of one pair's colliding set, numbered across pairs
+        for a, b, row in zone_rows(snapshot, *rects):
+            group, pos, lo, hi, s_a, s_b, p1, p2, q1, q2, r_a, r_b = row
+            geometric.append(
+                Zone(
+                    len(geometric),
+                    a,
+                    b,
+                    (pos,),
+                    tuple(range(lo, hi + 1)),
+                    s_a,
+                    s_b,
+                    (p1, p2),
+                    (q1, q2),
+                    group,
+                    (r_a, r_b),
+                )
+            )
+    return geometric, rects
+
+
+def relaxed(zones: list[Zone]) -> list[Zone]:
+    """The relaxation of ``geometry`` zones: the same conflicts, each order bounded through
+    the other ends of the segments, so that every schedule of the exact times keeps it.
+
+    ``a`` first in a zone of ``a``'s segment ``l`` and ``b``'s segments ``k_lo..k_hi``
+    needs at least an arc from ``a``'s boundary ``l`` to ``b``'s boundary ``k_lo + 1``, and
+    ``b`` first one from ``b``'s boundary ``k_hi`` to ``a``'s ``l + 1``, each longer than the
+    margin by the top-speed time of the parts inside (docs/format.md section 1). Its least
+    AGV-Time over all orders bounds every schedule of the model from below; where it has
+    none, neither has the model.
+    """
+    out = []
+    for z in zones:
+        if z.relax is None:
+            raise ValueError("only geometry zones have a relaxation")
+        seg = z.a_positions[0]
+        k_lo, k_hi = z.b_positions[0], z.b_positions[-1]
+        out.append(
+            dataclasses.replace(
+                z, slack_a=z.relax[0], slack_b=z.relax[1], bounds=(seg + 1, seg, k_lo + 1, k_hi)
+            )
+        )
+    return out
