@@ -43,11 +43,15 @@ def solve_branch_and_bound(
     incumbent: Orders | None = None,
     graph: ConstraintGraph | None = None,
     deadline: Deadline | None = None,
+    cutoff: float | None = None,
 ) -> SearchOutcome:
     """Best orders of all zones (``forced`` ones fixed); ``incumbent`` seeds the bound.
 
     ``graph`` is the snapshot's :class:`ConstraintGraph` when the caller has it already.
-    ``deadline``, when given, replaces ``time_limit`` [s] from now.
+    ``deadline``, when given, replaces ``time_limit`` [s] from now. With ``cutoff``, only
+    orders better than it are searched for: when none exist the outcome is ``bounded``
+    (every schedule is at least ``cutoff``), which proves a lower bound far faster than
+    finding the optimum.
     """
     start = time.perf_counter()
     deadline = Deadline.coerce(deadline, time_limit)
@@ -104,10 +108,10 @@ def solve_branch_and_bound(
             return None
         return value_of(t), t
 
-    best_value, best_orders = np.inf, None
+    best_value, best_orders = (np.inf if cutoff is None else cutoff), None
     if incumbent is not None:
         t, _ = graph.earliest(incumbent, margin)
-        if t is not None:
+        if t is not None and value_of(t) < best_value:
             best_value = value_of(t)
             best_orders = dict(incumbent)
 
@@ -134,7 +138,7 @@ def solve_branch_and_bound(
                 "exact",
                 status,
                 best_orders,
-                best_value,
+                best_value if best_orders is not None else np.inf,
                 bound,
                 time.perf_counter() - start,
                 0,
@@ -164,6 +168,8 @@ def solve_branch_and_bound(
                 heapq.heappush(heap, (found[0], next(counter), child, found[1]))
     seconds = time.perf_counter() - start
     detail = f"{nodes} nodes, {len(open_classes)} open classes"
+    if best_orders is None and cutoff is not None:
+        return SearchOutcome("exact", "bounded", None, np.inf, cutoff, seconds, 0, detail)
     if best_orders is None:
         return SearchOutcome("exact", "infeasible", None, np.inf, np.inf, seconds, 0, detail)
     return SearchOutcome(

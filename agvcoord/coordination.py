@@ -523,22 +523,24 @@ def _search_geometry(job: _Job) -> SearchOutcome:
         return dataclasses.replace(upper, status="optimal", bound=upper.value)
     if o.method == "heuristic":
         return dataclasses.replace(upper, status="feasible") if upper.orders else upper
-    lower = _search_orders(
-        dataclasses.replace(job.relaxation, searches=job.searches),
-        search.share(AUTO_EXACT_SHARE),
-        relaxation=True,
+    # Nothing of the relaxation below the restriction's optimum proves that optimum.
+    cutoff = (
+        upper.value * (1 - BOUNDS_RTOL)
+        if upper.orders is not None and upper.status == "optimal"
+        else None
     )
+    lower = _search_orders(
+        job.relaxation, search.share(AUTO_EXACT_SHARE), relaxation=True, cutoff=cutoff
+    )
+    if lower.status == "bounded":
+        return dataclasses.replace(upper, bound=upper.value)
     if lower.status == "infeasible":
         return dataclasses.replace(
             lower, method="exact", detail="the relaxation has no schedule: " + lower.detail
         )
     low = lower.value if lower.status == "optimal" else lower.bound
-    if (
-        upper.orders is not None
-        and upper.status == "optimal"
-        and low >= upper.value * (1 - BOUNDS_RTOL)
-    ):
-        return dataclasses.replace(upper, bound=upper.value)
+    if upper.orders is not None and low >= upper.value * (1 - BOUNDS_RTOL):
+        return dataclasses.replace(upper, status="optimal", bound=upper.value)
     if job.rects is None or search.check("search"):
         if upper.orders is None:
             return dataclasses.replace(upper, status="unknown", bound=low)
@@ -565,7 +567,10 @@ def _search_geometry(job: _Job) -> SearchOutcome:
 
 
 def _search_orders(
-    job: _Job, search: Deadline | None = None, relaxation: bool = False
+    job: _Job,
+    search: Deadline | None = None,
+    relaxation: bool = False,
+    cutoff: float | None = None,
 ) -> SearchOutcome:
     """The order searches of ``options.method`` on the job's zones (difference constraints)."""
     from agvcoord.branch_and_bound import solve_branch_and_bound
@@ -594,7 +599,8 @@ def _search_orders(
         # The first-come-first-served orders, made cycle-free, are an incumbent that costs
         # one longest-path pass. A heuristic incumbent prunes more, but on the samples its
         # own search cost more than the branch and bound saved (benchmarks/README.md).
-        seed = job.repaired
+        # The relaxation only has to show that nothing beats ``cutoff``: no incumbent.
+        seed = None if relaxation else job.repaired
         outcomes.append(
             solve_branch_and_bound(
                 *args,
@@ -607,6 +613,7 @@ def _search_orders(
                 seed,
                 job.graph,
                 deadline=search.share(AUTO_EXACT_SHARE) if o.method == "auto" else search,
+                cutoff=cutoff,
             )
         )
     if not relaxation and (
