@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 
 from agvcoord.deadline import Deadline, TimeLimitReached
-from agvcoord.milp import solve_milp
+from agvcoord.milp import solve_geometry_milp, solve_milp
 from agvcoord.ordering import forced_orders, is_acyclic
 from agvcoord.problem import build_variables
 from agvcoord.snapshot import Snapshot
-from agvcoord.zones import DEFAULT_ZONE_MODEL, Zone, build_zones
+from agvcoord.zones import DEFAULT_ZONE_MODEL, Zone, build_geometry, build_zones, relaxed
 
 #: Bisection steps for a number that would fix the snapshot.
 BISECTION_STEPS = 20
@@ -57,26 +57,49 @@ def feasible(
         deadline = deadline.share(setting.time_limit / deadline.remaining())
     if deadline.expired():
         return None
+    rects = None
     try:
-        zones = build_zones(snapshot, css, setting.zones, deadline)
+        if setting.zones == "geometry":
+            zones, rects = build_geometry(snapshot, css, deadline)
+        else:
+            zones = build_zones(snapshot, css, setting.zones, deadline)
     except TimeLimitReached:
         return None
     kept = zones if zone_filter is None else [z for z in zones if z.index in zone_filter]
     kept = [dataclasses.replace(z, index=i) for i, z in enumerate(kept)]
     forced, conflicts = forced_orders(kept)
-    if conflicts or not is_acyclic(snapshot, kept, forced, setting.margin):
+    # geometry: the relaxation's cycles are contradictions, the restriction's need not be
+    cyclic = relaxed(kept) if rects is not None else kept
+    if conflicts or not is_acyclic(snapshot, cyclic, forced, setting.margin):
         return False
     variables = build_variables(snapshot, zones, setting.allow_wait, setting.margin)
-    out = solve_milp(
-        snapshot,
-        kept,
-        forced,
-        variables,
-        setting.objective,
-        setting.margin,
-        setting.time_limit,
-        deadline=deadline,
-    )
+    if setting.zones == "geometry":
+        if rects is None or not kept:
+            return True  # no conflict left: every AGV at its top speed
+        groups = np.array(sorted({z.group for z in kept}))
+        table, pair_keys, i_pair, i_row, q1, q2, group = rects
+        mask = np.isin(group, groups)
+        out = solve_geometry_milp(
+            snapshot,
+            kept,
+            (table, pair_keys, i_pair[mask], i_row[mask], q1[mask], q2[mask], group[mask]),
+            forced,
+            variables,
+            setting.objective,
+            setting.margin,
+            deadline,
+        )
+    else:
+        out = solve_milp(
+            snapshot,
+            kept,
+            forced,
+            variables,
+            setting.objective,
+            setting.margin,
+            setting.time_limit,
+            deadline=deadline,
+        )
     return {"optimal": True, "feasible": True, "infeasible": False}.get(out.status)
 
 
