@@ -204,6 +204,9 @@ def warm_up(options: SolveOptions) -> None:
         "scipy.sparse.csgraph",  # cycles of orders the chain passes do not settle
         "clarabel",
     ]
+    if options.zones == "geometry":
+        # its conflicts, and the exact-times program where the two bounds do not meet
+        modules += ["agvcoord.conflicts", "scipy.optimize"]
     if options.method == "paper" or options.method == "milp" or options.diagnose:
         modules += ["agvcoord.paper", "agvcoord.diagnosis", "scipy.optimize"]
     if options.method == "negotiated":
