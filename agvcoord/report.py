@@ -52,16 +52,24 @@ def profile_table(result: Result) -> Table:
 
 
 def conflict_table(result: Result) -> Table:
+    """Who goes first in each conflict: its windows, and the slack of whole-segment zones or
+    the arc-length intervals of geometry conflicts."""
     table = Table(title="Conflict zones: who goes first", title_justify="left")
-    for name in ("zone", "AGVs", "first", "windows [s]", "slack [s]"):
+    geometry = any(c.intervals for c in result.conflicts)
+    last = "intervals [m]" if geometry else "slack [s]"
+    for name in ("zone", "AGVs", "first", "windows [s]", last):
         table.add_column(name)
     for c in result.conflicts:
         second = c.vehicles[1] if c.first == c.vehicles[0] else c.vehicles[0]
         w1, w2 = c.windows[c.first], c.windows[second]
         windows = f"{c.first} {w1[0]:.2f}-{w1[1]:.2f}, {second} {w2[0]:.2f}-{w2[1]:.2f}"
-        slack = "" if c.slack is None else f"{c.slack:.3f}"
+        if c.intervals:
+            i1, i2 = c.intervals[c.first], c.intervals[second]
+            tail = f"{c.first} {i1[0]:.2f}-{i1[1]:.2f}, {second} {i2[0]:.2f}-{i2[1]:.2f}"
+        else:
+            tail = "" if c.slack is None else f"{c.slack:.3f}"
         first = c.first + (" (forced)" if c.forced else "")
-        table.add_row(c.zone or "", " / ".join(c.vehicles), first, windows, slack)
+        table.add_row(c.zone or "", " / ".join(c.vehicles), first, windows, tail)
     return table
 
 
