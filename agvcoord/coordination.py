@@ -423,7 +423,8 @@ def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
     """The columns of the earliest schedule of these orders, which is optimal for them.
 
     Where waiting is allowed, an AGV that must lose time on a segment first drives at its
-    v_min there and stands still for the rest.
+    v_min there and stands still for the rest, or as long as it must stand before it drives
+    off into a zone (its drive-off time, :meth:`ConstraintGraph.drive_offs`).
     """
     snapshot, variables = job.snapshot, job.variables
     graph = job.graph
@@ -431,16 +432,19 @@ def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
     if t is None:
         raise SolverError("the heuristic's orders have no schedule when solved again")
     x = np.zeros(variables.n)
+    drive_offs = graph.drive_offs(t, snapshot)
     for i, times in enumerate(graph.times(t, snapshot)):
         v = snapshot.vehicles[i]
         base = int(variables.offsets[i])
         steps = np.diff(times)
         for k in range(len(v.path)):
-            phi = min(steps[k] / v.d[k], 1.0 / v.v_lo[k])
-            x[base + k] = min(max(phi, 1.0 / v.v_hi[k]), 1.0 / v.v_lo[k])
             col = variables.wait_cols.get((i, k))
+            wait = 0.0
             if col is not None:
-                x[col] = max(0.0, steps[k] - v.d[k] * x[base + k])
+                wait = max(0.0, steps[k] - v.d[k] / v.v_lo[k], drive_offs[i][k] - times[k])
+                x[col] = wait
+            phi = (steps[k] - wait) / v.d[k]
+            x[base + k] = min(max(phi, 1.0 / v.v_hi[k]), 1.0 / v.v_lo[k])
     return x
 
 

@@ -1,10 +1,11 @@
 """The linear program of one sector for a fixed choice of zone orders (paper eqs. 9-11, 14).
 
 Variables are ``phi = 1/v``, one per (AGV, path segment) (eq. 9), bounded by the inverse speed
-bounds (eq. 11), and, when waiting is allowed, one wait per segment outside every zone. The
-time AGV ``i`` passes boundary ``b`` of its path is linear in them:
+bounds (eq. 11), and, when waiting is allowed, one wait per segment where standing still is
+safe (:func:`waitable_positions`: every segment with ``geometry`` zones). The time AGV ``i`` passes boundary ``b`` of its path is linear in them:
 ``T_i(b) = sum_{k<b} (w_ik + d_ik phi_ik)``. For a zone where ``f`` goes first and ``s`` second the
-paper's disjointness of windows (eq. 14) becomes ``T_f(exit) + margin <= T_s(enter)``.
+paper's disjointness of windows (eq. 14) becomes ``T_f(exit) + margin <= T_s(enter)``, with the
+second's enter time after any wait at the start of that segment.
 
 The objective is the AGV-Time ``sum d phi`` (eq. 5; the paper's eq. 10 prints a minus sign,
 a typo that would maximise travel time), plus the waits, or the clearing time, the largest completion time,
@@ -13,6 +14,7 @@ through one extra variable ``z`` with ``T_i(M_i) <= z``.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -63,6 +65,16 @@ class Variables:
                 vals.append(1.0)
         return cols, vals
 
+    def depart_row(self, vehicle: int, boundary: int) -> tuple[list[int], list[float]]:
+        """Columns and coefficients of ``D_vehicle(boundary)``, when it drives off from there:
+        ``T_vehicle(boundary)`` plus any wait at the start of segment ``boundary``."""
+        cols, vals = self.time_row(vehicle, boundary)
+        col = self.wait_cols.get((vehicle, boundary))
+        if col is not None:
+            cols.append(col)
+            vals.append(1.0)
+        return cols, vals
+
     def phi(self, x: np.ndarray) -> np.ndarray:
         return x[: self.n_phi]
 
@@ -86,13 +98,31 @@ class Variables:
 
 
 def waitable_positions(snapshot: Snapshot, zones: list[Zone]) -> list[list[int]]:
-    """Per AGV, the path positions outside every zone: where it may stand still safely.
+    """Per AGV, the path positions at whose start it may stand still safely.
 
-    Standing at the start of such a segment is standing on it, and it collides with no
-    segment of any other AGV's path, so every other AGV stays farther than ``delta`` away.
+    With ``geometry`` zones (:mod:`agvcoord.conflicts`), every position. Their order rows
+    bound the time ``T(p)`` of a point inside a segment through the segment's boundary times
+    at top speed: from below by ``D(start) + (p - start) / v_max``, ``D`` the time the AGV
+    drives off from the start after any wait there, and from above by
+    ``T(end) - (end - p) / v_max``; both hold for every admissible speed and wait. The point
+    where a wait happens, a segment's start, is the first point of that segment's own rows,
+    whose rectangles touch the previous segment's and so are in the same group (one order):
+    an AGV standing there is covered by the rows of the segment that begins there, whose
+    exit comes after the wait, and a window that begins at that start begins after it
+    (see :mod:`agvcoord.timing`).
+
+    With whole-segment zones (``pair``, ``segment``), only the positions outside every zone,
+    as before: standing at the start of such a segment is standing on it, and it collides
+    with no segment of any other AGV's path, so every other AGV stays farther than ``delta``
+    away. Those models are kept to reproduce the paper and to compare against, so their
+    answers stay what they were; a wait inside one of their zones is most likely safe too (a
+    window runs from entering the zone's first segment to leaving its last, so it contains
+    the waits at its positions), but that is not checked here.
     """
     busy: list[set[int]] = [set() for _ in snapshot.vehicles]
     for z in zones:
+        if z.a_span is not None and z.b_span is not None:
+            continue  # geometry: safe anywhere, see above
         busy[z.a].update(z.a_positions)
         busy[z.b].update(z.b_positions)
     return [
@@ -166,10 +196,14 @@ def objective_vector(variables: Variables, objective: str) -> np.ndarray:
 
 
 def order_row(variables: Variables, zone: Zone, first: int) -> tuple[list[int], list[float]]:
-    """Coefficients of ``T_first(exit) - T_second(enter)``, which must be ``<= -margin``."""
+    """Coefficients of ``T_first(exit) - D_second(enter)``, which must be ``<= -margin``.
+
+    ``D`` is when the second drives off from the start of its window's first segment: a wait
+    there is before the window (see :mod:`agvcoord.timing`).
+    """
     second = zone.other(first)
     cols, vals = variables.time_row(first, zone.exit_boundary(first))
-    c2, v2 = variables.time_row(second, zone.enter_boundary(second))
+    c2, v2 = variables.depart_row(second, zone.enter_boundary(second))
     return cols + c2, vals + [-v for v in v2]
 
 

@@ -7,17 +7,19 @@ With the orders fixed, every constraint of the linear program relates two bounda
     T_s(enter) - T_f(exit) >= margin       (the second enters after the first has left)
     T_i(0) = 0
 
-A system of difference constraints has a least solution whenever it has one (the longest
-paths from time 0 in its constraint graph), and the least solution is earliest in every
-time at once, so it minimises the AGV-Time and the clearing time alike. Bellman-Ford finds it,
-or a positive cycle that proves the orders infeasible, in a few vectorised passes: no LP
-solver, no tolerance. The order searches score orders with it, and the reported schedule
-starts from it: clarabel only smooths it among the schedules of equal value.
+Where AGV ``i`` may wait at the start of segment ``b``, one more node ``D_i(b)``, the time it
+drives off from there (``T_i(b)`` plus the wait), with ``D_i(b) >= T_i(b)`` and
+``T_i(b+1) >= D_i(b) + d_ib / v_max``; a zone's order arc then ends at the second's ``D``
+of the position where its window starts: an AGV standing at that position's start is not in
+the window yet, so it may stand there until the first has left, even at its very start where
+``T_i(0) = 0``. (With ``geometry`` zones the window's entry ``q1`` is at or after that start;
+a rectangle that also holds the start point enters through an earlier position, or touches
+it at distance ``delta``, and the waits inside a window count in its exit.)
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,9 +32,10 @@ from agvcoord.zones import Zone
 class ConstraintGraph:
     """Arcs ``src -> dst`` with weight ``w`` meaning ``T[dst] >= T[src] + w``.
 
-    Node ``base[i] + b`` is boundary ``b`` of AGV ``i``. The arcs of zone orders are added
-    per call of :meth:`earliest`, from ``ends``: per zone ``a``, ``b``, the exit node of ``a``
-    and of ``b``, the enter node of ``a`` and of ``b``.
+    Node ``base[i] + b`` is boundary ``b`` of AGV ``i``; the drive-off nodes of ``departs``
+    come after all of them. The arcs of zone orders are added per call of :meth:`earliest`,
+    from ``ends``: per zone ``a``, ``b``, the exit node of ``a`` and of ``b``, the enter node
+    of ``a`` and of ``b`` (a drive-off node where the AGV may wait there).
     """
 
     base: np.ndarray
@@ -45,6 +48,8 @@ class ConstraintGraph:
     chains: _Chains | None = None
     #: per zone, how much shorter than the margin its arc is when ``a`` / ``b`` goes first [s]
     slacks: np.ndarray | None = None
+    #: ``(AGV, position) -> node`` of the drive-off times ``D`` (see the module docstring)
+    departs: dict[tuple[int, int], int] = field(default_factory=dict)
 
     @classmethod
     def of(
@@ -67,6 +72,25 @@ class ConstraintGraph:
             dst.append(here[slow])
             w.append(-(v.d / v.v_lo)[slow])
         starts = base.tolist()
+        # A drive-off node D_i(k) after each (AGV, position) where it may wait and some
+        # zone's window of it starts, numbered after every boundary node.
+        size = int(sum(sizes))
+        departs: dict[tuple[int, int], int] = {}
+        if waitable is not None:
+            allowed = [set(positions) for positions in waitable]
+            for z in zones:
+                for i, k in ((z.a, z.a_positions[0]), (z.b, z.b_positions[0])):
+                    if k in allowed[i] and (i, k) not in departs:
+                        departs[i, k] = size + len(departs)
+            for (i, k), node in departs.items():
+                v = snapshot.vehicles[i]
+                src.append(np.array([base[i] + k, node]))
+                dst.append(np.array([node, base[i] + k + 1]))
+                w.append(np.array([0.0, v.d[k] / v.v_hi[k]]))
+
+        def enter(i: int, k: int) -> int:
+            return departs.get((i, k), starts[i] + k)
+
         ends = np.array(
             [
                 (
@@ -74,8 +98,8 @@ class ConstraintGraph:
                     z.b,
                     starts[z.a] + z.a_positions[-1] + 1,
                     starts[z.b] + z.b_positions[-1] + 1,
-                    starts[z.a] + z.a_positions[0],
-                    starts[z.b] + z.b_positions[0],
+                    enter(z.a, z.a_positions[0]),
+                    enter(z.b, z.b_positions[0]),
                 )
                 for z in zones
             ],
@@ -91,9 +115,10 @@ class ConstraintGraph:
             np.concatenate(w or [np.zeros(0)]).astype(float),
             base.copy(),
             ends,
-            int(sum(sizes)),
+            size + len(departs),
             _Chains.of(snapshot, base) if no_waits and snapshot.vehicles else None,
             slacks if slacks.any() else None,
+            departs,
         )
 
     def order_weights(self, zi: np.ndarray, a_first: np.ndarray, margin: float) -> np.ndarray:
@@ -213,6 +238,14 @@ class ConstraintGraph:
         if np.any(per_component[sizes > 1] < sizes[sizes > 1]):
             return True
         return margin > 0
+
+    def drive_offs(self, t: np.ndarray, snapshot: Snapshot) -> list[np.ndarray]:
+        """Per AGV and path position, the least time it drives off from the segment's start:
+        its drive-off node where it has one, else its arrival there [s]."""
+        out = [times[:-1].copy() for times in self.times(t, snapshot)]
+        for (i, k), node in self.departs.items():
+            out[i][k] = t[node]
+        return out
 
     def times(self, t: np.ndarray, snapshot: Snapshot) -> list[np.ndarray]:
         return [

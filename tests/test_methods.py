@@ -118,10 +118,13 @@ def test_waiting_makes_the_blocked_snapshot_feasible(load_job):
     assert verify_result(job.snapshot, result).passed  # the result records allow_wait
 
 
-def test_waits_only_outside_zones(load_job):
+@pytest.mark.parametrize("model", ["pair", "segment"])
+def test_whole_segment_models_wait_only_outside_zones(load_job, model):
+    # (with geometry zones every segment start is a place to wait: tests/test_waiting.py)
     job = load_job("crossing-4way", "four-cyclic")
-    zones = build_zones(job.snapshot, job.pre.css)
+    zones = build_zones(job.snapshot, job.pre.css, model)
     variables = build_variables(job.snapshot, zones, allow_wait=True)
+    assert variables.wait_cols
     for vehicle, position in variables.wait_cols:
         assert all(position not in z.positions(vehicle) for z in zones if vehicle in (z.a, z.b))
 

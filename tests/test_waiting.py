@@ -1,0 +1,178 @@
+"""Waiting with the geometry model (--allow-wait): safe anywhere, and only where it must be.
+
+An AGV may stand still at the start of any segment of its path; every schedule the order
+rows allow must pass the independent verification, however long the waits inside the
+conflicts. Of the optimal schedules the one with the least total waiting is chosen, so an AGV
+only stands still where slowing down could not lose the same time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+from conftest import SAMPLES
+
+from agvcoord.coordination import SolveOptions, solve_snapshot
+from agvcoord.files import read_job, read_roadmap
+from agvcoord.ordering import fcfs_orders, repair_orders
+from agvcoord.precompute import precompute
+from agvcoord.problem import (
+    build_problem,
+    build_variables,
+    solve_problem,
+    waitable_positions,
+)
+from agvcoord.result import Result
+from agvcoord.scenarios import queued_snapshot
+from agvcoord.verification import verify_result
+from agvcoord.zones import build_zones
+
+CROSSING = SAMPLES / "crossing-4way" / "roadmap.yaml"
+#: east and north reach the point where their lanes cross at the same time at top speed.
+MEETING = [
+    {"id": "east", "path": ["e1", "e2", "e3", "e4", "e5"], "offset": 3.0},
+    {"id": "north", "path": ["n1", "n2", "n3", "n4", "n5"], "offset": 0.0},
+]
+
+
+def write_job(tmp_path, vehicles, roadmap=CROSSING, name="snapshot"):
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps({"roadmap": str(roadmap), "vehicles": vehicles}))
+    return read_job(path)
+
+
+def orders_of(snapshot, result):
+    """The zone orders a result reports: zone index -> index of the AGV that goes first."""
+    names = [v.id for v in snapshot.vehicles]
+    return {int(c.zone[1:]) - 1: names.index(c.first) for c in result.conflicts}
+
+
+def result_of(snapshot, variables, x):
+    """A result from the columns ``x`` (speeds and waits) of a program, waiting allowed."""
+    times = variables.times(x)
+    vehicles = []
+    for i, v in enumerate(snapshot.vehicles):
+        base = int(variables.offsets[i])
+        waits = variables.waits(x, i)
+        segments = [
+            {
+                "id": sid,
+                "velocity": float(1.0 / x[base + k]),
+                "enter": float(times[i][k]),
+                "exit": float(times[i][k + 1]),
+                "wait": float(waits[k]),
+            }
+            for k, sid in enumerate(v.path)
+        ]
+        vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segments})
+    done = [float(t[-1]) for t in times]
+    return Result.model_validate(
+        {
+            "status": "feasible",
+            "agv_time": sum(done),
+            "clearing_time": max(done),
+            "vehicles": vehicles,
+            "conflicts": [],
+            "options": {"allow_wait": True},
+        }
+    )
+
+
+def starts_inside_conflicts(snapshot, zones):
+    """``(vehicle, position)`` whose segment starts inside one of the vehicle's conflicts."""
+    inside = set()
+    for z in zones:
+        for vehicle in (z.a, z.b):
+            lo, hi = z.span(vehicle)
+            at = np.concatenate(([0.0], np.cumsum(snapshot.vehicles[vehicle].d)))
+            inside.update((vehicle, k) for k in range(len(at) - 1) if lo <= at[k] <= hi)
+    return inside
+
+
+def stress_cases(tmp_path):
+    """Snapshots with AGVs whose paths run through conflicts over several segments."""
+    return [
+        write_job(tmp_path, MEETING, name="meeting"),
+        read_job(SAMPLES / "crossing-4way" / "two-crossing.json"),
+        read_job(SAMPLES / "crossing-4way" / "four-cyclic.json"),
+        read_job(SAMPLES / "merge" / "follower.json"),
+        read_job(SAMPLES / "merge" / "three.json"),
+        read_job(SAMPLES / "tjunction" / "three-movements.json"),
+    ]
+
+
+def test_with_geometry_zones_every_segment_start_is_a_place_to_wait(load_job):
+    job = load_job("crossing-4way", "four-cyclic")
+    zones = build_zones(job.snapshot, job.pre.css, "geometry")
+    assert zones and all(z.a_span is not None for z in zones)
+    every = [list(range(len(v.path))) for v in job.snapshot.vehicles]
+    assert waitable_positions(job.snapshot, zones) == every
+    variables = build_variables(job.snapshot, zones, allow_wait=True)
+    assert len(variables.wait_cols) == sum(len(v.path) for v in job.snapshot.vehicles)
+
+
+def test_long_waits_inside_conflicts_pass_verification(tmp_path):
+    """Every vertex of the orders' program passes verify, however it waits inside conflicts.
+
+    The order rows bound a point's time inside a segment through the segment's boundary
+    times; the programs here are pushed to extreme schedules (random costs, most of them
+    rewarding long waits at segment starts inside conflicts) to check that the bounds hold
+    with the waits, by the verification that trusts neither the zones nor the solver.
+    """
+    waited_inside = programs = 0
+    for job in stress_cases(tmp_path):
+        snapshot, css = job.snapshot, job.pre.css
+        zones = build_zones(snapshot, css, "geometry")
+        solved = solve_snapshot(snapshot, css, SolveOptions(allow_wait=True, method="exact"))
+        assert solved.status == "optimal"
+        # The optimum's orders, and the first-come ones (free flow reports no orders).
+        choices = [repair_orders(snapshot, zones, fcfs_orders(snapshot, zones))]
+        if solved.conflicts:
+            choices.append(orders_of(snapshot, solved))
+        variables = build_variables(snapshot, zones, allow_wait=True)
+        inside = starts_inside_conflicts(snapshot, zones)
+        rng = np.random.default_rng(7)
+        for orders in choices:
+            assert orders is not None and len(orders) == len(zones)
+            base = build_problem(snapshot, zones, orders, variables=variables)
+            if solve_problem(base).status != "optimal":
+                continue  # these orders have no schedule, with or without waits
+            for _ in range(5):
+                c = np.zeros(variables.n)
+                c[: variables.n_phi] = rng.uniform(-1.0, 1.0, variables.n_phi) * variables.d
+                for key, col in variables.wait_cols.items():
+                    c[col] = -1.0 if key in inside else rng.uniform(-1.0, 0.5)
+                sol = solve_problem(dataclasses.replace(base, c=c))
+                assert sol.status == "optimal" and sol.x is not None
+                programs += 1
+                result = result_of(snapshot, variables, sol.x)
+                check = verify_result(snapshot, result, allow_wait=True)
+                assert check.passed, check.problems
+                waited_inside += sum(
+                    1
+                    for key, col in variables.wait_cols.items()
+                    if key in inside and sol.x[col] > 0.1
+                )
+    assert programs >= 20
+    assert waited_inside >= 10  # the check did put long waits inside conflicts
+
+
+def test_a_queue_that_must_yield_waits_where_it_stands():
+    # Two queues of two AGVs 1.5 delta apart on crossing lanes (seed found by a search).
+    # Without waiting the model has no schedule: its bound on when a follower reaches a
+    # point of its first segment assumes top speed there, so a leader that must yield to
+    # the other queue cannot; a follower standing at its start until its leader has moved
+    # on is a schedule.
+    roadmap = read_roadmap(CROSSING)
+    pre = precompute(roadmap)
+    snapshot = queued_snapshot(roadmap, pre, 4, np.random.default_rng(17), queues=2)
+    without = solve_snapshot(snapshot, pre.css, SolveOptions(diagnose=False))
+    assert without.status == "infeasible"
+    assert without.model_extra["report"]["infeasibility_proven"] is True
+    result = solve_snapshot(snapshot, pre.css, SolveOptions(allow_wait=True))
+    assert result.status == "optimal"
+    assert any(s.wait > 0 for v in result.vehicles for s in v.segments)
+    check = verify_result(snapshot, result, allow_wait=True)
+    assert check.passed and check.min_separation >= roadmap.delta * (1 - 1e-6)
