@@ -512,8 +512,9 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
 
     Longest paths give the exact optimum of the orders' linear program (the earliest
     schedule, :func:`_least_schedule`) and its value; the smoothing program then picks, among
-    all schedules within ``SMOOTH_RTOL`` of that value, the one that spreads slowdowns
-    evenly. Where the smoothing program fails, the earliest schedule stands.
+    all schedules within ``SMOOTH_RTOL`` of that value, the one with the least total waiting
+    and, of those, the one that spreads slowdowns evenly (:func:`smooth_problem`). Where the
+    smoothing program fails, the earliest schedule stands.
     """
     o = job.options
     x = _least_schedule(job, orders)
@@ -535,7 +536,7 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
         return x  # smoothing is a nicety; the optimal schedule stands without it
     finally:
         job.add_time("smoothing", time.perf_counter() - built)
-    job.lp_solves += 1
+    job.lp_solves += smooth.solves
     job.add_time("solver", smooth.solver_seconds)
     if smooth.status != "optimal" or smooth.x is None:
         return x

@@ -274,6 +274,8 @@ class LPSolution:
     solver_status: str
     #: Of ``seconds``, the time inside the solvers' own solve calls: the floor of the cost.
     solver_seconds: float = 0.0
+    #: Solver calls it took (the stages of :func:`smooth_problem`).
+    solves: int = 1
 
 
 def solve_problem(lp: LinearProgram) -> LPSolution:
@@ -321,28 +323,96 @@ def _highs_lp(lp: LinearProgram, start: float, cause: SolverError) -> LPSolution
 #: reported times should be right to about a nanosecond.
 CLARABEL_SETTINGS: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 
-#: Relative loss of objective the smoothing step may take [-].
+#: Relative loss of objective the smoothing step may take [-]; also what each tie-break
+#: stage may lose of the total it fixed before the next.
 SMOOTH_RTOL = 1e-9
+#: Least total wait [s] at or below which there is no wait to place: the smoothing then
+#: drops the wait columns (clarabel's optimum of zero is a few 1e-10 s, not a wait).
+NO_WAIT = 1e-7
 
 
 def smooth_problem(lp: LinearProgram, value: float, time_limit: float | None = None) -> LPSolution:
-    """Among the optima of ``lp``, the schedule closest to top speed, weighted by distance.
+    """Among the optima of ``lp``: the least total waiting, the earliest waits, the smoothest.
 
     An optimal linear program is often degenerate: an AGV that must lose two seconds before
-    a zone may lose them on any of the segments before it. This second stage picks the one
-    answer that spreads the slowdown evenly, minimising ``sum d (phi - phi_min)^2`` subject to
-    the same constraints and an objective within ``SMOOTH_RTOL`` of ``value``.
-    ``time_limit`` bounds clarabel's time [s]; past it, :class:`SolverError`.
+    a zone may lose them on any of the segments before it, by driving slower or by standing
+    still, at the same AGV-Time. Lexicographic stages pick one answer, each a clarabel solve
+    under the constraints of ``lp``, an objective within ``SMOOTH_RTOL`` of ``value`` and what
+    the stages before it fixed (each total within ``SMOOTH_RTOL`` of its least):
+
+    1. With wait columns, the least total wait ``sum w`` (a linear program): nobody stands
+       still where slowing down does the same. When it is none (``NO_WAIT``), the wait
+       columns are dropped and the last stage runs as without waiting.
+    2. Otherwise the waits that remain as early on each path as they can be, the least
+       ``sum (k + 1) w_k`` (``k`` the path position): one stop, where the AGV stands now if
+       it can, rather than a few short ones on its way.
+    3. The smoothest schedule: the least ``sum d (phi - phi_min)^2``, which spreads the
+       slowdown evenly (with ``sum w^2`` added, which keeps the program strictly convex).
+
+    ``time_limit`` bounds clarabel's time over all stages [s]; past it, :class:`SolverError`.
     """
     start = time.perf_counter()
     n = len(lp.c)
+    n_waits = lp.variables.n - lp.n_phi
+    rows = [lp.c]
+    bounds = [value + SMOOTH_RTOL * max(1.0, abs(value))]
+    keep = np.ones(n, dtype=bool)
+    stages: list[LPSolution] = []
+
+    def stage(P: sp.csc_matrix, q: np.ndarray, columns: np.ndarray | None = None) -> LPSolution:
+        G = lp.G if columns is None else lp.G[:, columns]
+        extra = rows if columns is None else [row[columns] for row in rows]
+        found = _clarabel(
+            P, q, G, lp.h, lp, start, extra, bounds, _left(time_limit, start), columns
+        )
+        stages.append(found)
+        return dataclasses.replace(
+            found,
+            solver_seconds=sum(s.solver_seconds for s in stages),
+            solves=len(stages),
+        )
+
+    if n_waits:
+        zero = _diagonal(np.zeros(n))
+        waits = np.zeros(n)
+        waits[lp.n_phi : lp.variables.n] = 1.0
+        least = stage(zero, waits)
+        if least.x is None:
+            return least
+        total = float(waits @ least.x)
+        if total <= NO_WAIT:
+            keep[lp.n_phi : lp.variables.n] = False
+        else:
+            rows.append(waits)
+            bounds.append(total + SMOOTH_RTOL * max(1.0, total))
+            rank = np.zeros(n)
+            for (_, k), col in lp.variables.wait_cols.items():
+                rank[col] = k + 1.0
+            early = stage(zero, rank)
+            if early.x is None:
+                return early
+            placed = float(rank @ early.x)
+            rows.append(rank)
+            bounds.append(placed + SMOOTH_RTOL * max(1.0, placed))
     weight = np.zeros(n)
     weight[: lp.n_phi] = lp.d
-    weight[lp.n_phi : lp.variables.n] = 1.0  # waits: as little as the optimum allows
-    P = _diagonal(2.0 * weight)
-    q = -2.0 * weight * lp.lb
-    h = np.append(lp.h, value + SMOOTH_RTOL * max(1.0, abs(value)))
-    return _clarabel(P, q, lp.G, h, lp, start, extra_row=lp.c, time_limit=time_limit)
+    weight[lp.n_phi : lp.variables.n] = 1.0
+    if keep.all():
+        return stage(_diagonal(2.0 * weight), -2.0 * weight * lp.lb)
+    # No wait is needed: the same program without the wait columns, the waits zero.
+    found = stage(_diagonal(2.0 * weight[keep]), -2.0 * (weight * lp.lb)[keep], keep)
+    if found.x is None:
+        return found
+    x = np.zeros(n)
+    x[keep] = found.x
+    return dataclasses.replace(found, x=x, value=float(lp.c @ x))
+
+
+def _left(time_limit: float | None, start: float) -> float | None:
+    """What is left of ``time_limit`` [s] since ``start``; None for no limit."""
+    if time_limit is None:
+        return None
+    return max(time_limit - (time.perf_counter() - start), 1e-3)
 
 
 def _diagonal(values: np.ndarray) -> sp.csc_matrix:
@@ -351,8 +421,8 @@ def _diagonal(values: np.ndarray) -> sp.csc_matrix:
     return sp.csc_matrix((values, index[:-1], index), shape=(n, n))
 
 
-def _constraint_matrix(G: sp.csc_matrix, extra_row: np.ndarray | None) -> sp.csc_matrix:
-    """``[G; extra_row; I; -I]`` in CSC, assembled column by column with numpy.
+def _constraint_matrix(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc_matrix:
+    """``[G; extra_rows; I; -I]`` in CSC, assembled column by column with numpy.
 
     scipy's ``vstack`` and ``identity`` cost several times the solve on programs this small.
     """
@@ -363,11 +433,11 @@ def _constraint_matrix(G: sp.csc_matrix, extra_row: np.ndarray | None) -> sp.csc
     rows = [G.indices.astype(np.int64)]
     vals = [G.data.astype(float)]
     height = m
-    if extra_row is not None:
-        nz = np.flatnonzero(extra_row)
+    for extra in extra_rows:
+        nz = np.flatnonzero(extra)
         cols.append(nz)
         rows.append(np.full(len(nz), height, dtype=np.int64))
-        vals.append(extra_row[nz].astype(float))
+        vals.append(extra[nz].astype(float))
         height += 1
     diagonal = np.arange(n)
     cols += [diagonal, diagonal]
@@ -386,21 +456,28 @@ def _clarabel(
     h: np.ndarray,
     lp: LinearProgram,
     start: float,
-    extra_row: np.ndarray | None = None,
+    extra_rows: list[np.ndarray] | None = None,
+    extra_bounds: list[float] | None = None,
     time_limit: float | None = None,
+    columns: np.ndarray | None = None,
 ) -> LPSolution:
     """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` with clarabel.
 
-    ``extra_row`` is one more row of ``G`` (its bound the last of ``h``); ``P`` is upper
-    triangular (here: diagonal or zero).
+    ``extra_rows`` are more rows of ``G``, ``extra_bounds`` their bounds; ``P`` is upper
+    triangular (here: diagonal or zero). ``columns`` (a mask of ``lp``'s columns) says which
+    of them ``G`` holds, for their bounds; by default all. The solution's ``value`` is then
+    over those columns only.
 
     Called directly, not through qpsolvers: its conversions (box to inequalities, dual
     splitting, checks) cost about half as much again as the solve itself on these programs.
     """
     import clarabel
 
-    A = _constraint_matrix(G, extra_row)
-    b = np.concatenate((h, lp.ub, -lp.lb))
+    lb, ub, c = lp.lb, lp.ub, lp.c
+    if columns is not None:
+        lb, ub, c = lb[columns], ub[columns], c[columns]
+    A = _constraint_matrix(G, list(extra_rows or []))
+    b = np.concatenate((h, np.asarray(extra_bounds or [], dtype=float), ub, -lb))
     cones = [clarabel.NonnegativeConeT(len(b))]
     # Tight tolerances first; where clarabel cannot reach them ("almost" solved), its
     # default ones, which are still far below what verification tolerates.
@@ -422,9 +499,9 @@ def _clarabel(
             raise SolverError(f"clarabel failed: {exc}") from exc
         status = sol.status
         if status == clarabel.SolverStatus.Solved:
-            x = np.clip(np.asarray(sol.x), lp.lb, lp.ub)
+            x = np.clip(np.asarray(sol.x), lb, ub)
             seconds = time.perf_counter() - start
-            return LPSolution("optimal", x, float(lp.c @ x), seconds, str(status), inside)
+            return LPSolution("optimal", x, float(c @ x), seconds, str(status), inside)
         if status == clarabel.SolverStatus.PrimalInfeasible:
             seconds = time.perf_counter() - start
             return LPSolution("infeasible", None, float("inf"), seconds, str(status), inside)

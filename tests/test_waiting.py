@@ -12,6 +12,7 @@ import dataclasses
 import json
 
 import numpy as np
+import pytest
 from conftest import SAMPLES
 
 from agvcoord.coordination import SolveOptions, solve_snapshot
@@ -21,12 +22,13 @@ from agvcoord.precompute import precompute
 from agvcoord.problem import (
     build_problem,
     build_variables,
+    smooth_problem,
     solve_problem,
     waitable_positions,
 )
 from agvcoord.result import Result
 from agvcoord.scenarios import queued_snapshot
-from agvcoord.verification import verify_result
+from agvcoord.verification import SPEED_RTOL, verify_result
 from agvcoord.zones import build_zones
 
 CROSSING = SAMPLES / "crossing-4way" / "roadmap.yaml"
@@ -157,6 +159,92 @@ def test_long_waits_inside_conflicts_pass_verification(tmp_path):
                 )
     assert programs >= 20
     assert waited_inside >= 10  # the check did put long waits inside conflicts
+
+
+def test_nobody_stops_where_slowing_down_does_the_same(tmp_path):
+    job = write_job(tmp_path, MEETING)
+    without = solve_snapshot(job.snapshot, job.pre.css)
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(allow_wait=True))
+    assert without.status == result.status == "optimal"
+    assert result.agv_time == pytest.approx(without.agv_time, rel=1e-9)
+    # someone had to lose time, and lost it driving slower, not standing still
+    assert result.agv_time > result.model_extra["report"]["free_flow_agv_time"] * (1 + 1e-6)
+    assert all(s.wait == 0.0 for v in result.vehicles for s in v.segments)
+    assert any(s.velocity < 1.5 * (1 - 1e-6) for v in result.vehicles for s in v.segments)
+    assert verify_result(job.snapshot, result).passed
+
+
+def test_the_least_total_wait_is_chosen_among_equal_optima(tmp_path):
+    # Of the optima of the program, standing still for part of the lost time is one (the
+    # old smoothing, which only penalised the waits' squares, chose such a one); the
+    # smoothing program now has none.
+    job = write_job(tmp_path, MEETING)
+    snapshot, css = job.snapshot, job.pre.css
+    solved = solve_snapshot(snapshot, css, SolveOptions(allow_wait=True))
+    zones = build_zones(snapshot, css, "geometry")
+    variables = build_variables(snapshot, zones, allow_wait=True)
+    lp = build_problem(snapshot, zones, orders_of(snapshot, solved), variables=variables)
+    smooth = smooth_problem(lp, solved.agv_time)
+    assert smooth.status == "optimal" and smooth.x is not None
+    assert smooth.solves == 2  # the least total wait, none; then the smoothest
+    assert np.all(smooth.x[variables.n_phi : variables.n] == 0.0)
+    assert smooth.value == pytest.approx(solved.agv_time, rel=1e-8)
+
+
+def test_a_leader_that_cannot_slow_enough_waits(tmp_path):
+    # Both arrive together at top speed and v_min 1.4 of v_max 1.5 cannot lose the time one
+    # of them must yield: only standing still helps.
+    fast = [dict(v, v_min=1.4) for v in MEETING]
+    job = write_job(tmp_path, fast)
+    without = solve_snapshot(job.snapshot, job.pre.css)
+    assert without.status == "infeasible"
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(allow_wait=True))
+    assert result.status == "optimal"
+    waits = [s.wait for v in result.vehicles for s in v.segments if s.wait > 0]
+    assert len(waits) == 1  # one stop, not stop-and-go
+    assert verify_result(job.snapshot, result, allow_wait=True).passed
+    assert not verify_result(job.snapshot, result, allow_wait=False).passed
+    # It stands still no longer than driving at its v_min cannot make up: the segment it
+    # stands at the start of, it then drives at its v_min.
+    by_id = {v.id: v for v in job.snapshot.vehicles}
+    for sched in result.vehicles:
+        for k, seg in enumerate(sched.segments):
+            if seg.wait > 0:
+                assert seg.velocity <= by_id[sched.id].v_lo[k] * (1 + SPEED_RTOL)
+
+
+def lane_roadmap(tmp_path):
+    """One two-way lane: four nodes 10 m apart, a segment each way between neighbours."""
+    nodes = [{"id": f"n{i}", "x": 10.0 * i, "y": 0.0} for i in range(4)]
+    east = [{"id": f"e{i}", "from": f"n{i}", "to": f"n{i + 1}"} for i in range(3)]
+    west = [{"id": f"w{i}", "from": f"n{i + 1}", "to": f"n{i}"} for i in range(3)]
+    path = tmp_path / "lane.yaml"
+    path.write_text(
+        json.dumps(
+            {
+                "name": "lane",
+                "vehicle": {"diameter": 1.0, "v_min": 0.2, "v_max": 1.5},
+                "nodes": nodes,
+                "segments": east + west,
+            }
+        )
+    )
+    return path
+
+
+def test_a_head_on_meeting_on_one_lane_is_infeasible_even_with_waiting(tmp_path):
+    vehicles = [
+        {"id": "eastbound", "path": ["e0", "e1", "e2"], "offset": 2.0},
+        {"id": "westbound", "path": ["w2", "w1", "w0"], "offset": 2.0},
+    ]
+    job = write_job(tmp_path, vehicles, roadmap=lane_roadmap(tmp_path))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(allow_wait=True))
+    assert result.status == "infeasible"
+    assert result.model_extra["report"]["infeasibility_proven"] is True
+    assert sorted(result.at_fault.vehicles) == ["eastbound", "westbound"]
+    assert "eastbound" in result.reason and "westbound" in result.reason
+    assert "no speeds or waits" in result.reason
+    assert verify_result(job.snapshot, result).passed  # an infeasible result with its reason
 
 
 def test_a_queue_that_must_yield_waits_where_it_stands():
