@@ -155,7 +155,10 @@ AllowWaitOpt = Annotated[
     bool,
     typer.Option(
         "--allow-wait",
-        help="Let AGVs stand still at the start of segments outside every conflict zone.",
+        help="Let AGVs stand still at the start of segments (with --zones geometry any "
+        "segment; with pair or segment only outside every conflict zone). Of the optimal "
+        "schedules the one with the least total waiting is chosen: an AGV only stops where "
+        "slowing down cannot lose the same time.",
     ),
 ]
 ZonesOpt = Annotated[
@@ -959,7 +962,11 @@ def simulate(
         Method, typer.Option(help="Solve method of the optimized strategy.")
     ] = Method.auto,
     allow_wait: Annotated[
-        bool, typer.Option("--allow-wait", help="Plans may let AGVs wait outside the zones.")
+        bool,
+        typer.Option(
+            "--allow-wait",
+            help="Plans may let AGVs wait at segment starts (see solve --allow-wait).",
+        ),
     ] = False,
     zones: Annotated[
         ZoneModel,

@@ -99,7 +99,11 @@ class SolveOptions:
     margin
         Least time between the windows of two AGVs in a zone [s].
     allow_wait
-        Let AGVs stand still at the start of segments outside every zone.
+        Let AGVs stand still at the start of segments: of any segment of their paths with
+        ``geometry`` zones, of segments outside every zone with ``pair`` and ``segment``.
+        Among the schedules of the optimal objective, the one with the least total waiting
+        is chosen, its waits as early on each path as they can be, then the smoothest: an
+        AGV only stands still where driving slower cannot lose the same time.
     zones
         ``geometry`` (the default: the colliding parts of two paths in arc length, a
         follower ``delta`` behind its leader, docs/format.md section 1), ``pair`` (one window
@@ -310,10 +314,11 @@ def solve_snapshot(
                 f"{names[c.zone.a]} and {names[c.zone.b]} ({zone_name(c.zone)})"
                 for c in conflicts
             )
+            means = "speeds or waits" if options.allow_wait else "admissible speeds"
             reason = (
                 f"already in each other's way at time 0: {described}; each stands within delta "
                 "of the path the other still has to drive, so neither can pass first and no "
-                "admissible speeds keep them delta apart"
+                f"{means} keep them delta apart"
             )
         else:
             described = "; ".join(

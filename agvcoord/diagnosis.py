@@ -157,7 +157,9 @@ def diagnose(
         fixes.append(
             {
                 "option": "--allow-wait",
-                "text": "allowing AGVs to wait outside the zones (--allow-wait) gives a schedule",
+                "text": "allowing AGVs to wait "
+                + ("at segment starts" if setting.zones == "geometry" else "outside the zones")
+                + " (--allow-wait) gives a schedule",
             }
         )
     if (
