@@ -1067,11 +1067,12 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
             segs.append(seg)
         vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segs})
     conflicts = []
+    all_waits = [variables.waits(x, i) for i in range(len(snapshot.vehicles))]
     for z in zones:
         first = orders[z.index]
         second = z.other(first)
-        w_first = zone_window(z, first, times, snapshot)
-        w_second = zone_window(z, second, times, snapshot)
+        w_first = zone_window(z, first, times, snapshot, all_waits)
+        w_second = zone_window(z, second, times, snapshot, all_waits)
         entry: dict[str, Any] = {
             "zone": zone_name(z),
             "vehicles": [names[z.a], names[z.b]],
@@ -1083,6 +1084,7 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
             },
             "slack": float(
                 times[second][z.enter_boundary(second)]
+                + all_waits[second][z.enter_boundary(second)]  # drives off after its wait
                 - times[first][z.exit_boundary(first)]
                 + z.slack(first)
             ),

@@ -208,20 +208,37 @@ def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
 
 
 def zone_window(
-    zone: Zone, vehicle: int, times: list[np.ndarray], snapshot: Snapshot
+    zone: Zone,
+    vehicle: int,
+    times: list[np.ndarray],
+    snapshot: Snapshot,
+    waits: list[np.ndarray] | None = None,
 ) -> tuple[float, float]:
     """When ``vehicle`` enters and leaves ``zone`` given its boundary times [s].
 
     For a zone with an arc-length span (``geometry``), the times at the span's ends, each
-    interpolated inside its segment (exact for one speed per segment and no wait).
+    interpolated inside its segment (exact for one speed per segment). With ``waits`` (per
+    AGV, the wait at each segment's start [s]), the drive inside a segment starts after
+    its wait: a span that starts at a segment's start is entered when the AGV drives off.
     """
     t = times[vehicle]
     span = zone.span(vehicle)
     if span is None:
         return float(t[zone.enter_boundary(vehicle)]), float(t[zone.exit_boundary(vehicle)])
     at = np.concatenate(([0.0], np.cumsum(snapshot.vehicles[vehicle].d)))
-    enter, leave = np.interp(span, at, t)
-    return float(enter), float(leave)
+    if waits is None or not np.any(waits[vehicle]):
+        enter, leave = np.interp(span, at, t)
+        return float(enter), float(leave)
+    w = waits[vehicle]
+    last = len(at) - 2
+    k_in = int(np.clip(np.searchsorted(at, span[0], side="right") - 1, 0, last))
+    k_out = int(np.clip(np.searchsorted(at, span[1], side="left") - 1, 0, last))
+
+    def at_time(k: int, p: float) -> float:
+        off = t[k] + w[k]  # drives off from the segment's start
+        return float(off + (p - at[k]) / (at[k + 1] - at[k]) * (t[k + 1] - off))
+
+    return at_time(k_in, span[0]), at_time(k_out, span[1])
 
 
 def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:

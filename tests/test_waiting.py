@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from conftest import SAMPLES
 
 from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.files import read_job, read_roadmap
-from agvcoord.ordering import fcfs_orders, repair_orders
+from agvcoord.ordering import fcfs_orders, repair_orders, zone_window
 from agvcoord.precompute import precompute
 from agvcoord.problem import (
     build_problem,
@@ -29,7 +30,7 @@ from agvcoord.problem import (
 from agvcoord.result import Result
 from agvcoord.scenarios import queued_snapshot
 from agvcoord.verification import SPEED_RTOL, verify_result
-from agvcoord.zones import build_zones
+from agvcoord.zones import Zone, build_zones
 
 CROSSING = SAMPLES / "crossing-4way" / "roadmap.yaml"
 #: east and north reach the point where their lanes cross at the same time at top speed.
@@ -264,3 +265,13 @@ def test_a_queue_that_must_yield_waits_where_it_stands():
     assert any(s.wait > 0 for v in result.vehicles for s in v.segments)
     check = verify_result(snapshot, result, allow_wait=True)
     assert check.passed and check.min_separation >= roadmap.delta * (1 - 1e-6)
+
+
+def test_a_window_inside_a_segment_starts_after_the_wait_at_its_start():
+    # Segment 1 (4 m) is reached at 10 s; the AGV stands 2 s, then drives it in 4 s.
+    snapshot = SimpleNamespace(vehicles=[SimpleNamespace(d=np.array([10.0, 4.0]))] * 2)
+    zone = Zone(0, 0, 1, (1,), (0,), a_span=(10.0, 12.0), b_span=(0.0, 1.0))
+    times = [np.array([0.0, 10.0, 16.0])] * 2
+    waits = [np.array([0.0, 2.0])] * 2
+    assert zone_window(zone, 0, times, snapshot, waits) == pytest.approx((12.0, 14.0))
+    assert zone_window(zone, 0, times, snapshot) == pytest.approx((10.0, 13.0))  # no waits
