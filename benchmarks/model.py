@@ -32,6 +32,10 @@ flow and over the best verified schedule of that snapshot (any model's, or free 
 safe), mean and worst over the snapshots the model has a schedule for; the status mix; solve
 time median and 95th percentile. A markdown table goes to stdout, ``--out`` writes a CSV row
 per snapshot and model.
+
+``--models geometry,geometry+wait`` adds the geometry model with waiting allowed
+(``--allow-wait``; not run unless named): its schedules count for the best too, and a line
+says how many of the snapshots infeasible with ``geometry`` it has a schedule for.
 """
 
 from __future__ import annotations
@@ -73,7 +77,11 @@ MODELS: dict[str, dict[str, Any]] = {
     "geometry": {"zones": "geometry"},
     "pair": {"zones": "pair"},
     "segment": {"zones": "segment"},
+    # not in the default --models: waiting changes the problem, not the model
+    "geometry+wait": {"zones": "geometry", "allow_wait": True},
 }
+#: The models ``--models`` compares unless told otherwise.
+DEFAULT_MODELS = ("geometry", "pair", "segment")
 
 #: AGV-Time above free flow by more than this fraction is "worse than full speed".
 WORSE_RTOL = 1e-6
@@ -314,7 +322,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=280, help="snapshots per layout and placement")
     parser.add_argument("--quick", action="store_true", help="7 runs (one per AGV count)")
-    parser.add_argument("--models", default=",".join(MODELS))
+    parser.add_argument("--models", default=",".join(DEFAULT_MODELS))
     parser.add_argument(
         "--layouts",
         default="plain-crossing,crossing-turns,t-junction,double-lane,warehouse,demo01",
@@ -417,6 +425,11 @@ def main() -> None:
         )
         for c in errors:
             print(f"  error on {c.layout}/{c.placement} run {c.run}: {c.answers[m].reason}")
+        plain = m.removesuffix("+wait")
+        if plain != m and plain in models:
+            stuck = [c for c in cases if c.answers[plain].status == "infeasible"]
+            solved = sum(c.answers[m].agv_time is not None for c in stuck)
+            print(f"  {m} has a schedule for {solved} of the {len(stuck)} infeasible with {plain}")
     print(f"\n{len(cases)} snapshots, {time.perf_counter() - started:.0f} s")
     if args.out:
         write_csv(args.out, cases + named, models)
