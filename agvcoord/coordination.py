@@ -107,7 +107,11 @@ class SolveOptions:
     margin
         Least time between the windows of two AGVs in a zone [s].
     allow_wait
-        Let AGVs stand still at the start of segments outside every zone.
+        Let AGVs stand still at the start of segments: of any segment of their paths with
+        ``geometry`` zones, of segments outside every zone with ``pair`` and ``segment``.
+        Among the schedules of the optimal objective, the one with the least total waiting
+        is chosen, its waits as early on each path as they can be, then the smoothest: an
+        AGV only stands still where driving slower cannot lose the same time.
     zones
         ``geometry`` (the default: the colliding parts of two paths in arc length, a
         follower ``delta`` behind its leader, docs/format.md section 1), ``pair`` (one window
@@ -330,10 +334,11 @@ def solve_snapshot(
             described = "; ".join(
                 f"{names[c.zone.a]} and {names[c.zone.b]} ({zone_name(c.zone)})" for c in conflicts
             )
+            means = "speeds or waits" if options.allow_wait else "admissible speeds"
             reason = (
                 f"already in each other's way at time 0: {described}; each stands within delta "
                 "of the path the other still has to drive, so neither can pass first and no "
-                "admissible speeds keep them delta apart"
+                f"{means} keep them delta apart"
             )
         else:
             described = "; ".join(
@@ -453,7 +458,8 @@ def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
     """The columns of the earliest schedule of these orders, which is optimal for them.
 
     Where waiting is allowed, an AGV that must lose time on a segment first drives at its
-    v_min there and stands still for the rest.
+    v_min there and stands still for the rest, or as long as it must stand before it drives
+    off into a zone (its drive-off time, :meth:`ConstraintGraph.drive_offs`).
     """
     snapshot, variables = job.snapshot, job.variables
     graph = job.graph
@@ -461,16 +467,19 @@ def _least_schedule(job: _Job, orders: Orders) -> np.ndarray:
     if t is None:
         raise SolverError("the heuristic's orders have no schedule when solved again")
     x = np.zeros(variables.n)
+    drive_offs = graph.drive_offs(t, snapshot)
     for i, times in enumerate(graph.times(t, snapshot)):
         v = snapshot.vehicles[i]
         base = int(variables.offsets[i])
         steps = np.diff(times)
         for k in range(len(v.path)):
-            phi = min(steps[k] / v.d[k], 1.0 / v.v_lo[k])
-            x[base + k] = min(max(phi, 1.0 / v.v_hi[k]), 1.0 / v.v_lo[k])
             col = variables.wait_cols.get((i, k))
+            wait = 0.0
             if col is not None:
-                x[col] = max(0.0, steps[k] - v.d[k] * x[base + k])
+                wait = max(0.0, steps[k] - v.d[k] / v.v_lo[k], drive_offs[i][k] - times[k])
+                x[col] = wait
+            phi = (steps[k] - wait) / v.d[k]
+            x[base + k] = min(max(phi, 1.0 / v.v_hi[k]), 1.0 / v.v_lo[k])
     return x
 
 
@@ -645,8 +654,9 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
 
     Longest paths give the exact optimum of the orders' linear program (the earliest
     schedule, :func:`_least_schedule`) and its value; the smoothing program then picks, among
-    all schedules within ``SMOOTH_RTOL`` of that value, the one that spreads slowdowns
-    evenly. Where the smoothing program fails, the earliest schedule stands.
+    all schedules within ``SMOOTH_RTOL`` of that value, the one with the least total waiting
+    and, of those, the one that spreads slowdowns evenly (:func:`smooth_problem`). Where the
+    smoothing program fails, the earliest schedule stands.
     """
     o = job.options
     x = _least_schedule(job, orders)
@@ -670,7 +680,7 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
         return x  # smoothing is a nicety; the optimal schedule stands without it
     finally:
         job.add_time("smoothing", time.perf_counter() - built)
-    job.lp_solves += 1
+    job.lp_solves += smooth.solves
     job.add_time("solver", smooth.solver_seconds)
     if smooth.status != "optimal" or smooth.x is None:
         return x
@@ -1249,12 +1259,14 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
         vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segs})
     conflicts: list[dict[str, Any]] = []
     of_group: dict[int, dict[str, Any]] = {}
-    windows = zone_windows(snapshot, zones, times).tolist()
+    all_waits = [variables.waits(x, i) for i in range(len(snapshot.vehicles))]
+    windows = zone_windows(snapshot, zones, times, all_waits).tolist()
     for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
         first = orders[z.index]
         second = z.other(first)
         slack = float(
             times[second][z.enter_boundary(second)]
+            + all_waits[second][z.enter_boundary(second)]  # drives off after its wait
             - times[first][z.exit_boundary(first)]
             + z.slack(first)
         )
