@@ -712,8 +712,10 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
             if k == 0:
                 handles.append(band)
         gap = _window(c, second, t_end)[0] - _window(c, c.first, t_end)[1]
+        # a geometry conflict's windows may overlap: the two are at different ends of it
+        said = f", gap {gap:.2f} s" if not c.intervals else ""
         ax.annotate(
-            f"{_label(c.zone or 'zone')}: {_label(c.first)} first, gap {gap:.2f} s",
+            f"{_label(c.zone or 'zone')}: {_label(c.first)} first{said}",
             xy=((_window(c, c.first, t_end)[1] + _window(c, second, t_end)[0]) / 2, floor / 2),
             xytext=(0, 14 + 12 * k),
             textcoords="offset points",
@@ -732,9 +734,10 @@ def plot_coordination(snapshot: Snapshot, result: Result, a: str, b: str) -> Fig
             )
             for name in (a, b)
         ]
+        kept = "paths apart" if any(c.intervals for c in shared) else "windows disjoint"
         title = (
             f"Coordination space of {_label(a)} and {_label(b)}: {len(shared)} shared zone"
-            f"{'s' if len(shared) > 1 else ''}, windows disjoint"
+            f"{'s' if len(shared) > 1 else ''}, {kept}"
         )
     else:
         title = f"Coordination space of {_label(a)} and {_label(b)}: no shared conflict zone"
@@ -780,7 +783,11 @@ def _path_starts(roadmap: Roadmap, vehicle: Vehicle) -> np.ndarray:
 def _zone_band(
     roadmap: Roadmap, vehicle: Vehicle, conflict: Conflict, curve: tuple[np.ndarray, np.ndarray]
 ) -> tuple[float, float]:
-    """The abscissae [m] of one AGV's path inside a zone: from its zone segments if given."""
+    """The abscissae [m] of one AGV's path inside a zone: its arc-length interval for a
+    geometry conflict, else from its zone segments if given."""
+    if conflict.intervals and vehicle.id in conflict.intervals:
+        lo, hi = conflict.intervals[vehicle.id]  # from where it stood, which is its offset
+        return float(vehicle.offset + lo), float(vehicle.offset + hi)
     names = (conflict.segments or {}).get(vehicle.id)
     positions = [k for k, sid in enumerate(vehicle.path) if names and sid in names]
     if positions:
