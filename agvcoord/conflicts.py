@@ -46,6 +46,8 @@ START_REFINEMENT = 5
 POSITION_TOL = 1e-9
 
 Edges = list[tuple[int, int]]
+#: One zone of a pair, see :func:`zone_rows`.
+ZoneRow = tuple[int, int, int, int, float, float, float, float, float, float]
 
 
 class _Path:
@@ -183,9 +185,7 @@ class Rectangles:
         return len(self.p1)
 
 
-def pair_rectangles(
-    path_a: _Path, path_b: _Path, edges: Edges, delta: float
-) -> Rectangles:
+def pair_rectangles(path_a: _Path, path_b: _Path, edges: Edges, delta: float) -> Rectangles:
     """The rectangles of two AGVs whose path positions ``edges`` ``(k, m)`` may collide."""
     width = delta / ROWS_PER_DELTA
     rows: dict[int, tuple[np.ndarray, ...]] = {}
@@ -216,9 +216,7 @@ def pair_rectangles(
     b_unit = np.concatenate([p[1] for p in piece_parts])
     b_coord = np.concatenate([p[2] for p in piece_parts])
     b_len = np.concatenate([p[3] for p in piece_parts])
-    ri = np.concatenate(
-        [np.repeat(row_index[k], len(piece_index[m])) for k, m in edges]
-    )
+    ri = np.concatenate([np.repeat(row_index[k], len(piece_index[m])) for k, m in edges])
     pi = np.concatenate([np.tile(piece_index[m], len(row_index[k])) for k, m in edges])
     t_lo, t_hi = capsule_ranges(
         a_start[ri], a_unit[ri], a_p2[ri] - a_p1[ri], b_start[pi], b_unit[pi], b_len[pi], delta
@@ -251,7 +249,9 @@ def pair_rectangles(
     last = np.searchsorted(key_lo, nxt * big + r_q2 + POSITION_TOL, side="right")
     span = np.where(adjacent, np.maximum(last - first, 0), 0)
     src = np.repeat(np.arange(count), span)
-    dst = np.concatenate([np.arange(f, f + s) for f, s in zip(first, span, strict=True)] or [[]])
+    dst = np.concatenate(
+        [np.arange(f, f + s) for f, s in zip(first, span, strict=True)] or [np.zeros(0, int)]
+    )
     group = _components(count, src, dst.astype(int))
     return Rectangles(a_pos[r_row], a_p1[r_row], a_p2[r_row], r_q1, r_q2, group)
 
@@ -284,9 +284,7 @@ def _components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     return label.astype(int)
 
 
-def zone_rows(
-    rect: Rectangles, path_a: _Path, path_b: _Path
-) -> list[tuple[int, int, int, int, float, float, float, float, float, float]]:
+def zone_rows(rect: Rectangles, path_a: _Path, path_b: _Path) -> list[ZoneRow]:
     """Zones of one pair from its rectangles: rectangles with the same group, ``a`` segment
     and ``b`` segments become one zone, keeping the tightest order arcs.
 
@@ -295,22 +293,24 @@ def zone_rows(
     """
     va, vb = path_a.vehicle, path_b.vehicle
     sa, sb = path_a.boundaries, path_b.boundaries
-    l = rect.row
+    pos_a = rect.row
     k_lo = np.clip(np.searchsorted(sb, rect.q1 + POSITION_TOL, side="right") - 1, 0, len(vb.d) - 1)
     k_hi = np.clip(np.searchsorted(sb, rect.q2 - POSITION_TOL, side="left") - 1, 0, len(vb.d) - 1)
     k_hi = np.maximum(k_hi, k_lo)
-    # a first: T_a(p2) <= T_a(end of l) - (end - p2) / v_max, T_b(q1) >= T_b(start of k_lo) + ...
-    slack_a = np.maximum(sa[l + 1] - rect.p2, 0.0) / va.v_hi[l] + np.maximum(
-        rect.q1 - sb[k_lo], 0.0
-    ) / vb.v_hi[k_lo]
-    # b first: T_b(q2) <= T_b(end of k_hi) - ..., T_a(p1) >= T_a(start of l) + ...
-    slack_b = np.maximum(sb[k_hi + 1] - rect.q2, 0.0) / vb.v_hi[k_hi] + np.maximum(
-        rect.p1 - sa[l], 0.0
-    ) / va.v_hi[l]
+    # a first: T_a(p2) <= T_a(end of pos_a) - (end - p2) / v_max, T_b(q1) >= T_b(start of k_lo) + ...
+    slack_a = (
+        np.maximum(sa[pos_a + 1] - rect.p2, 0.0) / va.v_hi[pos_a]
+        + np.maximum(rect.q1 - sb[k_lo], 0.0) / vb.v_hi[k_lo]
+    )
+    # b first: T_b(q2) <= T_b(end of k_hi) - ..., T_a(p1) >= T_a(start of pos_a) + ...
+    slack_b = (
+        np.maximum(sb[k_hi + 1] - rect.q2, 0.0) / vb.v_hi[k_hi]
+        + np.maximum(rect.p1 - sa[pos_a], 0.0) / va.v_hi[pos_a]
+    )
     merged: dict[tuple[int, int, int, int], list[float]] = {}
     for g, pos, lo, hi, s_a, s_b, p1, p2, q1, q2 in zip(
         rect.group.tolist(),
-        l.tolist(),
+        pos_a.tolist(),
         k_lo.tolist(),
         k_hi.tolist(),
         slack_a.tolist(),
@@ -332,7 +332,12 @@ def zone_rows(
             cur[3] = max(cur[3], p2)
             cur[4] = min(cur[4], q1)
             cur[5] = max(cur[5], q2)
-    return [(*key, *(float(x) for x in vals)) for key, vals in sorted(merged.items())]
+    out: list[ZoneRow] = []
+    for (g, pos, lo, hi), (s_a, s_b, p1, p2, q1, q2) in sorted(merged.items()):
+        out.append(
+            (g, pos, lo, hi, float(s_a), float(s_b), float(p1), float(p2), float(q1), float(q2))
+        )
+    return out
 
 
 def geometry_rows(
@@ -340,10 +345,10 @@ def geometry_rows(
     pairs: Mapping[tuple[int, int], Edges],
     deadline: Deadline | None = None,
     check_every: int = 16,
-) -> list[tuple[int, int, tuple[int, int, int, int, float, float, float, float, float, float]]]:
+) -> list[tuple[int, int, ZoneRow]]:
     """``(a, b, zone row)`` for every pair of AGVs and every zone of it (see :func:`zone_rows`)."""
     paths = [_Path(snapshot, v) for v in snapshot.vehicles]
-    out = []
+    out: list[tuple[int, int, ZoneRow]] = []
     delta = snapshot.roadmap.delta
     for n, (a, b) in enumerate(sorted(pairs)):
         if deadline is not None and n % check_every == 0:

@@ -307,8 +307,7 @@ def solve_snapshot(
     if conflicts:
         if all(c.zone.a_span is not None for c in conflicts):
             described = "; ".join(
-                f"{names[c.zone.a]} and {names[c.zone.b]} ({zone_name(c.zone)})"
-                for c in conflicts
+                f"{names[c.zone.a]} and {names[c.zone.b]} ({zone_name(c.zone)})" for c in conflicts
             )
             reason = (
                 f"already in each other's way at time 0: {described}; each stands within delta "
@@ -584,7 +583,9 @@ def _free_flow_answer(job: _Job) -> Result | None:
     draft.pop("solver", None)
     draft["report"] = {
         "free_flow": True,
-        "bound": draft["agv_time"] if job.options.objective == "agv-time" else draft["clearing_time"],
+        "bound": draft["agv_time"]
+        if job.options.objective == "agv-time"
+        else draft["clearing_time"],
         "gap": 0.0,
     }
     job = dataclasses.replace(

@@ -222,10 +222,10 @@ def build_zones(
             deadline.require("zones")
         edges = pairs[a, b]
         if model == "pair":
-            found = _components(len(vehicles[a].path), edges)
+            parts = _components(len(vehicles[a].path), edges)
         else:
-            found = [((k,), (m,)) for k, m in edges]
-        for pa, pb in found:
+            parts = [((k,), (m,)) for k, m in edges]
+        for pa, pb in parts:
             zones.append(Zone(len(zones), a, b, pa, pb))
     return zones
 
