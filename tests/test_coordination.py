@@ -35,17 +35,35 @@ def brute_force_best(snapshot, css, objective="agv-time", margin=0.0):
 
 
 # --- two AGVs crossing, derived by hand -------------------------------------------------
-# east: 6 m left on e1, then e2 3 m, e3 2 m, e4 3 m, e5 8 m (22 m); its zone with north is
-# e3+e4, which it reaches after 9 m. north: the same lengths, its zone n2+n3 starts after
-# 6 m and ends after 11 m. Alone, each needs 22 / 1.5 = 14.667 s.
-# north first: north leaves its zone at 11 / 1.5 = 7.333 s; east may enter only then, so it
-# loses 7.333 - 9 / 1.5 = 1.333 s before the zone: AGV-Time 2 * 44/3 + 4/3 = 92/3.
-# east first: east leaves at 14 / 1.5 = 9.333 s, north loses 9.333 - 4 = 5.333 s: 104/3.
+# two-crossing: east reaches the crossing point 3 m after north, so at top speed they pass
+# 3 / sqrt(2) delta apart: free flow is the answer (every model but the paper's).
 
 
-def test_two_crossing_hand_optimum(load_job):
+def test_two_crossing_is_free_flow_on_every_model(load_job):
     job = load_job("crossing-4way", "two-crossing")
-    result = solve_snapshot(job.snapshot, job.pre.css)
+    for zones in ("geometry", "pair", "segment"):
+        result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones=zones))
+        report = result.model_extra["report"]
+        assert result.status == "optimal" and report["free_flow"] is True, zones
+        assert result.agv_time == pytest.approx(report["free_flow_agv_time"], rel=1e-12)
+        assert report["agv_time_over_free_flow"] == pytest.approx(1.0, rel=1e-12)
+        assert all(s.velocity == V_MAX for v in result.vehicles for s in v.segments)
+        assert verify_result(job.snapshot, result).passed
+
+
+# close-crossing: east starts 2 m further on, so both reach the crossing point together and
+# full speed is not safe. On the paper's pair model (one zone e3+e4 / n2+n3):
+# east: 4 m left on e1, then e2 3 m, e3 2 m, e4 3 m, e5 8 m (20 m); it reaches the zone
+# after 7 m. north: 6 m left on n1 and the same lengths (22 m); its zone starts after 6 m and
+# ends after 11 m. Alone: 40/3 s and 44/3 s.
+# north first: north leaves its zone at 11 / 1.5 = 22/3 s; east may enter only then, so it
+# loses 22/3 - 7 / 1.5 = 8/3 s before the zone: AGV-Time 84/3 + 8/3 = 92/3.
+# east first: east leaves at 12 / 1.5 = 8 s, north loses 8 - 4 = 4 s: 96/3.
+
+
+def test_close_crossing_hand_optimum_on_pair_zones(load_job):
+    job = load_job("crossing-4way", "close-crossing")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
     assert result.status == "optimal"
     assert result.agv_time == pytest.approx(92 / 3, rel=1e-8)
     assert result.clearing_time == pytest.approx(16.0, rel=1e-8)
@@ -55,52 +73,76 @@ def test_two_crossing_hand_optimum(load_job):
     north = schedule_of(result, "north")
     assert all(s.velocity == pytest.approx(V_MAX, rel=1e-9) for s in north.segments)
     east = schedule_of(result, "east")
-    # The slowdown is spread evenly over the 9 m before the zone, then full speed.
-    assert east.segments[0].velocity == pytest.approx(9 / (22 / 3), rel=1e-7)
-    assert east.segments[1].velocity == pytest.approx(9 / (22 / 3), rel=1e-7)
+    # The slowdown is spread evenly over the 7 m before the zone, then full speed.
+    assert east.segments[0].velocity == pytest.approx(7 / (22 / 3), rel=1e-7)
+    assert east.segments[1].velocity == pytest.approx(7 / (22 / 3), rel=1e-7)
     assert [s.velocity for s in east.segments[2:]] == pytest.approx([V_MAX] * 3, rel=1e-9)
     assert verify_result(job.snapshot, result).passed
 
 
+def test_close_crossing_geometry_beats_the_pair_zones(load_job):
+    """The default model lets east pass as soon as north has, not when north left e3+e4."""
+    job = load_job("crossing-4way", "close-crossing")
+    result = solve_snapshot(job.snapshot, job.pre.css)
+    report = result.model_extra["report"]
+    assert result.status == "optimal" and "free_flow" not in report
+    assert verify_result(job.snapshot, result).passed
+    assert report["free_flow_agv_time"] == pytest.approx(84 / 3, rel=1e-12)
+    assert report["free_flow_agv_time"] < result.agv_time < 92 / 3 - 1e-6
+    assert {c.first for c in result.conflicts} == {"north"}
+
+
 def test_the_result_says_what_coordination_costs(load_job):
-    """Free flow, both AGVs alone at top speed: 2 x 22 m / 1.5 m/s; the optimum is 92/3 s."""
-    job = load_job("crossing-4way", "two-crossing")
-    report = solve_snapshot(job.snapshot, job.pre.css).model_extra["report"]
-    assert report["free_flow_agv_time"] == pytest.approx(88 / 3, rel=1e-12)
-    assert report["agv_time_over_free_flow"] == pytest.approx(92 / 88, rel=1e-8)
+    """Free flow, both AGVs alone at top speed: 20 m + 22 m at 1.5 m/s; the optimum is 92/3 s."""
+    job = load_job("crossing-4way", "close-crossing")
+    options = SolveOptions(zones="pair")
+    report = solve_snapshot(job.snapshot, job.pre.css, options).model_extra["report"]
+    assert report["free_flow_agv_time"] == pytest.approx(84 / 3, rel=1e-12)
+    assert report["agv_time_over_free_flow"] == pytest.approx(92 / 84, rel=1e-8)
     job = load_job("crossing-4way", "already-in-conflict")
-    report = solve_snapshot(job.snapshot, job.pre.css).model_extra["report"]
+    report = solve_snapshot(job.snapshot, job.pre.css, options).model_extra["report"]
     assert report["free_flow_agv_time"] > 0 and "agv_time_over_free_flow" not in report
 
 
-def test_two_crossing_each_order_by_hand(load_job):
-    job = load_job("crossing-4way", "two-crossing")
+def test_close_crossing_each_order_by_hand(load_job):
+    job = load_job("crossing-4way", "close-crossing")
     snapshot = job.snapshot
-    zones = build_zones(snapshot, job.pre.css)
+    zones = build_zones(snapshot, job.pre.css, "pair")
     (zone,) = zones
     east, north = 0, 1
     assert zone.positions(east) == (2, 3) and zone.positions(north) == (1, 2)
     north_first = solve_problem(build_problem(snapshot, zones, {0: north}))
     east_first = solve_problem(build_problem(snapshot, zones, {0: east}))
     assert north_first.value == pytest.approx(92 / 3, rel=1e-8)
-    assert east_first.value == pytest.approx(104 / 3, rel=1e-8)
+    assert east_first.value == pytest.approx(96 / 3, rel=1e-8)
 
 
 def test_time_margin_delays_the_second(load_job):
-    job = load_job("crossing-4way", "two-crossing")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1.0))
+    job = load_job("crossing-4way", "close-crossing")
+    options = SolveOptions(margin=1.0, zones="pair")
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "optimal"
-    # east now loses 1.333 + 1 s: 88/3 + 7/3.
+    # east now loses 8/3 + 1 s: 84/3 + 11/3.
     assert result.agv_time == pytest.approx(95 / 3, rel=1e-8)
     (conflict,) = result.conflicts
     assert conflict.slack == pytest.approx(1.0, abs=1e-7)
 
 
+def test_time_margin_on_the_default_model_keeps_it_between_every_pair(load_job):
+    job = load_job("crossing-4way", "close-crossing")
+    plain = solve_snapshot(job.snapshot, job.pre.css)
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1.0))
+    assert result.status == "optimal" and result.agv_time > plain.agv_time
+    assert all(c.slack >= 1.0 - 1e-7 for c in result.conflicts)
+    assert verify_result(job.snapshot, result).passed
+
+
 def test_clearing_time_objective(load_job):
-    job = load_job("crossing-4way", "two-crossing")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(objective="clearing-time"))
+    job = load_job("crossing-4way", "close-crossing")
+    options = SolveOptions(objective="clearing-time", zones="pair")
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "optimal"
-    # north first: east finishes at 7.333 + 13 / 1.5 = 16; east first: north at 9.333 + 16/1.5.
+    # north first: east finishes at 22/3 + 13 / 1.5 = 16; east first: north at 8 + 16 / 1.5.
     assert result.clearing_time == pytest.approx(16.0, rel=1e-8)
     assert verify_result(job.snapshot, result).passed
 
@@ -109,9 +151,11 @@ def test_clearing_time_objective(load_job):
 
 
 def test_fcfs_is_cyclic_at_the_four_way_crossing(load_job):
-    job = load_job("crossing-4way", "four-cyclic")
+    # four-cyclic-close: east and west 3 m further on than in four-cyclic, so each meets the
+    # next at its crossing point at top speed (in four-cyclic they miss by 3 m: free flow).
+    job = load_job("crossing-4way", "four-cyclic-close")
     snapshot = job.snapshot
-    zones = build_zones(snapshot, job.pre.css)
+    zones = build_zones(snapshot, job.pre.css, "pair")
     assert len(zones) == 4  # east-north, east-south, north-west, west-south; no parallel pairs
     fcfs = fcfs_orders(snapshot, zones)
     assert not is_acyclic(snapshot, zones, fcfs)
@@ -119,7 +163,7 @@ def test_fcfs_is_cyclic_at_the_four_way_crossing(load_job):
     assert solve_problem(build_problem(snapshot, zones, fcfs)).status == "infeasible"
     repaired = repair_orders(snapshot, zones, fcfs)
     assert repaired is not None and is_acyclic(snapshot, zones, repaired)
-    result = solve_snapshot(snapshot, job.pre.css)
+    result = solve_snapshot(snapshot, job.pre.css, SolveOptions(zones="pair"))
     assert result.status == "optimal"
     assert result.model_extra["report"]["fcfs_cyclic"] is True
     chosen = {
@@ -152,7 +196,12 @@ def test_search_matches_brute_force(load_job, sample, snapshot, objective):
 
 
 def test_random_offsets_match_brute_force(load_job):
-    """Shift the four AGVs of the crossing randomly; the search must find the true optimum."""
+    """Shift the four AGVs of the crossing randomly; the search must find the true optimum.
+
+    That is the model's optimum (brute force over its orders), or free flow when every AGV
+    at top speed passes verification: then nothing is faster, and the rows of the model
+    may put its own optimum slightly above it.
+    """
     job = load_job("crossing-4way", "four-cyclic")
     rng = np.random.default_rng(7)
     base = job.snapshot
@@ -166,7 +215,13 @@ def test_random_offsets_match_brute_force(load_job):
         snapshot = type(base)(base.roadmap, base.sector, tuple(vehicles), base.source)
         result = solve_snapshot(snapshot, job.pre.css)
         best = brute_force_best(snapshot, job.pre.css)
-        if np.isfinite(best):
+        report = result.model_extra["report"]
+        if report.get("free_flow"):
+            assert result.status == "optimal"
+            assert result.agv_time == pytest.approx(report["free_flow_agv_time"], rel=1e-12)
+            assert result.agv_time <= best * (1 + 1e-7)
+            assert verify_result(snapshot, result).passed
+        elif np.isfinite(best):
             assert result.status == "optimal"
             assert result.agv_time == pytest.approx(best, rel=1e-7)
             assert verify_result(snapshot, result).passed
@@ -178,11 +233,12 @@ def test_random_offsets_match_brute_force(load_job):
 
 
 def test_conflict_at_time_zero(load_job):
+    """On the paper's pair model, east on e3 and north on n2 are both inside one zone."""
     job = load_job("crossing-4way", "already-in-conflict")
-    zones = build_zones(job.snapshot, job.pre.css)
+    zones = build_zones(job.snapshot, job.pre.css, "pair")
     _, conflicts = forced_orders(zones)
     assert len(conflicts) == 1
-    result = solve_snapshot(job.snapshot, job.pre.css)
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
     assert result.status == "infeasible"
     assert "already in conflict at time 0" in result.reason
     assert sorted(result.at_fault.vehicles) == ["east", "north"]
@@ -190,27 +246,60 @@ def test_conflict_at_time_zero(load_job):
     assert result.vehicles == []
 
 
-def test_speed_bounds_make_it_infeasible(load_job):
-    job = load_job("crossing-4way", "too-slow-to-clear")
+@pytest.mark.xfail(
+    strict=True,
+    reason="bug of the geometry model: a position inside an AGV's first segment is bounded "
+    "through T(start) + (p - start) / v_max only, so slowing down on the segment it stands "
+    "on never lets the other pass first (false proven infeasible)",
+)
+def test_an_agv_may_yield_by_slowing_on_the_segment_it_stands_on(load_job):
+    """east (on e3, 2 m before north's lane) and north (on n2, 1.5 m before east's) start
+    2.5 delta apart: east at v_min on e3 lets north pass (closest approach 1.78 delta)."""
+    job = load_job("crossing-4way", "already-in-conflict")
     result = solve_snapshot(job.snapshot, job.pre.css)
+    assert result.status in ("optimal", "feasible"), result.reason
+    assert verify_result(job.snapshot, result).passed
+
+
+def test_speed_bounds_make_it_infeasible(load_job):
+    # too-slow-close: east 1 m further on than in too-slow-to-clear, so that it is in
+    # south's way at top speed too (too-slow-to-clear is free flow: south passes first).
+    job = load_job("crossing-4way", "too-slow-close")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
     assert result.status == "infeasible"
     report = result.model_extra["report"]
     assert report["infeasibility_proven"] is True
     (constraint,) = report["conflicting_constraints"]
-    # east (v_max 0.3) has 2.5 m of e2 and 2 m of e3 ahead: 15 s at the earliest to leave;
+    # east (v_max 0.3) has 1.5 m of e2 and 2 m of e3 ahead: 35/3 s at the earliest to leave;
     # south (v_min 1.0) is 0.5 m from s3, so it enters by 0.5 s at the latest.
     assert constraint["first"] == "east" and constraint["forced"] is True
-    assert constraint["earliest_exit_of_first"] == pytest.approx(15.0)
+    assert constraint["earliest_exit_of_first"] == pytest.approx(35 / 3)
     assert constraint["latest_enter_of_second"] == pytest.approx(0.5)
     assert sorted(result.at_fault.vehicles) == ["east", "south"]
-    # The diagnosis: south must not reach s3 before 15 s, so v_min <= 0.5 / 15 m/s.
+    # The diagnosis: south must not reach s3 before 35/3 s, so v_min <= 0.5 / (35/3) m/s.
     diagnosis = report["diagnosis"]
     assert diagnosis["proven"] is True
     assert sorted(diagnosis["vehicles"]) == ["east", "south"]
     (fix,) = [f for f in diagnosis["fixes"] if f.get("vehicle") == "south"]
-    assert 0.5 / 15 * (1 - 1e-3) <= fix["v_min"] <= 0.5 / 15
+    assert 1.5 / 35 * (1 - 1e-3) <= fix["v_min"] <= 1.5 / 35
     assert any(f.get("option") == "--allow-wait" for f in diagnosis["fixes"])
-    assert "south with v_min at most 0.0333 m/s" in result.reason
+    assert "south with v_min at most 0.0428 m/s" in result.reason
+
+
+def test_speed_bounds_make_it_infeasible_on_the_default_model_too(load_job):
+    """east can neither clear south's lane in time nor keep off it until south has passed;
+    waiting (east stands until south is through) is the way out."""
+    job = load_job("crossing-4way", "too-slow-close")
+    result = solve_snapshot(job.snapshot, job.pre.css)
+    assert result.status == "infeasible"
+    assert result.model_extra["report"]["infeasibility_proven"] is True
+    assert sorted(result.at_fault.vehicles) == ["east", "south"]
+    waiting = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(allow_wait=True))
+    assert waiting.status == "optimal"
+    assert verify_result(job.snapshot, waiting).passed
+    job = load_job("crossing-4way", "too-slow-to-clear")
+    free = solve_snapshot(job.snapshot, job.pre.css)
+    assert free.status == "optimal" and free.model_extra["report"]["free_flow"] is True
 
 
 def test_windows_never_overlap_in_any_sample_result(load_job):
@@ -281,26 +370,55 @@ SWAP_VEHICLES = [
 ]
 
 
+# At top speed v1 is long past B2 when v2 comes down b2, so every method but the paper's
+# answers free flow; with a1 limited to 0.3 m/s, v2 would meet v1 there, so it must wait on b1
+# until v1 has left a1 at 4 / 0.3 s. The paper's own program does not take free flow and
+# does not find the slow variant (SLSQP from the all-fastest start), so it keeps the first.
+SLOW_SWAP_ROADMAP = {
+    **SWAP_ROADMAP,
+    "segments": [{**SWAP_ROADMAP["segments"][0], "v_max": 0.3}, *SWAP_ROADMAP["segments"][1:]],
+}
+
+
 @pytest.mark.parametrize("method", ["auto", "exact", "milp", "heuristic", "paper"])
 @pytest.mark.parametrize("zones", ["pair", "segment"])
 def test_forced_orders_of_equal_times_have_a_schedule(method, zones):
-    snapshot, pre = snapshot_on(SWAP_ROADMAP, SWAP_VEHICLES)
+    roadmap = SWAP_ROADMAP if method == "paper" else SLOW_SWAP_ROADMAP
+    snapshot, pre = snapshot_on(roadmap, SWAP_VEHICLES)
     options = SolveOptions(method=method, zones=zones, diagnose=False)
     result = solve_snapshot(snapshot, pre.css, options)
     assert result.status in ("optimal", "feasible"), result.reason
+    assert "free_flow" not in result.model_extra["report"]
     assert verify_result(snapshot, result).passed
-    # v1 alone needs 8 / 1.5 s; v2 must not leave b1 before v1 leaves a1 at 4 / 1.5 s.
-    assert result.agv_time == pytest.approx(10.6034, abs=1e-3)
+    # v2 must not leave b1 before v1 leaves a1 (at 4 / v_max of a1), nor v1 leave a1 after
+    # v2 left b1: both at that instant, then each at top speed on its second segment.
+    a1 = 4 / (1.5 if method == "paper" else 0.3)
+    b2 = float(np.hypot(3.0, 2.5))
+    assert result.agv_time == pytest.approx(2 * a1 + 4 / 1.5 + b2 / 1.5, abs=1e-3)
     v1, v2 = schedule_of(result, "v1"), schedule_of(result, "v2")
     assert v1.segments[0].exit == pytest.approx(v2.segments[0].exit, abs=1e-6)
 
 
-def test_forced_orders_of_equal_times_with_a_margin_are_infeasible():
-    snapshot, pre = snapshot_on(SWAP_ROADMAP, SWAP_VEHICLES)
-    result = solve_snapshot(snapshot, pre.css, SolveOptions(margin=0.1, diagnose=False))
+@pytest.mark.parametrize("zones", ["pair", "segment"])
+def test_forced_orders_of_equal_times_with_a_margin_are_infeasible(zones):
+    snapshot, pre = snapshot_on(SLOW_SWAP_ROADMAP, SWAP_VEHICLES)
+    options = SolveOptions(margin=0.1, zones=zones, diagnose=False)
+    result = solve_snapshot(snapshot, pre.css, options)
     assert result.status == "infeasible"
     assert result.model_extra["report"]["infeasibility_proven"] is True
     assert "cycle" in result.reason
+
+
+def test_the_default_model_lets_v1_pass_b2_before_v2_comes_down():
+    """Neither AGV stands within delta of the other's path, so there is no cycle: v1 passes
+    B2 first and v2 slows a little, margin or not."""
+    snapshot, pre = snapshot_on(SLOW_SWAP_ROADMAP, SWAP_VEHICLES)
+    for margin in (0.0, 0.1):
+        result = solve_snapshot(snapshot, pre.css, SolveOptions(margin=margin, diagnose=False))
+        assert result.status == "optimal"
+        assert verify_result(snapshot, result).passed
+        report = result.model_extra["report"]
+        assert report["free_flow_agv_time"] < result.agv_time < 2 * 4 / 0.3 + (4 + 3.9) / 1.5
 
 
 def test_precedence_cycles_are_contradictions_only_when_longer_than_zero():
