@@ -300,7 +300,9 @@ def solve_snapshot(
     conflicts = job.conflicts
     names = job.names
 
-    if options.method != "paper":
+    # Verification checks distances, not the time margin between windows that a positive
+    # --time-margin asks for: free flow is the answer only without one.
+    if options.method != "paper" and options.margin == 0:
         answer = _free_flow_answer(job)
         if answer is not None:
             return answer

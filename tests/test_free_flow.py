@@ -100,3 +100,17 @@ def test_free_flow_bounds_every_solved_schedule():
     result = solve_snapshot(job.snapshot, job.pre.css)
     assert result.status == "optimal"
     assert free_flow_result(job.snapshot).agv_time <= result.agv_time
+
+
+@pytest.mark.parametrize("zones", ["geometry", "pair", "segment"])
+def test_a_time_margin_is_kept_even_where_free_flow_is_safe(zones):
+    """At top speed two-crossing's north passes the crossing point 2 s before east: safe,
+    but not with 5 s between their windows, which --time-margin 5 asks for."""
+    from agvcoord.coordination import SolveOptions
+
+    job = read_job(SAMPLES / "crossing-4way" / "two-crossing.json")
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=5.0, zones=zones))
+    assert result.status == "optimal"
+    assert result.agv_time > result.model_extra["report"]["free_flow_agv_time"] + 1.0
+    assert result.conflicts and all(c.slack >= 5.0 - 1e-7 for c in result.conflicts)
+    assert verify_result(job.snapshot, result).passed
