@@ -15,7 +15,9 @@ from agvcoord.problem import build_problem, build_variables, solve_problem
 from agvcoord.verification import verify_result
 from agvcoord.zones import build_zones
 
-FEASIBLE_SAMPLES = [
+# Every AGV at top speed passes verification in these: every method but the paper's answers
+# free flow, whatever the zone model.
+FREE_FLOW_SAMPLES = [
     ("crossing-4way", "two-crossing"),
     ("crossing-4way", "four-cyclic"),
     ("tjunction", "left-turn-and-straight"),
@@ -23,17 +25,31 @@ FEASIBLE_SAMPLES = [
     ("merge", "simultaneous"),
     ("merge", "three"),
 ]
+# The same junctions with the AGVs starting where full speed is not safe: the search decides.
+FEASIBLE_SAMPLES = [
+    ("crossing-4way", "close-crossing"),
+    ("crossing-4way", "four-cyclic-close"),
+    ("tjunction", "three-movements-close"),
+    ("merge", "three-close"),
+]
 
 
 def enumerate_best(
     snapshot, css, objective="agv-time", zones_model="pair", allow_wait=False, margin=0.0
 ):
-    """Best LP value over every cycle-free order, by brute force; inf when none is feasible."""
+    """Best LP value over every cycle-free order, by brute force; inf when none is feasible.
+
+    Zones of one group (``geometry`` model) share their order, so it is chosen per group.
+    """
     zones = build_zones(snapshot, css, zones_model)
     variables = build_variables(snapshot, zones, allow_wait, margin)
+    keys = sorted({(z.a, z.b, z.group if z.group >= 0 else -1 - z.index) for z in zones})
     best = np.inf
-    for choice in itertools.product(*[(z.a, z.b) for z in zones]):
-        orders = {z.index: f for z, f in zip(zones, choice, strict=True)}
+    for choice in itertools.product(*[(a, b) for a, b, _ in keys]):
+        first = dict(zip(keys, choice, strict=True))
+        orders = {
+            z.index: first[z.a, z.b, z.group if z.group >= 0 else -1 - z.index] for z in zones
+        }
         if not is_acyclic(snapshot, zones, orders):
             continue
         sol = solve_problem(build_problem(snapshot, zones, orders, objective, margin, variables))
@@ -49,14 +65,43 @@ def value_of(result, objective):
 @pytest.mark.parametrize(("sample", "snapshot"), FEASIBLE_SAMPLES)
 @pytest.mark.parametrize("method", ["exact", "milp"])
 @pytest.mark.parametrize("objective", ["agv-time", "clearing-time"])
-def test_exact_methods_match_brute_force(load_job, sample, snapshot, method, objective):
+@pytest.mark.parametrize("zones", ["geometry", "pair"])
+def test_exact_methods_match_brute_force(load_job, sample, snapshot, method, objective, zones):
     job = load_job(sample, snapshot)
-    result = solve_snapshot(
-        job.snapshot, job.pre.css, SolveOptions(method=method, objective=objective)
-    )
+    options = SolveOptions(method=method, objective=objective, zones=zones)
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "optimal"
+    assert "free_flow" not in result.model_extra["report"]
     assert value_of(result, objective) == pytest.approx(
-        enumerate_best(job.snapshot, job.pre.css, objective), rel=1e-7
+        enumerate_best(job.snapshot, job.pre.css, objective, zones), rel=1e-7
+    )
+    assert verify_result(job.snapshot, result).passed
+
+
+@pytest.mark.parametrize(("sample", "snapshot"), FEASIBLE_SAMPLES)
+def test_the_default_model_is_never_worse_than_the_pair_model(load_job, sample, snapshot):
+    job = load_job(sample, snapshot)
+    geometry = solve_snapshot(job.snapshot, job.pre.css)
+    pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+    report = geometry.model_extra["report"]
+    assert report["free_flow_agv_time"] < geometry.agv_time <= pair.agv_time * (1 + 1e-9)
+
+
+@pytest.mark.parametrize(("sample", "snapshot"), FREE_FLOW_SAMPLES)
+@pytest.mark.parametrize("method", ["exact", "milp", "heuristic", "auto", "negotiated"])
+@pytest.mark.parametrize("zones", ["geometry", "pair", "segment"])
+def test_free_flow_is_the_answer_where_full_speed_is_safe(
+    load_job, sample, snapshot, method, zones
+):
+    job = load_job(sample, snapshot)
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method=method, zones=zones))
+    report = result.model_extra["report"]
+    assert result.status == "optimal" and report["free_flow"] is True
+    assert result.agv_time == pytest.approx(report["free_flow_agv_time"], rel=1e-12)
+    assert all(
+        s.velocity == pytest.approx(s_hi, rel=1e-12)
+        for v, veh in zip(result.vehicles, job.snapshot.vehicles, strict=True)
+        for s, s_hi in zip(v.segments, veh.v_hi, strict=True)
     )
     assert verify_result(job.snapshot, result).passed
 
@@ -92,10 +137,13 @@ def test_local_methods_are_valid_and_never_beat_exact(load_job, sample, snapshot
 
 
 def test_heuristic_finds_the_optimum_where_fcfs_is_cyclic(load_job):
-    job = load_job("crossing-4way", "four-cyclic")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="heuristic"))
+    job = load_job("crossing-4way", "four-cyclic-close")
+    options = SolveOptions(method="heuristic", zones="pair")
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "feasible"
-    assert result.agv_time == pytest.approx(220 / 3, rel=1e-7)
+    assert result.model_extra["report"]["fcfs_cyclic"] is True
+    exact = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact", zones="pair"))
+    assert result.agv_time == pytest.approx(exact.agv_time, rel=1e-7)
 
 
 def test_paper_method_reproduces_the_hand_optimum(load_job):
@@ -106,16 +154,25 @@ def test_paper_method_reproduces_the_hand_optimum(load_job):
 
 
 def test_waiting_makes_the_blocked_snapshot_feasible(load_job):
-    job = load_job("crossing-4way", "too-slow-to-clear")
-    assert solve_snapshot(job.snapshot, job.pre.css).status == "infeasible"
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(allow_wait=True))
+    # too-slow-close, not too-slow-to-clear: there south passes first at top speed.
+    job = load_job("crossing-4way", "too-slow-close")
+    pair = SolveOptions(zones="pair")
+    assert solve_snapshot(job.snapshot, job.pre.css, pair).status == "infeasible"
+    options = SolveOptions(zones="pair", allow_wait=True)
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "optimal"
     south = next(v for v in result.vehicles if v.id == "south")
-    # south (v_min 1.0, 0.5 m from its zone) stands on s2 until east has left at 15 s.
-    assert south.segments[0].wait == pytest.approx(14.5, abs=1e-6)
+    # south (v_min 1.0, 0.5 m from its zone) stands on s2 until east has left at 35/3 s.
+    assert south.segments[0].wait == pytest.approx(35 / 3 - 0.5, abs=1e-6)
     assert all(s.wait == 0.0 for s in south.segments[1:])
-    assert result.conflicts[0].windows["south"][0] == pytest.approx(15.0, abs=1e-6)
+    assert result.conflicts[0].windows["south"][0] == pytest.approx(35 / 3, abs=1e-6)
     assert verify_result(job.snapshot, result).passed  # the result records allow_wait
+    # The default model needs less waiting: south waits only until east is past its lane.
+    assert solve_snapshot(job.snapshot, job.pre.css).status == "infeasible"
+    geometry = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(allow_wait=True))
+    assert geometry.status == "optimal"
+    assert geometry.agv_time <= result.agv_time + 1e-9
+    assert verify_result(job.snapshot, geometry).passed
 
 
 def test_waits_only_outside_zones(load_job):
@@ -126,8 +183,10 @@ def test_waits_only_outside_zones(load_job):
         assert all(position not in z.positions(vehicle) for z in zones if vehicle in (z.a, z.b))
 
 
-def test_only_the_segment_model_lets_the_follower_follow(load_job):
-    job = load_job("crossing-4way", "follower")
+def test_only_the_finer_models_let_the_follower_follow(load_job):
+    # slow-leader: the leader drives at most 0.5 m/s, so the follower (v_min 0.5) must follow
+    # it (in crossing-4way/follower the leader is away at top speed: free flow).
+    job = load_job("crossing-4way", "slow-leader")
     pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
     assert pair.status == "infeasible"
     fixes = pair.model_extra["report"]["diagnosis"]["fixes"]
@@ -135,6 +194,11 @@ def test_only_the_segment_model_lets_the_follower_follow(load_job):
     segment = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="segment"))
     assert segment.status == "optimal"
     check = verify_result(job.snapshot, segment)
+    assert check.passed and check.min_separation >= job.snapshot.roadmap.delta
+    # The default model keeps the follower delta behind, not a segment behind.
+    geometry = solve_snapshot(job.snapshot, job.pre.css)
+    assert geometry.status == "optimal" and geometry.agv_time < segment.agv_time
+    check = verify_result(job.snapshot, geometry)
     assert check.passed and check.min_separation >= job.snapshot.roadmap.delta
 
 
@@ -156,33 +220,48 @@ def test_time_zero_conflict_hints_at_the_segment_model(tmp_path):
     job = read_job(snap)
     # Not at time 0 in either model: e1 and e3 do not collide. Both models solve it.
     assert solve_snapshot(job.snapshot, job.pre.css).status == "optimal"
-    job2 = read_job(SAMPLES / "merge" / "follower.json")
-    result = solve_snapshot(job2.snapshot, job2.pre.css)
+    # merge/slow-lead: lead on m2 at most 0.5 m/s, follow on m1; m1 and m2 touch at M1, so
+    # on the pair and segment models both stand in one zone (merge/follower is free flow).
+    job2 = read_job(SAMPLES / "merge" / "slow-lead.json")
+    result = solve_snapshot(job2.snapshot, job2.pre.css, SolveOptions(zones="pair"))
     assert "already in conflict at time 0" in result.reason
+    assert "--zones geometry" in result.reason
+    geometry = solve_snapshot(job2.snapshot, job2.pre.css)
+    assert geometry.status == "optimal"
+    assert verify_result(job2.snapshot, geometry).passed
 
 
 def test_margin_diagnosis_finds_the_largest_margin(load_job):
     job = load_job("crossing-4way", "two-crossing")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1000.0))
+    options = SolveOptions(margin=1000.0, zones="pair")
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "infeasible"
     fixes = result.model_extra["report"]["diagnosis"]["fixes"]
     (margin_fix,) = [f for f in fixes if f.get("option") == "--time-margin"]
     # north first: east may enter e3 at most at 9 m / 0.2 m/s = 45 s; north leaves at 22/3 s.
     assert margin_fix["value"] == pytest.approx(45 - 22 / 3, rel=1e-4)
     assert margin_fix["value"] <= 45 - 22 / 3
-    ok = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=margin_fix["value"]))
+    options = SolveOptions(margin=margin_fix["value"], zones="pair")
+    ok = solve_snapshot(job.snapshot, job.pre.css, options)
     assert ok.status == "optimal"
+    # The default model's diagnosis finds its own largest margin, which solves too.
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1000.0))
+    assert result.status == "infeasible"
+    fixes = result.model_extra["report"]["diagnosis"]["fixes"]
+    (margin_fix,) = [f for f in fixes if f.get("option") == "--time-margin"]
+    ok = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=margin_fix["value"]))
+    assert ok.status == "optimal" and verify_result(job.snapshot, ok).passed
 
 
 def test_auto_reports_what_it_searched(load_job):
-    job = load_job("tjunction", "three-movements")
+    job = load_job("tjunction", "three-movements-close")
     result = solve_snapshot(job.snapshot, job.pre.css)
     searches = result.model_extra["solver"]["searches"]
     assert searches[0]["method"] == "exact" and searches[0]["status"] == "optimal"
 
 
 def test_node_limit_stops_exact_honestly(load_job):
-    job = load_job("crossing-4way", "four-cyclic")
+    job = load_job("crossing-4way", "four-cyclic-close")
     result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact", node_limit=1))
     assert result.status in ("feasible", "infeasible")
     if result.status == "feasible":
@@ -217,7 +296,7 @@ def test_options_are_checked():
         SolveOptions(margin=-1.0)
 
 
-@pytest.mark.parametrize("zones_model", ["pair", "segment"])
+@pytest.mark.parametrize("zones_model", ["geometry", "pair", "segment"])
 def test_two_exact_methods_agree_on_random_snapshots(zones_model):
     """Our branch and bound and HiGHS's MILP are independent; they must prove the same optimum."""
     from agvcoord.files import read_roadmap
