@@ -84,14 +84,14 @@ def test_solve_reads_stdin(crossing):
 
 def test_infeasible_exits_3_and_still_writes_the_result(crossing, tmp_path):
     out = tmp_path / "r.json"
-    result = run("solve", crossing / "too-slow-to-clear.json", "-o", out)
+    result = run("solve", crossing / "too-slow-close.json", "-o", out)
     assert result.exit_code == 3
     data = json.loads(out.read_text())
     assert data["status"] == "infeasible"
     assert data["reason"]
     assert sorted(data["at_fault"]["vehicles"]) == ["east", "south"]
     assert "infeasible" in result.stderr
-    assert run("verify", crossing / "too-slow-to-clear.json", out).exit_code == 0
+    assert run("verify", crossing / "too-slow-close.json", out).exit_code == 0
 
 
 def test_verify_fails_a_tampered_result(crossing, tmp_path):
@@ -107,7 +107,7 @@ def test_verify_fails_a_tampered_result(crossing, tmp_path):
 
 
 def test_table_output(crossing):
-    result = run("solve", crossing / "two-crossing.json", "--table")
+    result = run("solve", crossing / "close-crossing.json", "--table")
     assert result.exit_code == 0
     assert "Velocity profiles" in result.stdout
     assert "who goes first" in result.stdout
@@ -138,6 +138,9 @@ def test_demo_prints_summary_and_json():
     assert data["status"] == "optimal"
     assert len(data["vehicles"]) == 4
     assert "Velocity profiles" in result.stderr
+    # four-cyclic is free flow: nobody has to go first. In four-cyclic-close somebody does.
+    result = run("demo", "--snapshot", "four-cyclic-close")
+    assert result.exit_code == 0, result.stderr
     assert "who goes first" in result.stderr
 
 
@@ -182,33 +185,57 @@ def test_module_entry_point_runs():
 
 @pytest.mark.parametrize("method", ["exact", "milp", "heuristic", "paper", "auto"])
 def test_every_method_from_the_cli(crossing, method, tmp_path):
+    """close-crossing on the pair model: north first, 92/3 s (see test_coordination)."""
     out = tmp_path / "r.json"
-    result = run("solve", crossing / "two-crossing.json", "--method", method, "-o", out, "-q")
+    snapshot = crossing / "close-crossing.json"
+    result = run("solve", snapshot, "--method", method, "--zones", "pair", "-o", out, "-q")
     assert result.exit_code == 0, result.stderr
     data = json.loads(out.read_text())
     assert data["solver"]["method"] == method
     assert data["agv_time"] == pytest.approx(92 / 3, rel=1e-6)
     assert data["status"] == ("feasible" if method in ("heuristic", "paper") else "optimal")
-    assert run("verify", crossing / "two-crossing.json", out).exit_code == 0
+    assert run("verify", snapshot, out).exit_code == 0
+
+
+@pytest.mark.parametrize("method", ["exact", "milp", "heuristic", "paper", "auto", "negotiated"])
+def test_every_method_from_the_cli_on_the_default_model(crossing, method, tmp_path):
+    out = tmp_path / "r.json"
+    snapshot = crossing / "close-crossing.json"
+    result = run("solve", snapshot, "--method", method, "-o", out, "-q")
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert data["solver"]["method"] == method
+    assert run("verify", snapshot, out).exit_code == 0
+    exact = run("solve", snapshot, "--method", "exact", "-o", tmp_path / "e.json", "-q")
+    assert exact.exit_code == 0
+    best = json.loads((tmp_path / "e.json").read_text())["agv_time"]
+    free_flow = data["report"]["free_flow_agv_time"]
+    assert free_flow < best <= data["agv_time"] * (1 + 1e-7)
+    if method in ("milp", "auto"):
+        assert data["status"] == "optimal"
+        assert data["agv_time"] == pytest.approx(best, rel=1e-6)
 
 
 def test_allow_wait_from_the_cli_and_verify_reads_it(crossing, tmp_path):
     out = tmp_path / "r.json"
-    assert run("solve", crossing / "too-slow-to-clear.json", "-o", out, "-q").exit_code == 3
-    result = run("solve", crossing / "too-slow-to-clear.json", "--allow-wait", "-o", out, "-q")
+    assert run("solve", crossing / "too-slow-close.json", "-o", out, "-q").exit_code == 3
+    result = run("solve", crossing / "too-slow-close.json", "--allow-wait", "-o", out, "-q")
     assert result.exit_code == 0, result.stderr
     data = json.loads(out.read_text())
     assert data["options"]["allow_wait"] is True
     assert max(s["wait"] for v in data["vehicles"] for s in v["segments"]) > 0
-    assert run("verify", crossing / "too-slow-to-clear.json", out).exit_code == 0
+    assert run("verify", crossing / "too-slow-close.json", out).exit_code == 0
 
 
 def test_zones_segment_from_the_cli(crossing):
-    pair = run("solve", crossing / "follower.json")
+    pair = run("solve", crossing / "slow-leader.json", "--zones", "pair")
     assert pair.exit_code == 3
     assert "--zones segment" in json.loads(pair.stdout)["reason"]
-    segment = run("solve", crossing / "follower.json", "--zones", "segment")
+    segment = run("solve", crossing / "slow-leader.json", "--zones", "segment")
     assert segment.exit_code == 0, segment.stderr
+    default = run("solve", crossing / "slow-leader.json")
+    assert default.exit_code == 0, default.stderr
+    assert json.loads(default.stdout)["agv_time"] < json.loads(segment.stdout)["agv_time"]
 
 
 @pytest.mark.parametrize(
@@ -222,7 +249,7 @@ def test_bad_option_values_are_usage_errors(crossing, args):
 
 
 def test_no_diagnose_skips_the_core(crossing):
-    result = run("solve", crossing / "too-slow-to-clear.json", "--no-diagnose")
+    result = run("solve", crossing / "too-slow-close.json", "--no-diagnose")
     assert result.exit_code == 3
     assert "diagnosis" not in json.loads(result.stdout)["report"]
 
