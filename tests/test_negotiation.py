@@ -46,22 +46,27 @@ def test_search_finds_the_better_priority(load_job):
     assert found.best.rank == (1, 0)  # north ahead of east
 
 
-def test_negotiated_result_waits_at_full_speed_and_verifies(load_job):
-    job = load_job("crossing-4way", "two-crossing")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="negotiated"))
+@pytest.mark.parametrize("zones", ["geometry", "pair"])
+def test_negotiated_result_waits_at_full_speed_and_verifies(load_job, zones):
+    # close-crossing (two-crossing is free flow): east 2 m further on, so it reaches its zone
+    # after 7 m at 14/3 s and stands at e3 until north has left n2+n3 at 22/3 s.
+    job = load_job("crossing-4way", "close-crossing")
+    options = SolveOptions(method="negotiated", zones=zones)
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "feasible"
     assert result.agv_time == pytest.approx(92 / 3)
     east = next(v for v in result.vehicles if v.id == "east")
     assert all(s.velocity == pytest.approx(1.5) for s in east.segments)
-    assert east.segments[2].wait == pytest.approx(4 / 3)
+    assert east.segments[2].wait == pytest.approx(8 / 3)
     assert result.model_extra["options"]["allow_wait"] is True
-    assert result.model_extra["report"]["waiting"]["total"] == pytest.approx(4 / 3)
+    assert result.model_extra["report"]["waiting"]["total"] == pytest.approx(8 / 3)
     assert verify_result(job.snapshot, result).passed
 
 
 def test_an_agv_inside_a_zone_goes_first_whatever_its_priority(load_job):
     job = load_job("crossing-4way", "too-slow-to-clear")  # east is inside at time 0, at 0.3 m/s
-    zones = build_zones(job.snapshot, job.pre.css)
+    # On the pair model: on the default one east, 2 delta from south's lane, is not inside.
+    zones = build_zones(job.snapshot, job.pre.css, "pair")
     run = simulate(job.snapshot, zones, (1, 0))  # south has the higher priority, yet waits
     assert run.finished
     # east leaves e2/e3 at (2.5 + 2) / 0.3 = 15 s; south is 0.5 m / 1.5 m/s from s3.
@@ -71,14 +76,15 @@ def test_an_agv_inside_a_zone_goes_first_whatever_its_priority(load_job):
 def test_deadlock_is_reported_not_run_forever(tmp_path):
     # With segment zones, main is inside (m2 beside b2) and goes first there; if branch had
     # priority in the zones downstream, branch would wait at b2 for main to leave m2 while
-    # main waits at x1 for branch to leave b2.
+    # main waits at x1 for branch to leave b2. main at most 0.5 m/s: at top speed both, main
+    # is long past the merge when branch comes, and the answer would be free flow.
     snap = tmp_path / "s.json"
     snap.write_text(
         json.dumps(
             {
                 "roadmap": str(SAMPLES / "merge" / "roadmap.yaml"),
                 "vehicles": [
-                    {"id": "main", "path": ["m2", "x1", "x2"], "offset": 1.0},
+                    {"id": "main", "path": ["m2", "x1", "x2"], "offset": 1.0, "v_max": 0.5},
                     {"id": "branch", "path": ["b1", "b2", "x1", "x2"], "offset": 0.0},
                 ],
             }
