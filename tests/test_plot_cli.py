@@ -16,15 +16,11 @@ PNG, GIF = b"\x89PNG\r\n\x1a\n", b"GIF8"
 
 @pytest.fixture
 def solved(tmp_path):
+    """A result with conflicts: close-crossing (two-crossing is free flow, with none)."""
     out = tmp_path / "r.json"
-    assert (
-        runner.invoke(
-            app,
-            ["solve", str(SAMPLES / "crossing-4way" / "two-crossing.json"), "-o", str(out), "-q"],
-        ).exit_code
-        == 0
-    )
-    return SAMPLES / "crossing-4way" / "two-crossing.json", out
+    snapshot = SAMPLES / "crossing-4way" / "close-crossing.json"
+    assert runner.invoke(app, ["solve", str(snapshot), "-o", str(out), "-q"]).exit_code == 0
+    return snapshot, out
 
 
 def test_plot_roadmap_with_css(tmp_path):

@@ -72,8 +72,10 @@ def check_renders(fig: Figure, tmp_path: Path, name: str) -> None:
 def solved() -> dict[str, tuple[Job, Result]]:
     from agvcoord.files import read_job
 
+    # Snapshots where full speed is not safe, so the results have conflicts to draw (at
+    # two-crossing and four-cyclic the answer is free flow, without any).
     out = {}
-    for name in ("two-crossing", "four-cyclic"):
+    for name in ("close-crossing", "four-cyclic-close"):
         job = read_job(SAMPLES / "crossing-4way" / f"{name}.json")
         out[name] = (job, solve_snapshot(job.snapshot, job.pre.css))
     return out
@@ -105,13 +107,13 @@ def test_roadmap_plot_with_sectors_and_areas(warehouse, tmp_path):
 
 
 def test_roadmap_plot_refuses_a_foreign_precomputation(warehouse, solved):
-    job, _ = solved["two-crossing"]
+    job, _ = solved["close-crossing"]
     with pytest.raises(ValueError, match="does not belong to this roadmap"):
         plot_roadmap(warehouse[0], job.pre)
 
 
 def test_roadmap_plot_highlights_a_collision_set(solved, tmp_path):
-    job, _ = solved["two-crossing"]
+    job, _ = solved["close-crossing"]
     roadmap, pre = job.snapshot.roadmap, job.pre
     fig = plot_roadmap(roadmap, pre, segment="e3")
     check_renders(fig, tmp_path, "css")
@@ -131,7 +133,7 @@ def test_roadmap_plot_highlights_a_collision_set(solved, tmp_path):
         plot_roadmap(roadmap, pre, segment="nowhere")
 
 
-@pytest.mark.parametrize("name", ["two-crossing", "four-cyclic"])
+@pytest.mark.parametrize("name", ["close-crossing", "four-cyclic-close"])
 def test_schedule_plot(solved, name, tmp_path):
     job, result = solved[name]
     fig = plot_schedule(job.snapshot, result)
@@ -146,14 +148,14 @@ def test_schedule_plot(solved, name, tmp_path):
 
 
 def test_the_same_input_gives_the_same_svg(solved, tmp_path):
-    job, result = solved["four-cyclic"]
+    job, result = solved["four-cyclic-close"]
     first = save_figure(plot_schedule(job.snapshot, result), tmp_path / "a.svg").read_bytes()
     second = save_figure(plot_schedule(job.snapshot, result), tmp_path / "b.svg").read_bytes()
     assert first == second
 
 
 def test_schedule_plot_with_waits_and_without_a_schedule(solved, tmp_path):
-    job, _ = solved["four-cyclic"]
+    job, _ = solved["four-cyclic-close"]
     negotiated = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="negotiated"))
     assert any(s.wait > 0 for v in negotiated.vehicles for s in v.segments)
     check_renders(plot_schedule(job.snapshot, negotiated), tmp_path, "waits")
@@ -172,12 +174,13 @@ def test_schedule_plot_with_waits_and_without_a_schedule(solved, tmp_path):
 
 
 def test_coordination_plot_shows_disjoint_windows(solved, tmp_path):
-    job, result = solved["two-crossing"]
+    job, result = solved["close-crossing"]
     fig = plot_coordination(job.snapshot, result, "east", "north")
     check_renders(fig, tmp_path, "coordination")
     ax = fig.axes[0]
     assert ax.get_xlabel() == "time [s]" and "[m]" in ax.get_ylabel()
-    assert "1 shared zone" in ax.get_title()
+    shared = [c for c in result.conflicts if set(c.vehicles) == {"east", "north"}]
+    assert f"{len(shared)} shared zones, windows disjoint" in ax.get_title()
     assert any("collision region of east" in t for t in legend_texts(fig))
     # The curves start at the offset and end at the path's length.
     east = next(v for v in job.snapshot.vehicles if v.id == "east")
@@ -187,7 +190,7 @@ def test_coordination_plot_shows_disjoint_windows(solved, tmp_path):
 
 
 def test_coordination_plot_of_agvs_without_a_shared_zone(solved, tmp_path):
-    job, result = solved["four-cyclic"]
+    job, result = solved["four-cyclic-close"]
     assert not [c for c in result.conflicts if set(c.vehicles) == {"east", "west"}]
     fig = plot_coordination(job.snapshot, result, "east", "west")
     assert "no shared conflict zone" in fig.axes[0].get_title()
@@ -195,7 +198,7 @@ def test_coordination_plot_of_agvs_without_a_shared_zone(solved, tmp_path):
 
 
 def test_coordination_plot_refuses_unknown_agvs(solved):
-    job, result = solved["four-cyclic"]
+    job, result = solved["four-cyclic-close"]
     with pytest.raises(ValueError, match=r"unknown AGV 'ghost'.*'east', 'north', 'west', 'south'"):
         plot_coordination(job.snapshot, result, "east", "ghost")
     with pytest.raises(ValueError, match="two different AGVs"):
@@ -203,7 +206,7 @@ def test_coordination_plot_refuses_unknown_agvs(solved):
 
 
 def test_trace_frame_and_animation_by_hand(solved, tmp_path):
-    job, _ = solved["two-crossing"]
+    job, _ = solved["close-crossing"]
     roadmap = job.snapshot.roadmap
     fig = plot_trace_frame(roadmap, HAND_TRACE[1], roadmap.delta)
     check_renders(fig, tmp_path, "frame")
