@@ -22,7 +22,8 @@ from agvcoord.verification import verify_result
 
 runner = CliRunner()
 
-SNAPSHOTS = ("two-crossing", "four-cyclic", "already-in-conflict", "follower")
+# Free flow, free flow, infeasible, and one that needs coordination.
+SNAPSHOTS = ("two-crossing", "four-cyclic", "too-slow-close", "close-crossing")
 
 
 @pytest.fixture
@@ -103,7 +104,7 @@ def test_every_line_matches_the_stream_line_schema(crossing):
 
 
 def test_diagnose_is_opt_in(crossing):
-    text = line_of(crossing / "follower.json") + "\n"
+    text = line_of(crossing / "too-slow-close.json") + "\n"  # follower is free flow now
     plain = json.loads(stream(crossing, text, "-q").stdout)
     diagnosed = json.loads(stream(crossing, text, "-q", "--diagnose").stdout)
     assert plain["status"] == diagnosed["status"] == "infeasible"
