@@ -181,7 +181,9 @@ def test_pruned_separation_check_is_exact(sample, snapshot, scale):
 
 def test_paper_stops_at_the_deadline_with_a_verified_iterate_or_none():
     job = job_of("crossing-4way", "follower")
-    zones = build_zones(job.snapshot, job.pre.css)
+    # The paper's method on the paper's zones, where SLSQP takes many iterations (on the
+    # default model's zones it stops after one: full speed is safe there).
+    zones = build_zones(job.snapshot, job.pre.css, "pair")
     variables = build_variables(job.snapshot, zones)
     full = solve_paper(job.snapshot, zones, variables, "clearing-time", isolate=False)
     assert not full.stopped and full.iterations > 3
@@ -226,7 +228,7 @@ def test_auto_splits_one_budget_between_exact_and_the_heuristic(monkeypatch):
 
     monkeypatch.setattr(agvcoord.branch_and_bound, "solve_branch_and_bound", exact)
     monkeypatch.setattr(agvcoord.heuristic, "solve_heuristic", heuristic)
-    job = job_of("tjunction", "three-movements")
+    job = job_of("tjunction", "three-movements-close")  # three-movements is free flow
     clock = Clock()
     overall = Deadline(10.0, clock)
     result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="auto"), overall)
@@ -256,7 +258,7 @@ def test_the_explanation_of_an_infeasible_snapshot_keeps_to_the_limit(monkeypatc
         return real(*args, **kwargs)
 
     monkeypatch.setattr(coordination, "_explain_infeasible", explain_late)
-    job = job_of("crossing-4way", "too-slow-to-clear")
+    job = job_of("crossing-4way", "too-slow-close")  # too-slow-to-clear is free flow
     result = solve_snapshot(
         job.snapshot, job.pre.css, SolveOptions(method="exact"), Deadline(10.0, clock)
     )
