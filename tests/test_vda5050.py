@@ -29,6 +29,9 @@ SAMPLES = [
     "crossing-4way/two-crossing",
     "crossing-4way/four-cyclic",
     "tjunction/three-movements",
+    # Free flow answers the three above; these have AGVs slowed inside segments' speeds.
+    "crossing-4way/close-crossing",
+    "tjunction/three-movements-close",
 ]
 STAMP = "2024-05-01T12:00:00.000Z"
 
@@ -316,7 +319,7 @@ def test_results_of_another_snapshot_are_refused():
 
 
 def test_results_with_waits_are_refused():
-    snapshot, result = solved("crossing-4way/two-crossing", "negotiated")
+    snapshot, result = solved("crossing-4way/close-crossing", "negotiated")
     assert any(t.wait > 0 for v in result.vehicles for t in v.segments)
     with pytest.raises(AgvcoordError, match=r"cannot make an AGV stand still.*'east' waits"):
         orders_from_result(snapshot, result)
