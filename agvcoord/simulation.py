@@ -20,8 +20,10 @@ Under both, a guard keeps every AGV at least ``delta + 2 v_max step`` from every
 end of each step (an AGV that would come closer does not move; moving apart is always
 allowed), so that between steps, when each moves at most ``v_max step``, no two come closer
 than ``delta``: this is how an AGV keeps its distance from the one in front, and the last line
-of safety when a plan and reality part. The separation is checked at every step anyway, and
-a breach stops the simulation with an error.
+of safety when a plan and reality part. With the ``geometry`` zone model, whose plans keep
+AGVs only ``delta`` apart, the sector plans are made with the guard's distance as ``delta``,
+so that the guard does not stop AGVs that follow their plan. The separation is checked at
+every step anyway, and a breach stops the simulation with an error.
 
 Waiting for a task's release is not a deadlock: when no AGV is on its way, or none has moved
 for ``deadlock_after`` seconds, and tasks wait for their release, time jumps to the next
@@ -32,6 +34,7 @@ cannot be reached by any AGV from where it stands, it stops and names those task
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable
@@ -168,6 +171,14 @@ def simulate_warehouse(
     area_of = {sid: a for a, members in enumerate(area_segments) for sid in members}
     v_top = max(max(roadmap.v_max, 1e-9), max((s.v_max or 0.0) for s in segs.values()))
     guard = delta + 2 * v_top * step
+    # Plans of the geometry model let AGVs pass and follow at delta (plus a row), closer than
+    # the guard lets them come: the guard stopped the planned AGVs again and again, reality
+    # parted from the plans and sectors locked (seeds 1, 2, 4, 5, 6 of 40 random tasks on the
+    # warehouse sample). They are planned with the guard's clearance instead. The pair and
+    # segment models keep whole segments apart and are planned with delta, as in the paper.
+    plan_roadmap = (
+        dataclasses.replace(roadmap, delta=guard) if options.zones == "geometry" else roadmap
+    )
     agvs = [Agv(aid, node) for aid, node in tasks.agvs.items()]
     pending = sorted(tasks.tasks, key=lambda t: (t.release, t.id))
     total_tasks = len(pending)
@@ -318,7 +329,7 @@ def simulate_warehouse(
                 offset = segs[path[0]].length - d[0]
                 v_lo[0] = min(v_lo[0], d[0] / STAND_MAX)
             vehicles.append(Vehicle(a.id, path, offset, d, v_lo, v_hi))
-        snapshot = Snapshot(roadmap, sector, tuple(vehicles), "<simulation>")
+        snapshot = Snapshot(plan_roadmap, sector, tuple(vehicles), "<simulation>")
         start = time.perf_counter()
         try:
             result = solve_snapshot(snapshot, pre.css, options)

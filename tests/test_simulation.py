@@ -467,7 +467,7 @@ def test_agvs_crossing_inside_an_area_do_not_lock_each_other(warehouse):
         assert result.tasks_done == 4 and result.min_separation >= roadmap.delta
 
 
-@pytest.mark.parametrize("seed", [3, 4])
+@pytest.mark.parametrize("seed", [1, 3, 4])
 def test_forty_random_tasks_finish_under_the_optimized_strategy(seed, tmp_path):
     trace = tmp_path / "t.jsonl"
     result = runner.invoke(
