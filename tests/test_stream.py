@@ -182,10 +182,15 @@ def test_the_readme_stream_example_runs(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     lines = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
-    assert [(d["line"], d["id"], d["status"], d["exit_code"]) for d in lines] == [
-        (1, "samples/crossing-4way/two-crossing.json", "optimal", 0),
-        (2, "samples/crossing-4way/follower.json", "infeasible", 3),
+    assert [(d["line"], d["id"]) for d in lines] == [
+        (1, "samples/crossing-4way/two-crossing.json"),
+        (2, "samples/crossing-4way/follower.json"),
     ]
+    for data in lines:  # each line is what `solve` answers for that snapshot
+        job = read_job(tmp_path / data["id"])
+        expected = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(diagnose=False))
+        assert data["status"] == expected.status, data["id"]
+        assert data["exit_code"] == (3 if expected.status == "infeasible" else 0)
 
 
 def test_a_snapshot_of_another_sites_roadmap_is_refused(crossing, tmp_path, monkeypatch):
