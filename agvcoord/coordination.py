@@ -245,6 +245,9 @@ class _Job:
         report["free_flow_agv_time"] = free_flow
         if result.get("agv_time") is not None and free_flow > 0:
             report["agv_time_over_free_flow"] = result["agv_time"] / free_flow
+            # at the free-flow AGV-Time every AGV drives at its top speed all the way
+            if result["agv_time"] <= free_flow * (1 + 1e-12):
+                report["free_flow"] = True
         result["objective"] = self.options.objective
         result["options"] = self.options.summary()
         if self.stands_still:
@@ -385,6 +388,8 @@ def solve_snapshot(
         job.add_time("explanation", time.perf_counter() - explaining)
         return job.finish(why)
     status = "optimal" if outcome.status == "optimal" else "feasible"
+    if _agv_time_objective(options) and outcome.value <= job.free_flow_value * (1 + 1e-12):
+        status = "optimal"  # every AGV at its top speed: nothing is faster
     if status == "feasible" and np.isfinite(outcome.bound):
         report.update({"bound": outcome.bound, "gap": outcome.gap})
     if outcome.x is not None:
@@ -443,6 +448,10 @@ def _prepare(
     deadline.require("zones")
     job.timings["zones"] = time.perf_counter() - started
     return job
+
+
+def _agv_time_objective(options: SolveOptions) -> bool:
+    return options.objective == "agv-time"
 
 
 def zone_model(options: SolveOptions) -> str:
@@ -732,8 +741,10 @@ def _free_flow_answer(job: _Job) -> Result | None:
     """
     started = time.perf_counter()
     doubtful = _free_flow_doubts(job)
-    if not doubtful:
+    if not doubtful and job.options.method != "negotiated":
         return None  # the search finds it, as its optimum, and names the zones' orders
+    if not doubtful:
+        doubtful = {(z.a, z.b) for z in job.zones}
     if _free_flow_collides(job.snapshot, doubtful):
         job.add_time("free_flow", time.perf_counter() - started)
         return None

@@ -246,15 +246,14 @@ def test_conflict_at_time_zero(load_job):
     assert result.vehicles == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug of the geometry model: a position inside an AGV's first segment is bounded "
-    "through T(start) + (p - start) / v_max only, so slowing down on the segment it stands "
-    "on never lets the other pass first (false proven infeasible)",
-)
 def test_an_agv_may_yield_by_slowing_on_the_segment_it_stands_on(load_job):
     """east (on e3, 2 m before north's lane) and north (on n2, 1.5 m before east's) start
-    2.5 delta apart: east at v_min on e3 lets north pass (closest approach 1.78 delta)."""
+    2.5 delta apart: east at v_min on e3 lets north pass (closest approach 1.78 delta).
+
+    The order search's bound of a time inside a segment through its start at top speed
+    cannot see that slowing down on the first segment delays the AGV there; that search
+    alone once proved this snapshot infeasible. The relaxation has a schedule, so the
+    exact-times program decides, and finds one."""
     job = load_job("crossing-4way", "already-in-conflict")
     result = solve_snapshot(job.snapshot, job.pre.css)
     assert result.status in ("optimal", "feasible"), result.reason

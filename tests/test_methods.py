@@ -263,9 +263,12 @@ def test_auto_reports_what_it_searched(load_job):
     assert searches[0]["method"] == "exact" and searches[0]["status"] == "optimal"
 
 
-def test_node_limit_stops_exact_honestly(load_job):
+@pytest.mark.parametrize("zones", ["pair", "segment"])
+def test_node_limit_stops_exact_honestly(load_job, zones):
+    # (geometry's exact search goes on to the exact-times program, which has no node limit)
     job = load_job("crossing-4way", "four-cyclic-close")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact", node_limit=1))
+    options = SolveOptions(method="exact", node_limit=1, zones=zones)
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status in ("feasible", "infeasible")
     if result.status == "feasible":
         report = result.model_extra["report"]

@@ -173,14 +173,16 @@ def test_schedule_plot_with_waits_and_without_a_schedule(solved, tmp_path):
     check_renders(fig, tmp_path, "infeasible")
 
 
-def test_coordination_plot_shows_disjoint_windows(solved, tmp_path):
+def test_coordination_plot_shows_the_conflict(solved, tmp_path):
     job, result = solved["close-crossing"]
     fig = plot_coordination(job.snapshot, result, "east", "north")
     check_renders(fig, tmp_path, "coordination")
     ax = fig.axes[0]
     assert ax.get_xlabel() == "time [s]" and "[m]" in ax.get_ylabel()
     shared = [c for c in result.conflicts if set(c.vehicles) == {"east", "north"}]
-    assert f"{len(shared)} shared zones, windows disjoint" in ax.get_title()
+    # geometry conflicts keep the paths apart; their windows may overlap (different ends)
+    plural = "s" if len(shared) > 1 else ""
+    assert f"{len(shared)} shared zone{plural}, paths apart" in ax.get_title()
     assert any("collision region of east" in t for t in legend_texts(fig))
     # The curves start at the offset and end at the path's length.
     east = next(v for v in job.snapshot.vehicles if v.id == "east")

@@ -183,7 +183,7 @@ def test_the_readme_stream_example_runs(tmp_path):
     assert done.returncode == 0, done.stderr
     lines = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
     assert [(d["line"], d["id"]) for d in lines] == [
-        (1, "samples/crossing-4way/two-crossing.json"),
+        (1, "samples/crossing-4way/simultaneous.json"),
         (2, "samples/crossing-4way/follower.json"),
     ]
     for data in lines:  # each line is what `solve` answers for that snapshot

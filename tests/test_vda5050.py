@@ -293,7 +293,7 @@ def test_check_order_reports_malformed_orders_without_crashing():
 
 
 def test_infeasible_results_are_refused():
-    snapshot, result = solved("crossing-4way/already-in-conflict")
+    snapshot, result = solved("crossing-4way/blocked")
     assert result.status == "infeasible"
     with pytest.raises(AgvcoordError, match="nothing to export: the result is infeasible"):
         orders_from_result(snapshot, result)
