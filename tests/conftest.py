@@ -23,3 +23,46 @@ def load_job():
         return read_job(SAMPLES / sample / f"{snapshot}.json")
 
     return load
+
+
+def geometry_margins(snapshot, css, result) -> float:
+    """The least time, over every rectangle of every geometry conflict of ``result``, from
+    the first leaving its part to the second reaching its own, read from the result's own
+    segment times: at least the time margin for a schedule of the model."""
+    from agvcoord.conflicts import rectangles
+    from agvcoord.zones import build_zones, colliding_positions
+
+    names = [v.id for v in snapshot.vehicles]
+    zones = build_zones(snapshot, css, "geometry")
+    first_of_zone = {c.zone: c.first for c in result.conflicts}
+    first = {
+        z.group: first_of_zone[f"z{z.index + 1}"]
+        for z in zones
+        if f"z{z.index + 1}" in first_of_zone
+    }
+
+    def time_at(name, p, leaving):
+        v = next(x for x in result.vehicles if x.id == name)
+        start = 0.0
+        for seg, d in zip(v.segments, snapshot.vehicles[names.index(name)].d, strict=True):
+            if p < start + d - 1e-9 or (p <= start + d + 1e-9 and not leaving):
+                wait = seg.wait if (leaving or p > start + 1e-9) else 0.0
+                return seg.enter + wait + (p - start) / seg.velocity
+            start += d
+        return v.completion_time
+
+    found = rectangles(snapshot, colliding_positions(snapshot, css))
+    if found is None:
+        return float("inf")
+    table, pairs, pair, row, q1, q2, group = found
+    least = float("inf")
+    for k, r, lo, hi, g in zip(pair, row, q1, q2, group, strict=True):
+        a, b = (names[i] for i in pairs[k])
+        if g not in first:
+            continue  # free flow: the result names no orders
+        if first[g] == a:
+            gap = time_at(b, lo, False) - time_at(a, table.row_p2[r], True)
+        else:
+            gap = time_at(a, table.row_p1[r], False) - time_at(b, hi, True)
+        least = min(least, gap)
+    return least

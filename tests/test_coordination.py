@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from conftest import geometry_margins
 
 from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.ordering import fcfs_orders, forced_orders, is_acyclic, repair_orders
@@ -129,12 +130,14 @@ def test_time_margin_delays_the_second(load_job):
 
 
 def test_time_margin_on_the_default_model_keeps_it_between_every_pair(load_job):
+    """In every rectangle of every conflict, the second reaches its part a margin after the
+    first has left its part, in the result's own times (read at the rectangle's ends)."""
     job = load_job("crossing-4way", "close-crossing")
     plain = solve_snapshot(job.snapshot, job.pre.css)
     result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1.0))
     assert result.status == "optimal" and result.agv_time > plain.agv_time
-    assert all(c.slack >= 1.0 - 1e-7 for c in result.conflicts)
     assert verify_result(job.snapshot, result).passed
+    assert geometry_margins(job.snapshot, job.pre.css, result) >= 1.0 - 1e-6
 
 
 def test_clearing_time_objective(load_job):
@@ -309,7 +312,11 @@ def test_windows_never_overlap_in_any_sample_result(load_job):
     ]:
         job = load_job(sample, snap)
         result = solve_snapshot(job.snapshot, job.pre.css)
-        for c in result.conflicts:
+        # geometry conflicts' windows may overlap (the two are at different ends of one):
+        # in every rectangle the second comes after the first has left
+        assert geometry_margins(job.snapshot, job.pre.css, result) >= -1e-6
+        pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+        for c in pair.conflicts:
             second = next(v for v in c.vehicles if v != c.first)
             assert c.windows[c.first][1] <= c.windows[second][0] + 1e-9
             assert c.slack >= -1e-9

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SAMPLES
+from conftest import SAMPLES, geometry_margins
 
 from agvcoord.coordination import solve_snapshot
 from agvcoord.documents import Document
@@ -112,5 +112,8 @@ def test_a_time_margin_is_kept_even_where_free_flow_is_safe(zones):
     result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=5.0, zones=zones))
     assert result.status == "optimal"
     assert result.agv_time > result.model_extra["report"]["free_flow_agv_time"] + 1.0
-    assert result.conflicts and all(c.slack >= 5.0 - 1e-7 for c in result.conflicts)
-    assert verify_result(job.snapshot, result).passed
+    assert result.conflicts and verify_result(job.snapshot, result).passed
+    if zones == "geometry":
+        assert geometry_margins(job.snapshot, job.pre.css, result) >= 5.0 - 1e-6
+    else:
+        assert all(c.slack >= 5.0 - 1e-7 for c in result.conflicts)
