@@ -14,8 +14,13 @@ least over them (or free flow, when free flow is safe), and ``infeasibility_prov
 that none has a schedule.
 
 `paper` runs on ``pair`` zones when given ``geometry`` (its program knows whole segments
-only), so on ``geometry`` it is compared with free flow only; `negotiated` stands AGVs still
-at zone entrances, but on ``geometry`` `exact` still has to beat it.
+only), so on ``geometry`` it is compared with free flow only. `negotiated` is held to the
+same as `milp` and `heuristic` on ``geometry`` where its schedule never stands still; where it
+does, `exact --allow-wait` is asked too. On ``geometry``, a proof of infeasibility is also
+tried against the exact interpolated programs of all orders (the time inside a segment is
+linear in its one speed): a verified schedule from one refutes it. The two known gaps this
+finds are counted rather than failed (``REFUTED_PROOFS``, ``WAITING_REFUTED``, printed by the
+campaign), and one case of them is a strict xfail, to flip when the model is fixed.
 
 AGVs are placed before the intersection area, or anywhere up to its end (``start_inside``,
 so that some already stand inside conflict zones and mid-segment); queued one behind another
@@ -25,9 +30,10 @@ zone with the other's path (the placements that found a false proof of infeasibi
 13).
 
 CI runs a few hundred cases. The long campaign: `AGVCOORD_CAMPAIGN=10000 python -m pytest
-tests/test_properties.py -k campaign -s` checks 10,000 snapshots on the default model
-``geometry`` (every third random case also on ``pair`` or ``segment``; random cases in
-which the AGVs cannot be placed are drawn again) and prints the counts.
+tests/test_properties.py -k campaign -s` checks 10,000 snapshots, most on the default model
+``geometry`` with every kind of placement (every third random junction also on ``pair`` or
+``segment``; random cases in which the AGVs cannot be placed are drawn again) and prints
+the counts.
 """
 
 from __future__ import annotations
