@@ -18,9 +18,12 @@ only), so on ``geometry`` it is compared with free flow only. `negotiated` is he
 same as `milp` and `heuristic` on ``geometry`` where its schedule never stands still; where it
 does, `exact --allow-wait` is asked too. On ``geometry``, a proof of infeasibility is also
 tried against the exact interpolated programs of all orders (the time inside a segment is
-linear in its one speed): a verified schedule from one refutes it. The two known gaps this
-finds are counted rather than failed (``REFUTED_PROOFS``, ``WAITING_REFUTED``, printed by the
-campaign), and one case of them is a strict xfail, to flip when the model is fixed.
+linear in its one speed): a verified schedule from one refutes it, and fails the test (the
+order search's top-speed bound alone once gave such false proofs; the exact-times program
+now decides where the two bounds do not meet). ``exact --allow-wait`` on ``geometry`` must
+never prove infeasible what ``negotiated`` schedules by standing still; on ``pair`` and
+``segment``, where AGVs wait only outside every zone, such cases are counted
+(``WAITING_REFUTED``, printed by the campaign).
 
 AGVs are placed before the intersection area, or anywhere up to its end (``start_inside``,
 so that some already stand inside conflict zones and mid-segment); queued one behind another
@@ -213,19 +216,68 @@ def order_program(
     return d, np.array(rows).reshape(len(rows), len(d)), np.array(h), bounds
 
 
-def least_over_all_orders(snapshot: Snapshot, built: list[Zone]) -> float:
+def rectangle_program(
+    snapshot: Snapshot, css: dict, decisions: list[list[Zone]], firsts: list[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The ``geometry`` model itself for these orders, built here: per rectangle of
+    ``agvcoord.conflicts.rectangles``, ``T_first(its exit) <= T_second(its entry)`` with the
+    time at a position inside a segment exact (``sum d phi`` before it, ``(p - start) phi``
+    in it), no waiting."""
+    from agvcoord.conflicts import rectangles
+    from agvcoord.zones import colliding_positions
+
+    vehicles = snapshot.vehicles
+    offsets = np.concatenate(([0], np.cumsum([len(v.path) for v in vehicles]))).astype(int)
+    d = np.concatenate([v.d for v in vehicles])
+    at = [np.concatenate(([0.0], np.cumsum(v.d))) for v in vehicles]
+    first_of = {m[0].group: f for m, f in zip(decisions, firsts, strict=True)}
+
+    def time_row(i: int, p: float) -> np.ndarray:
+        k = int(np.clip(np.searchsorted(at[i], p, side="right") - 1, 0, len(vehicles[i].d) - 1))
+        row = np.zeros(len(d))
+        lo = offsets[i]
+        row[lo : lo + k] = d[lo : lo + k]
+        row[lo + k] = max(p - at[i][k], 0.0)
+        return row
+
+    table, pairs, pair, rowi, q1, q2, group = rectangles(
+        snapshot, colliding_positions(snapshot, css)
+    )
+    rows = []
+    for k, r, lo, hi, g in zip(pair, rowi, q1, q2, group, strict=True):
+        a, b = pairs[k]
+        if first_of[int(g)] == a:
+            rows.append(time_row(a, float(table.row_p2[r])) - time_row(b, float(lo)))
+        else:
+            rows.append(time_row(b, float(hi)) - time_row(a, float(table.row_p1[r])))
+    bounds = np.column_stack(
+        (
+            np.concatenate([1 / v.v_hi for v in vehicles]),
+            np.concatenate([1 / v.v_lo for v in vehicles]),
+        )
+    )
+    return d, np.array(rows).reshape(len(rows), len(d)), np.zeros(len(rows)), bounds
+
+
+def least_over_all_orders(snapshot: Snapshot, built: list[Zone], css: dict | None = None) -> float:
     """The least AGV-Time over every order of every decision, each a linear program for HiGHS.
 
     Nothing of the order search takes part: orders that close a cycle are simply infeasible
-    programs. Infinity when no order has a schedule.
+    programs. Infinity when no order has a schedule. ``geometry`` zones (with ``css``): the
+    model's own rectangles with exact times (:func:`rectangle_program`).
     """
     from scipy.optimize import linprog
 
     decisions = order_decisions(built)
+    geometry = css is not None and bool(built) and built[0].a_span is not None
     best = np.inf
     for bits in range(2 ** len(decisions)):
         firsts = [m[0].a if bits >> k & 1 else m[0].b for k, m in enumerate(decisions)]
-        c, G, h, bounds = order_program(snapshot, decisions, firsts)
+        if geometry:
+            assert css is not None
+            c, G, h, bounds = rectangle_program(snapshot, css, decisions, firsts)
+        else:
+            c, G, h, bounds = order_program(snapshot, decisions, firsts)
         if G.shape[0] == 0:
             return float(c @ bounds[:, 0])
         res = linprog(c, A_ub=G, b_ub=h, bounds=bounds, method="highs")
@@ -315,10 +367,6 @@ def refuting_schedule(snapshot: Snapshot, built: list[Zone]) -> Result | None:
     return None
 
 
-#: Snapshots whose ``geometry`` proof of infeasibility a verified schedule refutes, as
-#: ``(zones, seed)``: the top-speed bound of the zone's slack is a known gap (see
-#: test_a_slowed_agv_refutes_the_geometry_proof_of_infeasibility), counted, not failed.
-REFUTED_PROOFS: list[tuple[str, int]] = []
 #: Snapshots where ``exact --allow-wait`` proves infeasible what ``negotiated`` schedules
 #: by standing AGVs still inside zones, as ``(zones, seed)`` (see :func:`check_waiting`).
 WAITING_REFUTED: list[tuple[str, int]] = []
@@ -337,7 +385,7 @@ def check_proofs(
     built = build_zones(snapshot, css, zones)
     if len(order_decisions(built)) > BRUTE_FORCE_ZONES:
         return
-    least = least_over_all_orders(snapshot, built)
+    least = least_over_all_orders(snapshot, built, css)
     tally["proofs checked"] += 1
     assert least >= free_flow * (1 - 1e-9)
     for method, result in results.items():
@@ -361,9 +409,8 @@ def check_proofs(
     ]
     if zones == "geometry" and proven:
         tally["geometry proofs of infeasibility checked for a schedule"] += 1
-        if refuting_schedule(snapshot, built) is not None:
-            tally["geometry proofs of infeasibility refuted"] += 1
-            REFUTED_PROOFS.append((zones, seed))
+        refuted = refuting_schedule(snapshot, built) is not None
+        assert not refuted, ("a verified schedule refutes the proof", proven, seed)
 
 
 def swap_case(rng: np.random.Generator) -> dict:
@@ -507,6 +554,8 @@ def check_waiting(
     tally[f"{zones} exact --allow-wait {exact.status}"] += 1
     if exact.status == "infeasible":
         if exact.model_extra["report"]["infeasibility_proven"]:
+            # geometry lets AGVs wait at the start of any segment: no excuse there
+            assert zones != "geometry", ("--allow-wait proves infeasible", method, seed)
             tally[f"{zones} exact --allow-wait proves infeasible what {method} schedules"] += 1
             WAITING_REFUTED.append((zones, seed))
     else:
@@ -673,15 +722,10 @@ def test_a_slowed_agv_keeps_delta_at_the_merge(merge_two) -> None:
     assert verify_result(snapshot, schedule_of(snapshot, phi)).passed
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known gap of the geometry model (agvcoord/conflicts.py): the zone's slack bounds "
-    "the second AGV's entry inside its segment through top speed, so slowing down on the "
-    "segment it stands on cannot make way, and a snapshot with a schedule is proven infeasible "
-    "(with --allow-wait too: AGVs wait only on segments outside every zone, issue 14 item 5)",
-)
 @pytest.mark.parametrize("allow_wait", [False, True])
 def test_geometry_does_not_prove_the_merge_infeasible(merge_two, allow_wait: bool) -> None:
+    """The order search's top-speed bound alone once proved this infeasible (slowing down on
+    the segment an AGV stands on could not make way); the exact-times program decides."""
     snapshot, pre = merge_two
     options = SolveOptions(method="exact", zones="geometry", diagnose=False, allow_wait=allow_wait)
     result = solve_snapshot(snapshot, pre.css, options)
@@ -732,5 +776,4 @@ def test_campaign() -> None:
     print(f"\ncampaign: {n} snapshots checked, from {seed} random cases:")
     for key, count in sorted(tally.items()):
         print(f"  {key}: {count}")
-    print(f"  refuted geometry proofs (zones, seed): {REFUTED_PROOFS}")
     print(f"  refuted --allow-wait proofs (zones, seed): {WAITING_REFUTED}")
