@@ -442,7 +442,9 @@ def solve_geometry_milp(
             if y is None:
                 y = int(res.x[y_col[z.group]] > 0.5)
             orders[z.index] = z.a if y == 1 else z.b
-        x = np.asarray(res.x[:n_var], dtype=float)
+        # HiGHS keeps bounds to its feasibility tolerance (1e-7): a speed of 1.5000014 for
+        # a limit of 1.5 is the limit
+        x = np.clip(np.asarray(res.x[:n_var], dtype=float), variables.lb, variables.ub)
         status = "optimal" if res.status == 0 else "feasible"
         value = float(res.fun)
         return SearchOutcome(
