@@ -14,17 +14,20 @@ right at ``a``'s start), and each row gets the exact range of ``q`` that comes w
 ``T_a(p2) + margin <= T_b(q1)``, ``b`` first ``T_b(q2) + margin <= T_a(p1)``: the follower
 stays a row behind the point the leader has passed, not behind the whole shared stretch.
 
-Times inside a segment are linear in its one speed; to keep the constraints between boundary
-times (difference constraints, solved by longest paths), a position inside a segment is
-bounded through its nearer-on-the-safe-side boundary at top speed:
+Times inside a segment are linear in its one speed, so the model is a mixed-integer
+program with exact times (:func:`agvcoord.milp.solve_geometry_milp`). To keep the order
+search on difference constraints between boundary times (longest paths), a position inside
+a segment is bounded through one of the segment's ends at top speed, both ways:
 
-    T(p) >= T(start of its segment) + (p - start) / v_max
-    T(p) <= T(end of its segment)   - (end - p) / v_max
+    restriction:  T(p) >= T(start) + (p - start) / v_max    (a reaching time)
+                  T(p) <= T(end)   - (end - p) / v_max      (a leaving time)
+    relaxation:   the other two ends
 
-Both hold for every admissible speed (and any wait at the segment's start), and both are
-exact at top speed: every AGV at its top speed satisfies the constraints exactly when it is
-safe, up to the row width. The order arc of a rectangle then runs between boundary nodes,
-shortened by the two top-speed times: a zone's ``slack``.
+The restriction holds for every admissible speed (and any wait at the segment's start), so
+its schedules are the model's, and it is exact at top speed: every AGV at its top speed
+satisfies it exactly when the model does. The relaxation is kept by every schedule of the
+model. A zone's ``slack`` shortens its restriction arc by the two top-speed times, its
+``relax`` lengthens the relaxation's (:func:`agvcoord.zones.relaxed`).
 """
 
 from __future__ import annotations
