@@ -215,7 +215,11 @@ class _Job:
     @functools.cached_property
     def repaired(self) -> Orders | None:
         """The first-come orders made cycle-free (:func:`repair_orders`), found once."""
-        return repair_orders(self.snapshot, self.zones, self.fcfs, self.options.margin)
+        if self.conflicts:
+            return None
+        return repair_orders(
+            self.snapshot, self.zones, self.fcfs, self.options.margin, self.forced
+        )
 
     def add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
@@ -425,7 +429,7 @@ def _prepare(
     deadline.require("zones")
     variables = build_variables(snapshot, zones, options.allow_wait, options.margin)
     forced, conflicts = forced_orders(zones)
-    fcfs = fcfs_orders(snapshot, zones)
+    fcfs = fcfs_orders(snapshot, zones, forced)
     deadline.require("zones")
     report: dict[str, Any] = {
         "vehicles": len(snapshot.vehicles),

@@ -329,14 +329,18 @@ def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
     return tuple(rank)
 
 
-def fcfs_orders(snapshot: Snapshot, zones: list[Zone]) -> Orders:
+def fcfs_orders(
+    snapshot: Snapshot, zones: list[Zone], forced: Orders | None = None
+) -> Orders:
     """First come, first served: in each zone, who would enter first at top speed goes first.
 
     Ties go to the one that would leave first, then to the vehicle listed first. Forced
-    orders are kept. Zones of one group all take the order of the group's forced zone, or
-    else of its zone entered first. The result may be cyclic; see :func:`repair_orders`.
+    orders are kept (``forced``: the zones' :func:`forced_orders`, when the caller has them).
+    Zones of one group all take the order of the group's forced zone, or else of its zone
+    entered first. The result may be cyclic; see :func:`repair_orders`.
     """
-    forced, _ = forced_orders(zones)
+    if forced is None:
+        forced, _ = forced_orders(zones)
     windows = zone_windows(snapshot, zones, free_flow_times(snapshot)).tolist()
     orders: Orders = {}
     for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
@@ -359,18 +363,24 @@ def fcfs_orders(snapshot: Snapshot, zones: list[Zone]) -> Orders:
 
 
 def repair_orders(
-    snapshot: Snapshot, zones: list[Zone], preferred: Orders, margin: float = 0.0
+    snapshot: Snapshot,
+    zones: list[Zone],
+    preferred: Orders,
+    margin: float = 0.0,
+    forced: Orders | None = None,
 ) -> Orders | None:
     """A cycle-free choice of orders as close to ``preferred`` as a greedy pass gets.
 
     Forced orders go in first; then the other zones in the order their first AGV would
     arrive at top speed, each in its preferred direction unless that closes a cycle, in
     which case the other way round. Returns None when some zone fits neither way, which
-    happens only when the forced orders already leave no room.
+    happens only when the forced orders already leave no room. ``forced``: the zones'
+    :func:`forced_orders` when the caller has them (and no conflict at time 0).
     """
-    forced, conflicts = forced_orders(zones)
-    if conflicts:
-        return None
+    if forced is None:
+        forced, conflicts = forced_orders(zones)
+        if conflicts:
+            return None
     windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
     arrival = {
         z.index: a
@@ -378,19 +388,40 @@ def repair_orders(
     }
     graph = precedence_graph(snapshot, zones, margin)
     out: Orders = {}
+    # The zones of one group (geometry) share one order: decided together, at the arrival
+    # of the group's first zone, arc by arc; when one arc of a group closes a cycle, the
+    # graph is built again without the group and the other order is tried.
+    by_index = {z.index: z for z in zones}
+    units: dict[tuple[str, int], list[Zone]] = {}
+    for z in zones:
+        units.setdefault(("group", z.group) if z.group >= 0 else ("zone", z.index), []).append(z)
 
-    ordered = sorted(zones, key=lambda z: (z.index not in forced, arrival[z.index], z.index))
-    for z in ordered:
-        choices = (
-            [forced[z.index]]
-            if z.index in forced
-            else [preferred[z.index], z.other(preferred[z.index])]
+    def key(members: list[Zone]) -> tuple[bool, float, int]:
+        return (
+            not any(z.index in forced for z in members),
+            min(arrival[z.index] for z in members),
+            members[0].index,
         )
+
+    for members in sorted(units.values(), key=key):
+        pinned = next((forced[z.index] for z in members if z.index in forced), None)
+        lead = members[0]
+        wish = preferred[lead.index]
+        choices = [pinned] if pinned is not None else [wish, lead.other(wish)]
         for first in choices:
-            if not creates_cycle(graph, z, first):
+            added = 0
+            for z in members:
+                if creates_cycle(graph, z, first):
+                    break
                 add_order(graph, z, first)
-                out[z.index] = first
+                added += 1
+            if added == len(members):
+                out.update({z.index: first for z in members})
                 break
+            if added:  # take the group's arcs out again
+                graph = precedence_graph(snapshot, zones, margin)
+                for zi, f in out.items():
+                    add_order(graph, by_index[zi], f)
         else:
             return None
     return out
