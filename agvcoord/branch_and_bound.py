@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from agvcoord.deadline import Deadline
-from agvcoord.ordering import Orders, SearchOutcome, zone_classes
+from agvcoord.ordering import Orders, SearchOutcome, ZoneClasses, zone_classes
 from agvcoord.problem import Variables, waitable_positions
 from agvcoord.snapshot import Snapshot
 from agvcoord.timing import ConstraintGraph
@@ -44,6 +44,7 @@ def solve_branch_and_bound(
     graph: ConstraintGraph | None = None,
     deadline: Deadline | None = None,
     cutoff: float | None = None,
+    classes: ZoneClasses | None = None,
 ) -> SearchOutcome:
     """Best orders of all zones (``forced`` ones fixed); ``incumbent`` seeds the bound.
 
@@ -51,11 +52,13 @@ def solve_branch_and_bound(
     ``deadline``, when given, replaces ``time_limit`` [s] from now. With ``cutoff``, only
     orders better than it are searched for: when none exist the outcome is ``bounded``
     (every schedule is at least ``cutoff``), which proves a lower bound far faster than
-    finding the optimum.
+    finding the optimum. ``classes``: the zones' :func:`zone_classes`, when the caller has
+    them (not None: a contradiction of the forced orders is the caller's to report).
     """
     start = time.perf_counter()
     deadline = Deadline.coerce(deadline, time_limit)
-    classes = zone_classes(zones, forced)
+    if classes is None:
+        classes = zone_classes(zones, forced)
     if classes is None:
         return SearchOutcome(
             "exact", "infeasible", None, np.inf, np.inf, time.perf_counter() - start

@@ -42,11 +42,13 @@ from agvcoord.ordering import (
     Orders,
     SearchOutcome,
     TimeZeroConflict,
+    ZoneClasses,
     fcfs_orders,
     forced_orders,
     free_flow_times,
     is_acyclic,
     repair_orders,
+    zone_classes,
     zone_window,
     zone_windows,
 )
@@ -202,7 +204,14 @@ class _Job:
     @functools.cached_property
     def relaxation(self) -> _Job:
         """The same job on the relaxation of its ``geometry`` zones (:func:`relaxed`)."""
-        return dataclasses.replace(self, zones=relaxed(self.zones))
+        job = dataclasses.replace(self, zones=relaxed(self.zones))
+        job.__dict__["classes"] = self.classes  # the same groups and forced orders
+        return job
+
+    @functools.cached_property
+    def classes(self) -> ZoneClasses | None:
+        """Zones whose orders must agree (:func:`zone_classes`), found once."""
+        return zone_classes(self.zones, self.forced)
 
     @functools.cached_property
     def graph(self) -> ConstraintGraph:
@@ -217,9 +226,7 @@ class _Job:
         """The first-come orders made cycle-free (:func:`repair_orders`), found once."""
         if self.conflicts:
             return None
-        return repair_orders(
-            self.snapshot, self.zones, self.fcfs, self.options.margin, self.forced
-        )
+        return repair_orders(self.snapshot, self.zones, self.fcfs, self.options.margin, self.forced)
 
     def add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
@@ -638,6 +645,7 @@ def _search_orders(
                 job.graph,
                 deadline=search.share(AUTO_EXACT_SHARE) if o.method == "auto" else search,
                 cutoff=cutoff,
+                classes=job.classes,
             )
         )
     if not relaxation and (
@@ -1275,55 +1283,63 @@ def _schedule(job: _Job, orders: Orders, x: np.ndarray, status: str) -> dict[str
             segs.append(seg)
         vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segs})
     conflicts: list[dict[str, Any]] = []
-    of_group: dict[int, dict[str, Any]] = {}
     all_waits = [variables.waits(x, i) for i in range(len(snapshot.vehicles))]
     windows = zone_windows(snapshot, zones, times, all_waits).tolist()
-    for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
-        first = orders[z.index]
-        second = z.other(first)
-        slack = float(
-            times[second][z.enter_boundary(second)]
-            + all_waits[second][z.enter_boundary(second)]  # drives off after its wait
-            - times[first][z.exit_boundary(first)]
-            + z.slack(first)
-        )
-        entry = of_group.get(z.group) if z.group >= 0 else None
-        if entry is not None:
-            # one conflict per connected part: the hull of its zones
-            for name, (lo, hi), span in (
-                (names[z.a], (a_in, a_out), z.a_span),
-                (names[z.b], (b_in, b_out), z.b_span),
-            ):
-                w = entry["windows"][name]
-                entry["windows"][name] = [min(w[0], lo), max(w[1], hi)]
-                iv = entry["intervals"][name]
-                if span is not None:
-                    entry["intervals"][name] = [min(iv[0], span[0]), max(iv[1], span[1])]
-            for vehicle in (z.a, z.b):
-                listed = entry["segments"][names[vehicle]]
-                for sid in _zone_segments(snapshot, z, vehicle):
-                    if sid not in listed:
-                        listed.append(sid)
-            entry["forced"] = entry["forced"] or z.index in job.forced
+    # geometry: one conflict per connected part, the hull of its zones
+    hull: dict[int, list[Any]] = {}
+    for z, w in zip(zones, windows, strict=True):
+        if z.group < 0 or z.a_span is None or z.b_span is None:
+            first = orders[z.index]
+            second = z.other(first)
+            slack = float(
+                times[second][z.enter_boundary(second)]
+                + all_waits[second][z.enter_boundary(second)]  # drives off after its wait
+                - times[first][z.exit_boundary(first)]
+                + z.slack(first)
+            )
+            conflicts.append(
+                {
+                    "zone": zone_name(z),
+                    "vehicles": [names[z.a], names[z.b]],
+                    "first": names[first],
+                    "windows": {names[z.a]: w[:2], names[z.b]: w[2:]},
+                    "segments": {
+                        names[z.a]: _zone_segments(snapshot, z, z.a),
+                        names[z.b]: _zone_segments(snapshot, z, z.b),
+                    },
+                    "slack": slack,
+                    "forced": z.index in job.forced,
+                }
+            )
             continue
-        entry = {
-            "zone": zone_name(z),
-            "vehicles": [names[z.a], names[z.b]],
-            "first": names[first],
-            "windows": {names[z.a]: [a_in, a_out], names[z.b]: [b_in, b_out]},
-            "segments": {
-                names[z.a]: _zone_segments(snapshot, z, z.a),
-                names[z.b]: _zone_segments(snapshot, z, z.b),
-            },
-            "forced": z.index in job.forced,
-        }
-        if z.a_span is not None and z.b_span is not None:
+        found = hull.get(z.group)
+        if found is None:
             # a geometry conflict has no one slack: its windows may overlap (a follower)
-            entry["intervals"] = {names[z.a]: list(z.a_span), names[z.b]: list(z.b_span)}
-            of_group[z.group] = entry
-        else:
-            entry["slack"] = slack
-        conflicts.append(entry)
+            entry = {
+                "zone": zone_name(z),
+                "vehicles": [names[z.a], names[z.b]],
+                "first": names[orders[z.index]],
+                "forced": False,
+            }
+            conflicts.append(entry)
+            found = hull[z.group] = [entry, z, [*w], [*z.a_span, *z.b_span], set(), set()]
+        entry, lead, win, span, seg_a, seg_b = found
+        win[0], win[1] = min(win[0], w[0]), max(win[1], w[1])
+        win[2], win[3] = min(win[2], w[2]), max(win[3], w[3])
+        span[0], span[1] = min(span[0], z.a_span[0]), max(span[1], z.a_span[1])
+        span[2], span[3] = min(span[2], z.b_span[0]), max(span[3], z.b_span[1])
+        seg_a.update(z.a_positions)
+        seg_b.update(z.b_positions)
+        entry["forced"] = entry["forced"] or z.index in job.forced
+    for entry, lead, win, span, seg_a, seg_b in hull.values():
+        a, b = names[lead.a], names[lead.b]
+        path_a, path_b = snapshot.vehicles[lead.a].path, snapshot.vehicles[lead.b].path
+        entry["windows"] = {a: win[:2], b: win[2:]}
+        entry["segments"] = {
+            a: [path_a[k] for k in sorted(seg_a)],
+            b: [path_b[k] for k in sorted(seg_b)],
+        }
+        entry["intervals"] = {a: span[:2], b: span[2:]}
     completions = [float(t[-1]) for t in times]
     return {
         "status": status,

@@ -329,9 +329,7 @@ def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
     return tuple(rank)
 
 
-def fcfs_orders(
-    snapshot: Snapshot, zones: list[Zone], forced: Orders | None = None
-) -> Orders:
+def fcfs_orders(snapshot: Snapshot, zones: list[Zone], forced: Orders | None = None) -> Orders:
     """First come, first served: in each zone, who would enter first at top speed goes first.
 
     Ties go to the one that would leave first, then to the vehicle listed first. Forced

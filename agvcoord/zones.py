@@ -9,9 +9,8 @@ the two windows must be disjoint (eq. 14), so one of the two goes first.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from agvcoord.deadline import Deadline
@@ -51,6 +50,17 @@ class Zone:
     relax: tuple[float, float] | None = None
     #: explicit ``(a enters, a exits, b enters, b exits)`` boundaries, for relaxed zones
     bounds: tuple[int, int, int, int] | None = None
+    _ends: tuple[int, int, int, int] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # (a enters, a exits, b enters, b exits): asked for thousands of times per solve
+        ends = self.bounds or (
+            self.a_positions[0],
+            self.a_positions[-1] + 1,
+            self.b_positions[0],
+            self.b_positions[-1] + 1,
+        )
+        object.__setattr__(self, "_ends", ends)
 
     def positions(self, vehicle: int) -> tuple[int, ...]:
         return self.a_positions if vehicle == self.a else self.b_positions
@@ -70,14 +80,10 @@ class Zone:
         return span[0] <= START_TOL
 
     def enter_boundary(self, vehicle: int) -> int:
-        if self.bounds is not None:
-            return self.bounds[0] if vehicle == self.a else self.bounds[2]
-        return self.positions(vehicle)[0]
+        return self._ends[0] if vehicle == self.a else self._ends[2]
 
     def exit_boundary(self, vehicle: int) -> int:
-        if self.bounds is not None:
-            return self.bounds[1] if vehicle == self.a else self.bounds[3]
-        return self.positions(vehicle)[-1] + 1
+        return self._ends[1] if vehicle == self.a else self._ends[3]
 
     def other(self, vehicle: int) -> int:
         return self.b if vehicle == self.a else self.a
@@ -269,9 +275,20 @@ def relaxed(zones: list[Zone]) -> list[Zone]:
             raise ValueError("only geometry zones have a relaxation")
         seg = z.a_positions[0]
         k_lo, k_hi = z.b_positions[0], z.b_positions[-1]
-        out.append(
-            dataclasses.replace(
-                z, slack_a=z.relax[0], slack_b=z.relax[1], bounds=(seg + 1, seg, k_lo + 1, k_hi)
+        out.append(  # built directly: dataclasses.replace costs more than the search here
+            Zone(
+                z.index,
+                z.a,
+                z.b,
+                z.a_positions,
+                z.b_positions,
+                z.relax[0],
+                z.relax[1],
+                z.a_span,
+                z.b_span,
+                z.group,
+                z.relax,
+                (seg + 1, seg, k_lo + 1, k_hi),
             )
         )
     return out
