@@ -553,7 +553,8 @@ def _search_geometry(job: _Job) -> SearchOutcome:
     if upper.orders is not None and upper.value <= floor * (1 + BOUNDS_RTOL):
         return dataclasses.replace(upper, status="optimal", bound=upper.value)
     if o.method == "heuristic":
-        return dataclasses.replace(upper, status="feasible") if upper.orders else upper
+        # the restriction's "no schedule" is no proof: the model may still have one
+        return dataclasses.replace(upper, status="feasible" if upper.orders else "unknown")
     # Nothing of the relaxation below the restriction's optimum proves that optimum.
     cutoff = (
         upper.value * (1 - BOUNDS_RTOL)

@@ -777,3 +777,14 @@ def test_campaign() -> None:
     for key, count in sorted(tally.items()):
         print(f"  {key}: {count}")
     print(f"  refuted --allow-wait proofs (zones, seed): {WAITING_REFUTED}")
+
+
+def test_the_heuristic_proves_nothing_where_the_restriction_has_no_schedule(merge_two) -> None:
+    """The heuristic searches the restriction only: its "no schedule" is no proof (the
+    exact-times model has one here)."""
+    snapshot, pre = merge_two
+    result = solve_snapshot(snapshot, pre.css, SolveOptions(method="heuristic", diagnose=False))
+    if result.status == "infeasible":
+        assert result.model_extra["report"]["infeasibility_proven"] is False
+    else:
+        assert verify_result(snapshot, result).passed
