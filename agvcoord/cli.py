@@ -970,8 +970,12 @@ def simulate(
     ] = False,
     zones: Annotated[
         ZoneModel,
-        typer.Option(help="Zone model of the sector plans (see solve --zones)."),
-    ] = ZoneModel.geometry,
+        typer.Option(
+            help="Zone model of the sector plans (see solve --zones). segment by default: "
+            "with geometry plans the simulation's guard still fights close followers and "
+            "some dense runs deadlock."
+        ),
+    ] = ZoneModel.segment,
     step: Annotated[float, typer.Option(min=0.01, max=1.0, help="Time step \\[s].")] = 0.1,
     seed: Annotated[int, typer.Option(help="Seed of --random-tasks.")] = 0,
     random_tasks_n: Annotated[

@@ -49,7 +49,6 @@ from agvcoord.precompute import Precomputed
 from agvcoord.roadmap import Roadmap
 from agvcoord.snapshot import Snapshot, Vehicle
 from agvcoord.tasks import Router, Task, Tasks
-from agvcoord.zones import DEFAULT_ZONE_MODEL
 
 STRATEGIES = ("optimized", "negotiated")
 
@@ -143,6 +142,14 @@ class SimulationResult:
         }
 
 
+#: The zone model of the sector plans unless told otherwise: ``segment``, not the default
+#: ``geometry`` of ``solve``. With ``geometry`` plans the whole-warehouse study deadlocked in
+#: 40 of 390 runs (the guard stopped AGVs that followed their plans at close range, 2026-12-16,
+#: `agvcoord bench warehouse`), against none with ``segment``; until the simulation keeps
+#: geometry plans without its guard fighting them, ``--zones geometry`` is opt-in here.
+SIMULATION_ZONE_MODEL = "segment"
+
+
 def simulate_warehouse(
     roadmap: Roadmap,
     pre: Precomputed,
@@ -160,7 +167,7 @@ def simulate_warehouse(
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {STRATEGIES}, not {strategy!r}")
     options = options or SolveOptions(
-        zones=DEFAULT_ZONE_MODEL, allow_wait=True, diagnose=False, time_limit=2.0
+        zones=SIMULATION_ZONE_MODEL, allow_wait=True, diagnose=False, time_limit=2.0
     )
     wall = time.perf_counter()
     router = Router(roadmap)
@@ -179,6 +186,15 @@ def simulate_warehouse(
     plan_roadmap = (
         dataclasses.replace(roadmap, delta=guard) if options.zones == "geometry" else roadmap
     )
+    # ... and with the collision sets of that clearance: the precomputed ones (at delta) miss
+    # the segments between delta and the guard's distance, whose conflicts the plans then
+    # missed too, and the guard stopped those AGVs instead (40 of 390 runs of the warehouse
+    # study deadlocked).
+    plan_css = pre.css
+    if plan_roadmap is not roadmap:
+        from agvcoord.collision import collision_pairs, collision_sets
+
+        plan_css = collision_sets(list(segs), collision_pairs(plan_roadmap))
     agvs = [Agv(aid, node) for aid, node in tasks.agvs.items()]
     pending = sorted(tasks.tasks, key=lambda t: (t.release, t.id))
     total_tasks = len(pending)
@@ -258,7 +274,7 @@ def simulate_warehouse(
         planned: list[Agv] = []
         for a in members:
             here = a.route[a.k]
-            if any(here == b.route[b.k] or here in pre.css[b.route[b.k]] for b in planned):
+            if any(here == b.route[b.k] or here in plan_css[b.route[b.k]] for b in planned):
                 a.plan.clear()
                 a.wait_left = 0.0
                 a.held = True
@@ -332,7 +348,7 @@ def simulate_warehouse(
         snapshot = Snapshot(plan_roadmap, sector, tuple(vehicles), "<simulation>")
         start = time.perf_counter()
         try:
-            result = solve_snapshot(snapshot, pre.css, options)
+            result = solve_snapshot(snapshot, plan_css, options)
         except AgvcoordError:
             result = None
         resolve_seconds += time.perf_counter() - start
