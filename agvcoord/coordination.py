@@ -135,6 +135,11 @@ class SolveOptions:
         searches, within what is left of ``time_limit``).
     seed
         Seed of the random restarts of the negotiated strategy's priority search.
+    free_flow_first
+        Answer every AGV at its top speed, ``optimal``, when it passes verification (docs/
+        format.md section 1). The simulation turns it off for whole-segment zones: their
+        plans keep ``delta``, and free flow that passes at ``delta`` is closer than the
+        simulation's guard lets AGVs come (it deadlocked the warehouse sample's fleet).
     """
 
     method: str = "auto"
@@ -146,6 +151,7 @@ class SolveOptions:
     node_limit: int = 200_000
     diagnose: bool = True
     seed: int = 0
+    free_flow_first: bool = True
 
     def __post_init__(self) -> None:
         for name, value, choices in (
@@ -341,7 +347,7 @@ def solve_snapshot(
 
     # Verification checks distances, not the time margin between windows that a positive
     # --time-margin asks for: free flow is the answer only without one.
-    if options.method != "paper" and options.margin == 0:
+    if options.method != "paper" and options.margin == 0 and options.free_flow_first:
         answer = _free_flow_answer(job)
         if answer is not None:
             return answer

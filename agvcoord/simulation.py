@@ -144,9 +144,10 @@ class SimulationResult:
 
 #: The zone model of the sector plans unless told otherwise: ``segment``, not the default
 #: ``geometry`` of ``solve``. With ``geometry`` plans the whole-warehouse study deadlocked in
-#: 40 of 390 runs (the guard stopped AGVs that followed their plans at close range, 2026-12-16,
-#: `agvcoord bench warehouse`), against none with ``segment``; until the simulation keeps
-#: geometry plans without its guard fighting them, ``--zones geometry`` is opt-in here.
+#: 40 of 390 runs (thousands of guard stops: the guard stops AGVs that follow their plans at
+#: close range, 2026-12-16, `agvcoord bench warehouse`), against none with ``segment``; until
+#: the simulation keeps geometry plans without its guard fighting them, ``--zones
+#: geometry`` is opt-in here.
 SIMULATION_ZONE_MODEL = "segment"
 
 
@@ -169,6 +170,10 @@ def simulate_warehouse(
     options = options or SolveOptions(
         zones=SIMULATION_ZONE_MODEL, allow_wait=True, diagnose=False, time_limit=2.0
     )
+    if options.zones != "geometry" and options.free_flow_first:
+        # whole-segment plans keep delta; free flow that passes at delta is closer than the
+        # guard below lets AGVs come, and the guard fighting such plans deadlocked the fleet
+        options = dataclasses.replace(options, free_flow_first=False)
     wall = time.perf_counter()
     router = Router(roadmap)
     segs = roadmap.segments
