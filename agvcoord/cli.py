@@ -529,7 +529,7 @@ def demo(
     sample: Annotated[str, typer.Option(help="Bundled sample roadmap.")] = "crossing-4way",
     snapshot: Annotated[
         str | None,
-        typer.Option(help="Snapshot of that sample (default: four-cyclic, or its first)."),
+        typer.Option(help="Snapshot of that sample (default: four-cyclic-close, or its first)."),
     ] = None,
     list_samples: Annotated[bool, typer.Option("--list", help="List the bundled samples.")] = False,
 ) -> None:

@@ -31,7 +31,7 @@ def sample_catalog() -> dict[str, list[str]]:
 
 
 #: The snapshot ``demo`` solves when none is named, where the sample has it.
-DEMO_SNAPSHOT = "four-cyclic"
+DEMO_SNAPSHOT = "four-cyclic-close"
 
 
 def sample_path(sample: str, snapshot: str | None = None) -> tuple[Path, Path]:
