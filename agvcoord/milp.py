@@ -14,6 +14,7 @@ limit stops it first, the best orders found and the dual bound are returned.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -68,6 +69,48 @@ def _pareto(rows: list[tuple[int, int, float, Zone]]) -> list[Zone]:
     return out
 
 
+def _highs(
+    c: np.ndarray,
+    integrality: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    constraints: list[Any],
+    deadline: Deadline,
+) -> tuple[Any, float]:
+    """HiGHS on one program within the deadline: its result and proven dual bound.
+
+    A HiGHS solve error (seen on rare random instances) gets one more try without
+    presolve, which is where such errors arise; a time limit is noted on the deadline.
+    """
+    from scipy.optimize import Bounds, milp
+
+    options = {
+        "time_limit": max(deadline.remaining(), 1e-3),
+        "mip_rel_gap": MIP_REL_GAP,
+        "disp": False,
+    }
+    with native_stdout_silenced():
+        res = milp(
+            c,
+            integrality=integrality,
+            bounds=Bounds(lb, ub),
+            constraints=constraints,
+            options=options,
+        )
+        if res.status not in (0, 1, 2):
+            res = milp(
+                c,
+                integrality=integrality,
+                bounds=Bounds(lb, ub),
+                constraints=constraints,
+                options={**options, "presolve": False},
+            )
+    if res.status == 1:  # HiGHS: time limit (or iteration limit) reached
+        deadline.note("search")
+    bound = getattr(res, "mip_dual_bound", None)
+    return res, float(bound) if bound is not None and np.isfinite(bound) else -np.inf
+
+
 def solve_milp(
     snapshot: Snapshot,
     zones: list[Zone],
@@ -83,7 +126,7 @@ def solve_milp(
     ``deadline``, when given, replaces ``time_limit`` [s] from now: it bounds building the
     program (looked at between zone classes) and HiGHS (given what is left of it).
     """
-    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.optimize import LinearConstraint
 
     start = time.perf_counter()
     deadline = Deadline.coerce(deadline, time_limit)
@@ -185,34 +228,8 @@ def solve_milp(
         constraints.append(LinearConstraint(A, -np.inf, np.array(rhs)))
     if deadline.check("search"):
         return out_of_time()
-    options = {
-        "time_limit": max(deadline.remaining(), 1e-3),
-        "mip_rel_gap": MIP_REL_GAP,
-        "disp": False,
-    }
-    with native_stdout_silenced():
-        res = milp(
-            c_vec,
-            integrality=integrality,
-            bounds=Bounds(lb, ub),
-            constraints=constraints,
-            options=options,
-        )
-        if res.status not in (0, 1, 2):
-            # HiGHS reported a solve error (seen on rare random instances): once more
-            # without presolve, which is where such errors arise, before giving up.
-            res = milp(
-                c_vec,
-                integrality=integrality,
-                bounds=Bounds(lb, ub),
-                constraints=constraints,
-                options={**options, "presolve": False},
-            )
+    res, bound = _highs(c_vec, integrality, lb, ub, constraints, deadline)
     seconds = time.perf_counter() - start
-    if res.status == 1:  # HiGHS: time limit (or iteration limit) reached
-        deadline.note("search")
-    bound = getattr(res, "mip_dual_bound", None)
-    bound = float(bound) if bound is not None and np.isfinite(bound) else -np.inf
     message = f"{res.message} ({len(zones)} zones, {len(free_classes)} binaries)"
     if res.x is not None and res.status in (0, 1):
         orders: Orders = {}
@@ -259,7 +276,7 @@ def solve_geometry_milp(
     It is the model the order search bounds from both sides (``relaxed``), so its optimum is
     the one ``exact`` proves; it uses none of the order code.
     """
-    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.optimize import LinearConstraint
 
     start = time.perf_counter()
     deadline = Deadline.coerce(deadline, 10.0)
@@ -416,24 +433,8 @@ def solve_geometry_milp(
     integrality[n_var + n_nodes : n_var + n_nodes + len(free)] = 1
     if deadline.check("search"):
         return SearchOutcome(method, "unknown", None, np.inf, -np.inf, time.perf_counter() - start)
-    options = {
-        "time_limit": max(deadline.remaining(), 1e-3),
-        "mip_rel_gap": MIP_REL_GAP,
-        "disp": False,
-    }
-    with native_stdout_silenced():
-        res = milp(
-            c,
-            integrality=integrality,
-            bounds=Bounds(lb, ub),
-            constraints=constraints,
-            options=options,
-        )
+    res, bound = _highs(c, integrality, lb, ub, constraints, deadline)
     seconds = time.perf_counter() - start
-    if res.status == 1:
-        deadline.note("search")
-    bound = getattr(res, "mip_dual_bound", None)
-    bound = float(bound) if bound is not None and np.isfinite(bound) else -np.inf
     detail = f"{res.message} (exact times: {len(group)} rectangles, {len(free)} binaries)"
     if res.x is not None and res.status in (0, 1):
         orders: Orders = {}
