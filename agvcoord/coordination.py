@@ -237,7 +237,7 @@ class _Job:
     def add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
 
-    @property
+    @functools.cached_property
     def free_flow_value(self) -> float:
         """The AGV-Time of every AGV at its top speed, a lower bound of every schedule [s]."""
         return float(sum(t[-1] for t in free_flow_times(self.snapshot)))
@@ -258,7 +258,7 @@ class _Job:
         report.update(self.report)
         report.update(self.time_limit_report())
         # What coordination costs: every AGV alone at its top speed is a lower bound.
-        free_flow = float(sum(t[-1] for t in free_flow_times(self.snapshot)))
+        free_flow = self.free_flow_value
         report["free_flow_agv_time"] = free_flow
         if result.get("agv_time") is not None and free_flow > 0:
             report["agv_time_over_free_flow"] = result["agv_time"] / free_flow
@@ -405,7 +405,7 @@ def solve_snapshot(
         job.add_time("explanation", time.perf_counter() - explaining)
         return job.finish(why)
     status = "optimal" if outcome.status == "optimal" else "feasible"
-    if _agv_time_objective(options) and outcome.value <= job.free_flow_value * (1 + 1e-12):
+    if options.objective == "agv-time" and outcome.value <= job.free_flow_value * (1 + 1e-12):
         status = "optimal"  # every AGV at its top speed: nothing is faster
     if status == "feasible" and np.isfinite(outcome.bound):
         report.update({"bound": outcome.bound, "gap": outcome.gap})
@@ -465,10 +465,6 @@ def _prepare(
     deadline.require("zones")
     job.timings["zones"] = time.perf_counter() - started
     return job
-
-
-def _agv_time_objective(options: SolveOptions) -> bool:
-    return options.objective == "agv-time"
 
 
 def zone_model(options: SolveOptions) -> str:
@@ -537,9 +533,8 @@ def _search_geometry(job: _Job) -> SearchOutcome:
 
     o = job.options
     search = job.deadline.share(SEARCH_SHARE)
-    if o.method == "milp":
-        if job.rects is None:
-            return SearchOutcome("milp", "infeasible", None, np.inf, np.inf, 0.0)
+
+    def exact_times(method: str) -> SearchOutcome:
         out = solve_geometry_milp(
             job.snapshot,
             job.zones,
@@ -549,9 +544,15 @@ def _search_geometry(job: _Job) -> SearchOutcome:
             o.objective,
             o.margin,
             search,
+            method=method,
         )
         job.searches.append(out.summary())
         return out
+
+    if o.method == "milp":
+        if job.rects is None:
+            return SearchOutcome("milp", "infeasible", None, np.inf, np.inf, 0.0)
+        return exact_times("milp")
     upper = _search_orders(
         job, search.share(AUTO_EXACT_SHARE) if o.method != "heuristic" else search
     )
@@ -583,18 +584,7 @@ def _search_geometry(job: _Job) -> SearchOutcome:
         if upper.orders is None:
             return dataclasses.replace(upper, status="unknown", bound=low)
         return dataclasses.replace(upper, status="feasible", bound=max(low, -np.inf))
-    exact = solve_geometry_milp(
-        job.snapshot,
-        job.zones,
-        job.rects,
-        job.forced,
-        job.variables,
-        o.objective,
-        o.margin,
-        search,
-        method="exact",
-    )
-    job.searches.append(exact.summary())
+    exact = exact_times("exact")
     if exact.status in ("optimal", "infeasible"):
         return exact
     candidates = [out for out in (upper, exact) if out.orders is not None]
