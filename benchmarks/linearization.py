@@ -23,7 +23,6 @@ import platform
 import sys
 import tempfile
 import time
-import zlib
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +32,7 @@ from scipy.sparse import csr_matrix
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from model import PLACEMENTS, load_layouts
+from model import PLACEMENTS, draw, load_layouts
 
 from agvcoord.conflicts import rectangles
 from agvcoord.coordination import SolveOptions, solve_snapshot
@@ -149,19 +148,10 @@ def main() -> None:
         ratios: list[float] = []
         counted = {"free flow": 0, "infeasible": 0, "compared": 0, "exact failed verify": 0}
         for layout in layouts:
-            for placement, place in PLACEMENTS.items():
+            for placement in PLACEMENTS:
                 for run in range(args.runs):
-                    n = 2 + run % 7
-                    rng = np.random.default_rng(
-                        (
-                            args.seed,
-                            zlib.crc32(layout.name.encode()),
-                            zlib.crc32(placement.encode()),
-                            run,
-                        )
-                    )
                     try:
-                        snapshot = place(layout, n, rng)
+                        snapshot = draw(layout, placement, run, args.seed)
                     except AgvcoordError:
                         continue
                     answer = solve_snapshot(snapshot, layout.pre.css, SolveOptions(diagnose=False))

@@ -117,6 +117,15 @@ PLACEMENTS: dict[str, Callable[[Layout, int, np.random.Generator], Snapshot]] = 
 }
 
 
+def draw(layout: Layout, placement: str, run: int, seed: int) -> Snapshot:
+    """Snapshot ``run`` of a layout and placement: ``2 + run % 7`` AGVs, seeded by ``(seed,
+    layout, placement, run)``. Raises :class:`AgvcoordError` when it cannot be placed."""
+    rng = np.random.default_rng(
+        [seed, zlib.crc32(layout.name.encode()), zlib.crc32(placement.encode()), run]
+    )
+    return PLACEMENTS[placement](layout, 2 + run % 7, rng)
+
+
 @dataclass
 class Answer:
     status: str  # optimal, feasible, infeasible, or error (an exception of solve_snapshot)
@@ -368,17 +377,8 @@ def main() -> None:
                 group: list[Case] = []
                 unplaced = 0
                 for run in range(runs):
-                    n = 2 + run % 7
-                    rng = np.random.default_rng(
-                        [
-                            args.seed,
-                            zlib.crc32(layout.name.encode()),
-                            zlib.crc32(placement.encode()),
-                            run,
-                        ]
-                    )
                     try:
-                        snapshot = PLACEMENTS[placement](layout, n, rng)
+                        snapshot = draw(layout, placement, run, args.seed)
                     except AgvcoordError:
                         unplaced += 1
                         continue
