@@ -21,8 +21,8 @@ __version__ = "0.1.0"
 #: Where each public name lives. They are imported on first use (PEP 562), so that the
 #: command line starts without numpy, scipy, shapely and pydantic when it does not need them.
 _LAZY = {
-    "SolveOptions": "agvcoord.coordination",
-    "solve_snapshot": "agvcoord.coordination",
+    "SolveOptions": "agvcoord.solve.coordination",
+    "solve_snapshot": "agvcoord.solve.coordination",
     "AgvcoordError": "agvcoord.errors",
     "CacheError": "agvcoord.errors",
     "InputError": "agvcoord.errors",
@@ -31,20 +31,19 @@ _LAZY = {
     "RoadmapError": "agvcoord.errors",
     "SnapshotError": "agvcoord.errors",
     "SolverError": "agvcoord.errors",
-    "load_or_compute": "agvcoord.files",
-    "read_job": "agvcoord.files",
-    "read_result": "agvcoord.files",
-    "read_roadmap": "agvcoord.files",
-    "write_cache": "agvcoord.files",
-    "Precomputed": "agvcoord.precompute",
-    "precompute": "agvcoord.precompute",
-    "Result": "agvcoord.result",
-    "Verification": "agvcoord.verification",
-    "verify_result": "agvcoord.verification",
+    "load_or_compute": "agvcoord.io.files",
+    "read_job": "agvcoord.io.files",
+    "read_result": "agvcoord.io.files",
+    "read_roadmap": "agvcoord.io.files",
+    "write_cache": "agvcoord.io.files",
+    "Precomputed": "agvcoord.geometry.precompute",
+    "precompute": "agvcoord.geometry.precompute",
+    "Result": "agvcoord.model.result",
+    "Verification": "agvcoord.solve.verification",
+    "verify_result": "agvcoord.solve.verification",
 }
 
 if TYPE_CHECKING:
-    from agvcoord.coordination import SolveOptions, solve_snapshot
     from agvcoord.errors import (
         AgvcoordError,
         CacheError,
@@ -55,10 +54,11 @@ if TYPE_CHECKING:
         SnapshotError,
         SolverError,
     )
-    from agvcoord.files import load_or_compute, read_job, read_result, read_roadmap, write_cache
-    from agvcoord.precompute import Precomputed, precompute
-    from agvcoord.result import Result
-    from agvcoord.verification import Verification, verify_result
+    from agvcoord.geometry.precompute import Precomputed, precompute
+    from agvcoord.io.files import load_or_compute, read_job, read_result, read_roadmap, write_cache
+    from agvcoord.model.result import Result
+    from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+    from agvcoord.solve.verification import Verification, verify_result
 
 
 def __getattr__(name: str) -> Any:

@@ -1,7 +1,7 @@
 """The time limit of one solve: one deadline on the monotonic clock, shared by every stage.
 
 ``--time-limit`` bounds the whole solve of a snapshot, from building its conflict zones to
-verifying the answer, not each stage on its own: :func:`agvcoord.coordination.solve_snapshot`
+verifying the answer, not each stage on its own: :func:`agvcoord.solve.coordination.solve_snapshot`
 makes one :class:`Deadline` and hands it, or a share of what is left of it, to each stage.
 A stage that stops early because of it says so with :meth:`Deadline.note`; the result then
 reports ``time_limit_reached`` and which stages were cut.

@@ -34,13 +34,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from model import PLACEMENTS, draw, load_layouts
 
-from agvcoord.conflicts import rectangles
-from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.errors import AgvcoordError
-from agvcoord.result import Result
-from agvcoord.snapshot import Snapshot
-from agvcoord.verification import verify_result
-from agvcoord.zones import build_zones, colliding_positions
+from agvcoord.model.result import Result
+from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.conflicts import rectangles
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.verification import verify_result
+from agvcoord.solve.zones import build_zones, colliding_positions
 
 
 def exact_program(

@@ -6,7 +6,7 @@ Usage:
                                  [--sample crossing-turns] [--time-limit 10] [--csv FILE]
 
 For every AGV count and run, one snapshot of AGVs converging on the sample's intersection is
-drawn (agvcoord.scenarios.random_snapshot, seeded by count and run) and solved by every
+drawn (agvcoord.sim.scenarios.random_snapshot, seeded by count and run) and solved by every
 method with the default objective, whole `solve_snapshot` calls timed (zones, search, the
 final program, verification). Printed per AGV count: the share of snapshots each method
 finds a schedule for; AGV-Time over exact's, median and worst; solve time median and 95th
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.files import read_roadmap
-from agvcoord.precompute import precompute
-from agvcoord.scenarios import random_snapshot
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_roadmap
+from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 

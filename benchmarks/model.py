@@ -12,18 +12,18 @@ placement, ``--runs`` snapshots of 2 to 8 AGVs (``2 + run % 7``) are drawn, seed
 ``(seed, layout, placement, run)``:
 
 - ``random``: AGVs converging on the intersection area, no two on colliding segments
-  (:func:`agvcoord.scenarios.random_snapshot`);
+  (:func:`agvcoord.sim.scenarios.random_snapshot`);
 - ``queued``: one queue, or from 4 AGVs on two on different approaches, AGVs 1.5 delta apart
-  along the lane (:func:`agvcoord.scenarios.queued_snapshot`);
+  along the lane (:func:`agvcoord.sim.scenarios.queued_snapshot`);
 - ``merge``: AGVs on both branches of a merge, within 10 delta of it, where the layout has
-  merges (:func:`agvcoord.scenarios.merge_snapshot`).
+  merges (:func:`agvcoord.sim.scenarios.merge_snapshot`).
 
 On Demo-01 the intersection area holds most of the sector, so there AGVs may start inside
 it (``start_inside``). Snapshots that cannot be placed are counted and left out. The
 four-AGV case ``../shared/cases/demo01-crossover.json`` is one more, named row.
 
 For each snapshot, the free-flow schedule (every AGV at its top speed,
-:func:`agvcoord.free_flow.free_flow_result`) is checked by ``verify_result``: "full speed
+:func:`agvcoord.solve.free_flow.free_flow_result`) is checked by ``verify_result``: "full speed
 safe". Then each model of ``MODELS`` solves it with the default method (``auto``), the time
 limit and no diagnosis, the whole ``solve_snapshot`` call timed. Reported per model: the
 share answered infeasible where full speed is safe; the share with a schedule worse than
@@ -58,15 +58,15 @@ from typing import Any
 
 import numpy as np
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.errors import AgvcoordError
-from agvcoord.files import read_job, read_roadmap
-from agvcoord.free_flow import free_flow_result
-from agvcoord.precompute import Precomputed, precompute
-from agvcoord.roadmap import Roadmap
-from agvcoord.scenarios import merge_nodes, merge_snapshot, queued_snapshot, random_snapshot
-from agvcoord.snapshot import Snapshot
-from agvcoord.verification import verify_result
+from agvcoord.geometry.precompute import Precomputed, precompute
+from agvcoord.io.files import read_job, read_roadmap
+from agvcoord.model.roadmap import Roadmap
+from agvcoord.model.snapshot import Snapshot
+from agvcoord.sim.scenarios import merge_nodes, merge_snapshot, queued_snapshot, random_snapshot
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.free_flow import free_flow_result
+from agvcoord.solve.verification import verify_result
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"

@@ -52,7 +52,7 @@ def write_roadmap(map_path: Path, target: Path) -> float:
     import yaml
 
     from agvcoord import __version__
-    from agvcoord.importers.movingai import import_movingai
+    from agvcoord.io.importers.movingai import import_movingai
 
     start = time.perf_counter()
     result = import_movingai(map_path)
@@ -67,9 +67,9 @@ def write_roadmap(map_path: Path, target: Path) -> float:
 
 def child(roadmap_path: str, cache_path: str) -> None:
     """Time the steps for one roadmap in this (fresh) process; print them as JSON."""
-    from agvcoord.cache import cache_from_text
-    from agvcoord.files import read_roadmap, write_cache
-    from agvcoord.precompute import precompute
+    from agvcoord.geometry.precompute import precompute
+    from agvcoord.io.cache import cache_from_text
+    from agvcoord.io.files import read_roadmap, write_cache
 
     start = time.perf_counter()
     roadmap = read_roadmap(roadmap_path)
@@ -147,8 +147,8 @@ def all_pairs_seconds(geoms: np.ndarray, count: int, delta: float) -> tuple[floa
 def baseline(roadmap_path: Path, args: argparse.Namespace) -> dict[str, Any]:
     import shapely
 
-    from agvcoord.collision import collision_pairs, segment_geometries
-    from agvcoord.files import read_roadmap
+    from agvcoord.geometry.collision import collision_pairs, segment_geometries
+    from agvcoord.io.files import read_roadmap
 
     roadmap = read_roadmap(roadmap_path)
     geoms = segment_geometries(roadmap)

@@ -15,9 +15,9 @@ import sys
 import time
 from pathlib import Path
 
-from agvcoord.coordination import solve_snapshot
-from agvcoord.files import read_job, read_roadmap
-from agvcoord.precompute import precompute
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_job, read_roadmap
+from agvcoord.solve.coordination import solve_snapshot
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 

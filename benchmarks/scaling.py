@@ -82,11 +82,11 @@ from typing import Any
 
 import numpy as np
 
-from agvcoord.coordination import METHODS, SolveOptions, solve_snapshot
 from agvcoord.errors import AgvcoordError, SolverError
-from agvcoord.files import read_roadmap
-from agvcoord.precompute import precompute
-from agvcoord.scenarios import random_snapshot
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_roadmap
+from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.coordination import METHODS, SolveOptions, solve_snapshot
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Methods that choose speeds only (no waiting): the best of these is the reference.
@@ -107,7 +107,7 @@ COLUMNS = (
     "time_limited",
     "error",
 )
-#: Colours of the methods in the plot (tab10, as agvcoord.plots).
+#: Colours of the methods in the plot (tab10, as agvcoord.draw.plots).
 COLOURS = {m: f"C{k}" for k, m in enumerate(METHODS)}
 
 

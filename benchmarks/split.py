@@ -3,7 +3,7 @@
 The snapshots are those of ``benchmarks/stream.py`` (seeded random AGVs converging on the
 four junction samples), solved in this process as ``agvcoord stream`` solves each line:
 
-- ``parse``: the JSON line to a checked :class:`~agvcoord.snapshot.Snapshot` (JSON parser,
+- ``parse``: the JSON line to a checked :class:`~agvcoord.model.snapshot.Snapshot` (JSON parser,
   pydantic model, checks against the roadmap);
 - ``zones``: conflict zones, columns, forced and first-come orders;
 - ``search``: the order search (branch and bound);
@@ -35,14 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.documents import parse_text
 from agvcoord.errors import AgvcoordError
-from agvcoord.files import read_roadmap
-from agvcoord.precompute import precompute
-from agvcoord.result import result_to_dict
-from agvcoord.scenarios import random_snapshot
-from agvcoord.snapshot import build_snapshot, parse_snapshot
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.documents import parse_text
+from agvcoord.io.files import read_roadmap
+from agvcoord.model.result import result_to_dict
+from agvcoord.model.snapshot import build_snapshot, parse_snapshot
+from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from stream import SAMPLES, snapshot_line  # the snapshots of the stream benchmark

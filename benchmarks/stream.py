@@ -2,7 +2,7 @@
 
 For each AGV count, seeded random snapshots of AGVs converging on each junction sample
 (``plain-crossing``, ``crossing-turns``, ``t-junction``, ``double-lane``; drawn as the
-intersection study draws them, :func:`agvcoord.scenarios.random_snapshot`) are written as
+intersection study draws them, :func:`agvcoord.sim.scenarios.random_snapshot`) are written as
 JSON lines, one file per sample, and piped through ``agvcoord stream --cache CACHE`` as a
 separate process pinned to one core (``taskset -c 0`` where available). The throughput is
 measured from outside: the parent reads the result lines as they are flushed and takes
@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 
 from agvcoord.errors import AgvcoordError
-from agvcoord.files import read_roadmap, write_cache
-from agvcoord.precompute import precompute
-from agvcoord.scenarios import random_snapshot
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_roadmap, write_cache
+from agvcoord.sim.scenarios import random_snapshot
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ("plain-crossing", "crossing-turns", "t-junction", "double-lane")

@@ -42,8 +42,8 @@ CASES = ("warehouse-40-paper", "warehouse-60-paper", "warehouse-60-auto", "fleet
 
 def warehouse_snapshot(n: int, walk: int, seed: int) -> dict[str, object]:
     """``n`` AGVs on random walks through the whole warehouse, none in conflict at time 0."""
-    from agvcoord.files import read_roadmap
-    from agvcoord.precompute import precompute
+    from agvcoord.geometry.precompute import precompute
+    from agvcoord.io.files import read_roadmap
 
     roadmap = read_roadmap(WAREHOUSE)
     css = precompute(roadmap).css

@@ -9,7 +9,7 @@ an old one). ``--placements`` says how the AGVs stand: ``random`` (converging on
 intersection area, as ``stream.py`` draws them, the default), ``queued`` (1.5 delta apart
 along a lane) and ``merge`` (both branches of a merge), drawn in turn. The snapshots are
 drawn by each version's own scenario code, the same in both when the other checkout is a
-recent one (check with ``git diff OLD -- agvcoord/scenarios.py``).
+recent one (check with ``git diff OLD -- agvcoord/sim/scenarios.py``).
 
 Usage::
 
@@ -33,10 +33,10 @@ CHILD = """
 import sys, time
 import numpy as np
 sys.path.insert(0, sys.argv[1])
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.files import read_roadmap
-from agvcoord.precompute import precompute
-from agvcoord import scenarios
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.io.files import read_roadmap
+from agvcoord.geometry.precompute import precompute
+from agvcoord.sim import scenarios
 
 n, zones, diagnose, runs = int(sys.argv[2]), sys.argv[3], sys.argv[4] == "1", int(sys.argv[5])
 placements = sys.argv[7].split(",")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from agvcoord.files import Job, read_job
+from agvcoord.io.files import Job, read_job
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
@@ -29,8 +29,8 @@ def geometry_margins(snapshot, css, result) -> float:
     """The least time, over every rectangle of every geometry conflict of ``result``, from
     the first leaving its part to the second reaching its own, read from the result's own
     segment times: at least the time margin for a schedule of the model."""
-    from agvcoord.conflicts import rectangles
-    from agvcoord.zones import build_zones, colliding_positions
+    from agvcoord.solve.conflicts import rectangles
+    from agvcoord.solve.zones import build_zones, colliding_positions
 
     names = [v.id for v in snapshot.vehicles]
     zones = build_zones(snapshot, css, "geometry")

@@ -9,8 +9,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from agvcoord.coordination import solve_snapshot
-from agvcoord.files import read_job
+from agvcoord.io.files import read_job
+from agvcoord.solve.coordination import solve_snapshot
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = ROOT / "tests" / "golden" / "samples.json"

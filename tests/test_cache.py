@@ -13,19 +13,19 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from agvcoord.cache import (
+from agvcoord.cli import app
+from agvcoord.errors import CacheError
+from agvcoord.geometry.precompute import Precomputed, precompute
+from agvcoord.io.cache import (
     CACHE_VERSION,
     cache_checksum,
     cache_from_text,
     cache_to_text,
     default_cache_path,
 )
-from agvcoord.cli import app
-from agvcoord.documents import parse_text, write_atomic
-from agvcoord.errors import CacheError
-from agvcoord.files import load_or_compute, read_roadmap, write_cache
-from agvcoord.precompute import Precomputed, precompute
-from agvcoord.roadmap import Roadmap, load_roadmap
+from agvcoord.io.documents import parse_text, write_atomic
+from agvcoord.io.files import load_or_compute, read_roadmap, write_cache
+from agvcoord.model.roadmap import Roadmap, load_roadmap
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 SAMPLE_NAMES = ["crossing-4way", "tjunction", "merge"]

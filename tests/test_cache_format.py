@@ -12,11 +12,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from agvcoord.cache import CACHE_VERSION, cache_checksum, cache_from_text, cache_to_text
 from agvcoord.errors import CacheError
-from agvcoord.files import read_roadmap
-from agvcoord.precompute import Precomputed, precompute
-from agvcoord.roadmap import Roadmap, Sector
+from agvcoord.geometry.precompute import Precomputed, precompute
+from agvcoord.io.cache import CACHE_VERSION, cache_checksum, cache_from_text, cache_to_text
+from agvcoord.io.files import read_roadmap
+from agvcoord.model.roadmap import Roadmap, Sector
 
 ROOT = Path(__file__).resolve().parent.parent
 ROADMAPS = sorted((ROOT / "samples").glob("*/roadmap.yaml"))

@@ -18,10 +18,10 @@ import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from agvcoord.collision import collision_pairs, collision_sets
-from agvcoord.documents import Document
-from agvcoord.files import read_roadmap
-from agvcoord.roadmap import Roadmap, RoadmapFile, build_roadmap
+from agvcoord.geometry.collision import collision_pairs, collision_sets
+from agvcoord.io.documents import Document
+from agvcoord.io.files import read_roadmap
+from agvcoord.model.roadmap import Roadmap, RoadmapFile, build_roadmap
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 SAMPLE_NAMES = ["crossing-4way", "tjunction", "merge"]

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from conftest import geometry_margins
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.ordering import fcfs_orders, forced_orders, is_acyclic, repair_orders
-from agvcoord.problem import build_problem, build_variables, solve_problem
-from agvcoord.verification import verify_result
-from agvcoord.zones import build_zones
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.ordering import fcfs_orders, forced_orders, is_acyclic, repair_orders
+from agvcoord.solve.problem import build_problem, build_variables, solve_problem
+from agvcoord.solve.verification import verify_result
+from agvcoord.solve.zones import build_zones
 
 V_MAX = 1.5
 
@@ -356,10 +356,10 @@ SWAP_ROADMAP = {
 
 
 def snapshot_on(roadmap_doc: dict, vehicles: list[dict]):
-    from agvcoord.documents import Document
-    from agvcoord.precompute import precompute
-    from agvcoord.roadmap import load_roadmap
-    from agvcoord.snapshot import SnapshotFile, build_snapshot
+    from agvcoord.geometry.precompute import precompute
+    from agvcoord.io.documents import Document
+    from agvcoord.model.roadmap import load_roadmap
+    from agvcoord.model.snapshot import SnapshotFile, build_snapshot
 
     roadmap = load_roadmap(Document(roadmap_doc, "<test>"))
     pre = precompute(roadmap)
@@ -428,7 +428,7 @@ def test_the_default_model_lets_v1_pass_b2_before_v2_comes_down():
 
 
 def test_precedence_cycles_are_contradictions_only_when_longer_than_zero():
-    from agvcoord.ordering import PrecedenceGraph
+    from agvcoord.solve.ordering import PrecedenceGraph
 
     # two AGVs of two segments each; nodes 0..2 are AGV 0's boundaries, 3..5 AGV 1's
     graph = PrecedenceGraph([2, 2])

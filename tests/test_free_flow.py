@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from conftest import SAMPLES, geometry_margins
 
-from agvcoord.coordination import solve_snapshot
-from agvcoord.documents import Document
-from agvcoord.files import read_job
-from agvcoord.free_flow import free_flow_result
-from agvcoord.roadmap import load_roadmap
-from agvcoord.snapshot import SnapshotFile, build_snapshot
-from agvcoord.verification import verify_result
+from agvcoord.io.documents import Document
+from agvcoord.io.files import read_job
+from agvcoord.model.roadmap import load_roadmap
+from agvcoord.model.snapshot import SnapshotFile, build_snapshot
+from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.solve.free_flow import free_flow_result
+from agvcoord.solve.verification import verify_result
 
 
 def crossing(start_b: float, v_max_b1: float | None = None):
@@ -106,7 +106,7 @@ def test_free_flow_bounds_every_solved_schedule():
 def test_a_time_margin_is_kept_even_where_free_flow_is_safe(zones):
     """At top speed two-crossing's north passes the crossing point 2 s before east: safe,
     but not with 5 s between their windows, which --time-margin 5 asks for."""
-    from agvcoord.coordination import SolveOptions
+    from agvcoord.solve.coordination import SolveOptions
 
     job = read_job(SAMPLES / "crossing-4way" / "two-crossing.json")
     result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=5.0, zones=zones))

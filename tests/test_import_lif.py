@@ -14,18 +14,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from agvcoord.documents import Document
 from agvcoord.errors import InputError
-from agvcoord.importers import ImportResult
-from agvcoord.importers.lif import (
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.documents import Document
+from agvcoord.io.importers import ImportResult
+from agvcoord.io.importers.lif import (
     TRAJECTORY_SAMPLES,
     import_lif,
     lif_to_roadmap,
     nurbs_points,
     sample_nurbs,
 )
-from agvcoord.precompute import precompute
-from agvcoord.roadmap import Roadmap, load_roadmap
+from agvcoord.model.roadmap import Roadmap, load_roadmap
 
 LIF = Path(__file__).resolve().parents[2] / "shared" / "data" / "lif"
 EXAMPLES = LIF / "examples"

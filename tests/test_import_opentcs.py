@@ -17,12 +17,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agvcoord.documents import Document
 from agvcoord.errors import InputError
-from agvcoord.importers import ImportResult
-from agvcoord.importers.opentcs import BEZIER_SAMPLES, import_opentcs, parse_opentcs
-from agvcoord.precompute import precompute
-from agvcoord.roadmap import Roadmap, load_roadmap
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.documents import Document
+from agvcoord.io.importers import ImportResult
+from agvcoord.io.importers.opentcs import BEZIER_SAMPLES, import_opentcs, parse_opentcs
+from agvcoord.model.roadmap import Roadmap, load_roadmap
 
 OPENTCS = Path(__file__).resolve().parents[2] / "shared" / "data" / "opentcs"
 

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from conftest import SAMPLES, sample_snapshots
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.ordering import is_acyclic
-from agvcoord.problem import build_problem, build_variables, solve_problem
-from agvcoord.verification import verify_result
-from agvcoord.zones import build_zones
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.ordering import is_acyclic
+from agvcoord.solve.problem import build_problem, build_variables, solve_problem
+from agvcoord.solve.verification import verify_result
+from agvcoord.solve.zones import build_zones
 
 # Every AGV at top speed passes verification in these: every method but the paper's answers
 # free flow, whatever the zone model.
@@ -218,7 +218,7 @@ def test_time_zero_conflict_hints_at_the_segment_model(tmp_path):
             }
         )
     )
-    from agvcoord.files import read_job
+    from agvcoord.io.files import read_job
 
     job = read_job(snap)
     # Not at time 0 in either model: e1 and e3 do not collide. Both models solve it.
@@ -279,7 +279,7 @@ def test_node_limit_stops_exact_honestly(load_job, zones):
 
 @pytest.mark.parametrize("path", sample_snapshots(), ids=lambda p: f"{p.parent.name}/{p.stem}")
 def test_every_method_on_every_sample_is_honest(path):
-    from agvcoord.files import read_job
+    from agvcoord.io.files import read_job
 
     job = read_job(path)
     exact = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact", diagnose=False))
@@ -305,9 +305,9 @@ def test_options_are_checked():
 @pytest.mark.parametrize("zones_model", ["geometry", "pair", "segment"])
 def test_two_exact_methods_agree_on_random_snapshots(zones_model):
     """Our branch and bound and HiGHS's MILP are independent; they must prove the same optimum."""
-    from agvcoord.files import read_roadmap
-    from agvcoord.precompute import precompute
-    from agvcoord.scenarios import random_snapshot
+    from agvcoord.geometry.precompute import precompute
+    from agvcoord.io.files import read_roadmap
+    from agvcoord.sim.scenarios import random_snapshot
 
     roadmap = read_roadmap(SAMPLES / "crossing-turns" / "roadmap.yaml")
     pre = precompute(roadmap)

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from conftest import SAMPLES
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.files import read_job, read_roadmap
-from agvcoord.negotiation import arrival_rank, search_priorities, simulate
-from agvcoord.precompute import precompute
-from agvcoord.scenarios import random_snapshot
-from agvcoord.verification import verify_result
-from agvcoord.zones import build_zones
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_job, read_roadmap
+from agvcoord.methods.negotiated import arrival_rank, search_priorities, simulate
+from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.verification import verify_result
+from agvcoord.solve.zones import build_zones
 
 # two-crossing (see test_coordination): east 22 m with its zone after 9 m, north 22 m with its
 # zone from 6 m to 11 m, both at 1.5 m/s. north first: east arrives at its zone at 6 s,

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from conftest import SAMPLES
 
-from agvcoord.cache import cache_from_text
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.files import read_job, read_roadmap, write_cache
-from agvcoord.precompute import precompute
-from agvcoord.scenarios import random_snapshot
-from agvcoord.verification import verify_result
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.cache import cache_from_text
+from agvcoord.io.files import read_job, read_roadmap, write_cache
+from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.verification import verify_result
 
 
 def solve_file(tmp_path: Path, roadmap: str, vehicles: list[dict]) -> tuple:

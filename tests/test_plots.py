@@ -1,4 +1,4 @@
-"""agvcoord.plots: every picture renders to PNG and SVG, SVG is reproducible, bad ids raise."""
+"""agvcoord.draw.plots: every picture renders to PNG and SVG, SVG is reproducible, bad ids raise."""
 
 from __future__ import annotations
 
@@ -13,9 +13,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.files import Job, load_or_compute, read_roadmap
-from agvcoord.plots import (
+from agvcoord.draw.plots import (
     animate_trace,
     plot_coordination,
     plot_roadmap,
@@ -23,9 +21,11 @@ from agvcoord.plots import (
     plot_trace_frame,
     save_figure,
 )
-from agvcoord.result import Result
-from agvcoord.simulation import simulate_warehouse
-from agvcoord.tasks import Task, Tasks
+from agvcoord.io.files import Job, load_or_compute, read_roadmap
+from agvcoord.model.result import Result
+from agvcoord.model.tasks import Task, Tasks
+from agvcoord.sim.simulation import simulate_warehouse
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 
 WAREHOUSE = SAMPLES / "warehouse" / "roadmap.yaml"
 
@@ -70,7 +70,7 @@ def check_renders(fig: Figure, tmp_path: Path, name: str) -> None:
 
 @pytest.fixture(scope="module")
 def solved() -> dict[str, tuple[Job, Result]]:
-    from agvcoord.files import read_job
+    from agvcoord.io.files import read_job
 
     # Snapshots where full speed is not safe, so the results have conflicts to draw (at
     # two-crossing and four-cyclic the answer is free flow, without any).

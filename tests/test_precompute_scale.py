@@ -18,13 +18,13 @@ from rich.console import Console
 from typer.testing import CliRunner
 
 from agvcoord import cli
-from agvcoord.collision import collision_pairs, collision_sets, segment_geometries
-from agvcoord.documents import Document
-from agvcoord.files import read_roadmap
-from agvcoord.importers.movingai import parse_movingai
-from agvcoord.precompute import STEPS, precompute
-from agvcoord.roadmap import Roadmap, RoadmapFile, Sector, build_roadmap, load_roadmap
-from agvcoord.sectors import intersection_areas, lane_labels, partition_sectors
+from agvcoord.geometry.collision import collision_pairs, collision_sets, segment_geometries
+from agvcoord.geometry.precompute import STEPS, precompute
+from agvcoord.geometry.sectors import intersection_areas, lane_labels, partition_sectors
+from agvcoord.io.documents import Document
+from agvcoord.io.files import read_roadmap
+from agvcoord.io.importers.movingai import parse_movingai
+from agvcoord.model.roadmap import Roadmap, RoadmapFile, Sector, build_roadmap, load_roadmap
 
 ROOT = Path(__file__).resolve().parent.parent
 ROADMAPS = sorted((ROOT / "samples").glob("*/roadmap.yaml"))

@@ -27,8 +27,8 @@ never prove infeasible what ``negotiated`` schedules by standing still; on ``pai
 
 AGVs are placed before the intersection area, or anywhere up to its end (``start_inside``,
 so that some already stand inside conflict zones and mid-segment); queued one behind another
-1.5 delta apart (:func:`agvcoord.scenarios.queued_snapshot`); on the branches of a merge
-(:func:`agvcoord.scenarios.merge_snapshot`); and as swaps, two AGVs each starting inside its
+1.5 delta apart (:func:`agvcoord.sim.scenarios.queued_snapshot`); on the branches of a merge
+(:func:`agvcoord.sim.scenarios.merge_snapshot`); and as swaps, two AGVs each starting inside its
 zone with the other's path (the placements that found a false proof of infeasibility, issue
 13).
 
@@ -52,18 +52,18 @@ from conftest import SAMPLES
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.documents import Document
 from agvcoord.errors import AgvcoordError
-from agvcoord.files import read_roadmap
-from agvcoord.free_flow import free_flow_result
-from agvcoord.precompute import Precomputed, precompute
-from agvcoord.result import Result
-from agvcoord.roadmap import Roadmap, load_roadmap
-from agvcoord.scenarios import merge_snapshot, queued_snapshot, random_snapshot
-from agvcoord.snapshot import Snapshot, SnapshotFile, build_snapshot
-from agvcoord.verification import verify_result
-from agvcoord.zones import Zone, build_zones
+from agvcoord.geometry.precompute import Precomputed, precompute
+from agvcoord.io.documents import Document
+from agvcoord.io.files import read_roadmap
+from agvcoord.model.result import Result
+from agvcoord.model.roadmap import Roadmap, load_roadmap
+from agvcoord.model.snapshot import Snapshot, SnapshotFile, build_snapshot
+from agvcoord.sim.scenarios import merge_snapshot, queued_snapshot, random_snapshot
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.free_flow import free_flow_result
+from agvcoord.solve.verification import verify_result
+from agvcoord.solve.zones import Zone, build_zones
 
 METHODS = ("exact", "milp", "heuristic", "paper", "negotiated")
 #: Methods whose schedules ``exact`` must never lose to, per zone model: on ``geometry``,
@@ -220,11 +220,11 @@ def rectangle_program(
     snapshot: Snapshot, css: dict, decisions: list[list[Zone]], firsts: list[int]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The ``geometry`` model itself for these orders, built here: per rectangle of
-    ``agvcoord.conflicts.rectangles``, ``T_first(its exit) <= T_second(its entry)`` with the
+    ``agvcoord.solve.conflicts.rectangles``, ``T_first(its exit) <= T_second(its entry)`` with the
     time at a position inside a segment exact (``sum d phi`` before it, ``(p - start) phi``
     in it), no waiting."""
-    from agvcoord.conflicts import rectangles
-    from agvcoord.zones import colliding_positions
+    from agvcoord.solve.conflicts import rectangles
+    from agvcoord.solve.zones import colliding_positions
 
     vehicles = snapshot.vehicles
     offsets = np.concatenate(([0], np.cumsum([len(v.path) for v in vehicles]))).astype(int)

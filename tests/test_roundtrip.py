@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from conftest import SHARED_DATA
 
-from agvcoord.coordination import solve_snapshot
-from agvcoord.documents import Document
-from agvcoord.precompute import precompute
-from agvcoord.roadmap import load_roadmap
-from agvcoord.scenarios import random_snapshot
-from agvcoord.vda5050 import check_order, orders_from_result
-from agvcoord.verification import verify_result
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.documents import Document
+from agvcoord.io.vda5050 import check_order, orders_from_result
+from agvcoord.model.roadmap import load_roadmap
+from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.solve.verification import verify_result
 
 OPENTCS = SHARED_DATA / "opentcs"
 VDA = SHARED_DATA / "vda5050"
@@ -34,7 +34,7 @@ def order_validator(version: str):
 def test_opentcs_to_vda5050_round_trip(model: str, tmp_path: Path):
     if not (OPENTCS / model).is_file() or not VDA.is_dir():
         pytest.skip("the shared data folder is not here")
-    from agvcoord.importers.opentcs import import_opentcs
+    from agvcoord.io.importers.opentcs import import_opentcs
 
     imported = import_opentcs(OPENTCS / model)
     roadmap = load_roadmap(Document(imported.roadmap, model))

@@ -13,11 +13,11 @@ import pytest
 from conftest import SAMPLES
 
 from agvcoord.errors import AgvcoordError
-from agvcoord.files import read_roadmap
-from agvcoord.precompute import precompute
-from agvcoord.roadmap import Roadmap
-from agvcoord.scenarios import merge_nodes, merge_snapshot, queued_snapshot
-from agvcoord.snapshot import Snapshot, Vehicle
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_roadmap
+from agvcoord.model.roadmap import Roadmap
+from agvcoord.model.snapshot import Snapshot, Vehicle
+from agvcoord.sim.scenarios import merge_nodes, merge_snapshot, queued_snapshot
 
 SEEDS = range(12)
 

@@ -9,10 +9,10 @@ import pytest
 import yaml
 from conftest import ROOT, SAMPLES, sample_snapshots
 
-from agvcoord.coordination import solve_snapshot
-from agvcoord.files import read_job
-from agvcoord.result import result_to_dict
-from agvcoord.schemas import MODELS, schema, schema_filename
+from agvcoord.io.files import read_job
+from agvcoord.io.schemas import MODELS, schema, schema_filename
+from agvcoord.model.result import result_to_dict
+from agvcoord.solve.coordination import solve_snapshot
 
 REGENERATE = "python -m agvcoord schema --write schemas"
 

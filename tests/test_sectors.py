@@ -9,13 +9,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from agvcoord.collision import collision_pairs
-from agvcoord.documents import Document
 from agvcoord.errors import RoadmapError
-from agvcoord.files import read_roadmap
-from agvcoord.precompute import precompute
-from agvcoord.roadmap import Roadmap, RoadmapFile, Sector, build_roadmap
-from agvcoord.sectors import check_sectors, intersection_areas, lane_labels, partition_sectors
+from agvcoord.geometry.collision import collision_pairs
+from agvcoord.geometry.precompute import precompute
+from agvcoord.geometry.sectors import (
+    check_sectors,
+    intersection_areas,
+    lane_labels,
+    partition_sectors,
+)
+from agvcoord.io.documents import Document
+from agvcoord.io.files import read_roadmap
+from agvcoord.model.roadmap import Roadmap, RoadmapFile, Sector, build_roadmap
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 

@@ -10,14 +10,14 @@ from conftest import SAMPLES
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
-from agvcoord.coordination import SolveOptions
-from agvcoord.documents import parse_text, read_document
 from agvcoord.errors import SnapshotError
-from agvcoord.files import read_roadmap
-from agvcoord.precompute import precompute
-from agvcoord.simulation import simulate_warehouse
-from agvcoord.tasks import Router, Task, Tasks, load_tasks, random_tasks
-from agvcoord.traces import check_trace
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.documents import parse_text, read_document
+from agvcoord.io.files import read_roadmap
+from agvcoord.io.traces import check_trace
+from agvcoord.model.tasks import Router, Task, Tasks, load_tasks, random_tasks
+from agvcoord.sim.simulation import simulate_warehouse
+from agvcoord.solve.coordination import SolveOptions
 
 WAREHOUSE = SAMPLES / "warehouse"
 runner = CliRunner()
@@ -193,7 +193,7 @@ def test_verify_trace_catches_a_collision_and_bad_lines(tmp_path):
 
 
 def test_warehouse_study_rows_and_summary():
-    from agvcoord.study import WarehouseSeries, run_warehouse_study, summarize_warehouse
+    from agvcoord.sim.study import WarehouseSeries, run_warehouse_study, summarize_warehouse
 
     series = [WarehouseSeries(1, True, 2), WarehouseSeries(4, False, 1)]
     rows = run_warehouse_study([3], series, seed=4)
@@ -209,7 +209,7 @@ def test_warehouse_study_rows_and_summary():
 
 def test_warehouse_summary_counts_deadlocked_runs():
     """The summary counted deadlocks from a field the rows never had: always 0."""
-    from agvcoord.study import summarize_warehouse
+    from agvcoord.sim.study import summarize_warehouse
 
     def row(strategy, run, deadlocked):
         return {

@@ -14,11 +14,11 @@ from conftest import SAMPLES
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
-from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.errors import MAX_PROBLEMS
-from agvcoord.files import read_job
-from agvcoord.result import Result
-from agvcoord.verification import verify_result
+from agvcoord.io.files import read_job
+from agvcoord.model.result import Result
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.verification import verify_result
 
 runner = CliRunner()
 

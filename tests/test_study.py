@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
-from agvcoord.study import COLUMNS, StudyRow, summarize
+from agvcoord.sim.study import COLUMNS, StudyRow, summarize
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -48,7 +48,7 @@ def test_quick_study_writes_everything(tmp_path):
 
 
 def test_same_paths_for_both_strategies_and_deterministic(tmp_path):
-    from agvcoord.study import Case, run_case
+    from agvcoord.sim.study import Case, run_case
 
     case = Case("crossing-turns", 4, 0, 1, "segment", 10.0)
     first, second = run_case(case), run_case(case)

@@ -13,19 +13,19 @@ import pytest
 from conftest import SAMPLES, sample_snapshots
 from typer.testing import CliRunner
 
-import agvcoord.branch_and_bound
-import agvcoord.coordination as coordination
-import agvcoord.heuristic
+import agvcoord.methods.exact
+import agvcoord.methods.heuristic
+import agvcoord.solve.coordination as coordination
 from agvcoord.cli import app
-from agvcoord.coordination import METHODS, SolveOptions, solve_snapshot
 from agvcoord.deadline import Deadline, TimeLimitReached
-from agvcoord.files import read_job
-from agvcoord.negotiation import search_priorities
-from agvcoord.paper import solve_paper
-from agvcoord.problem import build_variables
-from agvcoord.result import Result
-from agvcoord.verification import min_distance, motion_of, verify_result
-from agvcoord.zones import Zone, build_zones, pair_zones, segment_zones
+from agvcoord.io.files import read_job
+from agvcoord.methods.negotiated import search_priorities
+from agvcoord.methods.paper import solve_paper
+from agvcoord.model.result import Result
+from agvcoord.solve.coordination import METHODS, SolveOptions, solve_snapshot
+from agvcoord.solve.problem import build_variables
+from agvcoord.solve.verification import min_distance, motion_of, verify_result
+from agvcoord.solve.zones import Zone, build_zones, pair_zones, segment_zones
 
 
 class Clock:
@@ -215,8 +215,8 @@ def test_auto_splits_one_budget_between_exact_and_the_heuristic(monkeypatch):
     """The heuristic that auto runs after an unfinished exact search gets what is left of
     the one search budget, not a fresh limit."""
     seen: dict[str, Deadline] = {}
-    real_bb = agvcoord.branch_and_bound.solve_branch_and_bound
-    real_h = agvcoord.heuristic.solve_heuristic
+    real_bb = agvcoord.methods.exact.solve_branch_and_bound
+    real_h = agvcoord.methods.heuristic.solve_heuristic
 
     def exact(*args, **kwargs):
         seen["exact"] = kwargs["deadline"]
@@ -226,8 +226,8 @@ def test_auto_splits_one_budget_between_exact_and_the_heuristic(monkeypatch):
         seen["heuristic"] = kwargs["deadline"]
         return real_h(*args, **kwargs)
 
-    monkeypatch.setattr(agvcoord.branch_and_bound, "solve_branch_and_bound", exact)
-    monkeypatch.setattr(agvcoord.heuristic, "solve_heuristic", heuristic)
+    monkeypatch.setattr(agvcoord.methods.exact, "solve_branch_and_bound", exact)
+    monkeypatch.setattr(agvcoord.methods.heuristic, "solve_heuristic", heuristic)
     job = job_of("tjunction", "three-movements-close")  # three-movements is free flow
     clock = Clock()
     overall = Deadline(10.0, clock)

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from conftest import SAMPLES
 
-from agvcoord.files import read_roadmap
-from agvcoord.ordering import fcfs_orders, repair_orders
-from agvcoord.precompute import precompute
-from agvcoord.problem import build_problem, build_variables, solve_problem, waitable_positions
-from agvcoord.scenarios import random_snapshot
-from agvcoord.timing import ConstraintGraph, objective_value
-from agvcoord.zones import build_zones
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_roadmap
+from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.ordering import fcfs_orders, repair_orders
+from agvcoord.solve.problem import build_problem, build_variables, solve_problem, waitable_positions
+from agvcoord.solve.timing import ConstraintGraph, objective_value
+from agvcoord.solve.zones import build_zones
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +87,7 @@ def test_chain_passes_equal_bellman_ford(crossing_turns, model, monkeypatch):
     """
     import dataclasses
 
-    from agvcoord import timing
+    from agvcoord.solve import timing
 
     roadmap, pre = crossing_turns
     rng = np.random.default_rng(11)

@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
 from agvcoord.errors import AgvcoordError
-from agvcoord.files import read_job
-from agvcoord.result import Result
-from agvcoord.snapshot import Snapshot
-from agvcoord.vda5050 import VERSIONS, check_order, orders_from_result, orders_to_jsonl
+from agvcoord.io.files import read_job
+from agvcoord.io.vda5050 import VERSIONS, check_order, orders_from_result, orders_to_jsonl
+from agvcoord.model.result import Result
+from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 
 jsonschema = pytest.importorskip("jsonschema")
 

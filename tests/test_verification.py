@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from conftest import SAMPLES
 
-from agvcoord.coordination import solve_snapshot
-from agvcoord.files import read_job
-from agvcoord.result import Result
-from agvcoord.verification import Motion, min_distance, verify_result
+from agvcoord.io.files import read_job
+from agvcoord.model.result import Result
+from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.solve.verification import Motion, min_distance, verify_result
 
 
 def motion(points, times):

@@ -16,21 +16,21 @@ import numpy as np
 import pytest
 from conftest import SAMPLES
 
-from agvcoord.coordination import SolveOptions, solve_snapshot
-from agvcoord.files import read_job, read_roadmap
-from agvcoord.ordering import fcfs_orders, repair_orders, zone_window
-from agvcoord.precompute import precompute
-from agvcoord.problem import (
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_job, read_roadmap
+from agvcoord.model.result import Result
+from agvcoord.sim.scenarios import queued_snapshot
+from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.ordering import fcfs_orders, repair_orders, zone_window
+from agvcoord.solve.problem import (
     build_problem,
     build_variables,
     smooth_problem,
     solve_problem,
     waitable_positions,
 )
-from agvcoord.result import Result
-from agvcoord.scenarios import queued_snapshot
-from agvcoord.verification import SPEED_RTOL, verify_result
-from agvcoord.zones import Zone, build_zones
+from agvcoord.solve.verification import SPEED_RTOL, verify_result
+from agvcoord.solve.zones import Zone, build_zones
 
 CROSSING = SAMPLES / "crossing-4way" / "roadmap.yaml"
 #: east and north reach the point where their lanes cross at the same time at top speed.

@@ -15,9 +15,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from agvcoord import documents
-from agvcoord.documents import Document, parse_text
 from agvcoord.errors import InputError
+from agvcoord.io import documents
+from agvcoord.io.documents import Document, parse_text
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -9,14 +9,14 @@ import io
 import time
 from pathlib import Path
 
-from agvcoord.coordination import solve_snapshot
-from agvcoord.documents import read_document
-from agvcoord.files import read_job, read_roadmap
-from agvcoord.plots import plot_coordination, plot_roadmap, plot_schedule, plot_trace_frame, save_figure
-from agvcoord.precompute import precompute
-from agvcoord.simulation import simulate_warehouse
-from agvcoord.tasks import load_tasks
-from agvcoord.traces import read_frames
+from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.io.documents import read_document
+from agvcoord.io.files import read_job, read_roadmap
+from agvcoord.draw.plots import plot_coordination, plot_roadmap, plot_schedule, plot_trace_frame, save_figure
+from agvcoord.geometry.precompute import precompute
+from agvcoord.sim.simulation import simulate_warehouse
+from agvcoord.model.tasks import load_tasks
+from agvcoord.io.traces import read_frames
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "pictures"

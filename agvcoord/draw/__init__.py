@@ -1,0 +1,1 @@
+"""Pictures, all on Agg figures without pyplot."""

@@ -1,0 +1,1 @@
+"""Offline: which segments collide, the sectors, and the precomputed cache contents."""

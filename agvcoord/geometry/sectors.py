@@ -1,0 +1,241 @@
+"""Lanes, intersection areas and the sector partition (paper section 2, eq. 2).
+
+A *lane* is a maximal chain of segments through nodes where the roadmap does not branch
+(nodes where segments of at most two distinct geometries meet), together with the reverse
+segments of a two-way lane. Consecutive segments of a lane share a node and so collide; that is expected
+and does not make an intersection. A segment is in an *intersection area* when it collides
+with a segment of another lane; an area is a cluster of such segments connected by
+collisions. A *sector* holds at most one area, every segment lies in exactly one sector, and
+no area is cut by a sector border.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+
+from agvcoord.model.roadmap import Roadmap, Sector
+
+
+def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Connected components of ``n`` vertices joined by edges ``a[k]-b[k]``: for each vertex
+    the smallest vertex of its component."""
+    graph = sparse.coo_matrix((np.ones(len(a), dtype=np.int32), (a, b)), shape=(n, n)).tocsr()
+    _, label = csgraph.connected_components(graph, directed=False)
+    smallest = np.full(label.max() + 1 if n else 0, n, dtype=np.intp)
+    np.minimum.at(smallest, label, np.arange(n))
+    return smallest[label]
+
+
+def _shape_ids(roadmap: Roadmap) -> np.ndarray:
+    """One id per distinct geometry, the same for both directions of a two-way lane."""
+    points = [seg.points for seg in roadmap.segments.values()]
+    ids = np.empty(len(points), dtype=np.intp)
+    sizes = np.array([len(p) for p in points], dtype=np.intp)
+    offset = 0
+    for size in np.unique(sizes):
+        members = np.flatnonzero(sizes == size)
+        # Flattened vertex lists, -0.0 made 0.0 so that equal coordinates compare equal bitwise.
+        forward = np.stack([points[k] for k in members]).reshape(len(members), -1) + 0.0
+        backward = np.stack([points[k][::-1] for k in members]).reshape(len(members), -1) + 0.0
+        # The lexicographically smaller of the two directions, as tuples compare.
+        differ = forward != backward
+        first = differ.argmax(axis=1)
+        rows = np.arange(len(members))
+        flip = differ.any(axis=1) & (backward[rows, first] < forward[rows, first])
+        canonical = np.where(flip[:, None], backward, forward)
+        _, inverse = np.unique(canonical, axis=0, return_inverse=True)
+        ids[members] = offset + inverse.reshape(-1)
+        offset += int(inverse.max()) + 1
+    return ids
+
+
+def lane_labels(roadmap: Roadmap) -> list[int]:
+    """A lane label per segment (index order of ``roadmap.segments``): its lane's first segment.
+
+    Branching is judged by geometry, not by node ids: two routes between the same two nodes
+    (a bypass, two aisles) branch where they part, while the two segments of a two-way lane
+    have the same geometry and are one lane.
+    """
+    n = len(roadmap.segments)
+    if n == 0:
+        return []
+    shape = _shape_ids(roadmap)
+    row = {node: r for r, node in enumerate(roadmap.nodes)}
+    segs = roadmap.segments.values()
+    ends = np.array([(row[seg.start], row[seg.end]) for seg in segs], dtype=np.intp)
+    # Every (node, segment) incidence; a node joins its segments into one lane when at most
+    # two distinct geometries meet there.
+    node = ends.T.reshape(-1)
+    member = np.tile(np.arange(n), 2)
+    ways = np.unique(np.stack([node, shape[member]], axis=1), axis=0)[:, 0]
+    plain = np.bincount(ways, minlength=len(row)) <= 2
+    at_plain = plain[node]
+    # Vertices: segments, then one per node, then one per geometry; edges join a segment to
+    # its non-branching nodes and to its geometry.
+    a = np.concatenate([member[at_plain], np.arange(n)])
+    b = np.concatenate([n + node[at_plain], n + len(row) + shape])
+    return _components(n + len(row) + int(shape.max()) + 1, a, b)[:n].tolist()
+
+
+def intersection_areas(roadmap: Roadmap, pairs: np.ndarray) -> list[list[int]]:
+    """Intersection areas as lists of segment indices, each sorted, ordered by first index."""
+    n = len(roadmap.segments)
+    lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
+    pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+    i, j = pairs[:, 0], pairs[:, 1]
+    crossing = lanes[i] != lanes[j]
+    in_area = np.zeros(n, dtype=bool)
+    in_area[i[crossing]] = True
+    in_area[j[crossing]] = True
+    inside = in_area[i] & in_area[j]
+    root = _components(n, i[inside], j[inside])
+    members = np.flatnonzero(in_area)
+    if len(members) == 0:
+        return []
+    # Group the members by their component's first segment; the groups come out sorted by it.
+    order = np.argsort(root[members], kind="stable")
+    grouped, keys = members[order], root[members][order]
+    cuts = np.flatnonzero(np.diff(keys)) + 1
+    return [group.tolist() for group in np.split(grouped, cuts)]
+
+
+def _segments_at_nodes(roadmap: Roadmap) -> tuple[list[list[int]], list[tuple[int, int]]]:
+    """For every node the segments that start or end there, and every segment's two nodes."""
+    row = {node: r for r, node in enumerate(roadmap.nodes)}
+    at_node: list[list[int]] = [[] for _ in row]
+    ends: list[tuple[int, int]] = []
+    for i, seg in enumerate(roadmap.segments.values()):
+        a, b = row[seg.start], row[seg.end]
+        at_node[a].append(i)
+        if b != a:
+            at_node[b].append(i)
+        ends.append((a, b))
+    return at_node, ends
+
+
+def partition_sectors(roadmap: Roadmap, areas: list[list[int]]) -> list[Sector]:
+    """Grow one sector around each area by breadth-first search over shared nodes.
+
+    Each segment joins the area nearest to it in number of segments (ties go to the area
+    listed first); segments that reach no area form sectors of their own, one per connected
+    piece. Sectors are ``S1, S2, ...`` in the order of their areas.
+    """
+    ids = list(roadmap.segments)
+    at_node, ends = _segments_at_nodes(roadmap)
+    owner = [-1] * len(ids)
+    queue: deque[int] = deque()
+    for a, area in enumerate(areas):
+        for m in area:
+            owner[m] = a
+            queue.append(m)
+    next_label = len(areas)
+    unowned = 0  # every segment before this one has an owner
+    while True:
+        while queue:
+            cur = queue.popleft()
+            start, end = ends[cur]
+            # The neighbours without an owner, in index order (segments sharing a node).
+            fresh = [m for m in at_node[start] if owner[m] == -1]
+            if end != start:
+                fresh += [m for m in at_node[end] if owner[m] == -1]
+            if fresh:
+                label = owner[cur]
+                for nb in sorted(set(fresh)):
+                    owner[nb] = label
+                    queue.append(nb)
+        while unowned < len(ids) and owner[unowned] != -1:
+            unowned += 1
+        if unowned == len(ids):
+            break
+        owner[unowned] = next_label
+        queue.append(unowned)
+        next_label += 1
+    members: list[list[str]] = [[] for _ in range(next_label)]
+    for i, o in enumerate(owner):
+        members[o].append(ids[i])
+    return [Sector(f"S{k + 1}", tuple(m)) for k, m in enumerate(members)]
+
+
+@dataclass(frozen=True)
+class SectorViolation:
+    """A rule of the sector partition that given sectors break."""
+
+    sector: str | None
+    message: str
+
+
+def check_sectors(
+    roadmap: Roadmap, sectors: tuple[Sector, ...] | list[Sector], areas: list[list[int]]
+) -> list[SectorViolation]:
+    """Check given sectors: every segment in exactly one, at most one area each, no area cut."""
+    ids = list(roadmap.segments)
+    home: dict[str, str] = {}
+    out: list[SectorViolation] = []
+    for sec in sectors:
+        for sid in sec.segments:
+            if sid in home and home[sid] != sec.id:
+                out.append(
+                    SectorViolation(
+                        sec.id,
+                        (
+                            f"segment {sid!r} is in sectors {home[sid]!r} and {sec.id!r}; "
+                            "every segment belongs to exactly one sector"
+                        ),
+                    )
+                )
+            elif sid in home:
+                out.append(SectorViolation(sec.id, f"segment {sid!r} is listed twice"))
+            home.setdefault(sid, sec.id)
+    missing = [sid for sid in ids if sid not in home]
+    if missing:
+        shown = ", ".join(repr(s) for s in missing[:10]) + (" ..." if len(missing) > 10 else "")
+        out.append(
+            SectorViolation(
+                None,
+                (
+                    f"{len(missing)} segment(s) are in no sector: {shown}; "
+                    "add them to a sector or drop `sectors` to have them computed"
+                ),
+            )
+        )
+    area_of = {ids[m]: a for a, group in enumerate(areas) for m in group}
+    for sec in sectors:
+        held = sorted({area_of[s] for s in sec.segments if s in area_of})
+        if len(held) > 1:
+            out.append(
+                SectorViolation(
+                    sec.id,
+                    (
+                        f"sector {sec.id!r} holds {len(held)} intersection areas "
+                        f"({_describe_areas(held, areas, ids)}); a sector holds at most one"
+                    ),
+                )
+            )
+    for a, group in enumerate(areas):
+        homes = sorted({home[ids[m]] for m in group if ids[m] in home})
+        if len(homes) > 1:
+            out.append(
+                SectorViolation(
+                    None,
+                    (
+                        f"intersection area {a + 1} (segments {_short([ids[m] for m in group])}) is cut by "
+                        f"the border between sectors {', '.join(repr(h) for h in homes)}; "
+                        "an area must lie in one sector"
+                    ),
+                )
+            )
+    return out
+
+
+def _short(names: list[str], limit: int = 6) -> str:
+    shown = ", ".join(names[:limit])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > limit else "")
+
+
+def _describe_areas(held: list[int], areas: list[list[int]], ids: list[str]) -> str:
+    return "; ".join(f"area {a + 1}: {_short([ids[m] for m in areas[a]], 3)}" for a in held)

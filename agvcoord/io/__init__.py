@@ -1,0 +1,1 @@
+"""Files at the edge: reading, writing and the file formats."""

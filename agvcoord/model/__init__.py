@@ -1,0 +1,1 @@
+"""The data agvcoord works on: roadmaps, snapshots, tasks and results; pure, no files."""

@@ -1,0 +1,326 @@
+"""The roadmap: nodes, directed segments (straight or polyline), the vehicle disc, sectors.
+
+``RoadmapFile`` is the file format of docs/format.md section 2 (its JSON Schema is generated from
+it); :func:`build_roadmap` checks what a schema cannot (ids, references, lengths, speed bounds)
+and returns the :class:`Roadmap` the algorithms use.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from typing import Annotated
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from agvcoord.errors import Problem, RoadmapError
+from agvcoord.io.documents import Document, validate
+
+#: Segments shorter than this are refused: they make times and speeds meaningless [m].
+MIN_SEGMENT_LENGTH = 1e-6
+#: Speed bounds outside this range are refused [m/s]: far beyond any vehicle, and they keep
+#: every time ``d / v`` finite and above zero (a bound of 1e-320 m/s overflowed ``1 / v``).
+MIN_SPEED, MAX_SPEED = 1e-6, 1e6
+
+_STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+Id = Annotated[str, Field(min_length=1, description="Non-empty identifier, unique per kind.")]
+Point = Annotated[list[float], Field(min_length=2, max_length=2, description="[x, y] in metres.")]
+
+
+class VehicleSpec(BaseModel):
+    """The disc every AGV is modelled by, and the default speed bounds."""
+
+    model_config = _STRICT
+    diameter: float = Field(gt=0, description="delta: diameter of the disc enclosing an AGV [m].")
+    v_min: float = Field(
+        ge=MIN_SPEED, le=MAX_SPEED, description="Default lower speed bound [m/s] (assumption A3)."
+    )
+    v_max: float = Field(ge=MIN_SPEED, le=MAX_SPEED, description="Default upper speed bound [m/s].")
+
+
+class NodeSpec(BaseModel):
+    model_config = _STRICT
+    id: Id
+    x: float = Field(description="[m]")
+    y: float = Field(description="[m]")
+
+
+class SegmentSpec(BaseModel):
+    """A directed segment: straight from ``from`` to ``to``, or a polyline through ``via``."""
+
+    model_config = ConfigDict(
+        extra="forbid", strict=True, allow_inf_nan=False, populate_by_name=True
+    )
+    id: Id
+    from_: Id = Field(alias="from", description="Start node id.")
+    to: Id = Field(description="End node id.")
+    via: list[Point] = Field(default_factory=list, description="Intermediate polyline points.")
+    v_max: float | None = Field(
+        default=None, ge=MIN_SPEED, le=MAX_SPEED, description="Segment speed limit [m/s]."
+    )
+
+
+class SectorSpec(BaseModel):
+    model_config = _STRICT
+    id: Id
+    segments: list[Id] = Field(min_length=1)
+
+
+class SectorsFile(BaseModel):
+    """A sectors file: the ``sectors:`` list of a roadmap, on its own."""
+
+    model_config = _STRICT
+    sectors: list[SectorSpec]
+
+
+class RoadmapFile(BaseModel):
+    """Roadmap file (docs/format.md section 2)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, title="Roadmap")
+    name: str | None = None
+    vehicle: VehicleSpec
+    nodes: list[NodeSpec] = Field(min_length=1)
+    segments: list[SegmentSpec] = Field(min_length=1)
+    sectors: list[SectorSpec] | None = None
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A directed roadmap segment with its geometry.
+
+    Attributes
+    ----------
+    points
+        Polyline vertices, shape ``(n, 2)`` [m], from the start node to the end node.
+    cumulative
+        Arc length at each vertex [m]; ``cumulative[-1]`` is the length.
+    """
+
+    id: str
+    start: str
+    end: str
+    points: np.ndarray
+    cumulative: np.ndarray
+    v_max: float | None
+
+    @property
+    def length(self) -> float:
+        return float(self.cumulative[-1])
+
+    def point_at(self, s: float) -> np.ndarray:
+        """Position at arc length ``s`` [m] from the start (clamped to the segment)."""
+        s = min(max(s, 0.0), self.length)
+        x = np.interp(s, self.cumulative, self.points[:, 0])
+        y = np.interp(s, self.cumulative, self.points[:, 1])
+        return np.array([x, y])
+
+
+@dataclass(frozen=True)
+class Sector:
+    id: str
+    segments: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Roadmap:
+    """A validated roadmap. ``segments`` keeps the file's order."""
+
+    name: str | None
+    delta: float
+    v_min: float
+    v_max: float
+    nodes: dict[str, tuple[float, float]]
+    segments: dict[str, Segment]
+    sectors: tuple[Sector, ...] | None
+    content_hash: str
+    source: str = "<roadmap>"
+    #: Hash and name of a separate sectors file, when the sectors came from one.
+    sectors_hash: str | None = None
+    sectors_source: str | None = None
+
+    def segment_index(self) -> dict[str, int]:
+        return {sid: i for i, sid in enumerate(self.segments)}
+
+
+def content_hash(spec: BaseModel) -> str:
+    """SHA-256 of a document's canonical JSON: formatting and key order do not matter."""
+    canonical = json.dumps(
+        spec.model_dump(mode="json", by_alias=True), sort_keys=True, separators=(",", ":")
+    )
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def load_roadmap(doc: Document, sectors_doc: Document | None = None) -> Roadmap:
+    """Validate a roadmap document (and optionally a separate sectors document)."""
+    spec = validate(RoadmapFile, doc, RoadmapError)
+    problems: list[Problem] = []
+    # The roadmap's own hash leaves a separate sectors file out, so that `solve`, which reads
+    # the roadmap alone, recognises a cache made with `precompute --sectors`.
+    own_hash = content_hash(spec)
+    if sectors_doc is None:
+        return build_roadmap(spec, doc, problems, spec_hash=own_hash)
+    sectors_spec = validate(SectorsFile, sectors_doc, RoadmapError)
+    if spec.sectors is not None:
+        problems.append(
+            doc.problem(
+                ("sectors",),
+                f"sectors are given both here and in {sectors_doc.source}; keep one of the two",
+            )
+        )
+    spec = spec.model_copy(update={"sectors": sectors_spec.sectors})
+    roadmap = build_roadmap(spec, doc, problems, sectors_doc, spec_hash=own_hash)
+    return dataclasses.replace(
+        roadmap,
+        sectors_hash=content_hash(sectors_spec),
+        sectors_source=sectors_doc.source,
+    )
+
+
+def build_roadmap(
+    spec: RoadmapFile,
+    doc: Document,
+    problems: list[Problem] | None = None,
+    sectors_doc: Document | None = None,
+    *,
+    spec_hash: str | None = None,
+) -> Roadmap:
+    """Check the references and numbers of a parsed roadmap; raise :class:`RoadmapError`.
+
+    ``spec_hash`` is the roadmap's :func:`content_hash` when the caller has it already (it
+    takes a second on a roadmap of 100,000 segments).
+    """
+    problems = [] if problems is None else problems
+    vehicle = spec.vehicle
+    if vehicle.v_min >= vehicle.v_max:
+        problems.append(
+            doc.problem(
+                ("vehicle", "v_min"), (f"v_min {vehicle.v_min} must be below v_max {vehicle.v_max}")
+            )
+        )
+
+    nodes: dict[str, tuple[float, float]] = {}
+    for i, node in enumerate(spec.nodes):
+        if node.id in nodes:
+            problems.append(doc.problem(("nodes", i, "id"), f"duplicate node id {node.id!r}"))
+            continue
+        nodes[node.id] = (node.x, node.y)
+
+    segments = _build_segments(spec.segments, nodes, doc, problems)
+
+    sectors = None
+    if spec.sectors is not None:
+        # A sectors file holds the same `sectors:` list, so locations read the same in both.
+        sector_doc = sectors_doc if sectors_doc is not None else doc
+        sectors = []
+        seen: set[str] = set()
+        for i, sec in enumerate(spec.sectors):
+            if sec.id in seen:
+                problems.append(
+                    sector_doc.problem(("sectors", i, "id"), f"duplicate sector id {sec.id!r}")
+                )
+            seen.add(sec.id)
+            for k, sid in enumerate(sec.segments):
+                if sid not in segments and not any(s.id == sid for s in spec.segments):
+                    problems.append(
+                        sector_doc.problem(
+                            ("sectors", i, "segments", k),
+                            (f"sector {sec.id!r} names segment {sid!r}, which is not in segments"),
+                        )
+                    )
+            sectors.append(Sector(sec.id, tuple(sec.segments)))
+
+    if problems:
+        raise RoadmapError(problems)
+    return Roadmap(
+        name=spec.name,
+        delta=vehicle.diameter,
+        v_min=vehicle.v_min,
+        v_max=vehicle.v_max,
+        nodes=nodes,
+        segments=segments,
+        sectors=tuple(sectors) if sectors is not None else None,
+        content_hash=spec_hash if spec_hash is not None else content_hash(spec),
+        source=doc.source,
+    )
+
+
+def _build_segments(
+    specs: list[SegmentSpec],
+    nodes: dict[str, tuple[float, float]],
+    doc: Document,
+    problems: list[Problem],
+) -> dict[str, Segment]:
+    """The segments with their geometry, in file order; faults go to ``problems``.
+
+    The lengths of straight segments (most of a big roadmap) are computed for all at once;
+    each segment's ``points`` and ``cumulative`` are then views of two shared arrays.
+    """
+    starts = [seg.from_ for seg in specs]
+    stops = [seg.to for seg in specs]
+    row = {node_id: r for r, node_id in enumerate(nodes)}
+    straight = [k for k, seg in enumerate(specs) if not seg.via]
+    xy = np.array(list(nodes.values()), dtype=float).reshape(-1, 2)
+    ends = np.array(
+        [(row.get(starts[k], 0), row.get(stops[k], 0)) for k in straight], dtype=np.intp
+    ).reshape(-1, 2)
+    points = xy[ends]  # (m, 2, 2): start and end of each straight segment
+    # Overflow is reported as a problem below, not as a RuntimeWarning on stderr.
+    with np.errstate(over="ignore", invalid="ignore"):
+        lengths = np.hypot(*(points[:, 1] - points[:, 0]).T)
+    cumulatives = np.stack([np.zeros_like(lengths), lengths], axis=1)
+    where = dict(zip(straight, range(len(straight)), strict=True))
+    length_of = lengths.tolist()
+
+    segments: dict[str, Segment] = {}
+    for i, seg in enumerate(specs):
+        loc = ("segments", i)
+        sid, start, stop = seg.id, starts[i], stops[i]
+        if sid in segments:
+            problems.append(doc.problem((*loc, "id"), f"duplicate segment id {sid!r}"))
+            continue
+        if start not in nodes or stop not in nodes:
+            for key, ref in (("from", start), ("to", stop)):
+                if ref not in nodes:
+                    problems.append(
+                        doc.problem(
+                            (*loc, key),
+                            f"segment {sid!r} names node {ref!r}, which is not in nodes",
+                        )
+                    )
+            continue
+        k = where.get(i)
+        steps = None
+        if k is not None:
+            pts, cumulative, length = points[k], cumulatives[k], length_of[k]
+            finite = math.isfinite(length)
+        else:
+            pts = np.array([nodes[start], *[tuple(p) for p in seg.via], nodes[stop]], dtype=float)
+            with np.errstate(over="ignore", invalid="ignore"):
+                steps = np.hypot(*np.diff(pts, axis=0).T)
+                cumulative = np.concatenate(([0.0], np.cumsum(steps)))
+            length = float(cumulative[-1])
+            finite = bool(np.all(np.isfinite(cumulative)))
+        if not finite:
+            problems.append(doc.problem(loc, f"segment {sid!r} has a length that overflows"))
+            continue
+        if length < MIN_SEGMENT_LENGTH:
+            problems.append(
+                doc.problem(
+                    loc,
+                    (
+                        f"segment {sid!r} has zero length ({start!r} and {stop!r} coincide); "
+                        "remove it or move a node"
+                    ),
+                )
+            )
+            continue
+        if steps is not None:
+            keep = np.concatenate(([True], steps > 0))  # drop repeated vertices
+            pts, cumulative = pts[keep], cumulative[keep]
+        segments[sid] = Segment(sid, start, stop, pts, cumulative, seg.v_max)
+    return segments

@@ -1,0 +1,1 @@
+"""Simulations and studies: a whole warehouse, the paper's experiments."""

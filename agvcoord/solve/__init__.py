@@ -1,0 +1,1 @@
+"""Online: the solve driver and the machinery every method shares."""

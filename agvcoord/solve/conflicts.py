@@ -1,0 +1,419 @@
+"""Conflicts from the exact geometry, in arc length (docs/format.md section 1, model ``geometry``).
+
+For two AGVs ``a`` and ``b``, a position ``p`` on ``a``'s path and ``q`` on ``b``'s (metres
+from where each stands now, the already-travelled part of its first segment left out)
+collide when the two points are within ``delta``. With positive speeds each position is
+passed at one instant, so over a connected part of the colliding set the sign of
+``T_b(q) - T_a(p)`` cannot change: one of the two goes first over all of it.
+
+The set is covered by rectangles: ``a``'s colliding stretch is cut into rows no wider than
+``delta / ROWS_PER_DELTA`` (never across a segment boundary or a polyline vertex, and finer
+right at ``a``'s start), and each row gets the exact range of ``q`` that comes within
+``delta`` of it (a line through a capsule). Rectangles that touch are one conflict (a
+*group*, one decision). ``a`` first over a rectangle ``[p1, p2] x [q1, q2]`` means
+``T_a(p2) + margin <= T_b(q1)``, ``b`` first ``T_b(q2) + margin <= T_a(p1)``: the follower
+stays a row behind the point the leader has passed, not behind the whole shared stretch.
+
+Times inside a segment are linear in its one speed, so the model is a mixed-integer
+program with exact times (:func:`agvcoord.methods.milp.solve_geometry_milp`). To keep the order
+search on difference constraints between boundary times (longest paths), a position inside
+a segment is bounded through one of the segment's ends at top speed, both ways:
+
+    restriction:  T(p) >= T(start) + (p - start) / v_max    (a reaching time)
+                  T(p) <= T(end)   - (end - p) / v_max      (a leaving time)
+    relaxation:   the other two ends
+
+The restriction holds for every admissible speed (and any wait at the segment's start), so
+its schedules are the model's, and it is exact at top speed: every AGV at its top speed
+satisfies it exactly when the model does. The relaxation is kept by every schedule of the
+model. A zone's ``slack`` shortens its restriction arc by the two top-speed times, its
+``relax`` lengthens the relaxation's (:func:`agvcoord.solve.zones.relaxed`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from agvcoord.deadline import Deadline
+from agvcoord.model.roadmap import Roadmap
+from agvcoord.model.snapshot import Snapshot
+
+#: Rows per ``delta`` of path: the follower keeps ``delta`` plus at most a row behind [-].
+ROWS_PER_DELTA = 8
+#: Rows at an AGV's start, each half the one after it, down to a row of
+#: ``delta / (ROWS_PER_DELTA * 2**START_REFINEMENT)``: an AGV counts as inside a conflict at
+#: time 0 only when it stands within ``delta`` plus that of the other's path.
+START_REFINEMENT = 5
+#: Arc length below which two positions are the same [m].
+POSITION_TOL = 1e-9
+#: Ranges of one row closer than this are merged into one [m].
+MERGE_TOL = 1e-6
+
+Edges = list[tuple[int, int]]
+#: ``(group, a position, b first position, b last position, slack a first, slack b first,
+#: a from, a to, b from, b to, relaxed slack a first, relaxed slack b first)``: one zone (see
+#: :func:`zone_rows`).
+ZoneRow = tuple[int, int, int, int, float, float, float, float, float, float, float, float]
+
+
+class _Pieces:
+    """The straight pieces of every segment of a roadmap, flat: piece ``j`` of segment ``s``
+    is row ``first[s] + j``, with its start point, unit direction, start arc length on the
+    segment and length."""
+
+    def __init__(self, roadmap: Roadmap) -> None:
+        starts, units, at, lengths, first = [], [], [], [], [0]
+        for seg in roadmap.segments.values():
+            pts, cum = seg.points, seg.cumulative
+            span = cum[1:] - cum[:-1]
+            keep = span > POSITION_TOL
+            starts.append(pts[:-1][keep])
+            units.append(((pts[1:] - pts[:-1])[keep]) / span[keep][:, None])
+            at.append(cum[:-1][keep])
+            lengths.append(span[keep])
+            first.append(first[-1] + int(keep.sum()))
+        self.start = np.concatenate(starts) if starts else np.zeros((0, 2))
+        self.unit = np.concatenate(units) if units else np.zeros((0, 2))
+        self.at = np.concatenate(at) if at else np.zeros(0)
+        self.length = np.concatenate(lengths) if lengths else np.zeros(0)
+        self.first = np.asarray(first, dtype=int)
+        self.index = {sid: i for i, sid in enumerate(roadmap.segments)}
+
+
+_PIECES: dict[str, _Pieces] = {}
+
+
+def _pieces_of(roadmap: Roadmap) -> _Pieces:
+    found = _PIECES.get(roadmap.content_hash)
+    if found is None:
+        if len(_PIECES) >= 8:
+            _PIECES.pop(next(iter(_PIECES)))
+        found = _PIECES[roadmap.content_hash] = _Pieces(roadmap)
+    return found
+
+
+class _Table:
+    """Straight pieces of the (vehicle, path position)s that may collide, in path coordinates
+    (metres from where the vehicle stands), and the rows cut from them."""
+
+    def __init__(self, snapshot: Snapshot, needed: list[tuple[int, int]], width: float) -> None:
+        lib = _pieces_of(snapshot.roadmap)
+        vehicles = snapshot.vehicles
+        self.boundaries = [np.concatenate(([0.0], np.cumsum(v.d))) for v in vehicles]
+        seg = np.array([lib.index[vehicles[i].path[k]] for i, k in needed], dtype=int)
+        offset = np.array([vehicles[i].offset if k == 0 else 0.0 for i, k in needed])
+        base = np.array([self.boundaries[i][k] for i, k in needed])
+        count = lib.first[seg + 1] - lib.first[seg]
+        owner = np.repeat(np.arange(len(needed)), count)
+        local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        j = lib.first[seg][owner] + local
+        lo = np.maximum(lib.at[j], offset[owner])
+        hi = lib.at[j] + lib.length[j]
+        keep = hi - lo > POSITION_TOL
+        owner, j, lo, hi = owner[keep], j[keep], lo[keep], hi[keep]
+        # pieces: start point, direction, path coordinate of the start, length, owner
+        self.unit = lib.unit[j]
+        self.start = lib.start[j] + self.unit * (lo - lib.at[j])[:, None]
+        self.coord = base[owner] + (lo - offset[owner])
+        self.length = hi - lo
+        self.owner = owner
+        self.piece_range = np.searchsorted(owner, np.arange(len(needed) + 1))
+        # rows: pieces cut into equal parts no wider than ``width``, the first part of a
+        # vehicle's path cut again into halves towards its start
+        parts = np.maximum(1, np.ceil(self.length / width - 1e-9).astype(int))
+        piece = np.repeat(np.arange(len(self.length)), parts)
+        part = np.arange(int(parts.sum())) - np.repeat(np.cumsum(parts) - parts, parts)
+        e1 = self.length[piece] * part / parts[piece]
+        e2 = self.length[piece] * (part + 1) / parts[piece]
+        at_start = (self.coord[piece] <= POSITION_TOL) & (part == 0)
+        if at_start.any():
+            halves = 2.0 ** -np.arange(START_REFINEMENT, -1, -1)  # 1/32 ... 1/2, 1
+            extra_piece = np.repeat(piece[at_start], len(halves))
+            extra_hi = (e2[at_start][:, None] * halves[None, :]).ravel()
+            extra_lo = np.concatenate(
+                [np.concatenate(([0.0], row[:-1])) for row in extra_hi.reshape(-1, len(halves))]
+            )
+            piece = np.concatenate((piece[~at_start], extra_piece))
+            e1 = np.concatenate((e1[~at_start], extra_lo))
+            e2 = np.concatenate((e2[~at_start], extra_hi))
+            order = np.lexsort((e1, piece))
+            piece, e1, e2 = piece[order], e1[order], e2[order]
+        self.row_piece = piece
+        self.row_start = self.start[piece] + self.unit[piece] * e1[:, None]
+        self.row_unit = self.unit[piece]
+        self.row_p1 = self.coord[piece] + e1
+        self.row_p2 = self.coord[piece] + e2
+        self.row_owner = owner[piece]
+        self.row_range = np.searchsorted(self.row_owner, np.arange(len(needed) + 1))
+        self.position = np.array([k for _, k in needed], dtype=int)
+        self.vehicle = np.array([i for i, _ in needed], dtype=int)
+
+
+def _interval(
+    lo: np.ndarray, hi: np.ndarray, f0: np.ndarray, f1: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``t`` with ``lo <= f0 + t f1 <= hi``, as ``[t_lo, t_hi]`` (empty: ``t_lo > t_hi``)."""
+    flat = np.abs(f1) < 1e-12
+    safe = np.where(flat, 1.0, f1)
+    a, b = (lo - f0) / safe, (hi - f0) / safe
+    t_lo, t_hi = np.minimum(a, b), np.maximum(a, b)
+    inside = (f0 >= lo) & (f0 <= hi)
+    t_lo = np.where(flat, np.where(inside, -np.inf, np.inf), t_lo)
+    t_hi = np.where(flat, np.where(inside, np.inf, -np.inf), t_hi)
+    return t_lo, t_hi
+
+
+def _disc(d: np.ndarray, v: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ``t`` with ``|d + t v| <= r`` for unit ``v``."""
+    beta = np.einsum("ij,ij->i", v, d)
+    c = np.einsum("ij,ij->i", d, d) - r * r
+    disc = beta * beta - c
+    root = np.sqrt(np.maximum(disc, 0.0))
+    ok = disc >= 0
+    return np.where(ok, -beta - root, np.inf), np.where(ok, -beta + root, -np.inf)
+
+
+def capsule_ranges(
+    a_start: np.ndarray,
+    a_unit: np.ndarray,
+    a_len: np.ndarray,
+    b_start: np.ndarray,
+    b_unit: np.ndarray,
+    b_len: np.ndarray,
+    r: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per pair of pieces, the part ``[t_lo, t_hi]`` of piece ``b`` within ``r`` of piece ``a``.
+
+    The points within ``r`` of a straight piece form a capsule (a rectangle and two half
+    discs), which is convex, so a line meets it in one interval: the hull of where it meets
+    the two end discs and the rectangle. Empty where ``t_lo > t_hi``.
+    """
+    d1 = b_start - a_start
+    a_end = a_start + a_unit * a_len[:, None]
+    lo1, hi1 = _disc(d1, b_unit, r)
+    lo2, hi2 = _disc(b_start - a_end, b_unit, r)
+    normal = np.stack((-a_unit[:, 1], a_unit[:, 0]), axis=1)
+    x_lo, x_hi = _interval(
+        np.zeros(len(a_len)),
+        a_len,
+        np.einsum("ij,ij->i", a_unit, d1),
+        np.einsum("ij,ij->i", a_unit, b_unit),
+    )
+    y_lo, y_hi = _interval(
+        np.full(len(a_len), -r),
+        np.full(len(a_len), r),
+        np.einsum("ij,ij->i", normal, d1),
+        np.einsum("ij,ij->i", normal, b_unit),
+    )
+    s_lo, s_hi = np.maximum(x_lo, y_lo), np.minimum(x_hi, y_hi)
+    lows = np.stack((lo1, lo2, s_lo))
+    highs = np.stack((hi1, hi2, s_hi))
+    empty = lows > highs
+    t_lo = np.where(empty, np.inf, lows).min(axis=0)
+    t_hi = np.where(empty, -np.inf, highs).max(axis=0)
+    return np.maximum(t_lo, 0.0), np.minimum(t_hi, b_len)
+
+
+def _blocks(
+    first_a: np.ndarray, count_a: np.ndarray, first_b: np.ndarray, count_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every ``(i, j)`` of the blocks ``first_a[e] + [0, count_a[e])`` x ``first_b[e] + ...``,
+    with the block ``e`` of each."""
+    size = count_a * count_b
+    block = np.repeat(np.arange(len(size)), size)
+    local = np.arange(int(size.sum())) - np.repeat(np.cumsum(size) - size, size)
+    return first_a[block] + local // count_b[block], first_b[block] + local % count_b[block], block
+
+
+Rectangles = tuple[
+    "_Table", list[tuple[int, int]], np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]
+
+
+def rectangles(
+    snapshot: Snapshot,
+    pairs: Mapping[tuple[int, int], Edges],
+    deadline: Deadline | None = None,
+) -> Rectangles | None:
+    """Every rectangle of every pair of AGVs ``a < b``: ``(table, pairs, pair, row, q1, q2,
+    group)``, one array entry per rectangle (``pairs[pair]`` is ``(a, b)``; the row's
+    ``table.row_p1``/``row_p2`` on ``a``'s path, its position ``table.position[
+    table.row_owner[row]]``; ``[q1, q2]`` on ``b``'s; ``group`` its connected part). None
+    when no two paths come within ``delta``.
+
+    All pairs at once: the rows of ``a``'s colliding path positions against the pieces of
+    ``b``'s (``pairs`` says which positions may collide), the exact ranges, the rectangles
+    per row (ranges of consecutive pieces that touch are one) and the connected parts.
+    """
+    delta = snapshot.roadmap.delta
+    edge_list = [(a, b, k, m) for (a, b), edges in sorted(pairs.items()) for k, m in edges]
+    if not edge_list:
+        return None
+    needed = sorted(
+        {(int(a), int(k)) for a, _, k, _ in edge_list}
+        | {(int(b), int(m)) for _, b, _, m in edge_list}
+    )
+    slot = {key: n for n, key in enumerate(needed)}
+    table = _Table(snapshot, needed, delta / ROWS_PER_DELTA)
+    if deadline is not None:
+        deadline.require("zones")
+    pair_keys = sorted(pairs)
+    pair_of = {key: n for n, key in enumerate(pair_keys)}
+    edge_pair = np.array([pair_of[int(a), int(b)] for a, b, _, _ in edge_list], dtype=int)
+    sa = np.array([slot[int(a), int(k)] for a, _, k, _ in edge_list], dtype=int)
+    sb = np.array([slot[int(b), int(m)] for _, b, _, m in edge_list], dtype=int)
+    ri, pi, block = _blocks(
+        table.row_range[sa],
+        table.row_range[sa + 1] - table.row_range[sa],
+        table.piece_range[sb],
+        table.piece_range[sb + 1] - table.piece_range[sb],
+    )
+    t_lo, t_hi = capsule_ranges(
+        table.row_start[ri],
+        table.row_unit[ri],
+        table.row_p2[ri] - table.row_p1[ri],
+        table.start[pi],
+        table.unit[pi],
+        table.length[pi],
+        delta,
+    )
+    hit = t_lo <= t_hi
+    if not hit.any():
+        return None
+    ri, pi, pair = ri[hit], pi[hit], edge_pair[block[hit]]
+    q1, q2 = table.coord[pi] + t_lo[hit], table.coord[pi] + t_hi[hit]
+    if deadline is not None:
+        deadline.require("zones")
+    # Per pair and row, the ranges in order along b's path, merged where they touch: a
+    # running maximum of their ends per row (the rows shifted apart, so that one running
+    # maximum serves all; the shift costs a few nanometres, and ranges closer than
+    # MERGE_TOL are merged, which only makes a rectangle cover a little more).
+    n_rows = len(table.row_p1)
+    cell = pair.astype(np.int64) * n_rows + ri
+    order = np.lexsort((q2, q1, cell))
+    cell, q1, q2, ri, pair = cell[order], q1[order], q2[order], ri[order], pair[order]
+    first_of_cell = np.concatenate(([True], cell[1:] != cell[:-1]))
+    rank = np.cumsum(first_of_cell) - 1
+    shift = rank * (float(max(bd[-1] for bd in table.boundaries)) + 1.0)
+    reach = np.maximum.accumulate(q2 + shift)
+    new = first_of_cell.copy()
+    new[1:] |= q1[1:] + shift[1:] > reach[:-1] + MERGE_TOL
+    item = np.cumsum(new) - 1
+    count = int(item[-1]) + 1
+    i_cell, i_row, i_pair, i_q1 = cell[new], ri[new], pair[new], q1[new]
+    i_q2 = np.full(count, -np.inf)
+    np.maximum.at(i_q2, item, q2)
+    # Rectangles in consecutive, contiguous rows of one vehicle whose ranges meet touch.
+    nxt = np.minimum(i_row + 1, n_rows - 1)
+    contiguous = (
+        (i_row + 1 < n_rows)
+        & (table.row_owner[nxt] >= 0)
+        & (table.vehicle[table.row_owner[nxt]] == table.vehicle[table.row_owner[i_row]])
+        & (np.abs(table.row_p1[nxt] - table.row_p2[i_row]) <= POSITION_TOL)
+    )
+    lo = np.searchsorted(i_cell, i_cell + 1, side="left")
+    hi = np.searchsorted(i_cell, i_cell + 1, side="right")
+    span = np.where(contiguous, hi - lo, 0)
+    src = np.repeat(np.arange(count), span)
+    dst = np.repeat(lo, span) + (
+        np.arange(int(span.sum())) - np.repeat(np.cumsum(span) - span, span)
+    )
+    touch = (i_q1[dst] <= i_q2[src] + POSITION_TOL) & (i_q1[src] <= i_q2[dst] + POSITION_TOL)
+    src, dst = src[touch], dst[touch]
+    graph = coo_matrix((np.ones(len(src)), (src, dst)), shape=(count, count))
+    _, group = connected_components(graph, directed=False)
+    return table, pair_keys, i_pair, i_row, i_q1, i_q2, group
+
+
+def zone_rows(
+    snapshot: Snapshot,
+    table: _Table,
+    pair_keys: list[tuple[int, int]],
+    i_pair: np.ndarray,
+    i_row: np.ndarray,
+    q1: np.ndarray,
+    q2: np.ndarray,
+    group: np.ndarray,
+) -> list[tuple[int, int, ZoneRow]]:
+    """The rectangles as zones: one per connected part, ``a`` segment and ``b`` segments."""
+    vehicles = snapshot.vehicles
+    keys = np.asarray(pair_keys, dtype=int)
+    a, b = keys[i_pair, 0], keys[i_pair, 1]
+    owner = table.row_owner[i_row]
+    seg = table.position[owner]
+    p1, p2 = table.row_p1[i_row], table.row_p2[i_row]
+    # b's segment of q1 and of q2, through one sorted array of every vehicle's boundaries
+    # shifted apart by vehicle
+    lengths = np.array([bd[-1] for bd in table.boundaries])
+    shift = np.concatenate(([0.0], np.cumsum(lengths + 1.0)))[:-1]
+    flat = np.concatenate([bd + s for bd, s in zip(table.boundaries, shift, strict=True)])
+    first = np.concatenate(([0], np.cumsum([len(bd) for bd in table.boundaries])))[:-1]
+    n_seg = np.array([len(v.d) for v in vehicles], dtype=int)
+    k_lo = np.searchsorted(flat, q1 + shift[b] + POSITION_TOL, side="right") - 1 - first[b]
+    k_hi = np.searchsorted(flat, q2 + shift[b] - POSITION_TOL, side="left") - 1 - first[b]
+    k_lo = np.clip(k_lo, 0, n_seg[b] - 1)
+    k_hi = np.clip(np.maximum(k_hi, k_lo), 0, n_seg[b] - 1)
+    bound_a = flat[first[a] + seg], flat[first[a] + seg + 1]
+    s_a0, s_a1 = bound_a[0] - shift[a], bound_a[1] - shift[a]
+    s_b_lo = flat[first[b] + k_lo] - shift[b]
+    s_b_hi = flat[first[b] + k_hi + 1] - shift[b]
+    v_hi = np.concatenate([v.v_hi for v in vehicles])
+    seg_first = np.concatenate(([0], np.cumsum(n_seg)))[:-1]
+    va = v_hi[seg_first[a] + seg]
+    vb_lo = v_hi[seg_first[b] + k_lo]
+    vb_hi = v_hi[seg_first[b] + k_hi]
+    # a first: T_a(p2) <= T_a(end of l) - (end - p2) / v_max; T_b(q1) >= T_b(start of k_lo) + ..
+    slack_a = np.maximum(s_a1 - p2, 0.0) / va + np.maximum(q1 - s_b_lo, 0.0) / vb_lo
+    # b first: T_b(q2) <= T_b(end of k_hi) - ...; T_a(p1) >= T_a(start of l) + ...
+    slack_b = np.maximum(s_b_hi - q2, 0.0) / vb_hi + np.maximum(p1 - s_a0, 0.0) / va
+    # The relaxation, through the other ends: a first needs at least
+    # T_a(start of l) + (p2 - start) / v_max + margin <= T_b(end of k_lo) - (end - q1) / v_max
+    # (an arc from a's boundary l to b's boundary k_lo + 1, longer than the margin), b first
+    # T_b(start of k_hi) + (q2 - start) / v_max + margin <= T_a(end of l) - (end - p1) / v_max.
+    s_b_lo_end = flat[first[b] + k_lo + 1] - shift[b]
+    s_b_hi_start = flat[first[b] + k_hi] - shift[b]
+    relax_a = -(np.maximum(p2 - s_a0, 0.0) / va + np.maximum(s_b_lo_end - q1, 0.0) / vb_lo)
+    relax_b = -(np.maximum(q2 - s_b_hi_start, 0.0) / vb_hi + np.maximum(s_a1 - p1, 0.0) / va)
+    # merge rectangles of one part, a segment and b segments
+    order = np.lexsort((k_hi, k_lo, seg, group))
+    g, seg, k_lo, k_hi = group[order], seg[order], k_lo[order], k_hi[order]
+    starts = np.flatnonzero(
+        np.concatenate(
+            (
+                [True],
+                (g[1:] != g[:-1])
+                | (seg[1:] != seg[:-1])
+                | (k_lo[1:] != k_lo[:-1])
+                | (k_hi[1:] != k_hi[:-1]),
+            )
+        )
+    )
+    least = np.minimum.reduceat
+    most = np.maximum.reduceat
+    out_a, out_b = a[order][starts], b[order][starts]
+    fields = (
+        g[starts],
+        seg[starts],
+        k_lo[starts],
+        k_hi[starts],
+        least(slack_a[order], starts),
+        least(slack_b[order], starts),
+        least(p1[order], starts),
+        most(p2[order], starts),
+        least(q1[order], starts),
+        most(q2[order], starts),
+        least(relax_a[order], starts),
+        least(relax_b[order], starts),
+    )
+    rows = list(zip(*(f.tolist() for f in fields), strict=True))
+    return [
+        (int(x), int(y), row)
+        for x, y, row in sorted(
+            zip(out_a.tolist(), out_b.tolist(), rows, strict=True),
+            key=lambda r: (r[0], r[1], r[2][0], r[2][1], r[2][2], r[2][3]),
+        )
+    ]

@@ -1,0 +1,625 @@
+"""Orders of the conflict zones: who goes first, and which choices are free of cycles.
+
+Fixing an order for every zone turns the paper's non-convex disjunction (eq. 17) into linear
+constraints ``exit_first <= enter_second``. A choice of orders is only worth handing to a
+solver when the precedences it implies are free of cycles: every boundary time of an AGV grows
+strictly along its path, so a cycle such as four AGVs each yielding to the next at a crossing
+means ``t < t`` and has no schedule.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.zones import Zone
+
+#: zone index -> index of the vehicle that goes first
+Orders = dict[int, int]
+
+
+@dataclass(frozen=True)
+class TimeZeroConflict:
+    """Two AGVs already inside the same conflict zone at time 0: no schedule exists."""
+
+    zone: Zone
+
+
+def forced_orders(zones: Iterable[Zone]) -> tuple[Orders, list[TimeZeroConflict]]:
+    """Orders that the start positions decide.
+
+    An AGV whose window starts at time 0 (it is already in the zone) must go first; two such
+    AGVs in one zone are a conflict at time 0. Zones of one group (``geometry`` model) share
+    their order, so an AGV forced first in one zone of a group is first in all of them, and
+    a group where each AGV is forced somewhere is a conflict at time 0 too.
+    """
+    forced: Orders = {}
+    conflicts: list[TimeZeroConflict] = []
+    by_group: dict[int, list[Zone]] = {}
+    for z in zones:
+        a_in, b_in = z.inside_at_start(z.a), z.inside_at_start(z.b)
+        if a_in and b_in:
+            conflicts.append(TimeZeroConflict(z))
+        elif a_in:
+            forced[z.index] = z.a
+        elif b_in:
+            forced[z.index] = z.b
+        if z.group >= 0:
+            by_group.setdefault(z.group, []).append(z)
+    for members in by_group.values():
+        firsts = {forced[z.index] for z in members if z.index in forced}
+        if len(firsts) > 1:
+            if not any(c.zone.group == members[0].group for c in conflicts):
+                conflicts.append(TimeZeroConflict(members[0]))
+            continue
+        if firsts:
+            (first,) = firsts
+            for z in members:
+                forced[z.index] = first
+    return forced, conflicts
+
+
+class PrecedenceGraph:
+    """Boundary times of every AGV as nodes; arcs ``u -> v`` mean ``t(u) + w <= t(v)``.
+
+    Node ``(i, b)`` is the time AGV ``i`` passes boundary ``b`` of its path (``b = 0`` is now,
+    ``b = k`` the end of path segment ``k - 1``). Consecutive boundaries of one AGV are linked
+    by a *travel* arc, which is strict: a segment takes a positive time at a finite top speed.
+    Zone orders add arcs of length ``margin``, which are strict only when the margin is.
+
+    A cycle of precedences is a contradiction only when it is longer than zero: one that
+    holds a travel arc, or any one when the margin is positive. A cycle of order arcs alone
+    says that some boundary times are equal, which a schedule can do (two AGVs each leaving a
+    zone at the instant the other enters it).
+
+    With ``durations`` (each AGV's segment times at top speed), order arcs may be shorter
+    than the margin (the ``geometry`` model's slack, :attr:`Zone.slack`), a travel arc is as
+    long as its segment at top speed, and a cycle is weighed: it is a contradiction when its
+    length is positive.
+    """
+
+    def __init__(
+        self, sizes: list[int], margin: float = 0.0, durations: list[np.ndarray] | None = None
+    ) -> None:
+        self.base = np.concatenate(([0], np.cumsum([m + 1 for m in sizes]))).astype(int).tolist()
+        n = self.base[-1]
+        self.strict_orders = margin > 0
+        self.margin = margin
+        # travel arcs (i, b) -> (i, b + 1) are implicit: every node but an AGV's last has one
+        self.last = np.zeros(n, dtype=bool)
+        self.last[np.asarray(self.base[1:], dtype=int) - 1] = True
+        self.succ: list[list[int]] = [[] for _ in range(n)]
+        self.weighted = durations is not None
+        if durations is not None:
+            travel = np.zeros(n)
+            potential = np.zeros(n)
+            for i, d in enumerate(durations):
+                travel[self.base[i] : self.base[i] + len(d)] = d
+                potential[self.base[i] : self.base[i] + len(d) + 1] = np.concatenate(
+                    ([0.0], np.cumsum(d))
+                )
+            self.travel = travel.tolist()
+            self.weights: list[list[float]] = [[] for _ in range(n)]
+            # Times that every arc so far keeps (t(v) >= t(u) + w): an arc they keep too
+            # cannot close a positive cycle, and needs no search.
+            self.potential = potential.tolist()
+
+    def node(self, vehicle: int, boundary: int) -> int:
+        return self.base[vehicle] + boundary
+
+    def closes_cycle(self, src: int, dst: int, weight: float | None = None) -> bool:
+        """Whether an order arc ``src -> dst`` would close a cycle longer than zero.
+
+        A search over (node, whether a strict arc was passed) from ``dst`` back to ``src``;
+        in a weighted graph, the longest path from ``dst`` to ``src`` plus the arc's
+        ``weight`` (the margin less the zone's slack).
+        """
+        if self.weighted:
+            w = self.margin if weight is None else weight
+            if self.potential[dst] >= self.potential[src] + w:
+                return False
+            return self._longest(dst, src) + w > CYCLE_TOL
+        start = (dst, self.strict_orders)
+        seen = {start}
+        stack = [start]
+        while stack:
+            cur, strict = stack.pop()
+            if cur == src and strict:
+                return True
+            steps = [(nxt, strict or self.strict_orders) for nxt in self.succ[cur]]
+            if not self.last[cur]:
+                steps.append((cur + 1, True))
+            for state in steps:
+                if state not in seen:
+                    seen.add(state)
+                    stack.append(state)
+        return False
+
+    def _longest(self, start: int, goal: int) -> float:
+        """The longest path from ``start`` to ``goal`` (``-inf`` if none); the graph holds no
+        cycle longer than zero, which the callers keep so."""
+        best = {start: 0.0}
+        queue = deque([start])
+        queued = {start}
+        travel, last, succ, weights = self.travel, self.last, self.succ, self.weights
+        while queue:
+            cur = queue.popleft()
+            queued.discard(cur)
+            here = best[cur]
+            steps = list(zip(succ[cur], weights[cur], strict=True))
+            if not last[cur]:
+                steps.append((cur + 1, travel[cur]))
+            for nxt, w in steps:
+                value = here + w
+                if value > best.get(nxt, -np.inf) + CYCLE_TOL:
+                    best[nxt] = value
+                    if nxt not in queued:
+                        queued.add(nxt)
+                        queue.append(nxt)
+        return best.get(goal, -np.inf)
+
+    def add(self, src: int, dst: int, weight: float | None = None) -> None:
+        self.succ[src].append(dst)
+        if self.weighted:
+            w = self.margin if weight is None else weight
+            self.weights[src].append(w)
+            if self.potential[dst] < self.potential[src] + w:
+                self._raise(dst, self.potential[src] + w)
+
+    def _raise(self, node: int, value: float) -> None:
+        """Raise the potential of ``node`` and what depends on it until every arc holds."""
+        potential, travel, last, succ, weights = (
+            self.potential,
+            self.travel,
+            self.last,
+            self.succ,
+            self.weights,
+        )
+        potential[node] = value
+        queue = deque([node])
+        while queue:
+            cur = queue.popleft()
+            here = potential[cur]
+            steps = list(zip(succ[cur], weights[cur], strict=True))
+            if not last[cur]:
+                steps.append((cur + 1, travel[cur]))
+            for nxt, w in steps:
+                if potential[nxt] < here + w - CYCLE_TOL:
+                    potential[nxt] = here + w
+                    queue.append(nxt)
+
+
+#: Length of a cycle of precedences [s] under which it is round-off, not a contradiction.
+CYCLE_TOL = 1e-9
+
+
+def precedence_graph(snapshot: Snapshot, zones: list[Zone], margin: float) -> PrecedenceGraph:
+    """The empty precedence graph of a snapshot: weighted when some zone has slack."""
+    sizes = [len(v.path) for v in snapshot.vehicles]
+    if any(z.slack_a or z.slack_b for z in zones):
+        return PrecedenceGraph(sizes, margin, [v.d / v.v_hi for v in snapshot.vehicles])
+    return PrecedenceGraph(sizes, margin)
+
+
+def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """``((first, exit boundary), (second, enter boundary))`` of a zone order."""
+    second = zone.other(first)
+    return (first, zone.exit_boundary(first)), (second, zone.enter_boundary(second))
+
+
+def creates_cycle(graph: PrecedenceGraph, zone: Zone, first: int) -> bool:
+    """Whether this order would close a cycle of precedences that no schedule satisfies."""
+    (f, fb), (s, sb) = order_arc(zone, first)
+    return graph.closes_cycle(
+        graph.node(f, fb), graph.node(s, sb), graph.margin - zone.slack(first)
+    )
+
+
+def add_order(graph: PrecedenceGraph, zone: Zone, first: int) -> None:
+    """Add this zone order's arc to the graph."""
+    (f, fb), (s, sb) = order_arc(zone, first)
+    graph.add(graph.node(f, fb), graph.node(s, sb), graph.margin - zone.slack(first))
+
+
+def is_acyclic(
+    snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int], margin: float = 0.0
+) -> bool:
+    """Whether these orders are free of cycles longer than zero (see :class:`PrecedenceGraph`)."""
+    graph = precedence_graph(snapshot, zones, margin)
+    for zi, first in orders.items():
+        if creates_cycle(graph, zones[zi], first):
+            return False
+        add_order(graph, zones[zi], first)
+    return True
+
+
+def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
+    """Boundary times of every AGV driving alone at its top speed [s]."""
+    return [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
+
+
+def zone_window(
+    zone: Zone,
+    vehicle: int,
+    times: list[np.ndarray],
+    snapshot: Snapshot,
+    waits: list[np.ndarray] | None = None,
+) -> tuple[float, float]:
+    """When ``vehicle`` enters and leaves ``zone`` given its boundary times [s].
+
+    For a zone with an arc-length span (``geometry``), the times at the span's ends, each
+    interpolated inside its segment (exact for one speed per segment). With ``waits`` (per
+    AGV, the wait at each segment's start [s]), the drive inside a segment starts after
+    its wait: a span that starts at a segment's start is entered when the AGV drives off.
+    """
+    t = times[vehicle]
+    span = zone.span(vehicle)
+    if span is None:
+        return float(t[zone.enter_boundary(vehicle)]), float(t[zone.exit_boundary(vehicle)])
+    at = np.concatenate(([0.0], np.cumsum(snapshot.vehicles[vehicle].d)))
+    if waits is None or not np.any(waits[vehicle]):
+        enter, leave = np.interp(span, at, t)
+        return float(enter), float(leave)
+    w = waits[vehicle]
+    last = len(at) - 2
+    k_in = int(np.clip(np.searchsorted(at, span[0], side="right") - 1, 0, last))
+    k_out = int(np.clip(np.searchsorted(at, span[1], side="left") - 1, 0, last))
+
+    def at_time(k: int, p: float) -> float:
+        off = t[k] + w[k]  # drives off from the segment's start
+        return float(off + (p - at[k]) / (at[k + 1] - at[k]) * (t[k + 1] - off))
+
+    return at_time(k_in, span[0]), at_time(k_out, span[1])
+
+
+def zone_windows(
+    snapshot: Snapshot,
+    zones: list[Zone],
+    times: list[np.ndarray],
+    waits: list[np.ndarray] | None = None,
+) -> np.ndarray:
+    """:func:`zone_window` of every zone at once: rows ``(a enters, a leaves, b enters, b
+    leaves)`` [s]."""
+    out = np.zeros((len(zones), 4))
+    if not zones:
+        return out
+    if waits is not None and any(np.any(w) for w in waits):
+        for n, z in enumerate(zones):
+            out[n] = (
+                *zone_window(z, z.a, times, snapshot, waits),
+                *zone_window(z, z.b, times, snapshot, waits),
+            )
+        return out
+    if zones[0].a_span is None:
+        for n, z in enumerate(zones):
+            out[n] = (
+                times[z.a][z.enter_boundary(z.a)],
+                times[z.a][z.exit_boundary(z.a)],
+                times[z.b][z.enter_boundary(z.b)],
+                times[z.b][z.exit_boundary(z.b)],
+            )
+        return out
+    spans = np.array([(*z.a_span, *z.b_span) for z in zones if z.a_span and z.b_span])
+    owners = np.array([(z.a, z.b) for z in zones], dtype=int)
+    for i, v in enumerate(snapshot.vehicles):
+        at = np.concatenate(([0.0], np.cumsum(v.d)))
+        for side in (0, 1):
+            mine = owners[:, side] == i
+            if mine.any():
+                cols = slice(2 * side, 2 * side + 2)
+                out[mine, cols] = np.interp(spans[mine, cols], at, times[i])
+    return out
+
+
+def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
+    """Priorities by who reaches its first zone first at top speed (first come, first served)."""
+    windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
+    first = [np.inf] * len(snapshot.vehicles)
+    for z, w in zip(zones, windows.tolist(), strict=True):
+        first[z.a] = min(first[z.a], w[0])
+        first[z.b] = min(first[z.b], w[2])
+    order = sorted(range(len(snapshot.vehicles)), key=lambda v: (first[v], v))
+    rank = [0] * len(order)
+    for r, v in enumerate(order):
+        rank[v] = r
+    return tuple(rank)
+
+
+def fcfs_orders(snapshot: Snapshot, zones: list[Zone], forced: Orders | None = None) -> Orders:
+    """First come, first served: in each zone, who would enter first at top speed goes first.
+
+    Ties go to the one that would leave first, then to the vehicle listed first. Forced
+    orders are kept (``forced``: the zones' :func:`forced_orders`, when the caller has them).
+    Zones of one group all take the order of the group's forced zone, or else of its zone
+    entered first. The result may be cyclic; see :func:`repair_orders`.
+    """
+    if forced is None:
+        forced, _ = forced_orders(zones)
+    windows = zone_windows(snapshot, zones, free_flow_times(snapshot)).tolist()
+    orders: Orders = {}
+    for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
+        if z.index in forced:
+            orders[z.index] = forced[z.index]
+            continue
+        orders[z.index] = z.a if (a_in, a_out, z.a) <= (b_in, b_out, z.b) else z.b
+    first_of: dict[int, tuple[float, int]] = {}
+    for z, w in zip(zones, windows, strict=True):
+        if z.group < 0:
+            continue
+        arrival = -np.inf if z.index in forced else min(w[0], w[2])
+        best = first_of.get(z.group)
+        if best is None or arrival < best[0]:
+            first_of[z.group] = (arrival, orders[z.index])
+    for z in zones:
+        if z.group >= 0:
+            orders[z.index] = first_of[z.group][1]
+    return orders
+
+
+def repair_orders(
+    snapshot: Snapshot,
+    zones: list[Zone],
+    preferred: Orders,
+    margin: float = 0.0,
+    forced: Orders | None = None,
+) -> Orders | None:
+    """A cycle-free choice of orders as close to ``preferred`` as a greedy pass gets.
+
+    Forced orders go in first; then the other zones in the order their first AGV would
+    arrive at top speed, each in its preferred direction unless that closes a cycle, in
+    which case the other way round. Returns None when some zone fits neither way, which
+    happens only when the forced orders already leave no room. ``forced``: the zones'
+    :func:`forced_orders` when the caller has them (and no conflict at time 0).
+    """
+    if forced is None:
+        forced, conflicts = forced_orders(zones)
+        if conflicts:
+            return None
+    windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
+    arrival = {
+        z.index: a
+        for z, a in zip(zones, np.minimum(windows[:, 0], windows[:, 2]).tolist(), strict=True)
+    }
+    graph = precedence_graph(snapshot, zones, margin)
+    out: Orders = {}
+    # The zones of one group (geometry) share one order: decided together, at the arrival
+    # of the group's first zone, arc by arc; when one arc of a group closes a cycle, the
+    # graph is built again without the group and the other order is tried.
+    by_index = {z.index: z for z in zones}
+    units: dict[tuple[str, int], list[Zone]] = {}
+    for z in zones:
+        units.setdefault(("group", z.group) if z.group >= 0 else ("zone", z.index), []).append(z)
+
+    def key(members: list[Zone]) -> tuple[bool, float, int]:
+        return (
+            not any(z.index in forced for z in members),
+            min(arrival[z.index] for z in members),
+            members[0].index,
+        )
+
+    for members in sorted(units.values(), key=key):
+        pinned = next((forced[z.index] for z in members if z.index in forced), None)
+        lead = members[0]
+        wish = preferred[lead.index]
+        choices = [pinned] if pinned is not None else [wish, lead.other(wish)]
+        for first in choices:
+            added = 0
+            for z in members:
+                if creates_cycle(graph, z, first):
+                    break
+                add_order(graph, z, first)
+                added += 1
+            if added == len(members):
+                out.update({z.index: first for z in members})
+                break
+            if added:  # take the group's arcs out again
+                graph = precedence_graph(snapshot, zones, margin)
+                for zi, f in out.items():
+                    add_order(graph, by_index[zi], f)
+        else:
+            return None
+    return out
+
+
+@dataclass(frozen=True)
+class SearchOutcome:
+    """What an order search found.
+
+    ``status`` is ``optimal`` (proven best orders), ``feasible`` (orders with a schedule, not
+    proven best), ``infeasible`` (proven: no orders have a schedule) or ``unknown`` (nothing
+    found, nothing proven). ``bound`` is a proven lower bound on the objective (``-inf`` when
+    the method proves none).
+    """
+
+    method: str
+    status: str
+    orders: Orders | None
+    value: float
+    bound: float
+    seconds: float
+    lp_solves: int = 0
+    detail: str = ""
+    #: the schedule's columns (speeds, waits) when the search solved the timing itself
+    x: np.ndarray | None = None
+
+    @property
+    def gap(self) -> float:
+        if not np.isfinite(self.value) or not np.isfinite(self.bound):
+            return float("inf")
+        return max(0.0, (self.value - self.bound) / max(abs(self.value), 1e-12))
+
+    def summary(self) -> dict[str, object]:
+        out: dict[str, object] = {
+            "method": self.method,
+            "status": self.status,
+            "seconds": self.seconds,
+            "lp_solves": self.lp_solves,
+        }
+        if np.isfinite(self.value):
+            out["value"] = self.value
+        if np.isfinite(self.bound):
+            out["bound"] = self.bound
+            out["gap"] = self.gap
+        if self.detail:
+            out["detail"] = self.detail
+        return out
+
+
+def implications(zones: list[Zone]) -> list[tuple[Zone, Zone]]:
+    """Pairs ``(z2, z1)`` of zones of the same two AGVs where ``a`` first in ``z2`` forces ``a``
+    first in ``z1``.
+
+    ``b`` first in ``z1`` and ``a`` first in ``z2`` close the cycle
+    ``T_a(exit z2) <= T_b(enter z2) <= T_b(exit z1) <= T_a(enter z1) <= T_a(exit z2)`` whenever
+    ``b`` enters ``z2`` before it leaves ``z1`` and ``a`` enters ``z1`` before it leaves ``z2``,
+    and it is strict (infeasible) when one of the two is strictly before. HiGHS would find
+    this by branching; said as constraints, the relaxation is much tighter, above all for
+    the segment model, where two AGVs on one lane share many zones.
+    """
+    by_pair: dict[tuple[int, int], list[Zone]] = {}
+    for z in zones:
+        if z.group >= 0:
+            # geometry zones: their slack breaks the cycle argument between boundaries, and
+            # the zones that must agree already share a group (see zone_classes)
+            continue
+        by_pair.setdefault((z.a, z.b), []).append(z)
+    out: list[tuple[Zone, Zone]] = []
+    for group in by_pair.values():
+        if len(group) < 2:
+            continue
+        bounds = np.array(
+            [
+                (z.a_positions[0], z.a_positions[-1] + 1, z.b_positions[0], z.b_positions[-1] + 1)
+                for z in group
+            ]
+        )
+        enter_a, exit_a, enter_b, exit_b = bounds.T
+        # [z1, z2]: b enters z2 before it leaves z1, a enters z1 before it leaves z2
+        b_side = enter_b[None, :] - exit_b[:, None]
+        a_side = enter_a[:, None] - exit_a[None, :]
+        holds = (b_side <= 0) & (a_side <= 0) & ((b_side < 0) | (a_side < 0))
+        np.fill_diagonal(holds, False)
+        out.extend((group[j], group[i]) for i, j in zip(*np.nonzero(holds), strict=True))
+    return out
+
+
+def strong_components(n: int, arcs: list[tuple[int, int]]) -> tuple[int, list[int]]:
+    """Strongly connected components of a directed graph on ``0..n-1`` (Tarjan, iterative).
+
+    Returns the number of components and a label per node; components are numbered in
+    the order of their smallest node, so the labels do not depend on the arcs' order.
+    """
+    succ: list[list[int]] = [[] for _ in range(n)]
+    for u, v in arcs:
+        succ[u].append(v)
+    index = [-1] * n
+    low = [0] * n
+    on_stack = [False] * n
+    stack: list[int] = []
+    comp = [-1] * n
+    found = 0
+    counter = 0
+    for root in range(n):
+        if index[root] >= 0:
+            continue
+        work = [(root, 0)]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack[root] = True
+        while work:
+            node, i = work[-1]
+            if i < len(succ[node]):
+                work[-1] = (node, i + 1)
+                nxt = succ[node][i]
+                if index[nxt] < 0:
+                    index[nxt] = low[nxt] = counter
+                    counter += 1
+                    stack.append(nxt)
+                    on_stack[nxt] = True
+                    work.append((nxt, 0))
+                elif on_stack[nxt]:
+                    low[node] = min(low[node], index[nxt])
+                continue
+            work.pop()
+            if work:
+                parent = work[-1][0]
+                low[parent] = min(low[parent], low[node])
+            if low[node] == index[node]:
+                while True:
+                    member = stack.pop()
+                    on_stack[member] = False
+                    comp[member] = found
+                    if member == node:
+                        break
+                found += 1
+    # Renumber by smallest member.
+    first: dict[int, int] = {}
+    for node in range(n):
+        first.setdefault(comp[node], len(first))
+    return len(first), [first[c] for c in comp]
+
+
+@dataclass(frozen=True)
+class ZoneClasses:
+    """Zones whose orders must agree, merged: one binary per class.
+
+    ``label[z]`` is the class of zone ``z``; ``edges`` are implications between classes
+    (``y_later <= y_earlier``), and ``fixed[c]`` is 1 (``a`` first), 0 or None (free).
+    """
+
+    label: list[int]
+    fixed: list[int | None]
+    edges: list[tuple[int, int]]
+
+
+def zone_classes(zones: list[Zone], forced: Orders) -> ZoneClasses | None:
+    """Strongly connected implications share one binary; None when forced orders contradict.
+
+    When ``a`` first in ``z2`` forces it in ``z1`` and ``a`` first in ``z1`` forces it in
+    ``z2``, the two zones have the same order in every schedule: one binary serves both. Two
+    AGVs following each other along a lane share dozens of segment zones and one order.
+    """
+    pairs = implications(zones)
+    n = len(zones)
+    if n == 0:
+        return ZoneClasses([], [], [])
+    arcs = [(z2.index, z1.index) for z2, z1 in pairs]
+    previous: dict[int, int] = {}
+    for z in zones:  # one group, one order: a cycle through its zones
+        if z.group >= 0:
+            if z.group in previous:
+                arcs.append((previous[z.group], z.index))
+                arcs.append((z.index, previous[z.group]))
+            previous[z.group] = z.index
+    count, label = strong_components(n, arcs)
+    fixed: list[int | None] = [None] * count
+    for zi, first in forced.items():
+        value = 1 if first == zones[zi].a else 0
+        c = int(label[zi])
+        if fixed[c] is not None and fixed[c] != value:
+            return None
+        fixed[c] = value
+    edges = sorted(
+        {(int(label[z2.index]), int(label[z1.index])) for z2, z1 in pairs}
+        - {(c, c) for c in range(count)}
+    )
+    # Propagate fixed values along implications: y_later = 1 forces y_earlier = 1, and
+    # y_earlier = 0 forces y_later = 0.
+    changed = True
+    while changed:
+        changed = False
+        for later, earlier in edges:
+            if fixed[later] == 1 and fixed[earlier] != 1:
+                if fixed[earlier] == 0:
+                    return None
+                fixed[earlier], changed = 1, True
+            if fixed[earlier] == 0 and fixed[later] != 0:
+                if fixed[later] == 1:
+                    return None
+                fixed[later], changed = 0, True
+    return ZoneClasses([int(x) for x in label], fixed, edges)

@@ -1,0 +1,521 @@
+"""The linear program of one sector for a fixed choice of zone orders (paper eqs. 9-11, 14).
+
+Variables are ``phi = 1/v``, one per (AGV, path segment) (eq. 9), bounded by the inverse speed
+bounds (eq. 11), and, when waiting is allowed, one wait per segment where standing still is
+safe (:func:`waitable_positions`: every segment with ``geometry`` zones). The time AGV ``i`` passes boundary ``b`` of its path is linear in them:
+``T_i(b) = sum_{k<b} (w_ik + d_ik phi_ik)``. For a zone where ``f`` goes first and ``s`` second the
+paper's disjointness of windows (eq. 14) becomes ``T_f(exit) + margin <= T_s(enter)``, with the
+second's enter time after any wait at the start of that segment.
+
+The objective is the AGV-Time ``sum d phi`` (eq. 5; the paper's eq. 10 prints a minus sign,
+a typo that would maximise travel time), plus the waits, or the clearing time, the largest completion time,
+through one extra variable ``z`` with ``T_i(M_i) <= z``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from agvcoord.errors import SolverError
+from agvcoord.io.documents import native_stdout_silenced
+from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.zones import Zone
+
+OBJECTIVES = ("agv-time", "clearing-time")
+
+
+@dataclass(frozen=True)
+class Variables:
+    """The columns of every program of a snapshot, and the times they imply.
+
+    ``x[:n_phi]`` is ``phi``, vehicle ``i`` owning ``x[offsets[i]:offsets[i + 1]]``; then one
+    wait [s] per ``(vehicle, position)`` in ``wait_cols`` when waiting is allowed. The time
+    AGV ``i`` passes boundary ``b`` of its path is ``T_i(b) = sum_{k<b} (w_ik + d_ik phi_ik)``.
+    """
+
+    offsets: np.ndarray
+    n_phi: int
+    wait_cols: dict[tuple[int, int], int]
+    d: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.n_phi + len(self.wait_cols)
+
+    def time_row(self, vehicle: int, boundary: int) -> tuple[list[int], list[float]]:
+        """Columns and coefficients of ``T_vehicle(boundary)``."""
+        cols: list[int] = []
+        vals: list[float] = []
+        base = int(self.offsets[vehicle])
+        for k in range(boundary):
+            cols.append(base + k)
+            vals.append(float(self.d[base + k]))
+            col = self.wait_cols.get((vehicle, k))
+            if col is not None:
+                cols.append(col)
+                vals.append(1.0)
+        return cols, vals
+
+    def depart_row(self, vehicle: int, boundary: int) -> tuple[list[int], list[float]]:
+        """Columns and coefficients of ``D_vehicle(boundary)``, when it drives off from there:
+        ``T_vehicle(boundary)`` plus any wait at the start of segment ``boundary``."""
+        cols, vals = self.time_row(vehicle, boundary)
+        col = self.wait_cols.get((vehicle, boundary))
+        if col is not None:
+            cols.append(col)
+            vals.append(1.0)
+        return cols, vals
+
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        return x[: self.n_phi]
+
+    def waits(self, x: np.ndarray, vehicle: int) -> np.ndarray:
+        m = int(self.offsets[vehicle + 1] - self.offsets[vehicle])
+        out = np.zeros(m)
+        for k in range(m):
+            col = self.wait_cols.get((vehicle, k))
+            if col is not None:
+                out[k] = max(0.0, float(x[col]))
+        return out
+
+    def times(self, x: np.ndarray) -> list[np.ndarray]:
+        """``T_i(b)`` for every AGV and boundary of its path [s]."""
+        out = []
+        for i in range(len(self.offsets) - 1):
+            lo, hi = int(self.offsets[i]), int(self.offsets[i + 1])
+            steps = self.d[lo:hi] * x[lo:hi] + self.waits(x, i)
+            out.append(np.concatenate(([0.0], np.cumsum(steps))))
+        return out
+
+
+def waitable_positions(snapshot: Snapshot, zones: list[Zone]) -> list[list[int]]:
+    """Per AGV, the path positions at whose start it may stand still safely.
+
+    With ``geometry`` zones (:mod:`agvcoord.solve.conflicts`), every position. Their order rows
+    bound the time ``T(p)`` of a point inside a segment through the segment's boundary times
+    at top speed: from below by ``D(start) + (p - start) / v_max``, ``D`` the time the AGV
+    drives off from the start after any wait there, and from above by
+    ``T(end) - (end - p) / v_max``; both hold for every admissible speed and wait. The point
+    where a wait happens, a segment's start, is the first point of that segment's own rows,
+    whose rectangles touch the previous segment's and so are in the same group (one order):
+    an AGV standing there is covered by the rows of the segment that begins there, whose
+    exit comes after the wait, and a window that begins at that start begins after it
+    (see :mod:`agvcoord.solve.timing`).
+
+    With whole-segment zones (``pair``, ``segment``), only the positions outside every zone,
+    as before: standing at the start of such a segment is standing on it, and it collides
+    with no segment of any other AGV's path, so every other AGV stays farther than ``delta``
+    away. Those models are kept to reproduce the paper and to compare against, so their
+    answers stay what they were; a wait inside one of their zones is most likely safe too (a
+    window runs from entering the zone's first segment to leaving its last, so it contains
+    the waits at its positions), but that is not checked here.
+    """
+    busy: list[set[int]] = [set() for _ in snapshot.vehicles]
+    for z in zones:
+        if z.a_span is not None and z.b_span is not None:
+            continue  # geometry: safe anywhere, see above
+        busy[z.a].update(z.a_positions)
+        busy[z.b].update(z.b_positions)
+    return [
+        [k for k in range(len(v.path)) if k not in busy[i]] for i, v in enumerate(snapshot.vehicles)
+    ]
+
+
+def horizon(snapshot: Snapshot, zones: list[Zone], margin: float) -> float:
+    """An upper bound on every time of an optimal schedule [s].
+
+    One AGV after the other, each at its slowest, is always a schedule when waiting is
+    allowed, and no optimal schedule ends later than it.
+    """
+    return float(sum(np.sum(v.d / v.v_lo) for v in snapshot.vehicles) + margin * (len(zones) + 1))
+
+
+def build_variables(
+    snapshot: Snapshot, zones: list[Zone], allow_wait: bool = False, margin: float = 0.0
+) -> Variables:
+    offsets = np.concatenate(([0], np.cumsum([len(v.path) for v in snapshot.vehicles]))).astype(int)
+    n_phi = int(offsets[-1])
+    d = np.concatenate([v.d for v in snapshot.vehicles])
+    lb = np.concatenate([1.0 / v.v_hi for v in snapshot.vehicles])
+    ub = np.concatenate([1.0 / v.v_lo for v in snapshot.vehicles])
+    wait_cols: dict[tuple[int, int], int] = {}
+    if allow_wait:
+        for i, positions in enumerate(waitable_positions(snapshot, zones)):
+            for k in positions:
+                wait_cols[(i, k)] = n_phi + len(wait_cols)
+        cap = horizon(snapshot, zones, margin)
+        lb = np.concatenate((lb, np.zeros(len(wait_cols))))
+        ub = np.concatenate((ub, np.full(len(wait_cols), cap)))
+    return Variables(offsets, n_phi, wait_cols, d, lb, ub)
+
+
+@dataclass(frozen=True)
+class LinearProgram:
+    """``min c x  s.t.  G x <= h,  lb <= x <= ub``; row ``r`` of ``G`` is zone ``row_zone[r]``.
+
+    The columns are those of ``variables``; with the clearing-time objective one more,
+    ``z``, the largest completion time, whose rows have ``row_zone == -1``.
+    """
+
+    c: np.ndarray
+    G: sp.csc_matrix
+    h: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    row_zone: np.ndarray
+    variables: Variables
+    objective: str
+
+    @property
+    def n_phi(self) -> int:
+        return self.variables.n_phi
+
+    @property
+    def d(self) -> np.ndarray:
+        return self.variables.d
+
+
+def objective_vector(variables: Variables, objective: str) -> np.ndarray:
+    """AGV-Time ``sum d phi + sum w`` (eq. 5) over the columns, or ``z`` for clearing time."""
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {OBJECTIVES}, not {objective!r}")
+    if objective == "clearing-time":
+        c = np.zeros(variables.n + 1)
+        c[-1] = 1.0
+        return c
+    return np.concatenate((variables.d, np.ones(len(variables.wait_cols))))
+
+
+def order_row(variables: Variables, zone: Zone, first: int) -> tuple[list[int], list[float]]:
+    """Coefficients of ``T_first(exit) - D_second(enter)``, which must be ``<= -margin``.
+
+    ``D`` is when the second drives off from the start of its window's first segment: a wait
+    there is before the window (see :mod:`agvcoord.solve.timing`).
+    """
+    second = zone.other(first)
+    cols, vals = variables.time_row(first, zone.exit_boundary(first))
+    c2, v2 = variables.depart_row(second, zone.enter_boundary(second))
+    return cols + c2, vals + [-v for v in v2]
+
+
+def build_problem(
+    snapshot: Snapshot,
+    zones: list[Zone],
+    orders: Mapping[int, int],
+    objective: str = "agv-time",
+    margin: float = 0.0,
+    variables: Variables | None = None,
+) -> LinearProgram:
+    """Build the linear program for the given orders (zone index -> first vehicle index).
+
+    Parameters
+    ----------
+    margin
+        Least time between the window of the first and the second AGV of a zone [s].
+    variables
+        The columns (see :func:`build_variables`); by default, speeds only, no waiting.
+    """
+    variables = variables or build_variables(snapshot, zones)
+    c = objective_vector(variables, objective)
+    lb, ub = variables.lb, variables.ub
+    rows: list[int] = []
+    cols: list[int] = []
+    vals: list[float] = []
+    h: list[float] = []
+    row_zone: list[int] = []
+    # Zones whose order arcs join the same two boundaries need one row, the tightest (the
+    # least slack); the geometry model has many such.
+    tightest: dict[tuple[int, int, int, int], int] = {}
+    for zi, first in sorted(orders.items()):
+        zone = zones[zi]
+        second = zone.other(first)
+        key = (first, zone.exit_boundary(first), second, zone.enter_boundary(second))
+        kept = tightest.get(key)
+        if kept is None or zone.slack(first) < zones[kept].slack(first):
+            tightest[key] = zi
+    for zi in sorted(tightest.values()):
+        first = orders[zi]
+        rc, rv = order_row(variables, zones[zi], first)
+        cols += rc
+        vals += rv
+        rows.extend([len(h)] * len(rc))
+        h.append(zones[zi].slack(first) - margin)
+        row_zone.append(zi)
+    if objective == "clearing-time":
+        z = variables.n
+        for i, v in enumerate(snapshot.vehicles):
+            rc, rv = variables.time_row(i, len(v.path))
+            cols += [*rc, z]
+            vals += [*rv, -1.0]
+            rows.extend([len(h)] * (len(rc) + 1))
+            h.append(0.0)
+            row_zone.append(-1)
+        lb = np.append(lb, 0.0)
+        ub = np.append(ub, horizon(snapshot, zones, margin) * len(snapshot.vehicles))
+    G = sp.csc_matrix((vals, (rows, cols)), shape=(len(h), len(c)))
+    return LinearProgram(
+        c=c,
+        G=G,
+        h=np.array(h),
+        lb=lb,
+        ub=ub,
+        row_zone=np.array(row_zone, dtype=int),
+        variables=variables,
+        objective=objective,
+    )
+
+
+@dataclass(frozen=True)
+class LPSolution:
+    """``status`` is ``"optimal"`` or ``"infeasible"``; ``x`` is None when infeasible."""
+
+    status: str
+    x: np.ndarray | None
+    value: float
+    seconds: float
+    solver_status: str
+    #: Of ``seconds``, the time inside the solvers' own solve calls: the floor of the cost.
+    solver_seconds: float = 0.0
+    #: Solver calls it took (the stages of :func:`smooth_problem`).
+    solves: int = 1
+
+
+def solve_problem(lp: LinearProgram) -> LPSolution:
+    """Solve with clarabel; HiGHS's simplex when clarabel cannot converge.
+
+    Raises :class:`SolverError` unless one of the two solves it or proves it infeasible.
+    """
+    start = time.perf_counter()
+    if lp.G.shape[0] == 0:
+        # Only bounds, and the objective has no negative weight: everyone at top speed.
+        x = lp.lb.copy()
+        return LPSolution("optimal", x, float(lp.c @ x), time.perf_counter() - start, "bounds only")
+    n = len(lp.c)
+    P = sp.csc_matrix(
+        (np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64)), shape=(n, n)
+    )
+    try:
+        return _clarabel(P, lp.c, lp.G, lp.h, lp, start)
+    except SolverError as first:
+        return _highs_lp(lp, start, first)
+
+
+def _highs_lp(lp: LinearProgram, start: float, cause: SolverError) -> LPSolution:
+    """The same linear program by HiGHS (dual simplex), a second opinion for hard cases."""
+    from scipy.optimize import linprog
+
+    called = time.perf_counter()
+    with native_stdout_silenced():
+        res = linprog(
+            lp.c, A_ub=lp.G, b_ub=lp.h, bounds=np.column_stack((lp.lb, lp.ub)), method="highs"
+        )
+    inside = time.perf_counter() - called
+    seconds = time.perf_counter() - start
+    if res.status == 0 and res.x is not None:
+        x = np.clip(res.x, lp.lb, lp.ub)
+        return LPSolution(
+            "optimal", x, float(lp.c @ x), seconds, f"HiGHS after clarabel: {cause}", inside
+        )
+    if res.status == 2:
+        return LPSolution("infeasible", None, float("inf"), seconds, "HiGHS: infeasible", inside)
+    raise SolverError(f"{cause}; HiGHS could not solve it either: {res.message}") from cause
+
+
+#: Tighter than clarabel's defaults (1e-8): these programs are small and well scaled, and
+#: reported times should be right to about a nanosecond.
+CLARABEL_SETTINGS: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+
+#: Relative loss of objective the smoothing step may take [-]; also what each tie-break
+#: stage may lose of the total it fixed before the next.
+SMOOTH_RTOL = 1e-9
+#: Least total wait [s] at or below which there is no wait to place: the smoothing then
+#: drops the wait columns (clarabel's optimum of zero is a few 1e-10 s, not a wait).
+NO_WAIT = 1e-7
+
+
+def smooth_problem(lp: LinearProgram, value: float, time_limit: float | None = None) -> LPSolution:
+    """Among the optima of ``lp``: the least total waiting, the earliest waits, the smoothest.
+
+    An optimal linear program is often degenerate: an AGV that must lose two seconds before
+    a zone may lose them on any of the segments before it, by driving slower or by standing
+    still, at the same AGV-Time. Lexicographic stages pick one answer, each a clarabel solve
+    under the constraints of ``lp``, an objective within ``SMOOTH_RTOL`` of ``value`` and what
+    the stages before it fixed (each total within ``SMOOTH_RTOL`` of its least):
+
+    1. With wait columns, the least total wait ``sum w`` (a linear program): nobody stands
+       still where slowing down does the same. When it is none (``NO_WAIT``), the wait
+       columns are dropped and the last stage runs as without waiting.
+    2. Otherwise the waits that remain as early on each path as they can be, the least
+       ``sum (k + 1) w_k`` (``k`` the path position): one stop, where the AGV stands now if
+       it can, rather than a few short ones on its way.
+    3. The smoothest schedule: the least ``sum d (phi - phi_min)^2``, which spreads the
+       slowdown evenly (with ``sum w^2`` added, which keeps the program strictly convex).
+
+    ``time_limit`` bounds clarabel's time over all stages [s]; past it, :class:`SolverError`.
+    """
+    start = time.perf_counter()
+    n = len(lp.c)
+    n_waits = lp.variables.n - lp.n_phi
+    rows = [lp.c]
+    bounds = [value + SMOOTH_RTOL * max(1.0, abs(value))]
+    keep = np.ones(n, dtype=bool)
+    stages: list[LPSolution] = []
+
+    def stage(P: sp.csc_matrix, q: np.ndarray, columns: np.ndarray | None = None) -> LPSolution:
+        G = lp.G if columns is None else lp.G[:, columns]
+        extra = rows if columns is None else [row[columns] for row in rows]
+        found = _clarabel(
+            P, q, G, lp.h, lp, start, extra, bounds, _left(time_limit, start), columns
+        )
+        stages.append(found)
+        return dataclasses.replace(
+            found,
+            solver_seconds=sum(s.solver_seconds for s in stages),
+            solves=len(stages),
+        )
+
+    if n_waits:
+        zero = _diagonal(np.zeros(n))
+        waits = np.zeros(n)
+        waits[lp.n_phi : lp.variables.n] = 1.0
+        least = stage(zero, waits)
+        if least.x is None:
+            return least
+        total = float(waits @ least.x)
+        if total <= NO_WAIT:
+            keep[lp.n_phi : lp.variables.n] = False
+        else:
+            rows.append(waits)
+            bounds.append(total + SMOOTH_RTOL * max(1.0, total))
+            rank = np.zeros(n)
+            for (_, k), col in lp.variables.wait_cols.items():
+                rank[col] = k + 1.0
+            early = stage(zero, rank)
+            if early.x is None:
+                return early
+            placed = float(rank @ early.x)
+            rows.append(rank)
+            bounds.append(placed + SMOOTH_RTOL * max(1.0, placed))
+    weight = np.zeros(n)
+    weight[: lp.n_phi] = lp.d
+    weight[lp.n_phi : lp.variables.n] = 1.0
+    if keep.all():
+        return stage(_diagonal(2.0 * weight), -2.0 * weight * lp.lb)
+    # No wait is needed: the same program without the wait columns, the waits zero.
+    found = stage(_diagonal(2.0 * weight[keep]), -2.0 * (weight * lp.lb)[keep], keep)
+    if found.x is None:
+        return found
+    x = np.zeros(n)
+    x[keep] = found.x
+    return dataclasses.replace(found, x=x, value=float(lp.c @ x))
+
+
+def _left(time_limit: float | None, start: float) -> float | None:
+    """What is left of ``time_limit`` [s] since ``start``; None for no limit."""
+    if time_limit is None:
+        return None
+    return max(time_limit - (time.perf_counter() - start), 1e-3)
+
+
+def _diagonal(values: np.ndarray) -> sp.csc_matrix:
+    n = len(values)
+    index = np.arange(n + 1, dtype=np.int64)
+    return sp.csc_matrix((values, index[:-1], index), shape=(n, n))
+
+
+def _constraint_matrix(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc_matrix:
+    """``[G; extra_rows; I; -I]`` in CSC, assembled column by column with numpy.
+
+    scipy's ``vstack`` and ``identity`` cost several times the solve on programs this small.
+    """
+    G = G.tocsc()
+    m, n = G.shape
+    per_col = np.diff(G.indptr)
+    cols = [np.repeat(np.arange(n), per_col)]
+    rows = [G.indices.astype(np.int64)]
+    vals = [G.data.astype(float)]
+    height = m
+    for extra in extra_rows:
+        nz = np.flatnonzero(extra)
+        cols.append(nz)
+        rows.append(np.full(len(nz), height, dtype=np.int64))
+        vals.append(extra[nz].astype(float))
+        height += 1
+    diagonal = np.arange(n)
+    cols += [diagonal, diagonal]
+    rows += [height + diagonal, height + n + diagonal]
+    vals += [np.ones(n), -np.ones(n)]
+    col, row, val = np.concatenate(cols), np.concatenate(rows), np.concatenate(vals)
+    order = np.lexsort((row, col))
+    indptr = np.concatenate(([0], np.cumsum(np.bincount(col, minlength=n)))).astype(np.int64)
+    return sp.csc_matrix((val[order], row[order], indptr), shape=(height + 2 * n, n))
+
+
+def _clarabel(
+    P: sp.csc_matrix,
+    q: np.ndarray,
+    G: sp.csc_matrix,
+    h: np.ndarray,
+    lp: LinearProgram,
+    start: float,
+    extra_rows: list[np.ndarray] | None = None,
+    extra_bounds: list[float] | None = None,
+    time_limit: float | None = None,
+    columns: np.ndarray | None = None,
+) -> LPSolution:
+    """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` with clarabel.
+
+    ``extra_rows`` are more rows of ``G``, ``extra_bounds`` their bounds; ``P`` is upper
+    triangular (here: diagonal or zero). ``columns`` (a mask of ``lp``'s columns) says which
+    of them ``G`` holds, for their bounds; by default all. The solution's ``value`` is then
+    over those columns only.
+
+    Called directly, not through qpsolvers: its conversions (box to inequalities, dual
+    splitting, checks) cost about half as much again as the solve itself on these programs.
+    """
+    import clarabel
+
+    lb, ub, c = lp.lb, lp.ub, lp.c
+    if columns is not None:
+        lb, ub, c = lb[columns], ub[columns], c[columns]
+    A = _constraint_matrix(G, list(extra_rows or []))
+    b = np.concatenate((h, np.asarray(extra_bounds or [], dtype=float), ub, -lb))
+    cones = [clarabel.NonnegativeConeT(len(b))]
+    # Tight tolerances first; where clarabel cannot reach them ("almost" solved), its
+    # default ones, which are still far below what verification tolerates.
+    status = None
+    inside = 0.0
+    for tight in (True, False):
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        if tight:
+            for key, value in CLARABEL_SETTINGS.items():
+                setattr(settings, key, value)
+        if time_limit is not None:
+            settings.time_limit = max(time_limit - inside, 1e-3)
+        try:
+            called = time.perf_counter()
+            sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+            inside += time.perf_counter() - called
+        except Exception as exc:
+            raise SolverError(f"clarabel failed: {exc}") from exc
+        status = sol.status
+        if status == clarabel.SolverStatus.Solved:
+            x = np.clip(np.asarray(sol.x), lb, ub)
+            seconds = time.perf_counter() - start
+            return LPSolution("optimal", x, float(c @ x), seconds, str(status), inside)
+        if status == clarabel.SolverStatus.PrimalInfeasible:
+            seconds = time.perf_counter() - start
+            return LPSolution("infeasible", None, float("inf"), seconds, str(status), inside)
+        if status == clarabel.SolverStatus.MaxTime:
+            break
+    raise SolverError(f"clarabel stopped with status {status}; the schedule is not trusted")
