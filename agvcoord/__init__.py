@@ -21,7 +21,7 @@ __version__ = "0.1.0"
 #: Where each public name lives. They are imported on first use (PEP 562), so that the
 #: command line starts without numpy, scipy, shapely and pydantic when it does not need them.
 _LAZY = {
-    "SolveOptions": "agvcoord.solve.coordination",
+    "SolveOptions": "agvcoord.solve.options",
     "solve_snapshot": "agvcoord.solve.coordination",
     "AgvcoordError": "agvcoord.errors",
     "CacheError": "agvcoord.errors",
@@ -57,7 +57,8 @@ if TYPE_CHECKING:
     from agvcoord.geometry.precompute import Precomputed, precompute
     from agvcoord.io.files import load_or_compute, read_job, read_result, read_roadmap, write_cache
     from agvcoord.model.result import Result
-    from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+    from agvcoord.solve.coordination import solve_snapshot
+    from agvcoord.solve.options import SolveOptions
     from agvcoord.solve.verification import Verification, verify_result
 
 

@@ -86,7 +86,8 @@ from agvcoord.errors import AgvcoordError, SolverError
 from agvcoord.geometry.precompute import precompute
 from agvcoord.io.files import read_roadmap
 from agvcoord.sim.scenarios import random_snapshot
-from agvcoord.solve.coordination import METHODS, SolveOptions, solve_snapshot
+from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.solve.options import METHODS, SolveOptions
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Methods that choose speeds only (no waiting): the best of these is the reference.

@@ -299,7 +299,7 @@ def test_a_time_margin_beyond_the_bound_is_a_usage_error(tmp_path, margin):
 
 
 def test_solve_options_refuse_a_margin_beyond_max_margin():
-    from agvcoord.solve.coordination import MAX_MARGIN, SolveOptions
+    from agvcoord.solve.options import MAX_MARGIN, SolveOptions
 
     assert SolveOptions(margin=MAX_MARGIN).margin == MAX_MARGIN
     with pytest.raises(ValueError, match="margin must be in"):

@@ -22,7 +22,8 @@ from agvcoord.io.files import read_job
 from agvcoord.methods.negotiated import search_priorities
 from agvcoord.methods.paper import solve_paper
 from agvcoord.model.result import Result
-from agvcoord.solve.coordination import METHODS, SolveOptions, solve_snapshot
+from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.solve.options import METHODS, SolveOptions
 from agvcoord.solve.problem import build_variables
 from agvcoord.solve.verification import min_distance, motion_of, verify_result
 from agvcoord.solve.zones import Zone, build_zones, pair_zones, segment_zones

@@ -20,9 +20,10 @@ import numpy as np
 from agvcoord.deadline import Deadline, TimeLimitReached
 from agvcoord.methods.milp import solve_geometry_milp, solve_milp
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.options import DEFAULT_ZONE_MODEL
 from agvcoord.solve.ordering import forced_orders, is_acyclic
 from agvcoord.solve.problem import build_variables
-from agvcoord.solve.zones import DEFAULT_ZONE_MODEL, Zone, build_geometry, build_zones, relaxed
+from agvcoord.solve.zones import Zone, build_geometry, build_zones, relaxed
 
 #: Bisection steps for a number that would fix the snapshot.
 BISECTION_STEPS = 20

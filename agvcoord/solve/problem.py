@@ -26,9 +26,8 @@ import scipy.sparse as sp
 from agvcoord.errors import SolverError
 from agvcoord.io.documents import native_stdout_silenced
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.options import OBJECTIVES
 from agvcoord.solve.zones import Zone
-
-OBJECTIVES = ("agv-time", "clearing-time")
 
 
 @dataclass(frozen=True)

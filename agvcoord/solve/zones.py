@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from agvcoord.deadline import Deadline
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.options import DEFAULT_ZONE_MODEL, ZONE_MODELS
 
 if TYPE_CHECKING:
     from agvcoord.solve.conflicts import Rectangles
@@ -141,9 +142,6 @@ def segment_zones(
     return [((k,), (m,)) for k, m in _edges(path_a, path_b, css)]
 
 
-ZONE_MODELS = ("geometry", "pair", "segment")
-#: The model of ``solve``, ``stream``, ``simulate`` and the studies unless told otherwise.
-DEFAULT_ZONE_MODEL = "geometry"
 #: A zone starting this close to an AGV's position [m] holds it at time 0.
 START_TOL = 1e-9
 
