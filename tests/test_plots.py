@@ -1,4 +1,4 @@
-"""agvcoord.draw.plots: every picture renders to PNG and SVG, SVG is reproducible, bad ids raise."""
+"""agvcoord.draw: every picture renders to PNG and SVG, SVG is reproducible, bad ids raise."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
-from agvcoord.draw.plots import (
+from agvcoord.draw import (
     animate_trace,
     plot_coordination,
     plot_roadmap,

@@ -12,7 +12,7 @@ from pathlib import Path
 from agvcoord.solve.coordination import solve_snapshot
 from agvcoord.io.documents import read_document
 from agvcoord.io.files import read_job, read_roadmap
-from agvcoord.draw.plots import plot_coordination, plot_roadmap, plot_schedule, plot_trace_frame, save_figure
+from agvcoord.draw import plot_coordination, plot_roadmap, plot_schedule, plot_trace_frame, save_figure
 from agvcoord.geometry.precompute import precompute
 from agvcoord.sim.simulation import simulate_warehouse
 from agvcoord.model.tasks import load_tasks

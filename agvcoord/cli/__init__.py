@@ -811,7 +811,7 @@ def _check_picture(output: Path, inputs: dict[str, Any]) -> None:
 
 
 def _saved(fig: Any, output: Path, started: float) -> None:
-    from agvcoord.draw.plots import save_figure
+    from agvcoord.draw import save_figure
 
     save_figure(fig, output)
     _say(f"wrote {output} ({time.perf_counter() - started:.2f} s)")
@@ -835,7 +835,7 @@ def plot_roadmap_cmd(
     ] = None,
 ) -> None:
     """Draw a roadmap: segments with direction, nodes, sectors with their centres, intersection areas shaded."""
-    from agvcoord.draw.plots import plot_roadmap
+    from agvcoord.draw import plot_roadmap
     from agvcoord.io.cache import default_cache_path
     from agvcoord.io.files import load_or_compute, read_roadmap
 
@@ -861,7 +861,7 @@ def plot_schedule_cmd(
     output: PlotOut = Path("schedule.png"),
 ) -> None:
     """Draw a schedule: the AGVs' paths in the sector, and a time chart of segments coloured by speed with the zone windows outlined."""
-    from agvcoord.draw.plots import plot_schedule
+    from agvcoord.draw import plot_schedule
     from agvcoord.io.files import read_result
 
     _picture(output)
@@ -883,7 +883,7 @@ def plot_coordination_cmd(
     output: PlotOut = Path("coordination.png"),
 ) -> None:
     """Draw the coordination space of two AGVs (paper Fig. 4): path abscissa against time, their collision regions and disjoint time windows."""
-    from agvcoord.draw.plots import plot_coordination
+    from agvcoord.draw import plot_coordination
     from agvcoord.io.files import read_result
 
     _picture(output)
@@ -915,7 +915,7 @@ def plot_trace_cmd(
     ] = 10,
 ) -> None:
     """Animate a simulation trace as a GIF, or draw one frame with --at T (PNG or SVG)."""
-    from agvcoord.draw.plots import animate_trace, plot_trace_frame
+    from agvcoord.draw import animate_trace, plot_trace_frame
     from agvcoord.io.files import read_roadmap
     from agvcoord.io.traces import read_frames
 
