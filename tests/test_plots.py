@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import struct
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
-from conftest import SAMPLES
+from conftest import ROOT, SAMPLES
 from matplotlib.collections import LineCollection
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
@@ -252,3 +255,81 @@ def test_save_figure_refuses_other_formats(tmp_path):
     with pytest.raises(ValueError, match=r"\.png or \.svg"):
         save_figure(fig, tmp_path / "picture.jpg")
     assert not list(tmp_path.iterdir())
+
+
+#: Draws every study figure, saves one, and says whether pyplot was loaded and the backend.
+NO_PYPLOT = """
+import sys
+from pathlib import Path
+import matplotlib
+from agvcoord.draw import plot_calculation_time, plot_clearing_time, plot_total_time
+from agvcoord.draw import plot_waiting_time, save_figure
+from agvcoord.sim.study import StudyRow, summarize
+rows = [
+    StudyRow("plain-crossing", 2, r, s, "feasible", 10.0 + r, 20.0, 1.0, 0.5, 0.01)
+    for r in range(3)
+    for s in ("optimized", "negotiated")
+]
+summary = summarize(rows)
+figures = [
+    plot_clearing_time(summary, ["plain-crossing"]),
+    plot_waiting_time(rows, ["plain-crossing"]),
+    plot_calculation_time(summary, ["plain-crossing"]),
+    plot_total_time([]),
+]
+save_figure(figures[0], Path(sys.argv[1]))
+loaded = "matplotlib.pyplot" in sys.modules
+print(loaded, matplotlib.get_backend())  # asking for the backend loads pyplot: last
+"""
+
+
+def test_drawing_never_loads_pyplot_nor_changes_the_backend(tmp_path):
+    out = tmp_path / "fig7.png"
+    # The studies' figures called matplotlib.use("Agg"), which switched a user's backend.
+    proc = subprocess.run(
+        [sys.executable, "-c", NO_PYPLOT, str(out)],
+        capture_output=True,
+        text=True,
+        check=False,
+        env={**os.environ, "MPLBACKEND": "svg"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["False", "svg"]
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_no_module_uses_pyplot_or_sets_the_backend():
+    # Figures are made on their own Agg canvas (agvcoord.draw.figure); naming the state
+    # machine anywhere, even in a comment, is how a second figure system creeps back in.
+    offenders = [
+        str(path.relative_to(ROOT))
+        for path in ROOT.glob("agvcoord/**/*.py")
+        if "pyplot" in (text := path.read_text(encoding="utf-8")) or "matplotlib.use(" in text
+    ]
+    assert offenders == []
+
+
+def test_study_figures_are_of_the_study_resolution(tmp_path):
+    from agvcoord.draw.studies import STUDY_DPI, plot_calculation_time, plot_waiting_time
+    from agvcoord.sim.study import StudyRow, summarize
+
+    rows = [
+        StudyRow(name, n, r, s, "feasible", 10.0 + r + n, 30.0, 2.0, 1.0, 0.01)
+        for name in ("plain-crossing", "t-junction")
+        for n in (2, 4)
+        for r in range(2)
+        for s in ("optimized", "negotiated")
+    ]
+    summary = summarize(rows)
+    names = ["plain-crossing", "t-junction"]
+    for name, fig in (
+        ("fig11", plot_waiting_time(rows, names)),
+        ("fig12", plot_calculation_time(summary, names)),
+    ):
+        width, height = png_size(save_figure(fig, tmp_path / f"{name}.png").read_bytes())
+        assert (width, height) == (round(6.4 * STUDY_DPI), round(4.8 * STUDY_DPI))
+        (ax,) = fig.axes
+        assert ax.get_title() and ax.get_legend()
+        assert {t.get_text() for t in ax.get_legend().get_texts()} >= set(
+            [f"{n}: average" for n in names] if name == "fig11" else names
+        )

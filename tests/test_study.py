@@ -95,3 +95,37 @@ def test_t_test_says_h_0_for_equal_samples():
     ]
     (entry,) = summarize(rows)
     assert entry["t_test_h"] == 0
+
+
+def warehouse_row(strategy, run, total, n=8, series="2 per AGV"):
+    return {
+        "series": series,
+        "n_agvs": n,
+        "run": run,
+        "strategy": strategy,
+        "finished": True,
+        "deadlocked": False,
+        "total_time": total,
+        "waiting_time": 1.0,
+        "min_separation": 1.2,
+    }
+
+
+def test_warehouse_figure_has_a_panel_per_series(tmp_path):
+    from agvcoord.sim.study import WAREHOUSE_FIGURE, summarize_warehouse, write_warehouse_figure
+
+    rows = [
+        warehouse_row(s, r, 100.0 + r + n + (5 if s == "negotiated" else 0), n, series)
+        for series in ("2 per AGV", "40 tasks")
+        for n in (8, 14)
+        for r in range(2)
+        for s in ("optimized", "negotiated")
+    ]
+    path = write_warehouse_figure(summarize_warehouse(rows), tmp_path)
+    assert path == tmp_path / WAREHOUSE_FIGURE
+    data = path.read_bytes()
+    assert data.startswith(PNG)
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    # Two panels of 6 x 4.8 inches at 110 dots per inch.
+    assert (width, height) == (1320, 528)
+    assert [p.name for p in tmp_path.iterdir()] == [WAREHOUSE_FIGURE]  # no temporary left

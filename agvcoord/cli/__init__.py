@@ -1206,9 +1206,9 @@ def bench_intersections(
     from agvcoord.sim.study import (
         INTERSECTION_FIGURES,
         INTERSECTIONS,
-        plot_figures,
         run_study,
         summarize,
+        write_figures,
         write_rows,
         write_summary,
     )
@@ -1259,7 +1259,7 @@ def bench_intersections(
     }
     write_rows(rows, out / "runs.csv")
     write_summary(summary, meta, out / "summary.json")
-    figures = plot_figures(rows, summary, out)
+    figures = write_figures(rows, summary, out)
     console.print(study_table(summary))
     for path in [out / "runs.csv", out / "summary.json", *figures]:
         _say(f"wrote {path}")
@@ -1319,10 +1319,10 @@ def bench_warehouse(
     from agvcoord.sim.study import (
         WAREHOUSE_FIGURE,
         WarehouseSeries,
-        plot_warehouse,
         run_warehouse_study,
         summarize_warehouse,
         write_summary,
+        write_warehouse_figure,
         write_warehouse_rows,
     )
 
@@ -1368,7 +1368,7 @@ def bench_warehouse(
     }
     write_warehouse_rows(rows, out / "runs.csv")
     write_summary(summary, meta, out / "summary.json")
-    figure = plot_warehouse(summary, out)
+    figure = write_warehouse_figure(summary, out)
     table = Table(
         title="Whole warehouse: total time \\[s], mean ± std over runs both finished",
         title_justify="left",

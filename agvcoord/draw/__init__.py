@@ -9,20 +9,31 @@ files, both through :func:`agvcoord.io.documents.write_atomic`. One module per p
   set (paper Figs. 1 and 2);
 - :mod:`~agvcoord.draw.schedule`: a solved snapshot's paths and time chart;
 - :mod:`~agvcoord.draw.coordination`: the coordination space of two AGVs (paper Fig. 4);
-- :mod:`~agvcoord.draw.trace`: a simulation trace, one frame or an animated GIF.
+- :mod:`~agvcoord.draw.trace`: a simulation trace, one frame or an animated GIF;
+- :mod:`~agvcoord.draw.studies`: the studies' figures (paper Figs. 7, 10, 11 and 12).
 """
 
 from agvcoord.draw.coordination import plot_coordination
 from agvcoord.draw.figure import save_figure
 from agvcoord.draw.roadmap import plot_roadmap
 from agvcoord.draw.schedule import plot_schedule
+from agvcoord.draw.studies import (
+    plot_calculation_time,
+    plot_clearing_time,
+    plot_total_time,
+    plot_waiting_time,
+)
 from agvcoord.draw.trace import animate_trace, plot_trace_frame
 
 __all__ = [
     "animate_trace",
+    "plot_calculation_time",
+    "plot_clearing_time",
     "plot_coordination",
     "plot_roadmap",
     "plot_schedule",
+    "plot_total_time",
     "plot_trace_frame",
+    "plot_waiting_time",
     "save_figure",
 ]

@@ -14,7 +14,7 @@ import io
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import matplotlib
 import numpy as np
@@ -43,9 +43,11 @@ LIGHT_GREY = "0.85"
 _SUFFIXES = {".png": "png", ".svg": "svg"}
 
 
-def new_figure(size: tuple[float, float], dpi: float) -> Figure:
-    """A figure of ``size`` [in] with its own Agg canvas, laid out by constrained layout."""
-    fig = Figure(figsize=size, dpi=dpi, layout="constrained")
+def new_figure(
+    size: tuple[float, float], dpi: float, layout: Literal["constrained"] | None = "constrained"
+) -> Figure:
+    """A figure of ``size`` [in] with its own Agg canvas, laid out by ``layout``."""
+    fig = Figure(figsize=size, dpi=dpi, layout=layout)
     FigureCanvasAgg(fig)
     return fig
 

@@ -285,99 +285,26 @@ def write_summary(summary: list[dict[str, Any]], meta: dict[str, Any], path: Pat
     write_atomic(path, json.dumps({**meta, "groups": summary}, indent=2) + "\n")
 
 
-def plot_figures(rows: list[StudyRow], summary: list[dict[str, Any]], out: Path) -> list[Path]:
-    """Figs. 7, 11 and 12 of the paper, from our runs, as PNG files in ``out``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def write_figures(rows: list[StudyRow], summary: list[dict[str, Any]], out: Path) -> list[Path]:
+    """Figs. 7, 11 and 12 of the paper, from our runs, as the PNG files
+    :data:`INTERSECTION_FIGURES` in ``out``."""
+    from agvcoord.draw import (
+        plot_calculation_time,
+        plot_clearing_time,
+        plot_waiting_time,
+        save_figure,
+    )
 
     names = [n for n in INTERSECTIONS if any(e["intersection"] == n for e in summary)]
-    paths = []
-    colours = {"optimized": "tab:blue", "negotiated": "tab:orange"}
-
-    fig, axes = plt.subplots(
-        1, max(1, len(names)), figsize=(4.2 * max(1, len(names)), 3.8), squeeze=False
+    figures = (
+        plot_clearing_time(summary, names),
+        plot_waiting_time(rows, names),
+        plot_calculation_time(summary, names),
     )
-    for ax, name in zip(axes[0], names, strict=False):
-        entries = [e for e in summary if e["intersection"] == name and e["both_solved"]]
-        for s in STRATEGIES:
-            xs = [e["n_agvs"] for e in entries]
-            ys = [e[f"{s}_clearing_mean"] for e in entries]
-            es = [e[f"{s}_clearing_std"] for e in entries]
-            ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, label=s, color=colours[s])
-        ax.set_title(name)
-        ax.set_xlabel("number of AGVs")
-        ax.set_ylabel("clearing time [s]")
-        ax.grid(alpha=0.3)
-        ax.legend()
-    fig.suptitle("Clearing time against the number of AGVs (cf. paper Fig. 7)")
-    fig.tight_layout()
-    paths.append(_save(fig, out / INTERSECTION_FIGURES[0]))
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    palette = plt.get_cmap("tab10")
-    for k, name in enumerate(names):
-        pts = [
-            (float(r.clearing_time or 0.0), float(r.avg_wait or 0.0), float(r.worst_wait or 0.0))
-            for r in rows
-            if r.intersection == name and r.strategy == "negotiated" and r.status != "infeasible"
-        ]
-        if pts:
-            colour = palette(k)
-            ax.scatter(
-                [p[0] for p in pts],
-                [p[1] for p in pts],
-                s=14,
-                color=colour,
-                label=f"{name}: average",
-            )
-            ax.scatter(
-                [p[0] for p in pts],
-                [p[2] for p in pts],
-                s=16,
-                marker="x",
-                color=colour,
-                label=f"{name}: worst",
-            )
-    ax.set_xlabel("clearing time of the negotiated strategy [s]")
-    ax.set_ylabel("waiting time per AGV [s]")
-    ax.set_title("Negotiated strategy: waiting against clearing time (cf. Fig. 11)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    paths.append(_save(fig, out / INTERSECTION_FIGURES[1]))
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    for name in names:
-        entries = [e for e in summary if e["intersection"] == name]
-        ax.plot(
-            [e["n_agvs"] for e in entries],
-            [1e3 * e["optimized_calc_mean"] for e in entries],
-            marker="o",
-            label=name,
-        )
-    ax.set_yscale("log")
-    ax.set_xlabel("number of AGVs")
-    ax.set_ylabel("calculation time of the optimized strategy [ms]")
-    ax.set_title("Optimized strategy: calculation time (cf. Fig. 12)")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend()
-    fig.tight_layout()
-    paths.append(_save(fig, out / INTERSECTION_FIGURES[2]))
-    return paths
-
-
-def _save(fig: Any, path: Path) -> Path:
-    import io
-
-    import matplotlib.pyplot as plt
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110)
-    plt.close(fig)
-    write_atomic(path, buffer.getvalue())
-    return path
+    return [
+        save_figure(fig, out / name)
+        for fig, name in zip(figures, INTERSECTION_FIGURES, strict=True)
+    ]
 
 
 # --- the whole-warehouse study (section 5.2, Fig. 10, Table 1) ---------------------------
@@ -553,35 +480,8 @@ def write_warehouse_rows(rows: list[dict[str, Any]], path: Path) -> None:
     write_csv(rows, WAREHOUSE_COLUMNS, path)
 
 
-def plot_warehouse(summary: list[dict[str, Any]], out: Path) -> Path:
-    """Total time against the number of AGVs, mean and standard deviation (cf. Fig. 10),
-    one panel per series."""
-    import matplotlib
+def write_warehouse_figure(summary: list[dict[str, Any]], out: Path) -> Path:
+    """Fig. 10 of the paper, from our runs, as the PNG file :data:`WAREHOUSE_FIGURE` in ``out``."""
+    from agvcoord.draw import plot_total_time, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = list(dict.fromkeys(e["series"] for e in summary)) or [""]
-    fig, axes = plt.subplots(
-        1, len(names), figsize=(6.0 * len(names), 4.8), squeeze=False, sharey=False
-    )
-    for ax, name in zip(axes[0], names, strict=True):
-        entries = [e for e in summary if e["series"] == name and e["both_finished"]]
-        for s, colour in (("optimized", "tab:blue"), ("negotiated", "tab:orange")):
-            ax.errorbar(
-                [e["n_agvs"] for e in entries],
-                [e[f"{s}_total_mean"] for e in entries],
-                yerr=[e[f"{s}_total_std"] for e in entries],
-                marker="o",
-                capsize=3,
-                label=s,
-                color=colour,
-            )
-        ax.set_xlabel("number of AGVs")
-        ax.set_ylabel("total time to finish every task [s]")
-        ax.set_title(f"random tasks: {name}" if name else "")
-        ax.grid(alpha=0.3)
-        ax.legend()
-    fig.suptitle("Whole warehouse: total time, runs both strategies finished (cf. paper Fig. 10)")
-    fig.tight_layout()
-    return _save(fig, out / WAREHOUSE_FIGURE)
+    return save_figure(plot_total_time(summary), out / WAREHOUSE_FIGURE)
