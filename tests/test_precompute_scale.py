@@ -18,6 +18,7 @@ from rich.console import Console
 from typer.testing import CliRunner
 
 from agvcoord import cli
+from agvcoord.cli import precompute as precompute_command
 from agvcoord.geometry.collision import collision_pairs, collision_sets, segment_geometries
 from agvcoord.geometry.precompute import STEPS, precompute
 from agvcoord.geometry.sectors import intersection_areas, lane_labels, partition_sectors
@@ -252,7 +253,9 @@ def test_precompute_progress_never_writes_to_stdout(
     # stderr as a terminal, so that the bar is drawn.
     terminal = io.StringIO()
     monkeypatch.setattr(
-        cli, "_console", lambda: Console(file=terminal, force_terminal=True, width=100)
+        precompute_command,
+        "err_console",
+        lambda: Console(file=terminal, force_terminal=True, width=100),
     )
     roadmap = tmp_path / "grid.yaml"
     roadmap.write_text(json.dumps(parse_movingai(GRID, "grid.map").roadmap), encoding="utf-8")
@@ -284,6 +287,6 @@ def test_the_step_bar_is_off_unless_asked_for_on_a_terminal() -> None:
         (Console(file=io.StringIO(), force_terminal=False), True),
         (Console(file=io.StringIO(), force_terminal=True), False),
     ):
-        with cli._step_progress(console, enabled) as step:
+        with precompute_command.step_progress(console, enabled) as step:
             step("anything")
         assert console.file.getvalue() == ""  # type: ignore[attr-defined]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 from rich.console import Console, Group
 from rich.table import Table
@@ -150,6 +151,47 @@ def study_table(summary: list[dict[str, object]]) -> Table:
             "-"
             if e["optimized_calc_mean"] is None
             else f"{1e3 * float(e['optimized_calc_mean']):.1f}",  # type: ignore[arg-type]
+            "-" if e["t_test_h"] is None else str(e["t_test_h"]),
+        )
+    return table
+
+
+def warehouse_table(summary: list[dict[str, Any]]) -> Table:
+    """The whole-warehouse study per series and AGV count: total times, waiting, deadlocks."""
+    table = Table(
+        title="Whole warehouse: total time \\[s], mean ± std over runs both finished",
+        title_justify="left",
+    )
+    for name in (
+        "tasks",
+        "AGVs",
+        "runs",
+        "optimized",
+        "negotiated",
+        "opt. waiting",
+        "neg. waiting",
+        "deadlocks opt/neg",
+        "h",
+    ):
+        table.add_column(name, justify="right")
+    for e in summary:
+
+        def ms(s: str, e: dict[str, Any] = e) -> str:
+            return (
+                "-"
+                if e[f"{s}_total_mean"] is None
+                else f"{e[f'{s}_total_mean']:.1f} ± {e[f'{s}_total_std']:.1f}"
+            )
+
+        table.add_row(
+            e["series"],
+            str(e["n_agvs"]),
+            f"{e['both_finished']}/{e['runs']}",
+            ms("optimized"),
+            ms("negotiated"),
+            "-" if e["optimized_waiting_mean"] is None else f"{e['optimized_waiting_mean']:.1f}",
+            "-" if e["negotiated_waiting_mean"] is None else f"{e['negotiated_waiting_mean']:.1f}",
+            f"{e['optimized_deadlocks']}/{e['negotiated_deadlocks']}",
             "-" if e["t_test_h"] is None else str(e["t_test_h"]),
         )
     return table

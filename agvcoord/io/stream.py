@@ -30,13 +30,13 @@ import gc
 import json
 import os
 import time
-import traceback
 from collections import Counter
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from agvcoord.cli.app import EXIT_ERROR, EXIT_INFEASIBLE, EXIT_OK, internal_error
 from agvcoord.errors import (
     AgvcoordError,
     CacheError,
@@ -51,9 +51,8 @@ from agvcoord.io.documents import Document, parse_text
 from agvcoord.model.result import result_to_dict
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import build_snapshot, parse_stream_snapshot, readable_line_id
-from agvcoord.solve.coordination import SolveOptions, solve_snapshot
-
-EXIT_OK, EXIT_ERROR, EXIT_INFEASIBLE = 0, 1, 3
+from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.solve.options import SolveOptions
 
 
 @dataclass
@@ -124,21 +123,8 @@ def solve_line(text: str, number: int, served: Served, options: SolveOptions) ->
     except AgvcoordError as exc:
         return _error(number, ident, [Problem(source, "", str(exc))])
     except Exception as exc:  # a bug must not take the rest of the stream down with it
-        if os.environ.get("AGVCOORD_DEBUG"):
-            traceback.print_exc()
-        return _error(
-            number,
-            ident,
-            [
-                Problem(
-                    source,
-                    "",
-                    f"internal error ({type(exc).__name__}: {exc}); this is a bug in agvcoord, "
-                    "please report it with this line and the roadmap (set AGVCOORD_DEBUG=1 "
-                    "for a traceback on stderr)",
-                )
-            ],
-        )
+        message = internal_error(exc, "this line and the roadmap", " on stderr")
+        return _error(number, ident, [Problem(source, "", message)])
     data = result_to_dict(result)
     code = EXIT_INFEASIBLE if result.status == "infeasible" else EXIT_OK
     head: dict[str, Any] = {"line": number}

@@ -32,13 +32,11 @@ from typing import Any, TypeGuard
 import numpy as np
 
 from agvcoord.errors import AgvcoordError
+from agvcoord.io.formats import VDA5050_VERSIONS as VERSIONS
 from agvcoord.model.result import Result, VehicleSchedule
 from agvcoord.model.roadmap import Segment
 from agvcoord.model.snapshot import Snapshot, Vehicle
 from agvcoord.solve.verification import verify_result
-
-#: VDA 5050 versions whose order format is written (and tested against the official schemas).
-VERSIONS = ("2.1.0", "3.0.0")
 
 _UTC_TIME = re.compile(r"(\d{4}-\d{2}-\d{2}T\d{2}:\d{2}:\d{2})(\.\d+)?Z")
 

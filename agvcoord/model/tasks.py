@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from agvcoord.errors import Problem, SnapshotError
+from agvcoord.errors import AgvcoordError, Problem, SnapshotError
 from agvcoord.io.documents import Document, validate
 from agvcoord.model.roadmap import Id, Roadmap
 
@@ -185,7 +185,10 @@ def random_tasks(
     """``n_tasks`` random pick/drop tasks between the stations of ``base`` (its AGVs, or the
     first ``n_agvs`` of them)."""
     if len(base.stations) < 2:
-        raise ValueError("random tasks need at least two stations in the tasks file")
+        raise AgvcoordError(
+            "random tasks need at least two stations in the tasks file's `stations`, "
+            f"it names {len(base.stations)}"
+        )
     agvs = dict(list(base.agvs.items())[: n_agvs or len(base.agvs)])
     tasks = []
     for k in range(n_tasks):

@@ -48,10 +48,8 @@ from agvcoord.geometry.precompute import Precomputed
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import Snapshot, Vehicle
 from agvcoord.model.tasks import Router, Task, Tasks
+from agvcoord.sim import SIMULATION_ZONE_MODEL, STRATEGIES
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
-
-STRATEGIES = ("optimized", "negotiated")
-
 
 #: A sector is planned again when one of its AGVs has been stopped by the guard this long [s].
 STUCK_REPLAN = 2.0
@@ -142,15 +140,6 @@ class SimulationResult:
         }
 
 
-#: The zone model of the sector plans unless told otherwise: ``segment``, not the default
-#: ``geometry`` of ``solve``. With ``geometry`` plans the whole-warehouse study deadlocked in
-#: 40 of 390 runs (thousands of guard stops: the guard stops AGVs that follow their plans at
-#: close range, 2026-12-16, `agvcoord bench warehouse`), against none with ``segment``; until
-#: the simulation keeps geometry plans without its guard fighting them, ``--zones
-#: geometry`` is opt-in here.
-SIMULATION_ZONE_MODEL = "segment"
-
-
 def simulate_warehouse(
     roadmap: Roadmap,
     pre: Precomputed,
@@ -178,7 +167,7 @@ def simulate_warehouse(
     router = Router(roadmap)
     segs = roadmap.segments
     delta = roadmap.delta
-    sector_of = {sid: sec.id for sec in pre.sectors for sid in sec.segments}
+    sector_of = pre.sector_of()
     area_segments = [{pre.segment_ids[m] for m in area} for area in pre.areas]
     area_of = {sid: a for a, members in enumerate(area_segments) for sid in members}
     v_top = max(max(roadmap.v_max, 1e-9), max((s.v_max or 0.0) for s in segs.values()))

@@ -25,12 +25,12 @@ import numpy as np
 
 from agvcoord.errors import AgvcoordError
 from agvcoord.io.documents import write_atomic
+from agvcoord.sim import STRATEGIES
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 from agvcoord.solve.options import DEFAULT_ZONE_MODEL
 
 #: The four junctions of the study, in order of complexity.
 INTERSECTIONS = ("plain-crossing", "crossing-turns", "t-junction", "double-lane")
-STRATEGIES = ("optimized", "negotiated")
 COLUMNS = (
     "intersection",
     "n_agvs",

@@ -1,0 +1,108 @@
+"""Layouts of other tools as agvcoord roadmaps: import one, write the roadmap document.
+
+:func:`import_layout` reads a layout with the importer of its format; :func:`roadmap_text` is
+the pure serialisation of a roadmap document (YAML or JSON), and :func:`write_roadmap` the
+thin writer over it, which refuses a roadmap too large to be read back.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from agvcoord.errors import InputError, Problem
+from agvcoord.io import documents
+from agvcoord.io.formats import LAYOUT_FORMATS
+from agvcoord.io.importers import ImportResult
+
+
+def import_layout(
+    fmt: str,
+    source: Path,
+    *,
+    diameter: float | None = None,
+    v_min: float | None = None,
+    v_max: float | None = None,
+    layout: str | None = None,
+    vehicle_type: str | None = None,
+    cell: float = 1.0,
+) -> ImportResult:
+    """Read the layout ``source`` of format ``fmt`` (one of :data:`LAYOUT_FORMATS`).
+
+    ``layout`` and ``vehicle_type`` are LIF's, ``cell`` [m] MovingAI's; ``diameter`` [m],
+    ``v_min`` and ``v_max`` [m/s] override the vehicle the layout gives, for every format.
+    The roadmap document is validated as agvcoord reads roadmaps.
+
+    Raises
+    ------
+    agvcoord.errors.InputError
+        When the layout cannot be read or is invalid.
+    """
+    if fmt not in LAYOUT_FORMATS:
+        raise ValueError(f"fmt must be one of {', '.join(LAYOUT_FORMATS)}, not {fmt!r}")
+    common: dict[str, Any] = {"diameter": diameter, "v_min": v_min, "v_max": v_max}
+    if fmt == "opentcs":
+        from agvcoord.io.importers.opentcs import import_opentcs
+
+        result = import_opentcs(source, **common)
+    elif fmt == "lif":
+        from agvcoord.io.importers.lif import import_lif
+
+        result = import_lif(source, layout=layout, vehicle_type=vehicle_type, **common)
+    else:
+        from agvcoord.io.importers.movingai import import_movingai
+
+        result = import_movingai(source, cell=cell, **common)
+    from agvcoord.model.roadmap import load_roadmap
+
+    load_roadmap(
+        documents.Document(result.roadmap, str(source))
+    )  # a bug if it fails: the importer's
+    return result
+
+
+def roadmap_text(roadmap: dict[str, Any], fmt: str = "yaml", header: str = "") -> str:
+    """The roadmap document as the text of a roadmap file: ``"json"`` on one line, or YAML.
+
+    ``header`` (comment lines, each starting with ``#``) opens a YAML file; JSON has none.
+    """
+    if fmt == "json":
+        return json.dumps(roadmap, separators=(",", ":")) + "\n"
+    import yaml
+
+    # libyaml's emitter when there is one: PyYAML's own takes 20 s on a 130,000-segment
+    # grid; the text is the same.
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    return header + yaml.dump(
+        roadmap, Dumper=dumper, sort_keys=False, default_flow_style=None, width=100
+    )
+
+
+def write_roadmap(roadmap: dict[str, Any], path: str | Path, header: str = "") -> None:
+    """Write the roadmap document to ``path``: JSON for a ``.json`` name, else YAML.
+
+    Raises
+    ------
+    agvcoord.errors.InputError
+        When the file would be larger than agvcoord reads back; nothing is written.
+    agvcoord.errors.AgvcoordError
+        When the file cannot be written.
+    """
+    fmt = "json" if Path(path).suffix.lower() == ".json" else "yaml"
+    text = roadmap_text(roadmap, fmt, header)
+    size = len(text.encode("utf-8"))
+    if size > documents.MAX_DOCUMENT_BYTES:
+        # A roadmap that precompute would refuse to read is no use to write.
+        raise InputError(
+            [
+                Problem(
+                    str(path),
+                    "",
+                    f"the roadmap would be {size:,} bytes ({len(roadmap['segments']):,} "
+                    f"segments), over the {documents.MAX_DOCUMENT_BYTES:,} bytes agvcoord reads "
+                    "back; nothing was written. Import a part of the layout (crop the map) instead",
+                )
+            ]
+        )
+    documents.write_atomic(path, text)
