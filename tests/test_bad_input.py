@@ -1133,6 +1133,14 @@ USAGE_CASES = [
     ),
     pytest.param(["verify", "-", "-"], "only one of SNAPSHOT and RESULT", id="verify-two-stdins"),
     pytest.param(["frobnicate"], "No such command", id="unknown-command"),
+    pytest.param(
+        ["simulate", "roadmap.yaml", "tasks.yaml", "--method", "negotiated"],
+        "use --strategy negotiated",
+        id="simulate-method-negotiated",
+    ),
+    pytest.param(["bench", "warehouse", "--agvs", "5..2"], "like 2..5", id="empty-agv-range"),
+    pytest.param(["bench", "intersections", "--agvs", "0"], "each at least 1", id="no-agvs"),
+    pytest.param(["bench", "intersections", "--agvs", "2..x"], "a range like", id="agvs-text"),
 ]
 
 
@@ -1148,3 +1156,82 @@ def test_usage_error(
     assert "Traceback" not in result.output
     assert phrase in result.stderr
     assert "Usage:" in result.stderr
+
+
+# --------------------------------------------------------------------------------------
+# User mistakes once reported as internal errors or passed over in silence (issue 15)
+
+CROSSING = Path(__file__).resolve().parent.parent / "samples" / "crossing-4way"
+
+
+def assert_error_line(result, phrase: str) -> None:
+    """Exit 1, nothing on stdout, ``error: ...`` lines only, one of them saying ``phrase``."""
+    shown = f"stdout={result.stdout!r}\nstderr={result.stderr!r}"
+    assert result.exit_code == 1, shown
+    assert result.exception is None or isinstance(result.exception, SystemExit), shown
+    assert result.stdout == "", shown
+    assert "internal error" not in result.stderr and "Traceback" not in result.output, shown
+    lines = result.stderr.splitlines()
+    assert lines and all(line.startswith("error: ") for line in lines), shown
+    assert any(phrase in line for line in lines), shown
+
+
+@pytest.mark.parametrize("stations", ["[]", "[A]"])
+def test_random_tasks_need_two_stations(job: Path, stations: str) -> None:
+    tasks = write(job, "tasks.yaml", f"stations: {stations}\nagvs:\n  - {{id: a, start: A}}\n")
+    result = run("simulate", job / "roadmap.yaml", tasks, "--random-tasks", 3)
+    assert_error_line(result, "at least two stations")
+
+
+@pytest.fixture
+def crossing(tmp_path: Path) -> Path:
+    """The crossing sample and the results of two of its snapshots, two-crossing.result.json
+    (AGVs east and north) and four-cyclic.result.json (those and west and south)."""
+    target = tmp_path / "crossing"
+    target.mkdir()
+    for name in ("roadmap.yaml", "two-crossing.json", "four-cyclic.json"):
+        (target / name).write_bytes((CROSSING / name).read_bytes())
+    for name in ("two-crossing", "four-cyclic"):
+        result = run("solve", target / f"{name}.json", "-q", "-o", target / f"{name}.result.json")
+        assert result.exit_code == 0, result.stderr
+    return target
+
+
+def _other_path(crossing: Path) -> Path:
+    """The result of two-crossing with east's path changed (a segment of north's in it)."""
+    data = json.loads((crossing / "two-crossing.result.json").read_text(encoding="utf-8"))
+    east = next(v for v in data["vehicles"] if v["id"] == "east")
+    east["segments"][1]["id"] = "n3"
+    return write(crossing, "other-path.result.json", json.dumps(data))
+
+
+@pytest.mark.parametrize(
+    ("snapshot", "result", "phrase"),
+    [
+        ("two-crossing.json", "four-cyclic.result.json", "which the snapshot does not have"),
+        ("four-cyclic.json", "two-crossing.result.json", "no schedule for the snapshot's"),
+        ("two-crossing.json", "other-path.result.json", "are not its path in the snapshot"),
+    ],
+    ids=["more-agvs", "fewer-agvs", "other-path"],
+)
+@pytest.mark.parametrize("picture", ["schedule", "coordination"])
+def test_a_picture_of_another_snapshots_result_is_refused(
+    crossing: Path, snapshot: str, result: str, phrase: str, picture: str
+) -> None:
+    _other_path(crossing)
+    output = crossing / "picture.png"
+    pair = ["--pair", "east", "north"] if picture == "coordination" else []
+    done = run("plot", picture, crossing / snapshot, crossing / result, *pair, "-o", output)
+    assert_error_line(done, phrase)
+    assert "is it the snapshot's result?" in done.stderr
+    assert not output.exists()
+
+
+def test_a_picture_of_the_snapshots_own_result_is_drawn(crossing: Path) -> None:
+    output = crossing / "picture.png"
+    done = run(
+        "plot", "schedule", crossing / "two-crossing.json", crossing / "two-crossing.result.json",
+        "-o", output,
+    )  # fmt: skip
+    assert done.exit_code == 0, done.stderr
+    assert output.stat().st_size > 0

@@ -359,3 +359,88 @@ def test_stdin_that_is_not_utf8_is_one_input_error(command):
         == "error: <stdin>: character 4: not UTF-8 text; expected a YAML or JSON document\n"
     )
     assert proc.stdout == b""
+
+
+# --------------------------------------------------------------------------------------
+# Start-up: the command line imports the library only when a command runs
+
+HEAVY = ("numpy", "scipy", "pydantic", "matplotlib")
+
+#: What the command line may load of agvcoord before a command runs: itself, and the light
+#: modules of the names its choices list.
+LIGHT = {
+    "agvcoord",
+    "agvcoord.errors",
+    "agvcoord.io",
+    "agvcoord.io.formats",
+    "agvcoord.methods",
+    "agvcoord.sim",
+    "agvcoord.solve",
+    "agvcoord.solve.options",
+}
+
+#: Run in a fresh interpreter: after importing agvcoord.cli and, when argv is given, running
+#: the app with it, the last line of stderr is the JSON of the heavy modules loaded, of the
+#: agvcoord modules loaded, and of whether typer itself loaded pydantic (typer >= 0.2x
+#: converts parameters with pydantic in typer._adapters, for --help too).
+PROBE = """\
+import json, sys
+heavy = {heavy!r}
+import agvcoord.cli
+argv = {argv!r}
+if argv is not None:
+    sys.argv = ["agvcoord", *argv]
+    try:
+        agvcoord.cli.main()
+    except SystemExit as done:
+        assert done.code in (0, None), done.code
+loaded = sorted(m for m in sys.modules if m.split(".")[0] in heavy and "." not in m)
+ours = sorted(m for m in sys.modules if m.split(".")[0] == "agvcoord")
+print(json.dumps([loaded, ours, "typer._adapters" in sys.modules]), file=sys.stderr)
+"""
+
+
+@pytest.mark.parametrize(
+    "argv", [None, ["--help"], ["solve", "--help"], ["simulate", "--help"]], ids=str
+)
+def test_the_command_line_starts_without_the_heavy_libraries(argv):
+    proc = subprocess.run(
+        [sys.executable, "-c", PROBE.format(heavy=HEAVY, argv=argv)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    if argv is not None:
+        assert "Usage:" in proc.stdout
+    heavy, ours, typer_uses_pydantic = json.loads(proc.stderr.splitlines()[-1])
+    assert heavy == (["pydantic"] if typer_uses_pydantic else [])
+    library = [m for m in ours if m not in LIGHT and not m.startswith("agvcoord.cli")]
+    assert library == []
+    assert "agvcoord.cli.render" not in ours  # rich's tables wait for a command to print
+
+
+def test_the_choices_are_the_librarys_names():
+    from agvcoord.cli.options import (
+        LayoutFormat,
+        Method,
+        Objective,
+        Strategy,
+        VdaVersion,
+        ZoneModel,
+    )
+    from agvcoord.io.formats import LAYOUT_FORMATS, VDA5050_VERSIONS
+    from agvcoord.sim import STRATEGIES
+    from agvcoord.solve.options import METHODS, OBJECTIVES, ZONE_MODELS
+
+    for choice, names in (
+        (Method, METHODS),
+        (Objective, OBJECTIVES),
+        (ZoneModel, ZONE_MODELS),
+        (Strategy, STRATEGIES),
+        (LayoutFormat, LAYOUT_FORMATS),
+        (VdaVersion, VDA5050_VERSIONS),
+    ):
+        assert tuple(c.value for c in choice) == names
+    result = run("solve", "-h")
+    assert all(name in result.stdout for name in METHODS)
