@@ -16,7 +16,7 @@ from agvcoord.io.documents import parse_text, read_document
 from agvcoord.io.files import read_roadmap
 from agvcoord.io.traces import check_trace
 from agvcoord.model.tasks import Router, Task, Tasks, load_tasks, random_tasks
-from agvcoord.sim.simulation import simulate_warehouse
+from agvcoord.sim.simulation import fleet_tasks, plan_options, simulate_warehouse
 from agvcoord.solve.coordination import SolveOptions
 
 WAREHOUSE = SAMPLES / "warehouse"
@@ -497,3 +497,20 @@ def test_forty_random_tasks_finish_under_the_optimized_strategy(seed, zones, tmp
     assert summary["finished"] and summary["tasks_done"] == 40 and summary["deadlock"] == []
     check = runner.invoke(app, ["verify-trace", str(WAREHOUSE / "roadmap.yaml"), str(trace)])
     assert check.exit_code == 0, check.stderr
+
+
+def test_fleet_tasks_draw_between_the_stations_for_the_first_agvs(warehouse):
+    _, _, tasks = warehouse
+    assert fleet_tasks(tasks) is tasks
+    first = fleet_tasks(tasks, agvs=3)
+    assert list(first.agvs) == list(tasks.agvs)[:3] and first.tasks == tasks.tasks
+    drawn = fleet_tasks(tasks, 7, seed=5, agvs=4)
+    assert len(drawn.tasks) == 7 and list(drawn.agvs) == list(tasks.agvs)[:4]
+    assert all({t.pick, t.drop} <= set(tasks.stations) and t.pick != t.drop for t in drawn.tasks)
+    assert fleet_tasks(tasks, 7, seed=5, agvs=4) == drawn  # the seed decides
+
+
+def test_plan_options_are_the_simulations_defaults():
+    options = plan_options("heuristic", "geometry", False)
+    assert (options.method, options.zones, options.allow_wait) == ("heuristic", "geometry", False)
+    assert not options.diagnose and not plan_options().diagnose

@@ -83,9 +83,6 @@ def simulate(
             param_hint="--method",
         )
     import contextlib
-    import dataclasses
-
-    import numpy as np
 
     from agvcoord.io.cache import default_cache_path
     from agvcoord.io.documents import (
@@ -96,9 +93,8 @@ def simulate(
         write_atomic,
     )
     from agvcoord.io.files import load_or_compute, read_roadmap
-    from agvcoord.model.tasks import load_tasks, random_tasks
-    from agvcoord.sim.simulation import simulate_warehouse
-    from agvcoord.solve.options import SolveOptions
+    from agvcoord.model.tasks import load_tasks
+    from agvcoord.sim.simulation import fleet_tasks, plan_options, simulate_warehouse
 
     check_outputs(
         {"trace (--trace)": trace, "summary (--output)": output},
@@ -106,18 +102,8 @@ def simulate(
     )
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap).pre
-    job = load_tasks(read_document(tasks), rm)
-    if random_tasks_n is not None:
-        job = random_tasks(job, random_tasks_n, np.random.default_rng(seed), agvs)
-    elif agvs is not None:
-        job = dataclasses.replace(job, agvs=dict(list(job.agvs.items())[:agvs]))
-    options = SolveOptions(
-        method=method.value,
-        zones=zones.value,
-        allow_wait=allow_wait,
-        diagnose=False,
-        time_limit=2.0,
-    )
+    job = fleet_tasks(load_tasks(read_document(tasks), rm), random_tasks_n, seed, agvs)
+    options = plan_options(method.value, zones.value, allow_wait)
     from rich.progress import BarColumn, Progress, TextColumn
 
     console = err_console()

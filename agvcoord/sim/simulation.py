@@ -47,9 +47,10 @@ from agvcoord.errors import AgvcoordError
 from agvcoord.geometry.precompute import Precomputed
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import Snapshot, Vehicle
-from agvcoord.model.tasks import Router, Task, Tasks
+from agvcoord.model.tasks import Router, Task, Tasks, random_tasks
 from agvcoord.sim import SIMULATION_ZONE_MODEL, STRATEGIES
-from agvcoord.solve.coordination import SolveOptions, solve_snapshot
+from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.solve.options import SolveOptions
 
 #: A sector is planned again when one of its AGVs has been stopped by the guard this long [s].
 STUCK_REPLAN = 2.0
@@ -140,6 +141,42 @@ class SimulationResult:
         }
 
 
+#: Wall-clock limit of one sector plan [s]; the run goes on with the last plan past it.
+PLAN_TIME_LIMIT = 2.0
+
+
+def plan_options(
+    method: str = "auto", zones: str = SIMULATION_ZONE_MODEL, allow_wait: bool = True
+) -> SolveOptions:
+    """The options of the sector plans: no diagnosis (a sector without a plan is planned
+    again as its AGVs move), :data:`PLAN_TIME_LIMIT` per plan."""
+    return SolveOptions(
+        method=method,
+        zones=zones,
+        allow_wait=allow_wait,
+        diagnose=False,
+        time_limit=PLAN_TIME_LIMIT,
+    )
+
+
+def fleet_tasks(
+    tasks: Tasks, random_count: int | None = None, seed: int = 0, agvs: int | None = None
+) -> Tasks:
+    """The tasks of a run: those of ``tasks``, or ``random_count`` random ones between its
+    stations drawn with ``seed``; done by its first ``agvs`` AGVs (default: all).
+
+    Raises
+    ------
+    agvcoord.errors.AgvcoordError
+        When random tasks are asked for and ``tasks`` has fewer than two stations.
+    """
+    if random_count is not None:
+        return random_tasks(tasks, random_count, np.random.default_rng(seed), agvs)
+    if agvs is None:
+        return tasks
+    return dataclasses.replace(tasks, agvs=dict(list(tasks.agvs.items())[:agvs]))
+
+
 def simulate_warehouse(
     roadmap: Roadmap,
     pre: Precomputed,
@@ -156,9 +193,7 @@ def simulate_warehouse(
     (default: an hour after the last task's release)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {STRATEGIES}, not {strategy!r}")
-    options = options or SolveOptions(
-        zones=SIMULATION_ZONE_MODEL, allow_wait=True, diagnose=False, time_limit=2.0
-    )
+    options = options or plan_options()
     if options.zones != "geometry" and options.free_flow_first:
         # whole-segment plans keep delta; free flow that passes at delta is closer than the
         # guard below lets AGVs come, and the guard fighting such plans deadlocked the fleet
