@@ -444,3 +444,19 @@ def test_the_choices_are_the_librarys_names():
         assert tuple(c.value for c in choice) == names
     result = run("solve", "-h")
     assert all(name in result.stdout for name in METHODS)
+
+
+def test_a_bug_is_one_internal_error_line_and_exit_1(crossing, monkeypatch):
+    import agvcoord.cli.solve
+
+    def bug(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(agvcoord.cli.solve, "open_job", bug)
+    result = run("solve", crossing / "two-crossing.json")
+    assert result.exit_code == 1
+    assert result.stdout == ""
+    assert result.stderr.splitlines() == [
+        "error: internal error (RuntimeError: boom); this is a bug in agvcoord, please report "
+        "it with the input files (set AGVCOORD_DEBUG=1 for a traceback)"
+    ]

@@ -317,3 +317,27 @@ def test_bytes_that_are_not_utf8_give_an_error_line_and_no_surrogate_comes_back(
     assert "id" not in out[2] and out[2]["errors"][0]["location"] == "id"
     proc.stdout.decode("utf-8").encode("utf-8")  # no lone surrogate escaped anywhere
     assert b"\\udc" not in proc.stdout
+
+
+def test_a_bug_on_one_line_is_an_internal_error_line_and_the_stream_goes_on(crossing, monkeypatch):
+    import agvcoord.io.stream
+
+    real = agvcoord.io.stream.solve_snapshot
+    calls = []
+
+    def bug_on_first(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("boom")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(agvcoord.io.stream, "solve_snapshot", bug_on_first)
+    line = line_of(crossing / "two-crossing.json")
+    result = stream(crossing, f"{line}\n{line}\n", "-q")
+    assert result.exit_code == 0, result.stderr
+    first, second = (json.loads(text) for text in result.stdout.splitlines())
+    assert (first["status"], first["exit_code"]) == ("error", 1)
+    [error] = first["errors"]
+    assert error["message"].startswith("internal error (RuntimeError: boom); this is a bug")
+    assert "this line and the roadmap" in error["message"]
+    assert second["status"] == "optimal"
