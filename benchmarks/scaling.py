@@ -108,7 +108,7 @@ COLUMNS = (
     "time_limited",
     "error",
 )
-#: Colours of the methods in the plot (tab10, as agvcoord.draw.plots).
+#: Colours of the methods in the plot (tab10, as agvcoord.draw.figure).
 COLOURS = {m: f"C{k}" for k, m in enumerate(METHODS)}
 
 
