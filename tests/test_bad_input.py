@@ -16,7 +16,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-import agvcoord.io.documents
+import agvcoord.io.disk
 from agvcoord.cli import app
 from agvcoord.errors import MAX_PROBLEMS
 from agvcoord.model.snapshot import _overlaps_tree
@@ -546,7 +546,7 @@ def test_missing_file_and_directory(tmp_path: Path, command: str) -> None:
 
 
 def test_file_over_the_size_limit(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(agvcoord.io.documents, "MAX_DOCUMENT_BYTES", 100)
+    monkeypatch.setattr(agvcoord.io.disk, "MAX_DOCUMENT_BYTES", 100)
     path = write(tmp_path, "roadmap.yaml", ROADMAP)
     assert_bad_input(run("precompute", path), path, [("", "the limit is 100")])
 

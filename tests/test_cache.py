@@ -23,8 +23,9 @@ from agvcoord.io.cache import (
     cache_to_text,
     default_cache_path,
 )
-from agvcoord.io.documents import parse_text, write_atomic
+from agvcoord.io.disk import write_atomic
 from agvcoord.io.files import load_or_compute, read_roadmap, write_cache
+from agvcoord.io.text import parse_text
 from agvcoord.model.roadmap import Roadmap, load_roadmap
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"

@@ -19,8 +19,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from agvcoord.geometry.collision import collision_pairs, collision_sets
-from agvcoord.io.documents import Document
 from agvcoord.io.files import read_roadmap
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import Roadmap, RoadmapFile, build_roadmap
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"

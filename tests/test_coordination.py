@@ -357,7 +357,7 @@ SWAP_ROADMAP = {
 
 def snapshot_on(roadmap_doc: dict, vehicles: list[dict]):
     from agvcoord.geometry.precompute import precompute
-    from agvcoord.io.documents import Document
+    from agvcoord.model.document import Document
     from agvcoord.model.roadmap import load_roadmap
     from agvcoord.model.snapshot import SnapshotFile, build_snapshot
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import SAMPLES, geometry_margins
 
-from agvcoord.io.documents import Document
 from agvcoord.io.files import read_job
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import load_roadmap
 from agvcoord.model.snapshot import SnapshotFile, build_snapshot
 from agvcoord.solve.coordination import solve_snapshot

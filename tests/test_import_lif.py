@@ -16,7 +16,6 @@ from hypothesis import strategies as st
 
 from agvcoord.errors import InputError
 from agvcoord.geometry.precompute import precompute
-from agvcoord.io.documents import Document
 from agvcoord.io.importers import ImportResult
 from agvcoord.io.importers.lif import (
     TRAJECTORY_SAMPLES,
@@ -25,6 +24,7 @@ from agvcoord.io.importers.lif import (
     nurbs_points,
     sample_nurbs,
 )
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import Roadmap, load_roadmap
 
 LIF = Path(__file__).resolve().parents[2] / "shared" / "data" / "lif"

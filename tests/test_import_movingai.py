@@ -21,8 +21,8 @@ from typer.testing import CliRunner
 from agvcoord.cli import app
 from agvcoord.errors import InputError
 from agvcoord.geometry.precompute import precompute
-from agvcoord.io.documents import Document
 from agvcoord.io.importers.movingai import import_movingai, parse_movingai
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import load_roadmap
 
 MOVINGAI = Path(__file__).resolve().parents[2] / "shared" / "data" / "movingai"
@@ -201,7 +201,7 @@ def test_cli_import_with_cell(tmp_path):
 @pytest.mark.parametrize("suffix", [".yaml", ".json"])
 def test_import_refuses_a_roadmap_too_large_to_read_back(tmp_path, monkeypatch, suffix):
     """What import writes, precompute must be able to read: over the limit, nothing is written."""
-    import agvcoord.io.documents
+    import agvcoord.io.disk
 
     source = write(tmp_path, RING)
     out = tmp_path / f"ring{suffix}"
@@ -209,13 +209,13 @@ def test_import_refuses_a_roadmap_too_large_to_read_back(tmp_path, monkeypatch, 
     assert runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)]).exit_code == 0
     size = out.stat().st_size
     out.unlink()
-    monkeypatch.setattr(agvcoord.io.documents, "MAX_DOCUMENT_BYTES", size - 1)
+    monkeypatch.setattr(agvcoord.io.disk, "MAX_DOCUMENT_BYTES", size - 1)
     run = runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)])
     assert run.exit_code == 1
     assert f"the roadmap would be {size:,} bytes (16 segments)" in run.stderr
     assert "nothing was written" in run.stderr
     assert not out.exists() and run.stdout == ""
-    monkeypatch.setattr(agvcoord.io.documents, "MAX_DOCUMENT_BYTES", size)
+    monkeypatch.setattr(agvcoord.io.disk, "MAX_DOCUMENT_BYTES", size)
     assert runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)]).exit_code == 0
     assert runner.invoke(app, ["precompute", str(out), "-q"]).exit_code == 0
 

@@ -19,9 +19,9 @@ from hypothesis import strategies as st
 
 from agvcoord.errors import InputError
 from agvcoord.geometry.precompute import precompute
-from agvcoord.io.documents import Document
 from agvcoord.io.importers import ImportResult
 from agvcoord.io.importers.opentcs import BEZIER_SAMPLES, import_opentcs, parse_opentcs
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import Roadmap, load_roadmap
 
 OPENTCS = Path(__file__).resolve().parents[2] / "shared" / "data" / "opentcs"

@@ -24,7 +24,7 @@ from typer.testing import CliRunner
 
 from agvcoord.cli import app
 from agvcoord.errors import AgvcoordError
-from agvcoord.io.documents import write_atomic
+from agvcoord.io.disk import write_atomic
 
 runner = CliRunner()
 
@@ -194,7 +194,7 @@ needs_dev_null = pytest.mark.skipif(
 
 @needs_dev_null
 def test_check_outputs_lets_devices_and_distinct_files_through(tmp_path: Path) -> None:
-    from agvcoord.io.documents import check_outputs
+    from agvcoord.io.disk import check_outputs
 
     (tmp_path / "in.yaml").write_text("x: 1\n")
     check_outputs({"--output": "/dev/null", "--trace": "/dev/null"}, {"roadmap": "/dev/null"})
@@ -318,7 +318,7 @@ def test_simulate_trace_through_a_symlink(job: Path) -> None:
 
 
 def test_open_output_writes_a_fifo_piece_by_piece(tmp_path: Path) -> None:
-    from agvcoord.io.documents import open_output
+    from agvcoord.io.disk import open_output
 
     fifo = tmp_path / "trace"
     os.mkfifo(fifo)
@@ -338,15 +338,15 @@ def test_open_output_writes_a_fifo_piece_by_piece(tmp_path: Path) -> None:
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
 
 
-def test_every_writer_of_the_package_goes_through_documents() -> None:
-    """No module but documents.py opens a file for writing or renames one into place."""
+def test_every_writer_of_the_package_goes_through_disk() -> None:
+    """No module but io/disk.py opens a file for writing or renames one into place."""
     writing = re.compile(
         r"\.write_text\(|\.write_bytes\(|\.open\(\s*['\"][wax]|\bopen\([^)]*['\"][wax]b?['\"]"
         r"|\.replace\(\s*\w+\s*\)|os\.replace|os\.rename|savefig\(\s*(?!buffer)"
     )
     offenders = []
     for path in sorted((ROOT / "agvcoord").rglob("*.py")):
-        if path.name == "documents.py":
+        if path.relative_to(ROOT).as_posix() == "agvcoord/io/disk.py":
             continue
         for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
             if writing.search(line):
@@ -359,7 +359,7 @@ def test_every_writer_of_the_package_goes_through_documents() -> None:
 _HANGING_WRITER = """
 import os, sys, time
 os.fsync = lambda fd: time.sleep(3600)
-from agvcoord.io.documents import write_atomic
+from agvcoord.io.disk import write_atomic
 write_atomic(sys.argv[1], "never lands\\n" * 100)
 """
 

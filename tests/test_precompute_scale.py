@@ -21,9 +21,9 @@ from agvcoord import cli
 from agvcoord.geometry.collision import collision_pairs, collision_sets, segment_geometries
 from agvcoord.geometry.precompute import STEPS, precompute
 from agvcoord.geometry.sectors import intersection_areas, lane_labels, partition_sectors
-from agvcoord.io.documents import Document
 from agvcoord.io.files import read_roadmap
 from agvcoord.io.importers.movingai import parse_movingai
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import Roadmap, RoadmapFile, Sector, build_roadmap, load_roadmap
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -54,8 +54,8 @@ from hypothesis import strategies as st
 
 from agvcoord.errors import AgvcoordError
 from agvcoord.geometry.precompute import Precomputed, precompute
-from agvcoord.io.documents import Document
 from agvcoord.io.files import read_roadmap
+from agvcoord.model.document import Document
 from agvcoord.model.result import Result
 from agvcoord.model.roadmap import Roadmap, load_roadmap
 from agvcoord.model.snapshot import Snapshot, SnapshotFile, build_snapshot

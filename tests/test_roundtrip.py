@@ -10,8 +10,8 @@ import pytest
 from conftest import SHARED_DATA
 
 from agvcoord.geometry.precompute import precompute
-from agvcoord.io.documents import Document
 from agvcoord.io.vda5050 import check_order, orders_from_result
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import load_roadmap
 from agvcoord.sim.scenarios import random_snapshot
 from agvcoord.solve.coordination import solve_snapshot

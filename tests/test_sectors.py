@@ -18,8 +18,8 @@ from agvcoord.geometry.sectors import (
     lane_labels,
     partition_sectors,
 )
-from agvcoord.io.documents import Document
 from agvcoord.io.files import read_roadmap
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import Roadmap, RoadmapFile, Sector, build_roadmap
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"

@@ -12,8 +12,9 @@ from typer.testing import CliRunner
 from agvcoord.cli import app
 from agvcoord.errors import SnapshotError
 from agvcoord.geometry.precompute import precompute
-from agvcoord.io.documents import parse_text, read_document
+from agvcoord.io.disk import read_document
 from agvcoord.io.files import read_roadmap
+from agvcoord.io.text import parse_text
 from agvcoord.io.traces import check_trace
 from agvcoord.model.tasks import Router, Task, Tasks, load_tasks, random_tasks
 from agvcoord.sim.simulation import simulate_warehouse

@@ -16,8 +16,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from agvcoord.errors import InputError
-from agvcoord.io import documents
-from agvcoord.io.documents import Document, parse_text
+from agvcoord.io import yaml_fast
+from agvcoord.io.text import parse_text
+from agvcoord.model.document import Document
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -38,12 +39,12 @@ def outcome(parse: object, text: str) -> tuple[object, ...]:
 
 def pure(text: str, source: str) -> Document:
     """``parse_text`` as it reads without libyaml."""
-    saved = documents._CSafeLoader
-    documents._CSafeLoader = None
+    saved = yaml_fast._CSafeLoader
+    yaml_fast._CSafeLoader = None
     try:
         return parse_text(text, source, "yaml")
     finally:
-        documents._CSafeLoader = saved
+        yaml_fast._CSafeLoader = saved
 
 
 def fast_only(text: str, source: str) -> Document:
@@ -69,7 +70,7 @@ def test_files_read_the_same_on_both_paths(path: Path) -> None:
 
 @pytest.mark.parametrize("path", sorted(ROOT.glob("samples/*/roadmap.yaml")), ids=str)
 def test_sample_roadmaps_take_the_fast_path(path: Path) -> None:
-    fast = documents._parse_yaml_fast(path.read_text(encoding="utf-8"))
+    fast = yaml_fast.parse_yaml_fast(path.read_text(encoding="utf-8"))
     assert fast is not None and not fast.empty and fast.duplicate is None
     doc = pure(path.read_text(encoding="utf-8"), str(path))
     assert fast.data == doc.data
@@ -139,13 +140,13 @@ FALLBACK = [
 
 @pytest.mark.parametrize("text", FAST, ids=repr)
 def test_fast_path_reads_these_like_the_pure_path(text: str) -> None:
-    assert documents._parse_yaml_fast(text) is not None
+    assert yaml_fast.parse_yaml_fast(text) is not None
     assert_same(text)
 
 
 @pytest.mark.parametrize("text", FALLBACK, ids=lambda t: repr(t[:40]))
 def test_other_texts_go_to_the_pure_path(text: str) -> None:
-    assert documents._parse_yaml_fast(text) is None
+    assert yaml_fast.parse_yaml_fast(text) is None
     assert_same(text)
 
 
@@ -180,7 +181,7 @@ def test_alias_is_refused_with_the_pure_paths_position() -> None:
 
 def test_duplicate_key_is_found_on_the_fast_path() -> None:
     text = "name: x\nnodes:\n  - {id: A, x: 0, x: 1}\n  - {id: B, y: 0, y: 1}\n"
-    fast = documents._parse_yaml_fast(text)
+    fast = yaml_fast.parse_yaml_fast(text)
     assert fast is not None and fast.duplicate == (("nodes", 0), "x", 3)
     with pytest.raises(InputError) as info:
         parse_text(text, "r.yaml", "yaml")
@@ -207,7 +208,7 @@ def test_duplicate_keys_are_reported_as_before(text: str) -> None:
 
 
 def test_without_libyaml_the_pure_path_reads(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(documents, "_CSafeLoader", None)
+    monkeypatch.setattr(yaml_fast, "_CSafeLoader", None)
     doc = parse_text("a: [1, 2]\n", "f.yaml", "yaml")
     assert doc.data == {"a": [1, 2]} and doc.lines == {(): 1, ("a",): 1, ("a", 0): 1, ("a", 1): 1}
 

@@ -232,7 +232,7 @@ def precompute(
     """
     from agvcoord.geometry.precompute import precompute as run_precompute
     from agvcoord.io.cache import default_cache_path
-    from agvcoord.io.documents import check_outputs
+    from agvcoord.io.disk import check_outputs
     from agvcoord.io.files import read_roadmap, write_cache
 
     target = output or default_cache_path(roadmap)
@@ -335,7 +335,8 @@ def solve(
 
     Writes the result JSON (exit 0), or an infeasible result with its reason and the AGVs at fault (exit 3).
     """
-    from agvcoord.io.documents import dumps_json, write_atomic
+    from agvcoord.io.disk import write_atomic
+    from agvcoord.io.text import dumps_json
     from agvcoord.model.result import result_to_dict
     from agvcoord.solve.coordination import solve_snapshot
 
@@ -404,7 +405,7 @@ def _read_job(
 ):
     """Read a job; refuse ``outputs`` that are one of its files (or of ``result``) first."""
     from agvcoord.io.cache import default_cache_path
-    from agvcoord.io.documents import check_outputs
+    from agvcoord.io.disk import check_outputs
     from agvcoord.io.files import read_job
 
     job = read_job(snapshot, roadmap, cache)
@@ -539,9 +540,9 @@ def demo(
     """
     from agvcoord.cli.render import precompute_table, summary
     from agvcoord.geometry.precompute import precompute as run_precompute
-    from agvcoord.io.documents import dumps_json
     from agvcoord.io.files import read_job, read_roadmap, write_cache
     from agvcoord.io.samples import sample_catalog, sample_path
+    from agvcoord.io.text import dumps_json
     from agvcoord.model.result import result_to_dict
     from agvcoord.solve.coordination import solve_snapshot
 
@@ -585,7 +586,7 @@ def schema(
     ] = None,
 ) -> None:
     """Print the JSON Schema of a file format, or write all of them with --write DIR."""
-    from agvcoord.io.documents import check_outputs, make_directory, write_atomic
+    from agvcoord.io.disk import check_outputs, make_directory, write_atomic
     from agvcoord.io.schemas import MODELS, schema_filename, schema_text
 
     if write is not None:
@@ -652,8 +653,9 @@ def import_layout(
     Reports on stderr what was read, skipped and warned about, and a JSON summary on stdout. The roadmap is validated before it is written.
     """
     from agvcoord.errors import InputError, Problem
-    from agvcoord.io import documents
-    from agvcoord.io.documents import Document, check_outputs, write_atomic
+    from agvcoord.io import disk
+    from agvcoord.io.disk import check_outputs, write_atomic
+    from agvcoord.model.document import Document
     from agvcoord.model.roadmap import load_roadmap
 
     check_outputs({"roadmap (--output)": output}, {"layout": source})
@@ -684,7 +686,7 @@ def import_layout(
             result.roadmap, Dumper=dumper, sort_keys=False, default_flow_style=None, width=100
         )
     size = len(text.encode("utf-8"))
-    if size > documents.MAX_DOCUMENT_BYTES:
+    if size > disk.MAX_DOCUMENT_BYTES:
         # A roadmap that precompute would refuse to read is no use to write.
         raise InputError(
             [
@@ -692,7 +694,7 @@ def import_layout(
                     str(output),
                     "",
                     f"the roadmap would be {size:,} bytes ({len(result.roadmap['segments']):,} "
-                    f"segments), over the {documents.MAX_DOCUMENT_BYTES:,} bytes agvcoord reads "
+                    f"segments), over the {disk.MAX_DOCUMENT_BYTES:,} bytes agvcoord reads "
                     "back; nothing was written. Import a part of the layout (crop the map) instead",
                 )
             ]
@@ -805,7 +807,7 @@ def _picture(output: Path, allowed: tuple[str, ...] = (".png", ".svg")) -> None:
 
 
 def _check_picture(output: Path, inputs: dict[str, Any]) -> None:
-    from agvcoord.io.documents import check_outputs
+    from agvcoord.io.disk import check_outputs
 
     check_outputs({"picture (--output)": output}, inputs)
 
@@ -1002,14 +1004,9 @@ def simulate(
     import numpy as np
 
     from agvcoord.io.cache import default_cache_path
-    from agvcoord.io.documents import (
-        check_outputs,
-        dumps_json,
-        open_output,
-        read_document,
-        write_atomic,
-    )
+    from agvcoord.io.disk import check_outputs, open_output, read_document, write_atomic
     from agvcoord.io.files import load_or_compute, read_roadmap
+    from agvcoord.io.text import dumps_json
     from agvcoord.model.tasks import load_tasks, random_tasks
     from agvcoord.sim.simulation import simulate_warehouse
     from agvcoord.solve.coordination import SolveOptions
@@ -1201,7 +1198,7 @@ def bench_intersections(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from agvcoord.cli.render import study_table
-    from agvcoord.io.documents import check_outputs, make_directory
+    from agvcoord.io.disk import check_outputs, make_directory
     from agvcoord.io.samples import samples_dir
     from agvcoord.sim.study import (
         INTERSECTION_FIGURES,
@@ -1314,7 +1311,7 @@ def bench_warehouse(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
     from rich.table import Table
 
-    from agvcoord.io.documents import check_outputs, make_directory
+    from agvcoord.io.disk import check_outputs, make_directory
     from agvcoord.io.samples import samples_dir
     from agvcoord.sim.study import (
         WAREHOUSE_FIGURE,

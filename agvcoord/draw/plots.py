@@ -42,7 +42,7 @@ from matplotlib.path import Path as MplPath
 
 from agvcoord.errors import AgvcoordError, shorten
 from agvcoord.geometry.precompute import Precomputed
-from agvcoord.io.documents import write_atomic
+from agvcoord.io.disk import write_atomic
 from agvcoord.model.result import Conflict, Result, VehicleSchedule
 from agvcoord.model.roadmap import Roadmap, Segment
 from agvcoord.model.snapshot import Snapshot, Vehicle

@@ -1,6 +1,6 @@
 """Loading the files of a job: roadmap, sectors, snapshot, result, cache.
 
-These wrappers join :mod:`agvcoord.io.documents` (reading) with the pure builders, so that a
+These wrappers join :mod:`agvcoord.io.disk` (reading) with the pure builders, so that a
 library user can go from paths to objects in one call, as the command line does.
 """
 
@@ -13,7 +13,8 @@ from pathlib import Path
 from agvcoord.errors import CacheError, ResultError, SnapshotError
 from agvcoord.geometry.precompute import Precomputed, precompute
 from agvcoord.io.cache import cache_from_text, cache_to_text, default_cache_path
-from agvcoord.io.documents import read_document, validate, write_atomic
+from agvcoord.io.disk import read_document, write_atomic
+from agvcoord.model.document import validate
 from agvcoord.model.result import Result
 from agvcoord.model.roadmap import Roadmap, load_roadmap
 from agvcoord.model.snapshot import Snapshot, build_snapshot, parse_snapshot

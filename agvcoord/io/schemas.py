@@ -5,22 +5,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from pydantic import BaseModel
-
-from agvcoord.model.result import Result, StreamLine
-from agvcoord.model.roadmap import RoadmapFile, SectorsFile
-from agvcoord.model.snapshot import SnapshotFile, StreamSnapshot
-from agvcoord.model.tasks import TasksFile
-
-MODELS: dict[str, type[BaseModel]] = {
-    "roadmap": RoadmapFile,
-    "sectors": SectorsFile,
-    "snapshot": SnapshotFile,
-    "result": Result,
-    "tasks": TasksFile,
-    "stream-line": StreamLine,
-    "stream-snapshot": StreamSnapshot,
-}
+from agvcoord.model.formats import MODELS
 
 DESCRIPTIONS = {
     "roadmap": "agvcoord roadmap: nodes, directed segments, the vehicle disc, optional sectors.",

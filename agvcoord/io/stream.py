@@ -47,7 +47,8 @@ from agvcoord.errors import (
     quote,
 )
 from agvcoord.geometry.precompute import Precomputed
-from agvcoord.io.documents import Document, parse_text
+from agvcoord.io.text import parse_text
+from agvcoord.model.document import Document
 from agvcoord.model.result import result_to_dict
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import build_snapshot, parse_stream_snapshot, readable_line_id

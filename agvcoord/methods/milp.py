@@ -20,9 +20,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from agvcoord.deadline import Deadline
-from agvcoord.io.documents import native_stdout_silenced
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.conflicts import POSITION_TOL, Rectangles
+from agvcoord.solve.native import native_stdout_silenced
 from agvcoord.solve.ordering import Orders, SearchOutcome, zone_classes
 from agvcoord.solve.problem import Variables, horizon, objective_vector, order_row
 from agvcoord.solve.zones import Zone

@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from agvcoord.errors import Problem, RoadmapError
-from agvcoord.io.documents import Document, validate
+from agvcoord.model.document import Document, validate
 
 #: Segments shorter than this are refused: they make times and speeds meaningless [m].
 MIN_SEGMENT_LENGTH = 1e-6

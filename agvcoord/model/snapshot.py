@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from agvcoord.errors import MAX_PROBLEMS, Problem, SnapshotError, bounded, quote
-from agvcoord.io.documents import Document, validate
+from agvcoord.model.document import Document, validate
 from agvcoord.model.result import MAX_LINE_ID, LineId
 from agvcoord.model.roadmap import MAX_SPEED, MIN_SPEED, Id, Roadmap
 

@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from agvcoord.errors import Problem, SnapshotError
-from agvcoord.io.documents import Document, validate
+from agvcoord.model.document import Document, validate
 from agvcoord.model.roadmap import Id, Roadmap
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)

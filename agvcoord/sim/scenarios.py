@@ -23,7 +23,7 @@ import numpy as np
 
 from agvcoord.errors import AgvcoordError
 from agvcoord.geometry.precompute import Precomputed
-from agvcoord.io.documents import Document
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import Roadmap, Sector
 from agvcoord.model.snapshot import Snapshot, SnapshotFile, build_snapshot
 

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from agvcoord.errors import AgvcoordError
-from agvcoord.io.documents import write_atomic
+from agvcoord.io.disk import write_atomic
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 from agvcoord.solve.options import DEFAULT_ZONE_MODEL
 
@@ -427,7 +427,7 @@ class WarehouseCase:
 
 def run_warehouse_case(case: WarehouseCase) -> list[dict[str, Any]]:
     """Both strategies on the same random tasks in the sample warehouse."""
-    from agvcoord.io.documents import read_document
+    from agvcoord.io.disk import read_document
     from agvcoord.io.samples import samples_dir
     from agvcoord.model.tasks import load_tasks, random_tasks
     from agvcoord.sim.simulation import simulate_warehouse

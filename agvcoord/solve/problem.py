@@ -24,8 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from agvcoord.errors import SolverError
-from agvcoord.io.documents import native_stdout_silenced
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.native import native_stdout_silenced
 from agvcoord.solve.options import OBJECTIVES
 from agvcoord.solve.zones import Zone
 

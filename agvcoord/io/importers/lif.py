@@ -24,8 +24,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from agvcoord.errors import InputError, Problem
-from agvcoord.io.documents import Document, format_location, read_document
+from agvcoord.io.disk import read_document
 from agvcoord.io.importers import ImportResult
+from agvcoord.model.document import Document, format_location
 from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH
 
 #: Parameter intervals a trajectory is sampled in; its interior knots are added to them.

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from agvcoord.errors import InputError, Problem
-from agvcoord.io.documents import read_bytes
+from agvcoord.io.disk import read_bytes
 from agvcoord.io.importers import ImportResult
 from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH
 

@@ -36,7 +36,7 @@ from typing import Any
 from xml.parsers import expat
 
 from agvcoord.errors import InputError, Problem
-from agvcoord.io.documents import read_bytes
+from agvcoord.io.disk import read_bytes
 from agvcoord.io.importers import ImportResult
 
 #: Pieces each cubic Bezier curve is cut into; its polyline is shorter than the curve by about

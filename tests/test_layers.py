@@ -1,0 +1,82 @@
+"""The layers of the package: the pure core imports nothing of the file layer."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "agvcoord"
+
+#: Packages whose modules take and return Python objects: no file, no stream, no agvcoord.io.
+PURE = ("model", "solve", "methods", "geometry")
+
+
+def _module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imported(path: Path, root: Path = ROOT) -> list[tuple[int, str]]:
+    """Every module an ``import`` or ``from ... import`` of ``path`` names, with its line,
+    relative imports resolved, at any depth (inside functions too)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    package = _module_name(path, root).split(".")
+    if path.name != "__init__.py":
+        package = package[:-1]
+    found: list[tuple[int, str]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                module = ".".join([*base, *([node.module] if node.module else [])])
+            else:
+                module = node.module or ""
+            found.append((node.lineno, module))
+            # `from agvcoord import io` names the package through its member.
+            found += [(node.lineno, f"{module}.{alias.name}") for alias in node.names]
+    return found
+
+
+def _pure_files() -> list[Path]:
+    return sorted(p for layer in PURE for p in (PACKAGE / layer).rglob("*.py"))
+
+
+def test_the_pure_layers_exist() -> None:
+    assert all((PACKAGE / layer / "__init__.py").is_file() for layer in PURE)
+    assert len(_pure_files()) > len(PURE)
+
+
+@pytest.mark.parametrize("path", _pure_files(), ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_model_and_solver_modules_import_nothing_from_io(path: Path) -> None:
+    offending = [
+        f"{path.relative_to(ROOT)}:{line}: imports {name}"
+        for line, name in _imported(path)
+        if name == "agvcoord.io" or name.startswith("agvcoord.io.")
+    ]
+    assert offending == [], (
+        "model, solve, methods and geometry take and return objects; reading and writing "
+        "files is agvcoord.io's (move the file work there, or the pure part here)"
+    )
+
+
+def test_the_import_scan_sees_every_form(tmp_path: Path) -> None:
+    """The scan catches absolute, relative, nested and package-member imports."""
+    pkg = tmp_path / "agvcoord" / "model"
+    pkg.mkdir(parents=True)
+    sample = pkg / "sample.py"
+    sample.write_text(
+        "import agvcoord.io.disk\n"
+        "from ..io import text\n"
+        "from agvcoord import io\n"
+        "def f():\n"
+        "    from agvcoord.io.files import read_job\n"
+    )
+    names = {name for _, name in _imported(sample, tmp_path)}
+    assert {"agvcoord.io.disk", "agvcoord.io", "agvcoord.io.files"} <= names
