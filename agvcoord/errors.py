@@ -84,6 +84,12 @@ def quote(value: str) -> str:
     return f"{value[:MAX_QUOTED]!r}... ({len(value):,} characters)"
 
 
+def listing(names: Sequence[str], limit: int = 10) -> str:
+    """``'a', 'b' and 3 more``: the first ``limit`` names, quoted, and how many others there are."""
+    shown = ", ".join(repr(name) for name in names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
+
+
 def shorten(text: str, limit: int = MAX_TEXT) -> str:
     """``text``, or its first ``limit`` characters and how long it was."""
     if len(text) <= limit:

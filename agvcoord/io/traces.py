@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -20,13 +21,22 @@ OFF_ROAD_TOLERANCE = 1e-3
 
 
 def read_frames(path: Path) -> list[dict[str, Any]]:
-    """Every line of a trace as ``{"t": ..., "positions": {...}}``; InputError for a bad one."""
-    frames = []
+    """Every line of the trace file ``path`` as ``{"t": ..., "positions": {...}}``; see
+    :func:`parse_frames`."""
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError([Problem(str(path), "", f"cannot read the trace: {exc}")]) from exc
-    for number, line in enumerate(lines, start=1):
+    return parse_frames(text, str(path))
+
+
+def parse_frames(text: str, source: str) -> list[dict[str, Any]]:
+    """Every line of a trace as ``{"t": ..., "positions": {...}}``; InputError for a bad one.
+
+    ``source`` names the trace in problems.
+    """
+    frames = []
+    for number, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
         try:
@@ -35,11 +45,11 @@ def read_frames(path: Path) -> list[dict[str, Any]]:
             dict(data["positions"])
         except (ValueError, KeyError, TypeError) as exc:
             raise InputError(
-                [Problem(str(path), f"line {number}", f"not a trace line ({exc})")]
+                [Problem(source, f"line {number}", f"not a trace line ({exc})")]
             ) from exc
         frames.append(data)
     if not frames:
-        raise InputError([Problem(str(path), "", "the trace has no frames")])
+        raise InputError([Problem(source, "", "the trace has no frames")])
     return frames
 
 
@@ -74,7 +84,26 @@ def check_trace(
     tolerance: float = OFF_ROAD_TOLERANCE,
     max_problems: int = 20,
 ) -> dict[str, Any]:
-    """Check the trace at ``path`` against ``roadmap``: every line is ``{"t": ..., "positions":
+    """Check the trace file at ``path`` against ``roadmap``, line by line as it is read; see
+    :func:`check_trace_lines`."""
+    try:
+        handle = path.open(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(
+            [Problem(str(path), "", f"cannot read the trace: {exc.strerror or exc}")]
+        ) from exc
+    with handle:
+        return check_trace_lines(handle, roadmap, str(path), tolerance, max_problems)
+
+
+def check_trace_lines(
+    lines: Iterable[str],
+    roadmap: Roadmap,
+    source: str,
+    tolerance: float = OFF_ROAD_TOLERANCE,
+    max_problems: int = 20,
+) -> dict[str, Any]:
+    """Check the lines of a trace against ``roadmap``: every line is ``{"t": ..., "positions":
     {id: [x, y]}}``, times increase from line to line, every position is within ``tolerance``
     [m] of a segment or node of the roadmap, and every two AGVs are at least ``delta`` apart.
 
@@ -97,72 +126,65 @@ def check_trace(
     min_sep, where = np.inf, None
     steps = 0
     last: tuple[float, int] | None = None
-    try:
-        handle = path.open(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(
-            [Problem(str(path), "", f"cannot read the trace: {exc.strerror or exc}")]
-        ) from exc
-    with handle:
-        for number, line in enumerate(handle, start=1):
-            if not line.strip():
-                continue
-            try:
-                data = json.loads(line)
-                t = float(data["t"])
-                positions = dict(data["positions"])
-            except (ValueError, KeyError, TypeError) as exc:
-                raise InputError(
-                    [
-                        Problem(
-                            str(path),
-                            f"line {number}",
-                            f'not a trace line {{"t": ..., "positions": {{id: [x, y]}}}} ({exc})',
-                        )
-                    ]
-                ) from exc
-            steps += 1
-            if not np.isfinite(t):
-                problem(f"line {number}: t = {t} is not a finite number of seconds")
-            elif last is not None and t <= last[0]:
-                problem(
-                    f"line {number}: t = {t:g} s is not after t = {last[0]:g} s of line "
-                    f"{last[1]}; the times of a trace increase from line to line"
-                )
-            if np.isfinite(t):
-                last = (t, number)
-            ids, rows = [], []
-            for aid, value in positions.items():
-                xy = _position(value)
-                if xy is None:
-                    problem(
-                        f"line {number}: the position of {aid!r} is {json.dumps(value)}, "
-                        "not [x, y] (two finite numbers, in metres)"
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            data = json.loads(line)
+            t = float(data["t"])
+            positions = dict(data["positions"])
+        except (ValueError, KeyError, TypeError) as exc:
+            raise InputError(
+                [
+                    Problem(
+                        source,
+                        f"line {number}",
+                        f'not a trace line {{"t": ..., "positions": {{id: [x, y]}}}} ({exc})',
                     )
-                    continue
-                ids.append(aid)
-                rows.append(xy)
-            pts = np.array(rows, dtype=float).reshape(-1, 2)
-            for k, dist in road.off(pts, tolerance):
+                ]
+            ) from exc
+        steps += 1
+        if not np.isfinite(t):
+            problem(f"line {number}: t = {t} is not a finite number of seconds")
+        elif last is not None and t <= last[0]:
+            problem(
+                f"line {number}: t = {t:g} s is not after t = {last[0]:g} s of line "
+                f"{last[1]}; the times of a trace increase from line to line"
+            )
+        if np.isfinite(t):
+            last = (t, number)
+        ids, rows = [], []
+        for aid, value in positions.items():
+            xy = _position(value)
+            if xy is None:
                 problem(
-                    f"line {number}: t = {t:g} s: {ids[k]!r} at ({pts[k, 0]:g}, {pts[k, 1]:g}) "
-                    f"is {dist:.4g} m off the roadmap (the tolerance is {tolerance:g} m)"
+                    f"line {number}: the position of {aid!r} is {json.dumps(value)}, "
+                    "not [x, y] (two finite numbers, in metres)"
                 )
-            if len(ids) < 2:
                 continue
-            gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
-            np.fill_diagonal(gaps, np.inf)
-            k = int(np.argmin(gaps))
-            i, j = divmod(k, len(ids))
-            if gaps[i, j] < min_sep:
-                min_sep, where = (
-                    float(gaps[i, j]),
-                    {"t": t, "vehicles": [ids[i], ids[j]], "line": number},
-                )
-            if gaps[i, j] < delta * (1 - SEPARATION_RTOL):
-                problem(
-                    f"line {number}: t = {t:g} s: {ids[i]!r} and {ids[j]!r} are {gaps[i, j]:.4f} m apart, closer than delta = {delta:g} m"
-                )
+            ids.append(aid)
+            rows.append(xy)
+        pts = np.array(rows, dtype=float).reshape(-1, 2)
+        for k, dist in road.off(pts, tolerance):
+            problem(
+                f"line {number}: t = {t:g} s: {ids[k]!r} at ({pts[k, 0]:g}, {pts[k, 1]:g}) "
+                f"is {dist:.4g} m off the roadmap (the tolerance is {tolerance:g} m)"
+            )
+        if len(ids) < 2:
+            continue
+        gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+        np.fill_diagonal(gaps, np.inf)
+        k = int(np.argmin(gaps))
+        i, j = divmod(k, len(ids))
+        if gaps[i, j] < min_sep:
+            min_sep, where = (
+                float(gaps[i, j]),
+                {"t": t, "vehicles": [ids[i], ids[j]], "line": number},
+            )
+        if gaps[i, j] < delta * (1 - SEPARATION_RTOL):
+            problem(
+                f"line {number}: t = {t:g} s: {ids[i]!r} and {ids[j]!r} are {gaps[i, j]:.4f} m apart, closer than delta = {delta:g} m"
+            )
     return {
         "passed": count == 0,
         "steps": steps,

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-from agvcoord.errors import MAX_PROBLEMS, Problem, SnapshotError, bounded, quote
+from agvcoord.errors import MAX_PROBLEMS, Problem, SnapshotError, bounded, listing, quote
 from agvcoord.model.document import Document, validate
 from agvcoord.model.result import MAX_LINE_ID, LineId
 from agvcoord.model.roadmap import MAX_SPEED, MIN_SPEED, Id, Roadmap
@@ -141,7 +141,7 @@ def build_snapshot(
                 (
                     f"unknown sector {quote(spec.sector)}"
                     f"{_Suggestions(sector_ids).of(spec.sector)}; "
-                    f"the roadmap has {_choices(sorted(sector_ids))}"
+                    f"the roadmap has {listing(sorted(sector_ids), 8) if sector_ids else 'no sectors'}"
                 ),
             )
         )
@@ -385,10 +385,3 @@ class _Suggestions:
 def _did_you_mean(name: str, known: Iterable[str]) -> str:
     close = difflib.get_close_matches(name, list(known), n=1)
     return f" (did you mean {quote(close[0])}?)" if close else ""
-
-
-def _choices(names: list[str], limit: int = 8) -> str:
-    if not names:
-        return "no sectors"
-    shown = ", ".join(repr(n) for n in names[:limit])
-    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")

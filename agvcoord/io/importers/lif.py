@@ -16,14 +16,13 @@ readable trajectories) raises :class:`~agvcoord.errors.InputError`.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from agvcoord.errors import InputError, Problem
+from agvcoord.errors import InputError, Problem, listing
 from agvcoord.io.disk import read_document
 from agvcoord.io.importers import ImportResult
 from agvcoord.model.document import Document, format_location
@@ -207,11 +206,6 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def _listing(items: Sequence[str], limit: int = 10) -> str:
-    shown = ", ".join(repr(s) for s in items[:limit])
-    return shown + (f" and {len(items) - limit} more" if len(items) > limit else "")
-
-
 class _LifReader:
     """One import: the document, the faults found and the deviations tolerated."""
 
@@ -378,12 +372,12 @@ class _LifReader:
             if len(ids) > 1:
                 self.fail(
                     ("layouts",),
-                    f"the file holds {len(ids)} layouts ({_listing(ids)}); choose one with --layout ID",
+                    f"the file holds {len(ids)} layouts ({listing(ids)}); choose one with --layout ID",
                 )
                 self.check()
             return 0
         if wanted not in ids:
-            self.fail(("layouts",), f"no layout {wanted!r}; the file's layouts are {_listing(ids)}")
+            self.fail(("layouts",), f"no layout {wanted!r}; the file's layouts are {listing(ids)}")
             self.check()
         return ids.index(wanted)
 
@@ -517,13 +511,13 @@ class _LifReader:
             if wanted not in types:
                 self.fail(
                     (*loc, "edges"),
-                    f"no edge is for vehicle type {wanted!r}; the layout's vehicle types are {_listing(types)}",
+                    f"no edge is for vehicle type {wanted!r}; the layout's vehicle types are {listing(types)}",
                 )
                 return None, types
             return wanted, types
         if len(types) > 1:
             self.warnings.append(
-                f"the layout has {len(types)} vehicle types ({_listing(types)}); imported the edges "
+                f"the layout has {len(types)} vehicle types ({listing(types)}); imported the edges "
                 f"of the first, {types[0]!r}; choose another with --vehicle-type"
             )
         return types[0], types
@@ -766,7 +760,7 @@ class _LifReader:
             slow = [s["id"] for s in segments if s.get("v_max", math.inf) < v_min]
             if slow:
                 self.warnings.append(
-                    f"{'edges' if len(slow) > 1 else 'edge'} {_listing(slow, 5)} "
+                    f"{'edges' if len(slow) > 1 else 'edge'} {listing(slow, 5)} "
                     f"{'allow' if len(slow) > 1 else 'allows'} less than v_min {v_min:g} m/s; "
                     "AGVs whose paths use them will be refused"
                 )
