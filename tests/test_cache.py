@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_cache_format import checksum
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
@@ -18,7 +19,6 @@ from agvcoord.errors import CacheError
 from agvcoord.geometry.precompute import Precomputed, precompute
 from agvcoord.io.cache import (
     CACHE_VERSION,
-    cache_checksum,
     cache_from_text,
     cache_to_text,
     default_cache_path,
@@ -70,7 +70,7 @@ def resigned(text: str, **changes: object) -> str:
     """A hand edit with a fresh checksum: only the content checks can catch it."""
     data = json.loads(text)
     data.update(changes)
-    data["checksum"] = cache_checksum(data)
+    data["checksum"] = checksum(data)  # the format's, computed independently
     return json.dumps(data)
 
 

@@ -4,6 +4,7 @@ their bytes, and every way a cache can be damaged reported as such."""
 from __future__ import annotations
 
 import base64
+import hashlib
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -14,7 +15,7 @@ import pytest
 
 from agvcoord.errors import CacheError
 from agvcoord.geometry.precompute import Precomputed, precompute
-from agvcoord.io.cache import CACHE_VERSION, cache_checksum, cache_from_text, cache_to_text
+from agvcoord.io.cache import CACHE_VERSION, cache_from_text, cache_to_text
 from agvcoord.io.files import read_roadmap
 from agvcoord.model.roadmap import Roadmap, Sector
 
@@ -38,6 +39,37 @@ def values(spec: dict[str, Any]) -> np.ndarray:
     return np.frombuffer(raw, dtype=spec["dtype"]).reshape(spec["shape"])
 
 
+#: The arrays the checksum covers, in its order (the format's, as cache.py's docstring says).
+ARRAYS = (
+    ("collision_pairs",),
+    ("intersection_areas", "offsets"),
+    ("intersection_areas", "members"),
+    ("sectors", "offsets"),
+    ("sectors", "members"),
+)
+
+
+def checksum(data: dict[str, Any]) -> str:
+    """The checksum a cache must carry, computed from the format's description alone."""
+    header = {
+        key: data[key]
+        for key in ("roadmap_hash", "sectors_hash", "delta", "segments", "sectors_source")
+    }
+    header["sector_ids"] = data["sectors"]["ids"]
+    specs = []
+    for path in ARRAYS:
+        spec = data
+        for key in path:
+            spec = spec[key]
+        header["/".join(path)] = [spec["dtype"], spec["shape"]]
+        specs.append(spec)
+    digest = hashlib.sha256(json.dumps(header, sort_keys=True, separators=(",", ":")).encode())
+    for spec in specs:
+        digest.update(f"\n{spec['dtype']}{spec['shape']}\n".encode())
+        digest.update(base64.b64decode(spec["base64"]))
+    return digest.hexdigest()
+
+
 def crossing() -> tuple[Roadmap, dict[str, Any]]:
     roadmap = read_roadmap(CROSSING)
     return roadmap, json.loads(cache_to_text(precompute(roadmap), "roadmap.yaml"))
@@ -45,7 +77,7 @@ def crossing() -> tuple[Roadmap, dict[str, Any]]:
 
 def load(data: dict[str, Any], roadmap: Roadmap, *, resign: bool = False) -> Precomputed:
     if resign:
-        data["checksum"] = cache_checksum(data)
+        data["checksum"] = checksum(data)
     return cache_from_text(json.dumps(data), roadmap, "c.json")
 
 
@@ -88,7 +120,7 @@ def test_large_parts_are_base64_integer_arrays() -> None:
 
 def test_checksum_covers_fields_and_array_bytes() -> None:
     _, data = crossing()
-    assert cache_checksum(data) == data["checksum"]
+    assert checksum(data) == data["checksum"]
     for edit in (
         lambda d: d.update(delta=0.9),
         lambda d: d.update(roadmap_hash="0" * 64),
@@ -98,7 +130,7 @@ def test_checksum_covers_fields_and_array_bytes() -> None:
     ):
         changed = json.loads(json.dumps(data))
         edit(changed)
-        assert cache_checksum(changed) != data["checksum"]
+        assert checksum(changed) != data["checksum"]
 
 
 @pytest.mark.parametrize("path", ROADMAPS, ids=lambda p: p.parent.name)

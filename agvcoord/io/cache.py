@@ -12,9 +12,13 @@ arrays in base64 (``{"dtype": "<i4", "shape": [n, 2], "base64": "..."}``):
 ``sectors``
     ``{"ids": [...], "offsets": ..., "members": ...}`` in the same way, the ids readable.
 
-Indices point into ``segments``. The checksum is the SHA-256 of the other fields as
-canonical JSON followed by the raw bytes of every array (:func:`cache_checksum`), so neither
-writing nor reading re-encodes the arrays as text. Version 3 reads a 134,824-segment cache in
+Indices point into ``segments``. The checksum is the SHA-256 of a header followed by every
+array: the header is the canonical JSON (sorted keys, no spaces) of ``roadmap_hash``,
+``sectors_hash``, ``delta``, ``segments``, ``sectors_source``, ``sector_ids`` (the sectors'
+ids) and, for each array under its path (``collision_pairs``, ``intersection_areas/offsets``,
+``intersection_areas/members``, ``sectors/offsets``, ``sectors/members``), ``[dtype,
+shape]``; each array, in that order, adds ``"\n{dtype}{shape}\n"`` and its raw bytes. So
+neither writing nor reading re-encodes the arrays as text. Version 3 reads a 134,824-segment cache in
 a small fraction of a second.
 """
 
@@ -148,17 +152,6 @@ def cache_to_dict(pre: Precomputed, roadmap_name: str | None = None) -> dict[str
 
 def cache_to_text(pre: Precomputed, roadmap_name: str | None = None) -> str:
     return json.dumps(cache_to_dict(pre, roadmap_name), separators=(",", ":")) + "\n"
-
-
-def cache_checksum(data: dict[str, Any]) -> str:
-    """The ``checksum`` a cache dict must carry: SHA-256 of its fields and its arrays' bytes.
-
-    Raises
-    ------
-    KeyError, TypeError, ValueError
-        When a field is missing or an array cannot be decoded.
-    """
-    return _checksum(_header(data), [_decode(_lookup(data, path)) for path in _ARRAYS])
 
 
 def _decode(spec: Any) -> np.ndarray:
