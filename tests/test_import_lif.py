@@ -17,13 +17,8 @@ from hypothesis import strategies as st
 from agvcoord.errors import InputError
 from agvcoord.geometry.precompute import precompute
 from agvcoord.io.importers import ImportResult
-from agvcoord.io.importers.lif import (
-    TRAJECTORY_SAMPLES,
-    import_lif,
-    lif_to_roadmap,
-    nurbs_points,
-    sample_nurbs,
-)
+from agvcoord.io.importers.lif import import_lif, lif_to_roadmap
+from agvcoord.io.importers.nurbs import TRAJECTORY_SAMPLES, nurbs_points, sample_nurbs
 from agvcoord.model.document import Document
 from agvcoord.model.roadmap import Roadmap, load_roadmap
 
@@ -512,13 +507,17 @@ def test_speed_bounds(tmp_path: Path) -> None:
     path = _write(tmp_path, _two_types())
     given = import_lif(path, diameter=1.0, v_min=0.3, v_max=1.0)
     assert given.roadmap["vehicle"] == {"diameter": 1.0, "v_min": 0.3, "v_max": 1.0}
-    with pytest.raises(InputError, match=r"v_min 0.5 must be below option v_max 0.5"):
+    with pytest.raises(
+        InputError,
+        match=r"v_min 0.5 m/s \(option v_min\) must be below v_max 0.5 m/s \(option v_max\)",
+    ):
         import_lif(path, v_min=0.5, v_max=0.5)
     with pytest.raises(
-        InputError, match=r"v_min 3.0 must be below v_max 2.0 \(the largest edge maxSpeed\)"
+        InputError,
+        match=r"v_min 3 m/s \(option v_min\) must be below v_max 2 m/s \(the largest edge maxSpeed\)",
     ):
         import_lif(path, v_min=3.0)
-    with pytest.raises(InputError, match="option diameter must be a positive number"):
+    with pytest.raises(InputError, match="option diameter must be a positive finite number"):
         import_lif(path, diameter=0.0)
     # A given v_min above an edge's limit: the edge stays, with a warning.
     slow = import_lif(path, vehicle_type="T2", diameter=1.0, v_min=0.7)
@@ -599,3 +598,16 @@ def test_damaged_files_raise_input_errors_or_import(data: st.DataObject) -> None
         assert all(p.source == "<damaged>" and p.message for p in exc.problems)
         return
     load_roadmap(Document(result.roadmap, "<import>"))
+
+
+def test_an_end_knot_repeated_beyond_degree_plus_one_ends_at_the_left_limit() -> None:
+    """The last knot span is empty: the end point is the limit of the last non-empty one."""
+    knots = [0, 0, 0, 0, 1, 2, 2, 2, 3, 3, 4, 4, 4, 4, 4]
+    ctrl = np.array([[i, (-1) ** i] for i in range(11)], dtype=float)
+    weights = np.linspace(0.5, 2.0, 11)
+    end = nurbs_points(3, knots, ctrl, weights, [4.0])
+    near = nurbs_points(3, knots, ctrl, weights, [4.0 - 1e-9])
+    assert np.all(np.isfinite(end))
+    np.testing.assert_allclose(end, near, atol=1e-6)
+    curve = sample_nurbs(3, knots, ctrl, weights)
+    np.testing.assert_allclose(curve[-1], end[0])

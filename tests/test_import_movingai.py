@@ -256,14 +256,22 @@ def test_options(tmp_path):
     assert result.warnings == []
     with pytest.raises(InputError) as excinfo:
         import_movingai(path, v_min=1.5)
-    assert problems(excinfo) == [("", "v_min 1.5 m/s must be below v_max 1.5 m/s")]
-    with pytest.raises(InputError, match=r"v_min 0\.2 m/s must be below v_max 0\.1"):
+    assert problems(excinfo) == [
+        (
+            "",
+            "v_min 1.5 m/s (option v_min) must be below v_max 1.5 m/s (the default); "
+            "give a lower v_min or a higher v_max",
+        )
+    ]
+    with pytest.raises(
+        InputError, match=r"v_min 0\.2 m/s \(the default\) must be below v_max 0\.1 m/s \(option"
+    ):
         import_movingai(path, v_max=0.1)
     with pytest.raises(InputError) as excinfo:
         import_movingai(path, cell=0.0)
     assert len(excinfo.value.problems) == 1
-    assert "cell must be a positive finite number" in str(excinfo.value)
-    with pytest.raises(InputError, match="diameter must be a positive"):
+    assert "option cell must be a positive finite number [m], not 0.0" in str(excinfo.value)
+    with pytest.raises(InputError, match="option diameter must be a positive finite number"):
         import_movingai(path, diameter=float("nan"))
 
 

@@ -307,17 +307,23 @@ def test_speed_options(tmp_path: Path) -> None:
     result = run(tmp_path, text, v_min=0.3)
     assert result.roadmap["vehicle"]["v_min"] == 0.3
     _, message = one_problem(tmp_path, text, v_min=1.5)  # the vehicles' v_max is 1.2
-    assert message == "v_min 1.5 m/s must be below v_max 1.2 m/s"
+    assert message == (
+        "v_min 1.5 m/s (option v_min) must be below v_max 1.2 m/s (the fastest vehicle's "
+        "maxVelocity); give a lower v_min or a higher v_max"
+    )
     _, message = one_problem(tmp_path, text, v_min=0.5, v_max=0.5)
-    assert "must be below" in message
+    assert message.startswith("v_min 0.5 m/s (option v_min) must be below v_max 0.5 m/s (option")
     _, message = one_problem(tmp_path, text, diameter=0.0)
-    assert message.startswith("diameter must be a positive finite number")
+    assert message == "option diameter must be a positive finite number [m], not 0.0"
 
 
 def test_segments_slower_than_v_min_are_warned(tmp_path: Path) -> None:
     text = model(point("A", 0, 0), point("B", 4000, 0), path("A", "B", length=4000, v=50))
     result = run(tmp_path, text)
-    assert any("allow less than v_min 0.1 m/s" in w for w in result.warnings)
+    slow = [s["id"] for s in result.roadmap["segments"] if s["v_max"] < 0.1]
+    [warning] = [w for w in result.warnings if "less than v_min 0.1 m/s" in w]
+    assert slow and all(repr(sid) in warning for sid in slow)
+    assert "give a lower v_min" in warning
 
 
 def test_no_vehicle(tmp_path: Path) -> None:

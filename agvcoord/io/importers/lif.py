@@ -19,136 +19,25 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from numpy.typing import ArrayLike
-
-from agvcoord.errors import InputError, Problem, listing
+from agvcoord.errors import listing
 from agvcoord.io.disk import read_document
 from agvcoord.io.importers import ImportResult
-from agvcoord.model.document import Document, format_location
-from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH
+from agvcoord.io.importers.lif_account import LifAccount
+from agvcoord.io.importers.lif_edges import read_edges
+from agvcoord.io.importers.options import (
+    GIVEN_V_MAX,
+    GIVEN_V_MIN,
+    check_options,
+    check_speeds,
+    default_v_min,
+    slow_segments_warning,
+)
+from agvcoord.model.document import Document, Location
 
-#: Parameter intervals a trajectory is sampled in; its interior knots are added to them.
-TRAJECTORY_SAMPLES = 20
-#: A trajectory whose ends lie farther than this from its edge's nodes is not used [m].
-TRAJECTORY_END_TOLERANCE = 0.05
 #: Vehicle disc diameter when none is given: LIF holds no vehicle geometry [m].
 DEFAULT_DIAMETER = 1.0
 #: Default upper speed bound when no usable edge gives a maxSpeed [m/s].
 DEFAULT_V_MAX = 1.0
-#: Via points are rounded to this many decimals (1 um): readable files, no loss that matters.
-_DECIMALS = 6
-
-Location = tuple[int | str, ...]
-
-
-def nurbs_points(
-    degree: int, knots: ArrayLike, points: ArrayLike, weights: ArrayLike | None, u: ArrayLike
-) -> np.ndarray:
-    """Points of a NURBS curve (rational B-spline) at parameters ``u``.
-
-    De Boor's algorithm run on the homogeneous control points ``(w x, w y, w)``, then divided
-    by the weight: exact for conics such as circular arcs.
-
-    Parameters
-    ----------
-    degree
-        Polynomial degree p >= 1.
-    knots
-        Non-decreasing knot vector of length ``len(points) + degree + 1``.
-    points
-        Control points, shape ``(n, 2)`` [m].
-    weights
-        Positive weights, shape ``(n,)``; None for all ones (a plain B-spline).
-    u
-        Parameters in the curve's domain ``[knots[degree], knots[n]]``.
-
-    Returns
-    -------
-    np.ndarray
-        Shape ``(len(u), 2)`` [m].
-
-    Raises
-    ------
-    ValueError
-        When the curve is not well defined; the message says why.
-    """
-    p = degree
-    t = np.asarray(knots, dtype=float)
-    ctrl = np.asarray(points, dtype=float)
-    n = len(ctrl)
-    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
-    _check_nurbs(p, t, ctrl, w)
-    homogeneous = np.column_stack([ctrl * w[:, None], w])
-    params = np.atleast_1d(np.asarray(u, dtype=float))
-    lo, hi = t[p], t[n]
-    if np.any((params < lo) | (params > hi)):
-        raise ValueError(f"parameters must lie in the curve's domain [{lo:g}, {hi:g}]")
-    out = np.empty((len(params), 2))
-    for m, x in enumerate(params):
-        # The knot span [t[k], t[k+1]) holding x; at the domain's end, the last non-empty one.
-        k = min(int(np.searchsorted(t, x, side="right")) - 1, n - 1)
-        while t[k + 1] <= t[k]:
-            k -= 1
-        d = homogeneous[k - p : k + 1].copy()
-        for r in range(1, p + 1):
-            for j in range(p, r - 1, -1):
-                i = j + k - p
-                alpha = (x - t[i]) / (t[i + p + 1 - r] - t[i])
-                d[j] = (1.0 - alpha) * d[j - 1] + alpha * d[j]
-        out[m] = d[p, :2] / d[p, 2]
-    return out
-
-
-def sample_nurbs(
-    degree: int,
-    knots: ArrayLike,
-    points: ArrayLike,
-    weights: ArrayLike | None = None,
-    samples: int = TRAJECTORY_SAMPLES,
-) -> np.ndarray:
-    """A polyline through a NURBS curve, from its start to its end.
-
-    The domain is cut into ``samples`` equal parameter intervals and at every interior knot
-    too, so that the corners of a degree-1 curve (its control polygon) are kept exactly.
-
-    Returns
-    -------
-    np.ndarray
-        Shape ``(m, 2)`` [m], ``m >= samples + 1``.
-    """
-    t = np.asarray(knots, dtype=float)
-    ctrl = np.asarray(points, dtype=float)
-    n = len(ctrl)
-    _check_nurbs(degree, t, ctrl, np.ones(n) if weights is None else np.asarray(weights, float))
-    lo, hi = t[degree], t[n]
-    u = np.union1d(np.linspace(lo, hi, samples + 1), t[(t > lo) & (t < hi)])
-    return nurbs_points(degree, t, points, weights, u)
-
-
-def _check_nurbs(p: int, t: np.ndarray, ctrl: np.ndarray, w: np.ndarray) -> None:
-    n = len(ctrl)
-    if p < 1:
-        raise ValueError(f"degree {p} must be at least 1")
-    if ctrl.ndim != 2 or ctrl.shape[1] != 2:
-        raise ValueError("control points must be [x, y] pairs")
-    if n < p + 1:
-        raise ValueError(f"a degree-{p} curve needs at least {p + 1} control points, not {n}")
-    if t.ndim != 1 or len(t) != n + p + 1:
-        raise ValueError(
-            f"the knot vector has {len(t)} values; {n} control points of degree {p} need "
-            f"{n + p + 1} (control points + degree + 1)"
-        )
-    if w.shape != (n,):
-        raise ValueError(f"{w.size} weights for {n} control points")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(ctrl)) and np.all(np.isfinite(w))):
-        raise ValueError("knots, control points and weights must be finite numbers")
-    if np.any(np.diff(t) < 0):
-        raise ValueError("the knot vector must be non-decreasing")
-    if not t[p] < t[n]:
-        raise ValueError(f"the curve's domain [knots[{p}], knots[{n}]] is empty")
-    if np.any(w <= 0):
-        raise ValueError("weights must be positive")
 
 
 def import_lif(
@@ -202,33 +91,8 @@ def lif_to_roadmap(
     return _LifReader(doc).run(layout, vehicle_type, diameter, v_min, v_max)
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-class _LifReader:
-    """One import: the document, the faults found and the deviations tolerated."""
-
-    def __init__(self, doc: Document) -> None:
-        self.doc = doc
-        self.problems: list[Problem] = []
-        self.warnings: list[str] = []
-        # Deviations from LIF.schema that do not matter here: what -> where.
-        self.deviations: dict[str, list[str]] = {}
-        self.skipped: dict[str, int] = {}
-
-    def fail(self, loc: Location, message: str) -> None:
-        self.problems.append(self.doc.problem(loc, message))
-
-    def deviate(self, loc: Location, what: str) -> None:
-        self.deviations.setdefault(what, []).append(format_location(loc) or "the file")
-
-    def skip(self, what: str) -> None:
-        self.skipped[what] = self.skipped.get(what, 0) + 1
-
-    def check(self) -> None:
-        if self.problems:
-            raise InputError(self.problems)
+class _LifReader(LifAccount):
+    """Reads a LIF document into a roadmap: layouts, nodes, stations, the vehicle."""
 
     def run(
         self,
@@ -238,7 +102,7 @@ class _LifReader:
         v_min: float | None,
         v_max: float | None,
     ) -> ImportResult:
-        self._check_options(diameter, v_min, v_max)
+        check_options(self.doc.source, diameter=diameter, v_min=v_min, v_max=v_max)
         data = self.doc.data
         if not isinstance(data, dict):
             self.fail(
@@ -280,7 +144,9 @@ class _LifReader:
         }
         if len(usable) < len(nodes):
             self.skipped[f"nodes not for vehicle type {chosen}"] = len(nodes) - len(usable)
-        segments, trajectories = self._edges(edges_raw, loc, nodes, usable, other_nodes, chosen)
+        segments, trajectories = read_edges(
+            self, edges_raw, loc, nodes, usable, other_nodes, chosen
+        )
         self.check()
         if not segments:
             skipped = "; ".join(f"{n} {what}" for what, n in self.skipped.items())
@@ -315,31 +181,7 @@ class _LifReader:
         }
         return ImportResult(roadmap, read, dict(self.skipped), self.warnings)
 
-    # --- options and top level ---------------------------------------------------------------
-
-    def _check_options(
-        self, diameter: float | None, v_min: float | None, v_max: float | None
-    ) -> None:
-        for name, value, unit in (
-            ("diameter", diameter, "m"),
-            ("v_min", v_min, "m/s"),
-            ("v_max", v_max, "m/s"),
-        ):
-            if value is not None and not (math.isfinite(value) and value > 0):
-                self.problems.append(
-                    Problem(
-                        self.doc.source,
-                        "",
-                        f"option {name} must be a positive number [{unit}], not {value}",
-                    )
-                )
-        if v_min is not None and v_max is not None and not self.problems and v_min >= v_max:
-            self.problems.append(
-                Problem(
-                    self.doc.source, "", f"option v_min {v_min} must be below option v_max {v_max}"
-                )
-            )
-        self.check()
+    # --- top level ---------------------------------------------------------------
 
     def _meta(self, data: dict[str, Any]) -> None:
         meta = data.get("metaInformation")
@@ -429,28 +271,11 @@ class _LifReader:
             if nid in nodes:
                 self.fail((*nloc, "nodeId"), f"node id {nid!r} is given twice")
                 continue
-            xy = self._position(node.get("nodePosition"), (*nloc, "nodePosition"), f"node {nid!r}")
+            xy = self.position(node.get("nodePosition"), (*nloc, "nodePosition"), f"node {nid!r}")
             types = self._node_types(node, nloc)
             # A node without a position is still known, so edges to it are not reported too.
             nodes[nid] = (xy or (math.nan, math.nan), types)
         return nodes
-
-    def _position(self, pos: Any, loc: Location, what: str) -> tuple[float, float] | None:
-        if pos is None:
-            self.fail(loc, f"{what} has no position; it needs x and y [m]")
-            return None
-        if not isinstance(pos, dict):
-            self.fail(loc, f"{what}: the position must be an object with x and y [m]")
-            return None
-        out = []
-        for key in ("x", "y"):
-            value: Any = pos.get(key)
-            if not _is_number(value) or not math.isfinite(value):
-                got = "missing" if value is None else f"{value!r}"
-                self.fail((*loc, key), f"{what}: {key} must be a finite number [m] ({got})")
-                return None
-            out.append(float(value))
-        return out[0], out[1]
 
     def _node_types(self, node: dict[str, Any], loc: Location) -> set[str] | None:
         props = node.get("vehicleTypeNodeProperties")
@@ -522,193 +347,6 @@ class _LifReader:
             )
         return types[0], types
 
-    def _edges(
-        self,
-        edges_raw: list[Any],
-        loc: Location,
-        nodes: dict[str, tuple[tuple[float, float], set[str] | None]],
-        usable: set[str],
-        other_nodes: set[str],
-        chosen: str,
-    ) -> tuple[list[dict[str, Any]], int]:
-        segments: list[dict[str, Any]] = []
-        seen: set[str] = set()
-        trajectories = 0
-        for i, edge in enumerate(edges_raw):
-            eloc: Location = (*loc, "edges", i)
-            if not isinstance(edge, dict):
-                self.fail(eloc, "an edge must be a JSON object")
-                continue
-            eid = edge.get("edgeId")
-            if not isinstance(eid, str) or not eid:
-                self.fail((*eloc, "edgeId"), "every edge needs an `edgeId` string")
-                continue
-            if eid in seen:
-                self.fail((*eloc, "edgeId"), f"edge id {eid!r} is given twice")
-                continue
-            seen.add(eid)
-            ends = self._edge_ends(edge, eloc, eid, nodes, other_nodes)
-            if ends is None:
-                continue
-            start, end = ends
-            props = edge.get("vehicleTypeEdgeProperties")
-            if not isinstance(props, list):
-                self.fail(
-                    (*eloc, "vehicleTypeEdgeProperties"),
-                    f"edge {eid!r} has no vehicleTypeEdgeProperties list",
-                )
-                continue
-            mine = [
-                k
-                for k, p in enumerate(props)
-                if isinstance(p, dict) and p.get("vehicleTypeId") == chosen
-            ]
-            if not mine:
-                self.skip(f"edges not for vehicle type {chosen}")
-                continue
-            if len(mine) > 1:
-                self.deviate(
-                    (*eloc, "vehicleTypeEdgeProperties", mine[1]),
-                    "a second vehicleTypeEdgeProperties entry for the same vehicle type; the first was used",
-                )
-            ploc: Location = (*eloc, "vehicleTypeEdgeProperties", mine[0])
-            prop = props[mine[0]]
-            if start not in usable or end not in usable:
-                self.skip(f"edges through nodes not for vehicle type {chosen}")
-                continue
-            limits = prop.get("loadRestriction")
-            if (
-                isinstance(limits, dict)
-                and limits.get("loaded") is False
-                and limits.get("unloaded") is False
-            ):
-                self.skip("edges closed to loaded and unloaded vehicles")
-                continue
-            speed = prop.get("maxSpeed")
-            if speed is not None:
-                if not _is_number(speed) or not math.isfinite(speed) or speed < 0:
-                    self.fail(
-                        (*ploc, "maxSpeed"),
-                        f"edge {eid!r}: maxSpeed must be a number >= 0 [m/s], not {speed!r}",
-                    )
-                    continue
-                if speed == 0:
-                    self.skip("edges with maxSpeed 0")
-                    continue
-            via: list[list[float]] = []
-            if "trajectory" in prop:
-                trajectories += 1
-                curve = self._trajectory(prop["trajectory"], (*ploc, "trajectory"), eid)
-                if curve is None:
-                    continue
-                a, b = nodes[start][0], nodes[end][0]
-                gaps = (math.dist(curve[0], a), math.dist(curve[-1], b))
-                if max(gaps) > TRAJECTORY_END_TOLERANCE:
-                    self.skip("trajectories not ending at their nodes (edges kept straight)")
-                    self.warnings.append(
-                        f"{format_location((*ploc, 'trajectory'))}: the trajectory of edge {eid!r} runs from "
-                        f"({curve[0][0]:g}, {curve[0][1]:g}) to ({curve[-1][0]:g}, {curve[-1][1]:g}), "
-                        f"{gaps[0]:.3g} m and {gaps[1]:.3g} m from its nodes {start!r} {a} and {end!r} {b} "
-                        f"(more than {TRAJECTORY_END_TOLERANCE} m); the edge was imported straight"
-                    )
-                else:
-                    via = [
-                        [round(float(x), _DECIMALS), round(float(y), _DECIMALS)]
-                        for x, y in curve[1:-1]
-                    ]
-            if _length(nodes[start][0], via, nodes[end][0]) < MIN_SEGMENT_LENGTH:
-                self.skip("edges of zero length")
-                self.warnings.append(
-                    f"{format_location(eloc)}: edge {eid!r} has zero length ({start!r} and {end!r} coincide); left out"
-                )
-                continue
-            segment: dict[str, Any] = {"id": eid, "from": start, "to": end}
-            if via:
-                segment["via"] = via
-            if speed is not None:
-                segment["v_max"] = float(speed)
-            segments.append(segment)
-        return segments, trajectories
-
-    def _edge_ends(
-        self,
-        edge: dict[str, Any],
-        eloc: Location,
-        eid: str,
-        nodes: dict[str, Any],
-        other_nodes: set[str],
-    ) -> tuple[str, str] | None:
-        ok = True
-        ends: list[str] = []
-        for key in ("startNodeId", "endNodeId"):
-            ref = edge.get(key)
-            if not isinstance(ref, str):
-                self.fail((*eloc, key), f"edge {eid!r} needs a `{key}` string")
-                ok = False
-                continue
-            ends.append(ref)
-            if ref not in nodes and (key == "startNodeId" or ref not in other_nodes):
-                where = (
-                    "is in another layout; an edge must start in its own layout"
-                    if ref in other_nodes
-                    else "is not a node of the file"
-                )
-                self.fail((*eloc, key), f"edge {eid!r} names node {ref!r}, which {where}")
-                ok = False
-        if not ok:
-            return None
-        start, end = ends
-        if end not in nodes:
-            # LIF lets an edge end in another layout (a level change): not part of this roadmap.
-            self.skip("edges to another layout")
-            return None
-        return start, end
-
-    def _trajectory(self, traj: Any, loc: Location, eid: str) -> np.ndarray | None:
-        if not isinstance(traj, dict):
-            self.fail(loc, f"edge {eid!r}: the trajectory must be an object")
-            return None
-        degree = traj.get("degree", 1)
-        if (
-            not _is_number(degree)
-            or not math.isfinite(degree)
-            or degree != int(degree)
-            or degree < 1
-        ):
-            self.fail(
-                (*loc, "degree"), f"edge {eid!r}: degree must be an integer >= 1, not {degree!r}"
-            )
-            return None
-        knots = traj.get("knotVector")
-        if not isinstance(knots, list) or not all(_is_number(k) for k in knots):
-            self.fail((*loc, "knotVector"), f"edge {eid!r}: knotVector must be a list of numbers")
-            return None
-        ctrl = traj.get("controlPoints")
-        if not isinstance(ctrl, list) or not ctrl:
-            self.fail(
-                (*loc, "controlPoints"), f"edge {eid!r}: controlPoints must be a list of points"
-            )
-            return None
-        points, weights = [], []
-        for k, cp in enumerate(ctrl):
-            xy = self._position(cp, (*loc, "controlPoints", k), f"edge {eid!r} control point {k}")
-            if xy is None:
-                return None
-            weight = cp.get("weight", 1.0)
-            if not _is_number(weight):
-                self.fail(
-                    (*loc, "controlPoints", k, "weight"),
-                    f"edge {eid!r}: weight must be a number, not {weight!r}",
-                )
-                return None
-            points.append(xy)
-            weights.append(float(weight))
-        try:
-            return sample_nurbs(int(degree), knots, points, weights)
-        except ValueError as exc:
-            self.fail(loc, f"edge {eid!r}: the trajectory is not a valid NURBS curve: {exc}")
-            return None
-
     # --- vehicle and warnings ------------------------------------------------------------------
 
     def _vehicle(
@@ -736,34 +374,23 @@ class _LifReader:
                     f"{DEFAULT_V_MAX:g} m/s; give the real one with --v-max"
                 )
         else:
-            v_max_from = "option v_max"
+            v_max_from = GIVEN_V_MAX
         if v_min is None:
-            v_min = min(0.1, v_max / 10)
+            v_min, v_min_from = default_v_min(v_max), "the default"
             if limits and min(limits) <= v_min:
-                # An edge slower than v_min could be used by no AGV; stay below every limit.
+                # LIF's only speeds are its edges' maxSpeed, and a slow edge (fine positioning
+                # at a station) is common: a default v_min stays below every edge rather than
+                # shutting AGVs out of it (openTCS keeps its default and warns instead).
                 v_min = 0.5 * min(limits)
                 self.warnings.append(
                     f"the slowest edge allows {min(limits):g} m/s; v_min is {v_min:g} m/s, below it"
                 )
-        elif v_min >= v_max:
-            raise InputError(
-                [
-                    Problem(
-                        self.doc.source,
-                        "",
-                        f"option v_min {v_min} must be below v_max {v_max} ({v_max_from}); "
-                        "lower v_min or give v_max",
-                    )
-                ]
-            )
         else:
-            slow = [s["id"] for s in segments if s.get("v_max", math.inf) < v_min]
-            if slow:
-                self.warnings.append(
-                    f"{'edges' if len(slow) > 1 else 'edge'} {listing(slow, 5)} "
-                    f"{'allow' if len(slow) > 1 else 'allows'} less than v_min {v_min:g} m/s; "
-                    "AGVs whose paths use them will be refused"
-                )
+            v_min_from = GIVEN_V_MIN
+        check_speeds(self.doc.source, v_min, v_min_from, v_max, v_max_from)
+        slow = slow_segments_warning(segments, v_min)
+        if slow:
+            self.warnings.append(slow)
         return {"diameter": float(diameter), "v_min": float(v_min), "v_max": float(v_max)}
 
     def _report_deviations(self) -> None:
@@ -774,8 +401,3 @@ class _LifReader:
                 self.warnings.append(
                     f"{what} ({len(where)} times: {', '.join(where[:3])}{', ...' if len(where) > 3 else ''})"
                 )
-
-
-def _length(a: tuple[float, float], via: list[list[float]], b: tuple[float, float]) -> float:
-    pts = np.array([a, *via, b], dtype=float)
-    return float(np.hypot(*np.diff(pts, axis=0).T).sum())

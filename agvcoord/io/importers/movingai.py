@@ -14,7 +14,6 @@ counted.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +22,7 @@ import numpy as np
 from agvcoord.errors import InputError, Problem
 from agvcoord.io.disk import read_bytes
 from agvcoord.io.importers import ImportResult
+from agvcoord.io.importers.options import GIVEN_V_MAX, GIVEN_V_MIN, check_options, check_speeds
 from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH
 
 #: Characters of a passable cell and of an obstacle (swamp ``S`` is passable from plain
@@ -198,26 +198,16 @@ def _vehicle(
     v_min: float | None,
     v_max: float | None,
 ) -> dict[str, float]:
-    """The vehicle of the roadmap, defaults filled in; raises for options out of range."""
-    problems: list[str] = []
+    """The vehicle of the roadmap, defaults filled in; raises for options out of range.
 
-    def positive(what: str, value: float, unit: str) -> None:
-        if not (math.isfinite(value) and value > 0):
-            problems.append(f"{what} must be a positive finite number [{unit}], not {value!r}")
-
-    positive("cell", cell, "m")
-    good_cell = math.isfinite(cell) and cell > 0
+    A grid map gives no speeds and no vehicle, so every default is a fixed number (0.8 cells,
+    0.2 and 1.5 m/s), where the other importers take theirs from the file.
+    """
+    check_options(source, cell=cell, diameter=diameter, v_min=v_min, v_max=v_max)
     delta = DEFAULT_DIAMETER_PER_CELL * cell if diameter is None else diameter
-    if diameter is not None or good_cell:
-        positive("diameter", delta, "m")
-    low = DEFAULT_V_MIN if v_min is None else v_min
-    high = DEFAULT_V_MAX if v_max is None else v_max
-    positive("v_min", low, "m/s")
-    positive("v_max", high, "m/s")
-    if not problems and low >= high:
-        problems.append(f"v_min {low:g} m/s must be below v_max {high:g} m/s")
-    if problems:
-        raise InputError([Problem(source, "", message) for message in problems])
+    low, low_from = (DEFAULT_V_MIN, "the default") if v_min is None else (v_min, GIVEN_V_MIN)
+    high, high_from = (DEFAULT_V_MAX, "the default") if v_max is None else (v_max, GIVEN_V_MAX)
+    check_speeds(source, low, low_from, high, high_from)
     return {"diameter": float(delta), "v_min": float(low), "v_max": float(high)}
 
 
