@@ -109,8 +109,10 @@ def read_edges(
                     f"(more than {TRAJECTORY_END_TOLERANCE} m); the edge was imported straight"
                 )
             else:
+                # + 0.0: a coordinate that rounds to zero is written 0.0, never -0.0.
                 via = [
-                    [round(float(x), _DECIMALS), round(float(y), _DECIMALS)] for x, y in curve[1:-1]
+                    [round(float(x), _DECIMALS) + 0.0, round(float(y), _DECIMALS) + 0.0]
+                    for x, y in curve[1:-1]
                 ]
         if _length(nodes[start][0], via, nodes[end][0]) < MIN_SEGMENT_LENGTH:
             acc.skip("edges of zero length")

@@ -14,8 +14,9 @@ def nurbs_points(
 ) -> np.ndarray:
     """Points of a NURBS curve (rational B-spline) at parameters ``u``.
 
-    De Boor's algorithm run on the homogeneous control points ``(w x, w y, w)``, then divided
-    by the weight: exact for conics such as circular arcs.
+    The B-spline of the homogeneous control points ``(w x, w y, w)`` (scipy's
+    :class:`~scipy.interpolate.BSpline`), divided by the weight: exact for conics such as
+    circular arcs.
 
     Parameters
     ----------
@@ -51,20 +52,21 @@ def nurbs_points(
     lo, hi = t[p], t[n]
     if np.any((params < lo) | (params > hi)):
         raise ValueError(f"parameters must lie in the curve's domain [{lo:g}, {hi:g}]")
-    out = np.empty((len(params), 2))
-    for m, x in enumerate(params):
-        # The knot span [t[k], t[k+1]) holding x; at the domain's end, the last non-empty one.
-        k = min(int(np.searchsorted(t, x, side="right")) - 1, n - 1)
-        while t[k + 1] <= t[k]:
-            k -= 1
-        d = homogeneous[k - p : k + 1].copy()
-        for r in range(1, p + 1):
-            for j in range(p, r - 1, -1):
-                i = j + k - p
-                alpha = (x - t[i]) / (t[i + p + 1 - r] - t[i])
-                d[j] = (1.0 - alpha) * d[j - 1] + alpha * d[j]
-        out[m] = d[p, :2] / d[p, 2]
-    return out
+    # Imported here: scipy.interpolate takes about half a second to load, which a LIF file
+    # without trajectories (and every other importer) should not pay.
+    from scipy.interpolate import BSpline
+
+    d = BSpline(t, homogeneous, p, extrapolate=False)(params)
+    # At the domain's end the curve is the limit from the left, in the last non-empty knot
+    # span. BSpline takes the span ending there, which is empty when the end knot is repeated
+    # more than degree + 1 times: evaluate those parameters on the curve cut after that span.
+    last = int(np.flatnonzero(t[p:n] < t[p + 1 : n + 1])[-1]) + p
+    if last < n - 1:
+        end = params == hi
+        d[end] = BSpline(t[: last + p + 2], homogeneous[: last + 1], p, extrapolate=False)(
+            params[end]
+        )
+    return np.asarray(d[:, :2] / d[:, 2:])
 
 
 def sample_nurbs(
