@@ -3,13 +3,12 @@
 A tasks file names the roadmap, the AGVs with their start nodes, and pick-and-drop tasks
 (with an optional release time and an optional AGV). A task's path is the shortest path on
 the directed roadmap from where its AGV is to the pick node and on to the drop node (Dijkstra
-on segment lengths); a task with no such path is an input error naming it. Tasks without an
+on segment lengths, scipy's); a task with no such path is an input error naming it. Tasks without an
 AGV go to free AGVs first come, first served, in the order of their release times.
 """
 
 from __future__ import annotations
 
-import heapq
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +19,9 @@ from agvcoord.model.document import Document, validate
 from agvcoord.model.roadmap import Id, Roadmap
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+#: Paths whose lengths differ by less than this are equally short [m].
+TIE_TOLERANCE = 1e-12
 
 
 class AgvSpec(BaseModel):
@@ -134,48 +136,88 @@ def load_tasks(doc: Document, roadmap: Roadmap) -> Tasks:
 
 
 class Router:
-    """Shortest paths on the directed roadmap, as lists of segment ids."""
+    """Shortest paths on the directed roadmap, as lists of segment ids.
+
+    The distances from a node are scipy's Dijkstra (:func:`scipy.sparse.csgraph.dijkstra`)
+    on segment lengths, once per source node. Of several paths equally short (to
+    :data:`TIE_TOLERANCE`), the path is the one a Dijkstra that pops nodes in the order of
+    (distance, node id) and keeps the first of equal relaxations would take: each node is
+    reached through the first of its in-segments, in that order, that gets within the
+    tolerance of its distance. So the path does not depend on scipy's own tie breaking.
+    """
 
     def __init__(self, roadmap: Roadmap) -> None:
         self.roadmap = roadmap
-        self.out: dict[str, list[tuple[str, str, float]]] = {}
+        self.ids = sorted(roadmap.nodes)
+        self.index = {node: i for i, node in enumerate(self.ids)}
+        #: Per node, the segments into it: (start node index, out-list position, id, length).
+        self.into: list[list[tuple[int, int, str, float]]] = [[] for _ in self.ids]
+        order: dict[str, int] = {}
+        rows, cols, lengths = [], [], []
         for sid, seg in roadmap.segments.items():
-            self.out.setdefault(seg.start, []).append((sid, seg.end, seg.length))
+            u, v = self.index[seg.start], self.index[seg.end]
+            position = order[seg.start] = order.get(seg.start, -1) + 1
+            self.into[v].append((u, position, sid, seg.length))
+            rows.append(u)
+            cols.append(v)
+            lengths.append(seg.length)
+        n = len(self.ids)
+        # Parallel segments: the graph keeps the shortest (a sparse matrix would add them up).
+        best: dict[tuple[int, int], float] = {}
+        for u, v, length in zip(rows, cols, lengths, strict=True):
+            best[(u, v)] = min(length, best.get((u, v), np.inf))
+        from scipy.sparse import csr_matrix
+
+        keys = list(best)
+        self.graph = csr_matrix(
+            (
+                [best[k] for k in keys],
+                ([k[0] for k in keys], [k[1] for k in keys]),
+            ),
+            shape=(n, n),
+        )
+        self._dist: dict[int, np.ndarray] = {}
         self._cache: dict[tuple[str, str], list[str] | None] = {}
+
+    def distances(self, source: str) -> np.ndarray:
+        """Length of a shortest path from node ``source`` to every node [m] (inf: none),
+        indexed as :attr:`ids`."""
+        i = self.index[source]
+        if i not in self._dist:
+            from scipy.sparse.csgraph import dijkstra
+
+            self._dist[i] = dijkstra(self.graph, directed=True, indices=i)
+        return self._dist[i]
 
     def route(self, source: str, target: str) -> list[str] | None:
         """Segments of a shortest path from node ``source`` to node ``target``; [] if equal."""
         key = (source, target)
-        if key in self._cache:
-            return self._cache[key]
-        best = {source: 0.0}
-        back: dict[str, tuple[str, str]] = {}
-        heap = [(0.0, source)]
-        found = source == target
-        while heap and not found:
-            dist, node = heapq.heappop(heap)
-            if dist > best.get(node, np.inf):
-                continue
-            if node == target:
-                found = True
-                break
-            for sid, nxt, length in self.out.get(node, []):
-                nd = dist + length
-                if nd < best.get(nxt, np.inf) - 1e-12:
-                    best[nxt] = nd
-                    back[nxt] = (node, sid)
-                    heapq.heappush(heap, (nd, nxt))
-        if not found:
-            self._cache[key] = None
+        if key not in self._cache:
+            self._cache[key] = self._route(source, target)
+        return self._cache[key]
+
+    def _route(self, source: str, target: str) -> list[str] | None:
+        if source == target:
+            return []
+        dist = self.distances(source)
+        start, node = self.index[source], self.index[target]
+        if not np.isfinite(dist[node]):
             return None
+        ids = self.ids
         path: list[str] = []
-        node = target
-        while node != source:
-            prev, sid = back[node]
-            path.append(sid)
-            node = prev
+        while node != start:
+            entering = sorted(
+                (e for e in self.into[node] if np.isfinite(dist[e[0]])),
+                key=lambda e: (dist[e[0]], ids[e[0]], e[1]),
+            )
+            reached, via = np.inf, None
+            for u, _, sid, length in entering:
+                if dist[u] + length < reached - TIE_TOLERANCE:
+                    reached, via = dist[u] + length, (u, sid)
+            assert via is not None  # a finite distance is reached through some segment
+            node = via[0]
+            path.append(via[1])
         path.reverse()
-        self._cache[key] = path
         return path
 
 
