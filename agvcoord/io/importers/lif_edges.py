@@ -28,6 +28,12 @@ def read_edges(
     other_nodes: set[str],
     chosen: str,
 ) -> tuple[list[dict[str, Any]], int]:
+    """The segments of the layout's edges that vehicle type ``chosen`` may use, and how many
+    trajectories were read; faults go to ``acc`` (one per edge), as do skips and warnings.
+
+    ``nodes`` maps node ids to their position and vehicle types, ``usable`` are the nodes the
+    chosen type may use, ``other_nodes`` the nodes of the file's other layouts.
+    """
     segments: list[dict[str, Any]] = []
     seen: set[str] = set()
     trajectories = 0
