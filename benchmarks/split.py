@@ -37,8 +37,8 @@ import numpy as np
 
 from agvcoord.errors import AgvcoordError
 from agvcoord.geometry.precompute import precompute
-from agvcoord.io.documents import parse_text
 from agvcoord.io.files import read_roadmap
+from agvcoord.io.text import parse_text
 from agvcoord.model.result import result_to_dict
 from agvcoord.model.snapshot import build_snapshot, parse_snapshot
 from agvcoord.sim.scenarios import random_snapshot

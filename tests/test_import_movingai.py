@@ -21,8 +21,8 @@ from typer.testing import CliRunner
 from agvcoord.cli import app
 from agvcoord.errors import InputError
 from agvcoord.geometry.precompute import precompute
-from agvcoord.io.documents import Document
 from agvcoord.io.importers.movingai import import_movingai, parse_movingai
+from agvcoord.model.document import Document
 from agvcoord.model.roadmap import load_roadmap
 
 MOVINGAI = Path(__file__).resolve().parents[2] / "shared" / "data" / "movingai"
@@ -201,7 +201,7 @@ def test_cli_import_with_cell(tmp_path):
 @pytest.mark.parametrize("suffix", [".yaml", ".json"])
 def test_import_refuses_a_roadmap_too_large_to_read_back(tmp_path, monkeypatch, suffix):
     """What import writes, precompute must be able to read: over the limit, nothing is written."""
-    import agvcoord.io.documents
+    import agvcoord.io.disk
 
     source = write(tmp_path, RING)
     out = tmp_path / f"ring{suffix}"
@@ -209,13 +209,13 @@ def test_import_refuses_a_roadmap_too_large_to_read_back(tmp_path, monkeypatch, 
     assert runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)]).exit_code == 0
     size = out.stat().st_size
     out.unlink()
-    monkeypatch.setattr(agvcoord.io.documents, "MAX_DOCUMENT_BYTES", size - 1)
+    monkeypatch.setattr(agvcoord.io.disk, "MAX_DOCUMENT_BYTES", size - 1)
     run = runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)])
     assert run.exit_code == 1
     assert f"the roadmap would be {size:,} bytes (16 segments)" in run.stderr
     assert "nothing was written" in run.stderr
     assert not out.exists() and run.stdout == ""
-    monkeypatch.setattr(agvcoord.io.documents, "MAX_DOCUMENT_BYTES", size)
+    monkeypatch.setattr(agvcoord.io.disk, "MAX_DOCUMENT_BYTES", size)
     assert runner.invoke(app, ["import", "movingai", str(source), "-o", str(out)]).exit_code == 0
     assert runner.invoke(app, ["precompute", str(out), "-q"]).exit_code == 0
 
@@ -256,14 +256,22 @@ def test_options(tmp_path):
     assert result.warnings == []
     with pytest.raises(InputError) as excinfo:
         import_movingai(path, v_min=1.5)
-    assert problems(excinfo) == [("", "v_min 1.5 m/s must be below v_max 1.5 m/s")]
-    with pytest.raises(InputError, match=r"v_min 0\.2 m/s must be below v_max 0\.1"):
+    assert problems(excinfo) == [
+        (
+            "",
+            "v_min 1.5 m/s (option v_min) must be below v_max 1.5 m/s (the default); "
+            "give a lower v_min or a higher v_max",
+        )
+    ]
+    with pytest.raises(
+        InputError, match=r"v_min 0\.2 m/s \(the default\) must be below v_max 0\.1 m/s \(option"
+    ):
         import_movingai(path, v_max=0.1)
     with pytest.raises(InputError) as excinfo:
         import_movingai(path, cell=0.0)
     assert len(excinfo.value.problems) == 1
-    assert "cell must be a positive finite number" in str(excinfo.value)
-    with pytest.raises(InputError, match="diameter must be a positive"):
+    assert "option cell must be a positive finite number [m], not 0.0" in str(excinfo.value)
+    with pytest.raises(InputError, match="option diameter must be a positive finite number"):
         import_movingai(path, diameter=float("nan"))
 
 

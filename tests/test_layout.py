@@ -7,7 +7,7 @@ import json
 import pytest
 import yaml
 
-import agvcoord.io.documents
+import agvcoord.io.disk
 from agvcoord.errors import InputError
 from agvcoord.io.layout import import_layout, roadmap_text, write_roadmap
 
@@ -37,7 +37,7 @@ def test_write_roadmap_picks_the_format_by_the_name(tmp_path, name):
 
 
 def test_a_roadmap_too_large_to_read_back_is_not_written(tmp_path, monkeypatch):
-    monkeypatch.setattr(agvcoord.io.documents, "MAX_DOCUMENT_BYTES", 50)
+    monkeypatch.setattr(agvcoord.io.disk, "MAX_DOCUMENT_BYTES", 50)
     path = tmp_path / "r.yaml"
     with pytest.raises(InputError, match="nothing was written"):
         write_roadmap(ROADMAP, path)

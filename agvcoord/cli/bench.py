@@ -85,7 +85,7 @@ def bench_intersections(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from agvcoord.cli.render import study_table
-    from agvcoord.io.documents import check_outputs, make_directory
+    from agvcoord.io.disk import check_outputs, make_directory
     from agvcoord.io.samples import samples_dir
     from agvcoord.sim.study import (
         INTERSECTION_FIGURES,
@@ -198,7 +198,7 @@ def bench_warehouse(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from agvcoord.cli.render import warehouse_table
-    from agvcoord.io.documents import check_outputs, make_directory
+    from agvcoord.io.disk import check_outputs, make_directory
     from agvcoord.io.samples import samples_dir
     from agvcoord.sim.study import (
         WAREHOUSE_FIGURE,

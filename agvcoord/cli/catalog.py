@@ -29,9 +29,9 @@ def demo(
     """
     from agvcoord.cli.render import precompute_table, summary
     from agvcoord.geometry.precompute import precompute as run_precompute
-    from agvcoord.io.documents import dumps_json
     from agvcoord.io.files import read_job, read_roadmap, write_cache
     from agvcoord.io.samples import sample_catalog, sample_path
+    from agvcoord.io.text import dumps_json
     from agvcoord.model.result import result_to_dict
     from agvcoord.solve.coordination import solve_snapshot
 
@@ -75,7 +75,7 @@ def schema(
     ] = None,
 ) -> None:
     """Print the JSON Schema of a file format, or write all of them with --write DIR."""
-    from agvcoord.io.documents import check_outputs, make_directory, write_atomic
+    from agvcoord.io.disk import check_outputs, make_directory, write_atomic
     from agvcoord.io.schemas import MODELS, schema_filename, schema_text
 
     if write is not None:

@@ -58,7 +58,7 @@ def import_layout(
 
     Reports on stderr what was read, skipped and warned about, and a JSON summary on stdout. The roadmap is validated before it is written.
     """
-    from agvcoord.io.documents import check_outputs
+    from agvcoord.io.disk import check_outputs
     from agvcoord.io.layout import import_layout as read_layout
     from agvcoord.io.layout import write_roadmap
 

@@ -31,7 +31,7 @@ def _picture(output: Path, allowed: tuple[str, ...] = (".png", ".svg")) -> None:
 
 
 def _check_picture(output: Path, inputs: dict[str, Any]) -> None:
-    from agvcoord.io.documents import check_outputs
+    from agvcoord.io.disk import check_outputs
 
     check_outputs({"picture (--output)": output}, inputs)
 

@@ -41,7 +41,7 @@ def precompute(
     """
     from agvcoord.geometry.precompute import precompute as run_precompute
     from agvcoord.io.cache import default_cache_path
-    from agvcoord.io.documents import check_outputs
+    from agvcoord.io.disk import check_outputs
     from agvcoord.io.files import read_roadmap, write_cache
 
     target = output or default_cache_path(roadmap)

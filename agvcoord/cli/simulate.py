@@ -85,14 +85,9 @@ def simulate(
     import contextlib
 
     from agvcoord.io.cache import default_cache_path
-    from agvcoord.io.documents import (
-        check_outputs,
-        dumps_json,
-        open_output,
-        read_document,
-        write_atomic,
-    )
+    from agvcoord.io.disk import check_outputs, open_output, read_document, write_atomic
     from agvcoord.io.files import load_or_compute, read_roadmap
+    from agvcoord.io.text import dumps_json
     from agvcoord.model.tasks import load_tasks
     from agvcoord.sim.simulation import fleet_tasks, plan_options, simulate_warehouse
 

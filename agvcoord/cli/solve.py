@@ -72,7 +72,8 @@ def solve(
 
     Writes the result JSON (exit 0), or an infeasible result with its reason and the AGVs at fault (exit 3).
     """
-    from agvcoord.io.documents import dumps_json, write_atomic
+    from agvcoord.io.disk import write_atomic
+    from agvcoord.io.text import dumps_json
     from agvcoord.model.result import result_to_dict
     from agvcoord.solve.coordination import solve_snapshot
 
@@ -145,7 +146,7 @@ def open_job(
     further (``plot`` and ``solve`` name theirs).
     """
     from agvcoord.io.cache import default_cache_path
-    from agvcoord.io.documents import check_outputs
+    from agvcoord.io.disk import check_outputs
     from agvcoord.io.files import read_job
 
     job = read_job(snapshot, roadmap, cache)

@@ -2,7 +2,7 @@
 
 Every ``plot_*`` function takes the package's objects and returns a
 :class:`matplotlib.figure.Figure`; only :func:`save_figure` and :func:`animate_trace` write
-files, both through :func:`agvcoord.io.documents.write_atomic`. One module per picture:
+files, both through :func:`agvcoord.io.disk.write_atomic`. One module per picture:
 
 - :mod:`~agvcoord.draw.figure`: the Agg figure, layout, saving, colours, labels, limits;
 - :mod:`~agvcoord.draw.roadmap`: the roadmap, its sectors and intersection areas, a collision

@@ -23,7 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.legend_handler import HandlerTuple
 
-from agvcoord.io.documents import write_atomic
+from agvcoord.io.disk import write_atomic
 
 #: Above this many segments the roadmap's lines are rasterised inside an SVG.
 RASTER_LIMIT = 5000
@@ -140,12 +140,6 @@ def map_axes(ax: Axes) -> None:
 def count(n: int, word: str) -> str:
     """``n`` and ``word``, in the plural unless ``n`` is 1."""
     return f"{n} {word}" + ("" if n == 1 else "s")
-
-
-def choices(names: Sequence[str], limit: int = 8) -> str:
-    """The first ``limit`` names, quoted, and how many more there are."""
-    shown = ", ".join(repr(n) for n in names[:limit])
-    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
 def label(text: str) -> str:

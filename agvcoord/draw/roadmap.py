@@ -21,7 +21,6 @@ from agvcoord.draw.figure import (
     GREY,
     RASTER_LIMIT,
     SECTOR_COLOURS,
-    choices,
     count,
     figure_legend,
     label,
@@ -30,6 +29,7 @@ from agvcoord.draw.figure import (
     map_figure,
     settled,
 )
+from agvcoord.errors import listing
 from agvcoord.geometry.precompute import Precomputed
 from agvcoord.model.roadmap import Roadmap, Segment
 
@@ -78,7 +78,7 @@ def plot_roadmap(
         )
     if segment is not None and segment not in roadmap.segments:
         raise ValueError(
-            f"unknown segment {segment!r}; the roadmap has {choices(ids)} ({len(ids)} segments)"
+            f"unknown segment {segment!r}; the roadmap has {listing(ids, 8)} ({len(ids)} segments)"
         )
     segments = list(roadmap.segments.values())
     n = len(segments)

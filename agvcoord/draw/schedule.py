@@ -22,14 +22,13 @@ from agvcoord.draw.figure import (
     LIGHT_GREY,
     SPEED_CMAP,
     bounds,
-    choices,
     label,
     line_width,
     map_axes,
     new_figure,
     settled,
 )
-from agvcoord.errors import AgvcoordError, shorten
+from agvcoord.errors import AgvcoordError, listing, shorten
 from agvcoord.model.result import Conflict, Result, VehicleSchedule
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import Snapshot, Vehicle
@@ -272,8 +271,8 @@ def vehicle_schedules(snapshot: Snapshot, result: Result) -> dict[str, VehicleSc
         # The two files do not belong together: an input error, not a choice of --pair.
         raise AgvcoordError(
             shorten(
-                f"the result schedules {choices(unknown)}, which the "
-                f"snapshot does not have (it has {choices(sorted(known))}); is it "
+                f"the result schedules {listing(unknown, 8)}, which the "
+                f"snapshot does not have (it has {listing(sorted(known), 8)}); is it "
                 "the snapshot's result?"
             )
         )

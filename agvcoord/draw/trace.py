@@ -23,7 +23,7 @@ from agvcoord.draw.figure import (
     map_figure,
     settled,
 )
-from agvcoord.io.documents import write_atomic
+from agvcoord.io.disk import write_atomic
 from agvcoord.model.roadmap import Roadmap
 
 

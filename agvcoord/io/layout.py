@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from agvcoord.errors import InputError, Problem
-from agvcoord.io import documents
+from agvcoord.io import disk
 from agvcoord.io.formats import LAYOUT_FORMATS
 from agvcoord.io.importers import ImportResult
 
@@ -54,11 +54,10 @@ def import_layout(
         from agvcoord.io.importers.movingai import import_movingai
 
         result = import_movingai(source, cell=cell, **common)
+    from agvcoord.model.document import Document
     from agvcoord.model.roadmap import load_roadmap
 
-    load_roadmap(
-        documents.Document(result.roadmap, str(source))
-    )  # a bug if it fails: the importer's
+    load_roadmap(Document(result.roadmap, str(source)))  # a bug if it fails: the importer's
     return result
 
 
@@ -92,7 +91,7 @@ def write_roadmap(roadmap: dict[str, Any], path: str | Path, header: str = "") -
     fmt = "json" if Path(path).suffix.lower() == ".json" else "yaml"
     text = roadmap_text(roadmap, fmt, header)
     size = len(text.encode("utf-8"))
-    if size > documents.MAX_DOCUMENT_BYTES:
+    if size > disk.MAX_DOCUMENT_BYTES:
         # A roadmap that precompute would refuse to read is no use to write.
         raise InputError(
             [
@@ -100,9 +99,9 @@ def write_roadmap(roadmap: dict[str, Any], path: str | Path, header: str = "") -
                     str(path),
                     "",
                     f"the roadmap would be {size:,} bytes ({len(roadmap['segments']):,} "
-                    f"segments), over the {documents.MAX_DOCUMENT_BYTES:,} bytes agvcoord reads "
+                    f"segments), over the {disk.MAX_DOCUMENT_BYTES:,} bytes agvcoord reads "
                     "back; nothing was written. Import a part of the layout (crop the map) instead",
                 )
             ]
         )
-    documents.write_atomic(path, text)
+    disk.write_atomic(path, text)
