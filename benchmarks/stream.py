@@ -10,9 +10,15 @@ measured from outside: the parent reads the result lines as they are flushed and
 loading of roadmap and cache are not in it (they are reported apart, as ``start [ms]``: the
 time to the first result minus that result's own solve time).
 
+``--against DIR`` runs the same snapshot files through another checkout too (``PYTHONPATH=DIR``,
+e.g. ``git archive REV agvcoord | tar -x -C DIR``), the two interleaved, ``--rounds`` times
+each, and compares the solves line by line: the median solve of each and the median of the
+differences of the same line [ms], that as a share of the other's median solve, and the median
+``smoothing`` stage of each (the smoothing program's solves, with what wraps them).
+
 Usage::
 
-    python benchmarks/stream.py [--agvs 2,5,11,20] [--runs 40] [--zones pair] [-- extra stream options]
+    python benchmarks/stream.py [--agvs 2,5,11,20] [--runs 40] [--zones pair] [--against DIR [--rounds 3]] [-- extra stream options]
 
 Options after ``--`` go to ``agvcoord stream`` (for example ``--no-diagnose`` or
 ``--method heuristic``).
@@ -23,6 +29,7 @@ from __future__ import annotations
 import argparse
 import collections
 import json
+import os
 import platform
 import shutil
 import subprocess
@@ -30,6 +37,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -77,18 +85,23 @@ def draw(name: str, n_agvs: int, runs: int, seed: int, workdir: Path) -> tuple[P
     return cache, path
 
 
-def run_stream(cache: Path, snapshots: Path, extra: list[str]) -> dict[str, object]:
+def run_stream(
+    cache: Path, snapshots: Path, extra: list[str], checkout: Path | None = None
+) -> dict[str, Any]:
+    """One ``agvcoord stream`` over ``snapshots``; from ``checkout`` when given."""
     command = [sys.executable, "-m", "agvcoord", "stream", "--cache", str(cache), "-q", *extra]
+    env = None if checkout is None else {**os.environ, "PYTHONPATH": str(checkout)}
     if shutil.which("taskset"):
         command = ["taskset", "-c", "0", *command]
     started = time.perf_counter()
     stamps: list[float] = []
     statuses: collections.Counter[str] = collections.Counter()
     solve_seconds: list[float] = []
+    smoothing_seconds: list[float] = []
     with snapshots.open() as stdin:
         # The lines name "roadmap.yaml", relative to the current directory: the sample's folder.
         proc = subprocess.Popen(
-            command, stdin=stdin, stdout=subprocess.PIPE, text=True, cwd=cache.parent
+            command, stdin=stdin, stdout=subprocess.PIPE, text=True, cwd=cache.parent, env=env
         )
         assert proc.stdout is not None
         for line in proc.stdout:
@@ -96,6 +109,7 @@ def run_stream(cache: Path, snapshots: Path, extra: list[str]) -> dict[str, obje
             data = json.loads(line)
             statuses[data["status"]] += 1
             solve_seconds.append(float(data.get("timings", {}).get("total", 0.0)))
+            smoothing_seconds.append(float(data.get("timings", {}).get("smoothing", 0.0)))
         code = proc.wait()
     if code != 0:
         raise SystemExit(f"agvcoord stream exited with {code} on {snapshots}")
@@ -106,7 +120,65 @@ def run_stream(cache: Path, snapshots: Path, extra: list[str]) -> dict[str, obje
         "start_seconds": stamps[0] - started - solve_seconds[0],
         "statuses": statuses,
         "median_solve": float(np.median(solve_seconds)),
+        "solve_seconds": solve_seconds,
+        "smoothing_seconds": smoothing_seconds,
     }
+
+
+def compare(
+    cache: Path, snapshots: Path, extra: list[str], other: Path, rounds: int
+) -> dict[str, float]:
+    """This checkout against ``other`` on the same lines, interleaved, ``rounds`` each.
+
+    Each line's solve time is the median over the rounds; the difference is taken line by
+    line (this minus other), so both solved the same snapshots.
+    """
+    runs: dict[str, list[dict[str, Any]]] = {"this": [], "other": []}
+    for _ in range(rounds):
+        runs["this"].append(run_stream(cache, snapshots, extra))
+        runs["other"].append(run_stream(cache, snapshots, extra, other))
+    per_line = {
+        key: np.median([r["solve_seconds"] for r in rs], axis=0) for key, rs in runs.items()
+    }
+    smooth = {
+        key: np.median([r["smoothing_seconds"] for r in rs], axis=0) for key, rs in runs.items()
+    }
+    if len(per_line["this"]) != len(per_line["other"]):
+        raise SystemExit(f"the two checkouts gave different numbers of results on {snapshots}")
+    diff = float(np.median(per_line["this"] - per_line["other"]))
+    other_median = float(np.median(per_line["other"]))
+    return {
+        "results": len(per_line["this"]),
+        "this": float(np.median(per_line["this"])),
+        "other": other_median,
+        "diff": diff,
+        "share": diff / other_median,
+        "smooth_this": float(np.median(smooth["this"])),
+        "smooth_other": float(np.median(smooth["other"])),
+    }
+
+
+def print_comparison(args: argparse.Namespace, counts: list[int], extra: list[str]) -> None:
+    print(f"against {args.against}, {args.rounds} interleaved rounds each, times in ms")
+    print(
+        f"{'AGVs':>4} | {'sample':<15} {'results':>7} {'other':>8} {'this':>8} {'diff':>8} "
+        f"{'share':>7} | {'smooth other':>12} {'smooth this':>11}"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        workdir = Path(tmp)
+        for n in counts:
+            for name in SAMPLES:
+                drawn = draw(name, n, args.runs, args.seed, workdir)
+                if drawn is None:
+                    print(f"{n:>4} | {name:<15} {'-':>7}   {n} AGVs do not fit on this junction")
+                    continue
+                out = compare(*drawn, extra, args.against.resolve(), args.rounds)
+                print(
+                    f"{n:>4} | {name:<15} {out['results']:>7} {1000 * out['other']:>8.3f} "
+                    f"{1000 * out['this']:>8.3f} {1000 * out['diff']:>+8.3f} "
+                    f"{100 * out['share']:>+6.1f}% | {1000 * out['smooth_other']:>12.3f} "
+                    f"{1000 * out['smooth_this']:>11.3f}"
+                )
 
 
 def main() -> None:
@@ -115,6 +187,10 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=40, help="snapshots per sample and count")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--zones", default="pair", choices=("pair", "segment"))
+    parser.add_argument(
+        "--against", type=Path, help="another checkout to compare with, line by line"
+    )
+    parser.add_argument("--rounds", type=int, default=3, help="runs of each with --against")
     parser.add_argument("extra", nargs="*", help="options for agvcoord stream (after --)")
     args = parser.parse_args()
     counts = [int(c) for c in args.agvs.split(",")]
@@ -124,6 +200,9 @@ def main() -> None:
         f"seed {args.seed}, python {platform.python_version()}, "
         f"{'one core (taskset -c 0)' if shutil.which('taskset') else 'not pinned'}"
     )
+    if args.against is not None:
+        print_comparison(args, counts, extra)
+        return
     print(
         f"{'AGVs':>4} | {'sample':<15} {'results':>7} {'results/s':>9} {'solve ms':>8} "
         f"{'start ms':>8} | statuses"

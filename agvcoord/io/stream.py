@@ -202,7 +202,7 @@ def warm_up(options: SolveOptions) -> None:
         "agvcoord.methods.heuristic",
         "agvcoord.methods.milp",  # imported with the search, whichever method runs
         "scipy.sparse.csgraph",  # cycles of orders the chain passes do not settle
-        "clarabel",
+        "qpsolvers",  # and its backends: clarabel, the smoothing program's default
     ]
     if options.zones == "geometry":
         # its conflicts, and the exact-times program where the two bounds do not meet

@@ -587,6 +587,9 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
     smoothing program fails, the earliest schedule stands.
     """
     o = job.options
+    job.schedule_by = (
+        f"longest paths (the orders' exact optimum), smoothed among the optima by {o.qp_solver}"
+    )
     x = _least_schedule(job, orders)
     if o.objective == "agv-time" and _objective_value(job, x) <= job.free_flow_value * (1 + 1e-12):
         return x  # every AGV at its top speed: the only schedule of that AGV-Time
@@ -601,7 +604,7 @@ def _schedule_of(job: _Job, orders: Orders) -> np.ndarray:
     if smoothing.check("smoothing"):
         return x
     try:
-        smooth = smooth_problem(lp, _objective_value(job, x), smoothing.remaining())
+        smooth = smooth_problem(lp, _objective_value(job, x), smoothing.remaining(), o.qp_solver)
     except SolverError:
         if smoothing.expired():
             smoothing.note("smoothing")

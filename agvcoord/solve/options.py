@@ -19,6 +19,9 @@ DEFAULT_ZONE_MODEL = "geometry"
 #: and the paper's squared windows overflow (1e200 s).
 MAX_MARGIN = 1e6
 
+#: The qpsolvers backend of the smoothing program, by default (a dependency of agvcoord).
+DEFAULT_QP_SOLVER = "clarabel"
+
 
 @dataclass(frozen=True)
 class SolveOptions:
@@ -65,6 +68,10 @@ class SolveOptions:
         format.md section 1). The simulation turns it off for whole-segment zones: their
         plans keep ``delta``, and free flow that passes at ``delta`` is closer than the
         simulation's guard lets AGVs come (it deadlocked the warehouse sample's fleet).
+    qp_solver
+        The backend qpsolvers solves the smoothing program with (:mod:`agvcoord.solve.qp`):
+        ``clarabel`` (the default) or another one installed, one of
+        ``qpsolvers.available_solvers``.
     """
 
     method: str = "auto"
@@ -77,6 +84,7 @@ class SolveOptions:
     diagnose: bool = True
     seed: int = 0
     free_flow_first: bool = True
+    qp_solver: str = DEFAULT_QP_SOLVER
 
     def __post_init__(self) -> None:
         for name, value, choices in (
@@ -90,6 +98,11 @@ class SolveOptions:
             raise ValueError(f"margin must be in [0, {MAX_MARGIN:g}] s, not {self.margin!r}")
         if not self.time_limit > 0:
             raise ValueError(f"time_limit must be > 0, not {self.time_limit!r}")
+        if self.qp_solver != DEFAULT_QP_SOLVER:
+            # Only another backend needs the list, which imports numpy and every backend.
+            from agvcoord.solve.qp import check_qp_solver
+
+            check_qp_solver(self.qp_solver)
 
     def summary(self) -> dict[str, Any]:
         return {

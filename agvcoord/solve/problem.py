@@ -18,7 +18,6 @@ import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -26,7 +25,8 @@ import scipy.sparse as sp
 from agvcoord.errors import SolverError
 from agvcoord.io.documents import native_stdout_silenced
 from agvcoord.model.snapshot import Snapshot
-from agvcoord.solve.options import OBJECTIVES
+from agvcoord.solve.options import DEFAULT_QP_SOLVER, OBJECTIVES
+from agvcoord.solve.qp import solve_qp
 from agvcoord.solve.zones import Zone
 
 
@@ -303,7 +303,7 @@ def solve_problem(lp: LinearProgram) -> LPSolution:
         (np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64)), shape=(n, n)
     )
     try:
-        return _clarabel(P, lp.c, lp.G, lp.h, lp, start)
+        return _solve(P, lp.c, lp.G, lp.h, lp, start)
     except SolverError as first:
         return _highs_lp(lp, start, first)
 
@@ -329,10 +329,6 @@ def _highs_lp(lp: LinearProgram, start: float, cause: SolverError) -> LPSolution
     raise SolverError(f"{cause}; HiGHS could not solve it either: {res.message}") from cause
 
 
-#: Tighter than clarabel's defaults (1e-8): these programs are small and well scaled, and
-#: reported times should be right to about a nanosecond.
-CLARABEL_SETTINGS: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
-
 #: Relative loss of objective the smoothing step may take [-]; also what each tie-break
 #: stage may lose of the total it fixed before the next.
 SMOOTH_RTOL = 1e-9
@@ -341,14 +337,20 @@ SMOOTH_RTOL = 1e-9
 NO_WAIT = 1e-7
 
 
-def smooth_problem(lp: LinearProgram, value: float, time_limit: float | None = None) -> LPSolution:
+def smooth_problem(
+    lp: LinearProgram,
+    value: float,
+    time_limit: float | None = None,
+    qp_solver: str = DEFAULT_QP_SOLVER,
+) -> LPSolution:
     """Among the optima of ``lp``: the least total waiting, the earliest waits, the smoothest.
 
     An optimal linear program is often degenerate: an AGV that must lose two seconds before
     a zone may lose them on any of the segments before it, by driving slower or by standing
-    still, at the same AGV-Time. Lexicographic stages pick one answer, each a clarabel solve
-    under the constraints of ``lp``, an objective within ``SMOOTH_RTOL`` of ``value`` and what
-    the stages before it fixed (each total within ``SMOOTH_RTOL`` of its least):
+    still, at the same AGV-Time. Lexicographic stages pick one answer, each a solve by
+    ``qp_solver`` (:func:`agvcoord.solve.qp.solve_qp`, clarabel by default) under the
+    constraints of ``lp``, an objective within ``SMOOTH_RTOL`` of ``value`` and what the
+    stages before it fixed (each total within ``SMOOTH_RTOL`` of its least):
 
     1. With wait columns, the least total wait ``sum w`` (a linear program): nobody stands
        still where slowing down does the same. When it is none (``NO_WAIT``), the wait
@@ -359,7 +361,7 @@ def smooth_problem(lp: LinearProgram, value: float, time_limit: float | None = N
     3. The smoothest schedule: the least ``sum d (phi - phi_min)^2``, which spreads the
        slowdown evenly (with ``sum w^2`` added, which keeps the program strictly convex).
 
-    ``time_limit`` bounds clarabel's time over all stages [s]; past it, :class:`SolverError`.
+    ``time_limit`` bounds the solver's time over all stages [s]; past it, :class:`SolverError`.
     """
     start = time.perf_counter()
     n = len(lp.c)
@@ -372,9 +374,8 @@ def smooth_problem(lp: LinearProgram, value: float, time_limit: float | None = N
     def stage(P: sp.csc_matrix, q: np.ndarray, columns: np.ndarray | None = None) -> LPSolution:
         G = lp.G if columns is None else lp.G[:, columns]
         extra = rows if columns is None else [row[columns] for row in rows]
-        found = _clarabel(
-            P, q, G, lp.h, lp, start, extra, bounds, _left(time_limit, start), columns
-        )
+        left = _left(time_limit, start)
+        found = _solve(P, q, G, lp.h, lp, start, extra, bounds, left, columns, qp_solver)
         stages.append(found)
         return dataclasses.replace(
             found,
@@ -431,12 +432,14 @@ def _diagonal(values: np.ndarray) -> sp.csc_matrix:
     return sp.csc_matrix((values, index[:-1], index), shape=(n, n))
 
 
-def _constraint_matrix(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc_matrix:
-    """``[G; extra_rows; I; -I]`` in CSC, assembled column by column with numpy.
+def _stacked(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc_matrix:
+    """``[G; extra_rows]`` in CSC, assembled column by column with numpy.
 
-    scipy's ``vstack`` and ``identity`` cost several times the solve on programs this small.
+    scipy's ``vstack`` costs several times the solve on programs this small.
     """
     G = G.tocsc()
+    if not extra_rows:
+        return G
     m, n = G.shape
     per_col = np.diff(G.indptr)
     cols = [np.repeat(np.arange(n), per_col)]
@@ -449,17 +452,13 @@ def _constraint_matrix(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc
         rows.append(np.full(len(nz), height, dtype=np.int64))
         vals.append(extra[nz].astype(float))
         height += 1
-    diagonal = np.arange(n)
-    cols += [diagonal, diagonal]
-    rows += [height + diagonal, height + n + diagonal]
-    vals += [np.ones(n), -np.ones(n)]
     col, row, val = np.concatenate(cols), np.concatenate(rows), np.concatenate(vals)
     order = np.lexsort((row, col))
     indptr = np.concatenate(([0], np.cumsum(np.bincount(col, minlength=n)))).astype(np.int64)
-    return sp.csc_matrix((val[order], row[order], indptr), shape=(height + 2 * n, n))
+    return sp.csc_matrix((val[order], row[order], indptr), shape=(height, n))
 
 
-def _clarabel(
+def _solve(
     P: sp.csc_matrix,
     q: np.ndarray,
     G: sp.csc_matrix,
@@ -470,51 +469,26 @@ def _clarabel(
     extra_bounds: list[float] | None = None,
     time_limit: float | None = None,
     columns: np.ndarray | None = None,
+    qp_solver: str = DEFAULT_QP_SOLVER,
 ) -> LPSolution:
-    """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` with clarabel.
+    """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` by :func:`solve_qp`.
 
-    ``extra_rows`` are more rows of ``G``, ``extra_bounds`` their bounds; ``P`` is upper
-    triangular (here: diagonal or zero). ``columns`` (a mask of ``lp``'s columns) says which
-    of them ``G`` holds, for their bounds; by default all. The solution's ``value`` is then
-    over those columns only.
-
-    Called directly, not through qpsolvers: its conversions (box to inequalities, dual
-    splitting, checks) cost about half as much again as the solve itself on these programs.
+    ``extra_rows`` are more rows of ``G``, ``extra_bounds`` their bounds; ``P`` is diagonal
+    or zero. ``columns`` (a mask of ``lp``'s columns) says which of them ``G`` holds, for
+    their bounds; by default all. The solution's ``value`` is then over those columns only.
     """
-    import clarabel
-
     lb, ub, c = lp.lb, lp.ub, lp.c
     if columns is not None:
         lb, ub, c = lb[columns], ub[columns], c[columns]
-    A = _constraint_matrix(G, list(extra_rows or []))
-    b = np.concatenate((h, np.asarray(extra_bounds or [], dtype=float), ub, -lb))
-    cones = [clarabel.NonnegativeConeT(len(b))]
-    # Tight tolerances first; where clarabel cannot reach them ("almost" solved), its
-    # default ones, which are still far below what verification tolerates.
-    status = None
-    inside = 0.0
-    for tight in (True, False):
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        if tight:
-            for key, value in CLARABEL_SETTINGS.items():
-                setattr(settings, key, value)
-        if time_limit is not None:
-            settings.time_limit = max(time_limit - inside, 1e-3)
-        try:
-            called = time.perf_counter()
-            sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
-            inside += time.perf_counter() - called
-        except Exception as exc:
-            raise SolverError(f"clarabel failed: {exc}") from exc
-        status = sol.status
-        if status == clarabel.SolverStatus.Solved:
-            x = np.clip(np.asarray(sol.x), lb, ub)
-            seconds = time.perf_counter() - start
-            return LPSolution("optimal", x, float(c @ x), seconds, str(status), inside)
-        if status == clarabel.SolverStatus.PrimalInfeasible:
-            seconds = time.perf_counter() - start
-            return LPSolution("infeasible", None, float("inf"), seconds, str(status), inside)
-        if status == clarabel.SolverStatus.MaxTime:
-            break
-    raise SolverError(f"clarabel stopped with status {status}; the schedule is not trusted")
+    A = _stacked(G, list(extra_rows or []))
+    b = np.concatenate((h, np.asarray(extra_bounds or [], dtype=float)))
+    found = solve_qp(P, q, A, b, lb, ub, qp_solver, time_limit)
+    seconds = time.perf_counter() - start
+    if found.x is None:
+        return LPSolution(
+            "infeasible", None, float("inf"), seconds, found.solver_status, found.solver_seconds
+        )
+    x = np.clip(found.x, lb, ub)
+    return LPSolution(
+        "optimal", x, float(c @ x), seconds, found.solver_status, found.solver_seconds
+    )
