@@ -145,24 +145,41 @@ def compare(
     }
     if len(per_line["this"]) != len(per_line["other"]):
         raise SystemExit(f"the two checkouts gave different numbers of results on {snapshots}")
-    diff = float(np.median(per_line["this"] - per_line["other"]))
-    other_median = float(np.median(per_line["other"]))
-    return {
-        "results": len(per_line["this"]),
+    diff = per_line["this"] - per_line["other"]
+    # The lines both smoothed (free flow and schedules with nothing to smooth skip it).
+    smoothed = (smooth["this"] > 0) & (smooth["other"] > 0)
+    out = {
+        "results": len(diff),
         "this": float(np.median(per_line["this"])),
-        "other": other_median,
-        "diff": diff,
-        "share": diff / other_median,
-        "smooth_this": float(np.median(smooth["this"])),
-        "smooth_other": float(np.median(smooth["other"])),
+        "other": float(np.median(per_line["other"])),
+        "diff": float(np.median(diff)),
+        "smoothed": int(smoothed.sum()),
     }
+    out["share"] = out["diff"] / out["other"]
+    if smoothed.any():
+        smooth_diff = float(np.median((smooth["this"] - smooth["other"])[smoothed]))
+        solve = float(np.median(per_line["other"][smoothed]))
+        out.update(
+            {
+                "smooth_this": float(np.median(smooth["this"][smoothed])),
+                "smooth_other": float(np.median(smooth["other"][smoothed])),
+                "smooth_diff": smooth_diff,
+                "smooth_share": smooth_diff / solve,
+            }
+        )
+    return out
 
 
 def print_comparison(args: argparse.Namespace, counts: list[int], extra: list[str]) -> None:
     print(f"against {args.against}, {args.rounds} interleaved rounds each, times in ms")
     print(
-        f"{'AGVs':>4} | {'sample':<15} {'results':>7} {'other':>8} {'this':>8} {'diff':>8} "
-        f"{'share':>7} | {'smooth other':>12} {'smooth this':>11}"
+        "solve: median of each and of the line-by-line difference (this - other), as a share "
+        "of other's median; smoothing: the same over the lines both smoothed, the difference "
+        "as a share of other's median solve of those lines"
+    )
+    print(
+        f"{'AGVs':>4} | {'sample':<15} {'results':>7} {'other':>7} {'this':>7} {'diff':>7} "
+        f"{'share':>6} | {'smoothed':>8} {'other':>7} {'this':>7} {'diff':>7} {'share':>6}"
     )
     with tempfile.TemporaryDirectory() as tmp:
         workdir = Path(tmp)
@@ -173,12 +190,17 @@ def print_comparison(args: argparse.Namespace, counts: list[int], extra: list[st
                     print(f"{n:>4} | {name:<15} {'-':>7}   {n} AGVs do not fit on this junction")
                     continue
                 out = compare(*drawn, extra, args.against.resolve(), args.rounds)
-                print(
-                    f"{n:>4} | {name:<15} {out['results']:>7} {1000 * out['other']:>8.3f} "
-                    f"{1000 * out['this']:>8.3f} {1000 * out['diff']:>+8.3f} "
-                    f"{100 * out['share']:>+6.1f}% | {1000 * out['smooth_other']:>12.3f} "
-                    f"{1000 * out['smooth_this']:>11.3f}"
+                line = (
+                    f"{n:>4} | {name:<15} {out['results']:>7} {1000 * out['other']:>7.3f} "
+                    f"{1000 * out['this']:>7.3f} {1000 * out['diff']:>+7.3f} "
+                    f"{100 * out['share']:>+5.1f}% | {out['smoothed']:>8}"
                 )
+                if out["smoothed"]:
+                    line += (
+                        f" {1000 * out['smooth_other']:>7.3f} {1000 * out['smooth_this']:>7.3f}"
+                        f" {1000 * out['smooth_diff']:>+7.3f} {100 * out['smooth_share']:>+5.1f}%"
+                    )
+                print(line)
 
 
 def main() -> None:

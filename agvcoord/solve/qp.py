@@ -76,6 +76,11 @@ def solve_qp(
 ) -> QPSolution:
     """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` with ``solver``.
 
+    Through qpsolvers' ``Problem`` and ``solve_problem``, the bounds as rows of ``G``
+    (:func:`with_bounds`): its ``solve_qp``, handed ``lb`` and ``ub``, stacks them with
+    scipy's ``vstack`` and ``eye``, which tripled the smoothing's time on the stream
+    benchmark, and answers None for infeasible, not converged and out of time alike.
+
     Tight tolerances first (:data:`TIGHT`); where the backend cannot reach them, its default
     ones, which are still far below what verification tolerates. ``time_limit`` bounds the
     time of both tries [s] where the backend has a limit (:data:`TIME_LIMIT`).
@@ -86,26 +91,70 @@ def solve_qp(
     import qpsolvers
 
     check_qp_solver(solver)
+    A, b = with_bounds(G, h, lb, ub)
+    problem = qpsolvers.Problem(P, q, A, b)
     inside = 0.0
     status = "not solved"
     for tight in (True, False):
         settings = dict(TIGHT.get(solver, {})) if tight else {}
         if time_limit is not None and solver in TIME_LIMIT:
             settings[TIME_LIMIT[solver]] = max(time_limit - inside, 1e-3)
-        with warnings.catch_warnings(record=True) as said:
-            warnings.simplefilter("always")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a backend that does not converge warns; we raise
             called = time.perf_counter()
             try:
-                x = qpsolvers.solve_qp(P, q, G, h, lb=lb, ub=ub, solver=solver, **settings)
+                solution = qpsolvers.solve_problem(problem, solver, **settings)
             except Exception as exc:
                 raise SolverError(f"{solver} failed: {exc}") from exc
             inside += time.perf_counter() - called
-        if x is not None:
-            return QPSolution("optimal", np.asarray(x), "solved", inside)
-        # solve_qp says only None; the backend's status is in the warning it gave.
-        status = str(said[-1].message) if said else "not solved"
-        if "Infeasible" in status and "Dual" not in status:
+        status = _status(solution)
+        if solution.found and solution.x is not None:
+            return QPSolution("optimal", np.asarray(solution.x), status, inside)
+        if status in INFEASIBLE:
             return QPSolution("infeasible", None, status, inside)
-        if "MaxTime" in status or (time_limit is not None and inside >= time_limit):
+        if status in OUT_OF_TIME or (time_limit is not None and inside >= time_limit):
             break
-    raise SolverError(f"{solver} stopped ({status}); the schedule is not trusted")
+    raise SolverError(f"{solver} stopped with status {status}; the schedule is not trusted")
+
+
+#: Backend statuses (:func:`_status`) that prove the program infeasible.
+INFEASIBLE = frozenset({"PrimalInfeasible", "primal infeasible"})
+#: Backend statuses that say its time limit stopped it.
+OUT_OF_TIME = frozenset({"MaxTime", "run time limit reached"})
+
+
+def _status(solution: Any) -> str:
+    """The backend's own status word, where qpsolvers passes it on (clarabel, OSQP)."""
+    extras = solution.extras or {}
+    if "status" in extras:  # clarabel: its SolverStatus
+        return str(extras["status"]).rsplit(".", 1)[-1]
+    info = extras.get("info")
+    if info is not None and hasattr(info, "status"):  # OSQP: its info
+        return str(info.status)
+    return "solved" if solution.found else "not solved"
+
+
+def with_bounds(
+    G: sp.csc_matrix, h: np.ndarray, lb: np.ndarray, ub: np.ndarray
+) -> tuple[sp.csc_matrix, np.ndarray]:
+    """``[G; I; -I]`` and ``[h; ub; -lb]``: the bounds as rows, in CSC, assembled with numpy.
+
+    ``G``'s row indices must be sorted in each column (as :mod:`agvcoord.solve.problem`
+    builds it); each column gets its two bound rows after its own.
+    """
+    G = G.tocsc()
+    m, n = G.shape
+    per_col = np.diff(G.indptr)
+    indptr = (G.indptr + 2 * np.arange(n + 1)).astype(np.int64)
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    data = np.empty(indptr[-1], dtype=float)
+    kept = np.arange(G.nnz) + 2 * np.repeat(np.arange(n), per_col)
+    indices[kept] = G.indices
+    data[kept] = G.data
+    columns = np.arange(n)
+    indices[indptr[1:] - 2] = m + columns
+    data[indptr[1:] - 2] = 1.0
+    indices[indptr[1:] - 1] = m + n + columns
+    data[indptr[1:] - 1] = -1.0
+    A = sp.csc_matrix((data, indices, indptr), shape=(m + 2 * n, n))
+    return A, np.concatenate((h, ub, -lb))
