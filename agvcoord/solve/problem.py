@@ -432,14 +432,12 @@ def _diagonal(values: np.ndarray) -> sp.csc_matrix:
     return sp.csc_matrix((values, index[:-1], index), shape=(n, n))
 
 
-def _stacked(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc_matrix:
-    """``[G; extra_rows]`` in CSC, assembled column by column with numpy.
+def _constraint_matrix(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc_matrix:
+    """``[G; extra_rows; I; -I]`` in CSC, assembled column by column with numpy.
 
-    scipy's ``vstack`` costs several times the solve on programs this small.
+    scipy's ``vstack`` and ``identity`` cost several times the solve on programs this small.
     """
     G = G.tocsc()
-    if not extra_rows:
-        return G
     m, n = G.shape
     per_col = np.diff(G.indptr)
     cols = [np.repeat(np.arange(n), per_col)]
@@ -452,10 +450,14 @@ def _stacked(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc_matrix:
         rows.append(np.full(len(nz), height, dtype=np.int64))
         vals.append(extra[nz].astype(float))
         height += 1
+    diagonal = np.arange(n)
+    cols += [diagonal, diagonal]
+    rows += [height + diagonal, height + n + diagonal]
+    vals += [np.ones(n), -np.ones(n)]
     col, row, val = np.concatenate(cols), np.concatenate(rows), np.concatenate(vals)
     order = np.lexsort((row, col))
     indptr = np.concatenate(([0], np.cumsum(np.bincount(col, minlength=n)))).astype(np.int64)
-    return sp.csc_matrix((val[order], row[order], indptr), shape=(height, n))
+    return sp.csc_matrix((val[order], row[order], indptr), shape=(height + 2 * n, n))
 
 
 def _solve(
@@ -474,15 +476,17 @@ def _solve(
     """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` by :func:`solve_qp`.
 
     ``extra_rows`` are more rows of ``G``, ``extra_bounds`` their bounds; ``P`` is diagonal
-    or zero. ``columns`` (a mask of ``lp``'s columns) says which of them ``G`` holds, for
+    or zero. The bounds go to the solver as rows of ``G`` too: assembled here at once, they
+    cost less than qpsolvers' conversion (scipy's ``vstack`` and ``eye``), and every backend
+    takes them. ``columns`` (a mask of ``lp``'s columns) says which of them ``G`` holds, for
     their bounds; by default all. The solution's ``value`` is then over those columns only.
     """
     lb, ub, c = lp.lb, lp.ub, lp.c
     if columns is not None:
         lb, ub, c = lb[columns], ub[columns], c[columns]
-    A = _stacked(G, list(extra_rows or []))
-    b = np.concatenate((h, np.asarray(extra_bounds or [], dtype=float)))
-    found = solve_qp(P, q, A, b, lb, ub, qp_solver, time_limit)
+    A = _constraint_matrix(G, list(extra_rows or []))
+    b = np.concatenate((h, np.asarray(extra_bounds or [], dtype=float), ub, -lb))
+    found = solve_qp(P, q, A, b, qp_solver, time_limit)
     seconds = time.perf_counter() - start
     if found.x is None:
         return LPSolution(

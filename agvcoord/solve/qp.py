@@ -1,6 +1,6 @@
 """The quadratic programs of the smoothing, solved through qpsolvers.
 
-:mod:`agvcoord.solve.problem` builds each program as data (``P, q, G, h`` and the bounds);
+:mod:`agvcoord.solve.problem` builds each program as data (``P, q, G, h``, bounds among the rows);
 :func:`solve_qp` hands it to the qpsolvers backend :attr:`SolveOptions.qp_solver` names,
 clarabel by default, and says what came of it.
 """
@@ -69,17 +69,15 @@ def solve_qp(
     q: np.ndarray,
     G: sp.csc_matrix,
     h: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
     solver: str = DEFAULT_QP_SOLVER,
     time_limit: float | None = None,
 ) -> QPSolution:
-    """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` with ``solver``.
+    """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h`` with ``solver``; ``P`` symmetric, CSC.
 
-    Through qpsolvers' ``Problem`` and ``solve_problem``, the bounds as rows of ``G``
-    (:func:`with_bounds`): its ``solve_qp``, handed ``lb`` and ``ub``, stacks them with
-    scipy's ``vstack`` and ``eye``, which tripled the smoothing's time on the stream
-    benchmark, and answers None for infeasible, not converged and out of time alike.
+    Through qpsolvers' ``Problem`` and ``solve_problem``, bounds on ``x`` given as rows of
+    ``G``: its ``solve_qp``, handed ``lb`` and ``ub``, stacks them with scipy's ``vstack``
+    and ``eye``, which tripled the smoothing's time on the stream benchmark, and answers
+    None for infeasible, not converged and out of time alike.
 
     Tight tolerances first (:data:`TIGHT`); where the backend cannot reach them, its default
     ones, which are still far below what verification tolerates. ``time_limit`` bounds the
@@ -91,8 +89,7 @@ def solve_qp(
     import qpsolvers
 
     check_qp_solver(solver)
-    A, b = with_bounds(G, h, lb, ub)
-    problem = qpsolvers.Problem(P, q, A, b)
+    problem = qpsolvers.Problem(P, q, G, h)
     inside = 0.0
     status = "not solved"
     for tight in (True, False):
@@ -132,29 +129,3 @@ def _status(solution: Any) -> str:
     if info is not None and hasattr(info, "status"):  # OSQP: its info
         return str(info.status)
     return "solved" if solution.found else "not solved"
-
-
-def with_bounds(
-    G: sp.csc_matrix, h: np.ndarray, lb: np.ndarray, ub: np.ndarray
-) -> tuple[sp.csc_matrix, np.ndarray]:
-    """``[G; I; -I]`` and ``[h; ub; -lb]``: the bounds as rows, in CSC, assembled with numpy.
-
-    ``G``'s row indices must be sorted in each column (as :mod:`agvcoord.solve.problem`
-    builds it); each column gets its two bound rows after its own.
-    """
-    G = G.tocsc()
-    m, n = G.shape
-    per_col = np.diff(G.indptr)
-    indptr = (G.indptr + 2 * np.arange(n + 1)).astype(np.int64)
-    indices = np.empty(indptr[-1], dtype=np.int64)
-    data = np.empty(indptr[-1], dtype=float)
-    kept = np.arange(G.nnz) + 2 * np.repeat(np.arange(n), per_col)
-    indices[kept] = G.indices
-    data[kept] = G.data
-    columns = np.arange(n)
-    indices[indptr[1:] - 2] = m + columns
-    data[indptr[1:] - 2] = 1.0
-    indices[indptr[1:] - 1] = m + n + columns
-    data[indptr[1:] - 1] = -1.0
-    A = sp.csc_matrix((data, indices, indptr), shape=(m + 2 * n, n))
-    return A, np.concatenate((h, ub, -lb))
