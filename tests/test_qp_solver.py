@@ -71,9 +71,21 @@ def test_an_unknown_solver_is_a_clean_error_naming_the_installed_ones():
     assert error.solver == "no-such-qp"
     assert error.available == qpsolvers.available_solvers
     message = str(error)
-    assert "'no-such-qp'" in message
+    assert "'no-such-qp'" in message and "not one qpsolvers supports" in message
     for installed in qpsolvers.available_solvers:
         assert installed in message
+
+
+def test_a_supported_solver_not_installed_says_how_to_install_it():
+    missing = next(
+        name
+        for name in ("quadprog", "cvxopt", "daqp", "ecos", "scs", "highs", "piqp", "proxqp")
+        if name not in qpsolvers.available_solvers
+    )
+    with pytest.raises(QPSolverNotFound) as caught:
+        SolveOptions(qp_solver=missing)
+    assert caught.value.known
+    assert f"pip install qpsolvers[{missing}]" in str(caught.value)
 
 
 def test_an_unknown_solver_is_refused_at_the_solve_too():
@@ -92,7 +104,7 @@ def test_the_cli_reports_an_unknown_solver_as_one_error_line(capsys):
         command()
     assert caught.value.exit_code == 1
     err = capsys.readouterr().err
-    assert err.startswith("error: QP solver 'no-such-qp' is not installed")
+    assert err.startswith("error: QP solver 'no-such-qp' is not one qpsolvers supports")
     assert "internal error" not in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
 

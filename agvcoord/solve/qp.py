@@ -31,14 +31,23 @@ TIME_LIMIT: dict[str, str] = {"clarabel": "time_limit", "osqp": "time_limit"}
 
 
 class QPSolverNotFound(AgvcoordError, ValueError):
-    """The QP solver asked for is not one qpsolvers finds installed."""
+    """The QP solver asked for is not one qpsolvers finds installed.
 
-    def __init__(self, solver: str, available: list[str]) -> None:
+    ``known`` says whether qpsolvers supports it at all (then installing it is the fix).
+    """
+
+    def __init__(self, solver: str, available: list[str], known: bool = False) -> None:
         self.solver = solver
         self.available = list(available)
+        self.known = known
+        what = (
+            f"is not installed (pip install qpsolvers[{solver}] adds it)"
+            if known
+            else "is not one qpsolvers supports"
+        )
         super().__init__(
-            f"QP solver {solver!r} is not installed; the installed ones are "
-            f"{', '.join(self.available) or 'none'} (pip install qpsolvers[{solver}] adds it)"
+            f"QP solver {solver!r} {what}; the installed ones are "
+            f"{', '.join(self.available) or 'none'}"
         )
 
 
@@ -47,7 +56,10 @@ def check_qp_solver(solver: str) -> None:
     import qpsolvers
 
     if solver not in qpsolvers.available_solvers:
-        raise QPSolverNotFound(solver, qpsolvers.available_solvers)
+        # qpsolvers.solvers has a <name>_solve_problem for every backend it supports,
+        # None when that backend is not installed.
+        known = hasattr(qpsolvers.solvers, f"{solver}_solve_problem")
+        raise QPSolverNotFound(solver, qpsolvers.available_solvers, known)
 
 
 @dataclass(frozen=True)
