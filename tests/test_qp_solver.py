@@ -19,7 +19,7 @@ import scipy.sparse as sp
 import typer
 from conftest import SAMPLES
 
-from agvcoord.cli import handle_errors
+from agvcoord.cli.app import handle_errors
 from agvcoord.errors import AgvcoordError
 from agvcoord.io.files import read_job
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
