@@ -7,10 +7,11 @@ import itertools
 import numpy as np
 import pytest
 from conftest import geometry_margins
+from lp_oracle import solve_lp
 
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 from agvcoord.solve.ordering import fcfs_orders, forced_orders, is_acyclic, repair_orders
-from agvcoord.solve.problem import build_problem, build_variables, solve_problem
+from agvcoord.solve.problem import build_problem, build_variables
 from agvcoord.solve.verification import verify_result
 from agvcoord.solve.zones import build_zones
 
@@ -29,7 +30,7 @@ def brute_force_best(snapshot, css, objective="agv-time", margin=0.0):
         orders = {z.index: first for z, first in zip(zones, choice, strict=True)}
         if not is_acyclic(snapshot, zones, orders):
             continue
-        sol = solve_problem(build_problem(snapshot, zones, orders, objective, margin))
+        sol = solve_lp(build_problem(snapshot, zones, orders, objective, margin))
         if sol.status == "optimal":
             best = min(best, sol.value)
     return best
@@ -112,8 +113,8 @@ def test_close_crossing_each_order_by_hand(load_job):
     (zone,) = zones
     east, north = 0, 1
     assert zone.positions(east) == (2, 3) and zone.positions(north) == (1, 2)
-    north_first = solve_problem(build_problem(snapshot, zones, {0: north}))
-    east_first = solve_problem(build_problem(snapshot, zones, {0: east}))
+    north_first = solve_lp(build_problem(snapshot, zones, {0: north}))
+    east_first = solve_lp(build_problem(snapshot, zones, {0: east}))
     assert north_first.value == pytest.approx(92 / 3, rel=1e-8)
     assert east_first.value == pytest.approx(96 / 3, rel=1e-8)
 
@@ -163,7 +164,7 @@ def test_fcfs_is_cyclic_at_the_four_way_crossing(load_job):
     fcfs = fcfs_orders(snapshot, zones)
     assert not is_acyclic(snapshot, zones, fcfs)
     # Handed to the solver, the cyclic order has no schedule: the LP says so too.
-    assert solve_problem(build_problem(snapshot, zones, fcfs)).status == "infeasible"
+    assert solve_lp(build_problem(snapshot, zones, fcfs)).status == "infeasible"
     repaired = repair_orders(snapshot, zones, fcfs)
     assert repaired is not None and is_acyclic(snapshot, zones, repaired)
     result = solve_snapshot(snapshot, job.pre.css, SolveOptions(zones="pair"))

@@ -8,10 +8,11 @@ import json
 import numpy as np
 import pytest
 from conftest import SAMPLES, sample_snapshots
+from lp_oracle import solve_lp
 
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 from agvcoord.solve.ordering import is_acyclic
-from agvcoord.solve.problem import build_problem, build_variables, solve_problem
+from agvcoord.solve.problem import build_problem, build_variables
 from agvcoord.solve.verification import verify_result
 from agvcoord.solve.zones import build_zones
 
@@ -52,7 +53,7 @@ def enumerate_best(
         }
         if not is_acyclic(snapshot, zones, orders):
             continue
-        sol = solve_problem(build_problem(snapshot, zones, orders, objective, margin, variables))
+        sol = solve_lp(build_problem(snapshot, zones, orders, objective, margin, variables))
         if sol.status == "optimal":
             best = min(best, sol.value)
     return best

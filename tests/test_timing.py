@@ -5,13 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import SAMPLES
+from lp_oracle import solve_lp
 
 from agvcoord.geometry.precompute import precompute
 from agvcoord.io.files import read_roadmap
 from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import fcfs_orders, repair_orders
-from agvcoord.solve.problem import build_problem, build_variables, solve_problem, waitable_positions
-from agvcoord.solve.timing import ConstraintGraph, objective_value
+from agvcoord.solve.problem import build_problem, build_variables, waitable_positions
+from agvcoord.solve.timing import ConstraintGraph
 from agvcoord.solve.zones import build_zones
 
 
@@ -40,13 +42,11 @@ def test_least_solution_equals_the_lp_optimum(crossing_turns, seed):
         for _ in range(3):
             orders = {z: (zones[z].other(f) if rng.random() < 0.2 else f) for z, f in base.items()}
             for objective in ("agv-time", "clearing-time"):
-                lp = solve_problem(
-                    build_problem(snapshot, zones, orders, objective, 0.3, variables)
-                )
+                lp = solve_lp(build_problem(snapshot, zones, orders, objective, 0.3, variables))
                 t, violation = graph.earliest(orders, 0.3)
                 if lp.status == "optimal":
                     assert t is not None and violation == 0.0
-                    value = objective_value(graph.times(t, snapshot), objective)
+                    value = objective_value([s[-1] for s in graph.times(t, snapshot)], objective)
                     assert value == pytest.approx(lp.value, rel=1e-7)
                 else:
                     assert t is None and violation > 0

@@ -15,6 +15,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from conftest import SAMPLES
+from lp_oracle import solve_lp
 
 from agvcoord.geometry.precompute import precompute
 from agvcoord.io.files import read_job, read_roadmap
@@ -26,7 +27,6 @@ from agvcoord.solve.problem import (
     build_problem,
     build_variables,
     smooth_problem,
-    solve_problem,
     waitable_positions,
 )
 from agvcoord.solve.verification import SPEED_RTOL, verify_result
@@ -145,14 +145,14 @@ def test_long_waits_inside_conflicts_pass_verification(tmp_path):
         for orders in choices:
             assert orders is not None and len(orders) == len(zones)
             base = build_problem(snapshot, zones, orders, variables=variables)
-            if solve_problem(base).status != "optimal":
+            if solve_lp(base).status != "optimal":
                 continue  # these orders have no schedule, with or without waits
             for _ in range(5):
                 c = np.zeros(variables.n)
                 c[: variables.n_phi] = rng.uniform(-1.0, 1.0, variables.n_phi) * variables.d
                 for key, col in variables.wait_cols.items():
                     c[col] = -1.0 if key in inside else rng.uniform(-1.0, 0.5)
-                sol = solve_problem(dataclasses.replace(base, c=c))
+                sol = solve_lp(dataclasses.replace(base, c=c))
                 assert sol.status == "optimal" and sol.x is not None
                 programs += 1
                 result = result_of(snapshot, variables, sol.x)

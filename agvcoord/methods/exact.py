@@ -22,6 +22,7 @@ import numpy as np
 
 from agvcoord.deadline import Deadline
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import Orders, SearchOutcome, ZoneClasses, zone_classes
 from agvcoord.solve.problem import Variables, waitable_positions
 from agvcoord.solve.timing import ConstraintGraph
@@ -90,8 +91,7 @@ def solve_branch_and_bound(
         return {z.index: (z.a if y == 1 else z.b) for c, y in decided.items() for z in members[c]}
 
     def value_of(t: np.ndarray) -> float:
-        completions = t[last]
-        return float(completions.sum() if objective == "agv-time" else completions.max())
+        return objective_value(t[last].tolist(), objective)
 
     def evaluate(
         decided: dict[int, int], below: np.ndarray | None = None

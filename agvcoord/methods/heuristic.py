@@ -19,6 +19,7 @@ import numpy as np
 
 from agvcoord.deadline import Deadline
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import (
     Orders,
     SearchOutcome,
@@ -29,7 +30,7 @@ from agvcoord.solve.ordering import (
     zone_classes,
 )
 from agvcoord.solve.problem import Variables, waitable_positions
-from agvcoord.solve.timing import ConstraintGraph, objective_value
+from agvcoord.solve.timing import ConstraintGraph
 from agvcoord.solve.zones import Zone
 
 
@@ -75,7 +76,7 @@ def solve_heuristic(
         t, violation = graph.earliest(orders, margin)
         if t is None:
             return violation, np.inf
-        return 0.0, objective_value(graph.times(t, snapshot), objective)
+        return 0.0, objective_value((float(s[-1]) for s in graph.times(t, snapshot)), objective)
 
     members: dict[int, list[Zone]] = {}
     for z in zones:

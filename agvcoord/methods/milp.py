@@ -23,8 +23,10 @@ from agvcoord.deadline import Deadline
 from agvcoord.io.documents import native_stdout_silenced
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.conflicts import POSITION_TOL, Rectangles
+from agvcoord.solve.free_flow import free_flow_times
+from agvcoord.solve.objective import objective_vector
 from agvcoord.solve.ordering import Orders, SearchOutcome, zone_classes
-from agvcoord.solve.problem import Variables, horizon, objective_vector, order_row
+from agvcoord.solve.problem import Variables, horizon, order_row
 from agvcoord.solve.zones import Zone
 
 #: Relative gap at which HiGHS may call a solution optimal.
@@ -35,14 +37,13 @@ def _time_bounds(
     snapshot: Snapshot, variables: Variables, cap: float
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Earliest and latest time of every path boundary [s]."""
-    early, late = [], []
+    late = []
     for i, v in enumerate(snapshot.vehicles):
-        early.append(np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))))
         steps = v.d / v.v_lo + np.array(
             [cap if (i, k) in variables.wait_cols else 0.0 for k in range(len(v.path))]
         )
         late.append(np.concatenate(([0.0], np.cumsum(steps))))
-    return early, late
+    return free_flow_times(snapshot), late
 
 
 def _pareto(rows: list[tuple[int, int, float, Zone]]) -> list[Zone]:

@@ -24,6 +24,7 @@ import numpy as np
 
 from agvcoord.deadline import Deadline
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import Orders, arrival_rank, forced_orders
 from agvcoord.solve.zones import Zone
 
@@ -57,8 +58,7 @@ class NegotiatedRun:
     def value(self, objective: str) -> float:
         if not self.finished:
             return float("inf")
-        done = self.completion()
-        return sum(done) if objective == "agv-time" else max(done)
+        return objective_value(self.completion(), objective)
 
     def waits(self) -> list[np.ndarray]:
         return [d - a[:-1] for a, d in zip(self.arrive, self.depart, strict=True)]

@@ -29,7 +29,8 @@ import numpy as np
 from agvcoord.deadline import Deadline
 from agvcoord.errors import SolverError
 from agvcoord.model.snapshot import Snapshot
-from agvcoord.solve.problem import Variables, horizon, objective_vector
+from agvcoord.solve.objective import objective_vector
+from agvcoord.solve.problem import Variables, horizon
 from agvcoord.solve.zones import Zone
 
 

@@ -39,7 +39,7 @@ from agvcoord.deadline import Deadline, TimeLimitReached
 from agvcoord.errors import SolverError
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
-from agvcoord.solve.free_flow import free_flow_result
+from agvcoord.solve.free_flow import free_flow_result, free_flow_times
 from agvcoord.solve.options import SolveOptions
 from agvcoord.solve.ordering import (
     Orders,
@@ -48,7 +48,6 @@ from agvcoord.solve.ordering import (
     ZoneClasses,
     fcfs_orders,
     forced_orders,
-    free_flow_times,
     is_acyclic,
     repair_orders,
     zone_classes,

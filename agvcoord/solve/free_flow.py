@@ -10,9 +10,16 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
-from agvcoord.solve.ordering import free_flow_times
+
+
+def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
+    """Boundary times of every AGV driving alone at its top speed [s]: the earliest each
+    boundary can be passed."""
+    return [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
 
 
 def free_flow_result(snapshot: Snapshot) -> Result:

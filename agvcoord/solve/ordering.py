@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.free_flow import free_flow_times
 from agvcoord.solve.zones import Zone
 
 #: zone index -> index of the vehicle that goes first
@@ -235,11 +236,6 @@ def is_acyclic(
             return False
         add_order(graph, zones[zi], first)
     return True
-
-
-def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
-    """Boundary times of every AGV driving alone at its top speed [s]."""
-    return [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
 
 
 def zone_window(

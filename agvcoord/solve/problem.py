@@ -24,9 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from agvcoord.errors import SolverError
-from agvcoord.io.documents import native_stdout_silenced
 from agvcoord.model.snapshot import Snapshot
-from agvcoord.solve.options import OBJECTIVES
+from agvcoord.solve.objective import objective_vector
 from agvcoord.solve.zones import Zone
 
 
@@ -183,17 +182,6 @@ class LinearProgram:
         return self.variables.d
 
 
-def objective_vector(variables: Variables, objective: str) -> np.ndarray:
-    """AGV-Time ``sum d phi + sum w`` (eq. 5) over the columns, or ``z`` for clearing time."""
-    if objective not in OBJECTIVES:
-        raise ValueError(f"objective must be one of {OBJECTIVES}, not {objective!r}")
-    if objective == "clearing-time":
-        c = np.zeros(variables.n + 1)
-        c[-1] = 1.0
-        return c
-    return np.concatenate((variables.d, np.ones(len(variables.wait_cols))))
-
-
 def order_row(variables: Variables, zone: Zone, first: int) -> tuple[list[int], list[float]]:
     """Coefficients of ``T_first(exit) - D_second(enter)``, which must be ``<= -margin``.
 
@@ -281,52 +269,10 @@ class LPSolution:
     x: np.ndarray | None
     value: float
     seconds: float
-    solver_status: str
     #: Of ``seconds``, the time inside the solvers' own solve calls: the floor of the cost.
     solver_seconds: float = 0.0
     #: Solver calls it took (the stages of :func:`smooth_problem`).
     solves: int = 1
-
-
-def solve_problem(lp: LinearProgram) -> LPSolution:
-    """Solve with clarabel; HiGHS's simplex when clarabel cannot converge.
-
-    Raises :class:`SolverError` unless one of the two solves it or proves it infeasible.
-    """
-    start = time.perf_counter()
-    if lp.G.shape[0] == 0:
-        # Only bounds, and the objective has no negative weight: everyone at top speed.
-        x = lp.lb.copy()
-        return LPSolution("optimal", x, float(lp.c @ x), time.perf_counter() - start, "bounds only")
-    n = len(lp.c)
-    P = sp.csc_matrix(
-        (np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64)), shape=(n, n)
-    )
-    try:
-        return _clarabel(P, lp.c, lp.G, lp.h, lp, start)
-    except SolverError as first:
-        return _highs_lp(lp, start, first)
-
-
-def _highs_lp(lp: LinearProgram, start: float, cause: SolverError) -> LPSolution:
-    """The same linear program by HiGHS (dual simplex), a second opinion for hard cases."""
-    from scipy.optimize import linprog
-
-    called = time.perf_counter()
-    with native_stdout_silenced():
-        res = linprog(
-            lp.c, A_ub=lp.G, b_ub=lp.h, bounds=np.column_stack((lp.lb, lp.ub)), method="highs"
-        )
-    inside = time.perf_counter() - called
-    seconds = time.perf_counter() - start
-    if res.status == 0 and res.x is not None:
-        x = np.clip(res.x, lp.lb, lp.ub)
-        return LPSolution(
-            "optimal", x, float(lp.c @ x), seconds, f"HiGHS after clarabel: {cause}", inside
-        )
-    if res.status == 2:
-        return LPSolution("infeasible", None, float("inf"), seconds, "HiGHS: infeasible", inside)
-    raise SolverError(f"{cause}; HiGHS could not solve it either: {res.message}") from cause
 
 
 #: Tighter than clarabel's defaults (1e-8): these programs are small and well scaled, and
@@ -511,10 +457,10 @@ def _clarabel(
         if status == clarabel.SolverStatus.Solved:
             x = np.clip(np.asarray(sol.x), lb, ub)
             seconds = time.perf_counter() - start
-            return LPSolution("optimal", x, float(c @ x), seconds, str(status), inside)
+            return LPSolution("optimal", x, float(c @ x), seconds, inside)
         if status == clarabel.SolverStatus.PrimalInfeasible:
             seconds = time.perf_counter() - start
-            return LPSolution("infeasible", None, float("inf"), seconds, str(status), inside)
+            return LPSolution("infeasible", None, float("inf"), seconds, inside)
         if status == clarabel.SolverStatus.MaxTime:
             break
     raise SolverError(f"clarabel stopped with status {status}; the schedule is not trusted")

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.free_flow import free_flow_times
 from agvcoord.solve.ordering import Orders
 from agvcoord.solve.zones import Zone
 
@@ -259,11 +260,6 @@ class ConstraintGraph:
         ]
 
 
-def objective_value(times: list[np.ndarray], objective: str) -> float:
-    completions = [float(t[-1]) for t in times]
-    return sum(completions) if objective == "agv-time" else max(completions)
-
-
 #: Total lateness of the starts [s] above which orders are infeasible: they would need some
 #: AGV to have started before now.
 LATE_TOL = 1e-12
@@ -305,9 +301,8 @@ class _Chains:
         lo_sum = np.zeros((rows, width))
         hi_sum = np.zeros((rows, width))
         flat: list[np.ndarray] = []
-        for i, v in enumerate(snapshot.vehicles):
+        for i, (v, lo) in enumerate(zip(snapshot.vehicles, free_flow_times(snapshot), strict=True)):
             m = len(v.path)
-            lo = np.concatenate(([0.0], np.cumsum(v.d / v.v_hi)))
             hi = np.concatenate(([0.0], np.cumsum(v.d / v.v_lo)))
             # Padding continues the row flat: no arc leaves a padded cell but into padding.
             lo_sum[i, : m + 1], lo_sum[i, m + 1 :] = lo, lo[-1]
