@@ -230,7 +230,8 @@ def test_allow_wait_from_the_cli_and_verify_reads_it(crossing, tmp_path):
 def test_zones_segment_from_the_cli(crossing):
     pair = run("solve", crossing / "slow-leader.json", "--zones", "pair")
     assert pair.exit_code == 3
-    assert "--zones segment" in json.loads(pair.stdout)["reason"]
+    fixes = json.loads(pair.stdout)["report"]["diagnosis"]["fixes"]
+    assert any(f.get("option") == "zones" and f.get("value") == "segment" for f in fixes)
     segment = run("solve", crossing / "slow-leader.json", "--zones", "segment")
     assert segment.exit_code == 0, segment.stderr
     default = run("solve", crossing / "slow-leader.json")

@@ -285,7 +285,10 @@ def test_speed_bounds_make_it_infeasible(load_job):
     assert sorted(diagnosis["vehicles"]) == ["east", "south"]
     (fix,) = [f for f in diagnosis["fixes"] if f.get("vehicle") == "south"]
     assert 1.5 / 35 * (1 - 1e-3) <= fix["v_min"] <= 1.5 / 35
-    assert any(f.get("option") == "--allow-wait" for f in diagnosis["fixes"])
+    assert {"option": "allow_wait", "change": "set", "value": True}.items() <= next(
+        f for f in diagnosis["fixes"] if f.get("option") == "allow_wait"
+    ).items()
+    assert "--" not in result.reason  # options are named by the command line, not here
     assert "south with v_min at most 0.0428 m/s" in result.reason
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import itertools
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -194,7 +196,7 @@ def test_only_the_finer_models_let_the_follower_follow(load_job):
     pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
     assert pair.status == "infeasible"
     fixes = pair.model_extra["report"]["diagnosis"]["fixes"]
-    assert any(f.get("option") == "--zones segment" for f in fixes)
+    assert any(f.get("option") == "zones" and f.get("value") == "segment" for f in fixes)
     segment = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="segment"))
     assert segment.status == "optimal"
     check = verify_result(job.snapshot, segment)
@@ -229,7 +231,9 @@ def test_time_zero_conflict_hints_at_the_segment_model(tmp_path):
     job2 = read_job(SAMPLES / "merge" / "slow-lead.json")
     result = solve_snapshot(job2.snapshot, job2.pre.css, SolveOptions(zones="pair"))
     assert "already in conflict at time 0" in result.reason
-    assert "--zones geometry" in result.reason
+    assert "the exact geometry" in result.reason and "--zones" not in result.reason
+    suggestions = result.model_extra["report"]["suggestions"]
+    assert suggestions == [{"option": "zones", "change": "set", "value": "geometry"}]
     geometry = solve_snapshot(job2.snapshot, job2.pre.css)
     assert geometry.status == "optimal"
     assert verify_result(job2.snapshot, geometry).passed
@@ -241,7 +245,7 @@ def test_margin_diagnosis_finds_the_largest_margin(load_job):
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "infeasible"
     fixes = result.model_extra["report"]["diagnosis"]["fixes"]
-    (margin_fix,) = [f for f in fixes if f.get("option") == "--time-margin"]
+    (margin_fix,) = [f for f in fixes if f.get("option") == "margin"]
     # north first: east may enter e3 at most at 9 m / 0.2 m/s = 45 s; north leaves at 22/3 s.
     assert margin_fix["value"] == pytest.approx(45 - 22 / 3, rel=1e-4)
     assert margin_fix["value"] <= 45 - 22 / 3
@@ -252,7 +256,7 @@ def test_margin_diagnosis_finds_the_largest_margin(load_job):
     result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1000.0))
     assert result.status == "infeasible"
     fixes = result.model_extra["report"]["diagnosis"]["fixes"]
-    (margin_fix,) = [f for f in fixes if f.get("option") == "--time-margin"]
+    (margin_fix,) = [f for f in fixes if f.get("option") == "margin"]
     ok = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=margin_fix["value"]))
     assert ok.status == "optimal" and verify_result(job.snapshot, ok).passed
 
@@ -327,3 +331,46 @@ def test_two_exact_methods_agree_on_random_snapshots(zones_model):
             assert results["exact"].agv_time == pytest.approx(results["milp"].agv_time, rel=1e-6)
             agreed += 1
     assert agreed >= 4
+
+
+# --- the registry ---------------------------------------------------------------------------
+
+
+def test_the_registry_names_every_method_module_and_only_those():
+    """One list of methods (agvcoord.methods.NAMES), "auto" first, and one module of one shape
+    per name: ``solve(state) -> Result``."""
+    import inspect
+    import pkgutil
+
+    import agvcoord.methods as methods
+
+    assert methods.NAMES[0] == "auto"
+    modules = {m.name for m in pkgutil.iter_modules(methods.__path__) if not m.name.startswith("_")}
+    assert modules == set(methods.NAMES)
+    for name in methods.NAMES:
+        found = methods.method(name)
+        assert list(inspect.signature(found.solve).parameters) == ["state"]
+        assert found.name == name and isinstance(found.traits, methods.Traits)
+    with pytest.raises(ValueError, match="auto, exact, milp"):
+        methods.method("magic")
+
+
+@pytest.mark.parametrize("method", ["auto", "exact", "milp", "heuristic", "paper", "negotiated"])
+def test_the_stream_warm_up_imports_what_the_method_needs(method):
+    """The warm-up imports the registry's modules of the method: a solve afterwards imports
+    no module of the package that was not loaded."""
+    code = (
+        "import sys\n"
+        "from agvcoord.io.files import read_job\n"
+        "from agvcoord.io.stream import warm_up\n"
+        "from agvcoord.solve.coordination import SolveOptions, solve_snapshot\n"
+        f"options = SolveOptions(method={method!r}, zones='pair', diagnose=False)\n"
+        f"job = read_job({str(SAMPLES / 'crossing-4way' / 'close-crossing.json')!r})\n"
+        "warm_up(options)\n"
+        "before = {m for m in sys.modules if m.startswith('agvcoord')}\n"
+        "solve_snapshot(job.snapshot, job.pre.css, options)\n"
+        "print(sorted({m for m in sys.modules if m.startswith('agvcoord')} - before))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

@@ -15,7 +15,8 @@ from typer.testing import CliRunner
 
 import agvcoord.methods.exact
 import agvcoord.methods.heuristic
-import agvcoord.solve.coordination as coordination
+import agvcoord.solve.schedule as schedule
+import agvcoord.solve.search as search
 from agvcoord.cli import app
 from agvcoord.deadline import Deadline, TimeLimitReached
 from agvcoord.io.files import read_job
@@ -62,6 +63,7 @@ def test_an_expired_deadline_gives_infeasible_not_proven(method):
     assert report(result)["time_limit_reached"] is True
     assert report(result)["time_limit_stages"] == ["zones"]
     assert "time limit" in (result.reason or "")
+    assert report(result)["suggestions"] == [{"option": "time_limit", "change": "raise"}]
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -119,13 +121,13 @@ def test_verification_cut_short_does_not_pass():
 @pytest.mark.parametrize("method", ["exact", "paper", "negotiated"])
 def test_a_schedule_whose_verification_was_cut_is_not_reported(monkeypatch, method):
     clock = Clock()
-    real = coordination.verify_result
+    real = schedule.verify_result
 
     def verify_late(*args, **kwargs):
         clock.now = 100.0  # the deadline passes as verification starts
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(coordination, "verify_result", verify_late)
+    monkeypatch.setattr(schedule, "verify_result", verify_late)
     job = job_of("merge", "three")
     result = solve_snapshot(
         job.snapshot, job.pre.css, SolveOptions(method=method), Deadline(10.0, clock)
@@ -136,6 +138,7 @@ def test_a_schedule_whose_verification_was_cut_is_not_reported(monkeypatch, meth
     assert "verification" in report(result)["time_limit_stages"]
     assert report(result)["verification"]["complete"] is False
     assert "verifying" in (result.reason or "")
+    assert report(result)["suggestions"] == [{"option": "time_limit", "change": "raise"}]
 
 
 def brute_force_closest(snapshot, result):
@@ -221,7 +224,7 @@ def test_auto_splits_one_budget_between_exact_and_the_heuristic(monkeypatch):
 
     def exact(*args, **kwargs):
         seen["exact"] = kwargs["deadline"]
-        return real_bb(*args[:7], 0, *args[8:], **kwargs)  # node limit 0: never proves
+        return real_bb(*args, **{**kwargs, "node_limit": 0})  # never proves
 
     def heuristic(*args, **kwargs):
         seen["heuristic"] = kwargs["deadline"]
@@ -252,13 +255,13 @@ def test_searches_stop_at_an_expired_deadline():
 
 def test_the_explanation_of_an_infeasible_snapshot_keeps_to_the_limit(monkeypatch):
     clock = Clock()
-    real = coordination._explain_infeasible
+    real = search.explain_infeasible
 
     def explain_late(*args, **kwargs):
         clock.now = 100.0
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(coordination, "_explain_infeasible", explain_late)
+    monkeypatch.setattr(search, "explain_infeasible", explain_late)
     job = job_of("crossing-4way", "too-slow-close")  # too-slow-to-clear is free flow
     result = solve_snapshot(
         job.snapshot, job.pre.css, SolveOptions(method="exact"), Deadline(10.0, clock)

@@ -194,23 +194,22 @@ def warm_up(options: SolveOptions) -> None:
 
     A one-off ``solve`` defers these imports to where they are needed; a stream needs them
     for some line sooner or later, and a pipeline should see the same latency on every line.
+    The method's own modules come from the registry (:func:`agvcoord.methods.preload`).
     """
     import importlib
 
+    from agvcoord.methods import preload
+
     modules = [
-        "agvcoord.methods.exact",
-        "agvcoord.methods.heuristic",
-        "agvcoord.methods.milp",  # imported with the search, whichever method runs
+        *preload(options.method),
         "scipy.sparse.csgraph",  # cycles of orders the chain passes do not settle
         "clarabel",
     ]
     if options.zones == "geometry":
         # its conflicts, and the exact-times program where the two bounds do not meet
         modules += ["agvcoord.solve.conflicts", "scipy.optimize"]
-    if options.method == "paper" or options.method == "milp" or options.diagnose:
-        modules += ["agvcoord.methods.paper", "agvcoord.solve.diagnosis", "scipy.optimize"]
-    if options.method == "negotiated":
-        modules.append("agvcoord.methods.negotiated")
+    if options.diagnose:
+        modules += ["agvcoord.solve.diagnosis", "scipy.optimize"]
     for name in modules:
         importlib.import_module(name)
     # What is loaded now (modules, the roadmap, its collision sets) lives as long as the

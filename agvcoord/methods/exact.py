@@ -21,15 +21,57 @@ import time
 import numpy as np
 
 from agvcoord.deadline import Deadline
+from agvcoord.methods import Traits
+from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.objective import objective_value
-from agvcoord.solve.ordering import Orders, SearchOutcome, ZoneClasses, zone_classes
+from agvcoord.solve.ordering import Orders, ZoneClasses, zone_classes
+from agvcoord.solve.outcome import SearchOutcome
 from agvcoord.solve.problem import Variables, waitable_positions
+from agvcoord.solve.search import search, search_result
+from agvcoord.solve.state import SolveState
 from agvcoord.solve.timing import ConstraintGraph
 from agvcoord.solve.zones import Zone
 
+#: ``geometry``: the program with exact times decides where the two bounds do not meet.
+TRAITS = Traits(preload=("agvcoord.methods.milp",))
+
 #: Windows closer than this are taken as touching, not overlapping [s].
 OVERLAP_TOL = 1e-9
+
+
+def solve(state: SolveState) -> Result:
+    """The branch and bound's best orders (proven optimal unless a limit stopped it), their
+    schedule, verified."""
+    return search_result(state, search(state, [order_search]))
+
+
+def order_search(
+    state: SolveState, deadline: Deadline, cutoff: float | None = None
+) -> SearchOutcome:
+    """:func:`solve_branch_and_bound` on the state's zones.
+
+    The first-come-first-served orders, made cycle-free, are an incumbent that costs one
+    longest-path pass. A heuristic incumbent prunes more, but on the samples its own search
+    cost more than the branch and bound saved (benchmarks/README.md). A relaxation only has
+    to show that nothing beats ``cutoff``: no incumbent.
+    """
+    o = state.options
+    return solve_branch_and_bound(
+        state.snapshot,
+        state.zones,
+        state.forced,
+        state.variables,
+        objective=o.objective,
+        margin=o.margin,
+        time_limit=o.time_limit,
+        node_limit=o.node_limit,
+        incumbent=None if state.relaxed else state.repaired,
+        graph=state.graph,
+        deadline=deadline,
+        cutoff=cutoff,
+        classes=state.classes,
+    )
 
 
 def solve_branch_and_bound(

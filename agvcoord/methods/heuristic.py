@@ -18,20 +18,48 @@ import time
 import numpy as np
 
 from agvcoord.deadline import Deadline
+from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import (
     Orders,
-    SearchOutcome,
+    ZoneClasses,
     arrival_rank,
     fcfs_orders,
     forced_orders,
     repair_orders,
     zone_classes,
 )
+from agvcoord.solve.outcome import SearchOutcome
 from agvcoord.solve.problem import Variables, waitable_positions
+from agvcoord.solve.search import search, search_result
+from agvcoord.solve.state import SolveState
 from agvcoord.solve.timing import ConstraintGraph
 from agvcoord.solve.zones import Zone
+
+
+def solve(state: SolveState) -> Result:
+    """The heuristic's best orders and their least schedule, verified; nothing proven unless
+    no order was free to choose (or free flow was reached)."""
+    return search_result(state, search(state, [order_search], proves=False))
+
+
+def order_search(
+    state: SolveState, deadline: Deadline, cutoff: float | None = None
+) -> SearchOutcome:
+    """:func:`solve_heuristic` on the state's zones, with its constraint graph and classes."""
+    o = state.options
+    return solve_heuristic(
+        state.snapshot,
+        state.zones,
+        state.variables,
+        o.objective,
+        o.margin,
+        o.time_limit,
+        deadline=deadline,
+        graph=state.graph,
+        classes=state.classes,
+    )
 
 
 def priority_orders(
@@ -52,21 +80,27 @@ def solve_heuristic(
     margin: float = 0.0,
     time_limit: float = 10.0,
     deadline: Deadline | None = None,
+    graph: ConstraintGraph | None = None,
+    classes: ZoneClasses | None = None,
 ) -> SearchOutcome:
     """Search orders by local improvement from the best of a few starting points.
 
-    ``deadline``, when given, replaces ``time_limit`` [s] from now.
+    ``deadline``, when given, replaces ``time_limit`` [s] from now. ``graph`` and
+    ``classes`` are the zones' :class:`ConstraintGraph` and :func:`zone_classes`, when the
+    caller has them.
     """
     start = time.perf_counter()
     deadline = Deadline.coerce(deadline, time_limit)
     forced, conflicts = forced_orders(zones)
-    classes = zone_classes(zones, forced)
+    if classes is None:
+        classes = zone_classes(zones, forced)
     if conflicts or classes is None:
         return SearchOutcome(
             "heuristic", "unknown", None, np.inf, -np.inf, time.perf_counter() - start
         )
-    waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
-    graph = ConstraintGraph.of(snapshot, zones, waitable)
+    if graph is None:
+        waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
+        graph = ConstraintGraph.of(snapshot, zones, waitable)
     evaluations = 0
 
     def score(orders: Orders) -> tuple[float, float]:

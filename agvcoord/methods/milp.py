@@ -21,16 +21,67 @@ import scipy.sparse as sp
 
 from agvcoord.deadline import Deadline
 from agvcoord.io.documents import native_stdout_silenced
+from agvcoord.methods import Traits
+from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.conflicts import POSITION_TOL, Rectangles
 from agvcoord.solve.free_flow import free_flow_times
 from agvcoord.solve.objective import objective_vector
-from agvcoord.solve.ordering import Orders, SearchOutcome, zone_classes
+from agvcoord.solve.ordering import Orders, zone_classes
+from agvcoord.solve.outcome import SearchOutcome
 from agvcoord.solve.problem import Variables, horizon, order_row
+from agvcoord.solve.search import search, search_result
+from agvcoord.solve.state import SolveState
 from agvcoord.solve.zones import Zone
+
+TRAITS = Traits(preload=("scipy.optimize",))
 
 #: Relative gap at which HiGHS may call a solution optimal.
 MIP_REL_GAP = 1e-7
+
+
+def solve(state: SolveState) -> Result:
+    """HiGHS's best orders and their schedule, verified: on ``geometry`` zones the program
+    with exact times alone (:func:`exact_times`), else :func:`solve_milp`."""
+    if state.rects is not None:
+        return search_result(state, exact_times(state, state.search_budget()))
+    return search_result(state, search(state, [order_search]))
+
+
+def order_search(
+    state: SolveState, deadline: Deadline, cutoff: float | None = None
+) -> SearchOutcome:
+    """:func:`solve_milp` on the state's zones."""
+    o = state.options
+    return solve_milp(
+        state.snapshot,
+        state.zones,
+        state.forced,
+        state.variables,
+        o.objective,
+        o.margin,
+        o.time_limit,
+        deadline=deadline,
+    )
+
+
+def exact_times(state: SolveState, deadline: Deadline, method: str = "milp") -> SearchOutcome:
+    """:func:`solve_geometry_milp` on the state's ``geometry`` zones, its summary recorded
+    among the state's searches (as ``method``)."""
+    o = state.options
+    out = solve_geometry_milp(
+        state.snapshot,
+        state.zones,
+        state.rects,
+        state.forced,
+        state.variables,
+        o.objective,
+        o.margin,
+        deadline,
+        method=method,
+    )
+    state.searches.append(out.summary())
+    return out
 
 
 def _time_bounds(

@@ -17,16 +17,134 @@ objective; from a deadlocked order it climbs towards fewer AGVs left stuck.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from agvcoord.deadline import Deadline
+from agvcoord.errors import SolverError
+from agvcoord.methods import Traits
+from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.infeasibility import infeasible
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import Orders, arrival_rank, forced_orders
-from agvcoord.solve.zones import Zone
+from agvcoord.solve.schedule import WAIT_TOL, draft, finish, verified
+from agvcoord.solve.state import SolveState
+from agvcoord.solve.verification import Verification
+from agvcoord.solve.zones import Zone, zone_name, zone_segments
+
+#: It searches priorities, not orders: free flow is checked for every zone before it runs.
+TRAITS = Traits(searches_free_flow=False)
+
+
+def solve(state: SolveState) -> Result:
+    """The best priority order's run (top speed, stops at zone entrances), verified; a
+    deadlock under every order tried is ``infeasible``, not proven."""
+    o = state.options
+    snapshot, names = state.snapshot, state.names
+    state = dataclasses.replace(
+        state, schedule_by="event-driven negotiation by priority", stands_still=True
+    )
+    found = search_priorities(
+        snapshot, state.zones, o.objective, o.margin, o.seed, deadline=state.search_budget()
+    )
+    state.searches.append(
+        {
+            "method": "negotiated",
+            "status": "feasible" if found.best.finished else "unknown",
+            "seconds": found.seconds,
+            "runs": found.runs,
+            "deadlocks": found.deadlocks,
+            "priority": [
+                names[i] for i in sorted(range(len(names)), key=lambda i: found.best.rank[i])
+            ],
+        }
+    )
+    state.timings["search"] = found.seconds
+    run = found.best
+    if not run.finished:
+        stuck = [names[i] for i in run.deadlock]
+        return finish(
+            state,
+            infeasible(
+                f"deadlock: {', '.join(stuck)} wait for each other under every priority order "
+                f"tried ({found.runs} runs); an AGV already inside a zone goes first there, and "
+                "here that leaves no order in which everyone can finish",
+                stuck,
+                [],
+                proven=False,
+            ),
+        )
+    waits = run.waits()
+    state.report["waiting"] = {
+        "total": float(sum(float(w.sum()) for w in waits)),
+        "worst": float(max(float(w.sum()) for w in waits)),
+        "per_vehicle": {names[i]: float(w.sum()) for i, w in enumerate(waits)},
+    }
+    result = draft("feasible", _vehicles(snapshot, run), _conflicts(state, run))
+    return verified(state, result, _failed)
+
+
+def _failed(check: Verification) -> Result:
+    raise SolverError("the negotiated schedule failed verification: " + "; ".join(check.problems))
+
+
+def _vehicles(snapshot: Snapshot, run: NegotiatedRun) -> list[dict[str, Any]]:
+    """The result's vehicles: top speed on every segment, the waits at their starts."""
+    vehicles = []
+    for i, v in enumerate(snapshot.vehicles):
+        segs = []
+        for k, sid in enumerate(v.path):
+            wait = float(run.depart[i][k] - run.arrive[i][k])
+            segs.append(
+                {
+                    "id": sid,
+                    "velocity": float(v.v_hi[k]),
+                    "enter": float(run.arrive[i][k]),
+                    "exit": float(run.arrive[i][k + 1]),
+                    "wait": wait if wait > WAIT_TOL else 0.0,
+                    "bound": "v_max",
+                }
+            )
+        vehicles.append({"id": v.id, "completion_time": float(run.arrive[i][-1]), "segments": segs})
+    return vehicles
+
+
+def _conflicts(state: SolveState, run: NegotiatedRun) -> list[dict[str, Any]]:
+    """The result's conflicts: per zone, who went first and when each occupied it, from
+    driving in (after any wait at its entrance) to leaving."""
+    snapshot, names = state.snapshot, state.names
+    conflicts = []
+    for z in state.zones:
+        first = run.orders[z.index]
+        second = z.other(first)
+
+        def occupied(i: int, z: Zone = z) -> list[float]:
+            return [
+                float(run.depart[i][z.enter_boundary(i)]),
+                float(run.arrive[i][z.exit_boundary(i)]),
+            ]
+
+        w_first, w_second = occupied(first), occupied(second)
+        conflicts.append(
+            {
+                "zone": zone_name(z),
+                "vehicles": [names[z.a], names[z.b]],
+                "first": names[first],
+                "windows": {names[first]: w_first, names[second]: w_second},
+                "segments": {
+                    names[z.a]: zone_segments(snapshot, z, z.a),
+                    names[z.b]: zone_segments(snapshot, z, z.b),
+                },
+                "slack": w_second[0] - w_first[1],
+                "forced": z.index in state.forced,
+            }
+        )
+    return conflicts
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ the same verification as every other.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import os
 import signal
@@ -28,10 +29,97 @@ import numpy as np
 
 from agvcoord.deadline import Deadline
 from agvcoord.errors import SolverError
+from agvcoord.methods import Traits
+from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.infeasibility import infeasible, suggest, time_limit_text
 from agvcoord.solve.objective import objective_vector
-from agvcoord.solve.problem import Variables, horizon
+from agvcoord.solve.ordering import zone_window
+from agvcoord.solve.problem import Variables, build_variables, horizon
+from agvcoord.solve.schedule import finish, schedule_draft, verified
+from agvcoord.solve.state import SolveState
+from agvcoord.solve.verification import Verification
 from agvcoord.solve.zones import Zone
+
+#: Its program knows windows of whole segments only (``pair`` given ``geometry``); it is the
+#: reference the others are measured against, so it answers even where free flow would.
+TRAITS = Traits(preload=("scipy.optimize",), zone_models=("pair", "segment"), free_flow_first=False)
+
+
+def solve(state: SolveState) -> Result:
+    """SLSQP's local solution of eq. 36 from every AGV at top speed, verified.
+
+    Nothing is proven: no solution, or one that fails verification, is ``infeasible`` with
+    ``report.infeasibility_proven`` false and the exact method suggested.
+    """
+    o = state.options
+    # The paper has no waiting; its program is in the speeds alone.
+    variables = build_variables(state.snapshot, state.zones, False, o.margin)
+    state = dataclasses.replace(
+        state, variables=variables, schedule_by="SLSQP (the paper's eq. 36)"
+    )
+    out = solve_paper(
+        state.snapshot,
+        state.zones,
+        variables,
+        o.objective,
+        o.margin,
+        deadline=state.search_budget(),
+    )
+    state.searches.append(
+        {
+            "method": "paper",
+            "status": "feasible" if out.x is not None else "unknown",
+            "seconds": out.seconds,
+            "iterations": out.iterations,
+            "detail": out.message,
+        }
+    )
+    state.timings["search"] = out.seconds
+    if out.x is None:
+        why = (
+            f"{time_limit_text(o)} stopped it after {out.iterations} iteration(s), before any "
+            "iterate satisfied every zone's constraint (eq. 17)"
+            if out.stopped
+            else out.message
+        )
+        return finish(
+            state,
+            _not_proven(
+                "the paper's method (SLSQP from the all-fastest start) found no schedule: "
+                f"{why}; infeasibility is not proven",
+                state,
+            ),
+        )
+    times = variables.times(out.x)
+    orders = {
+        z.index: (
+            z.a
+            if zone_window(z, z.a, times, state.snapshot)[0]
+            <= zone_window(z, z.b, times, state.snapshot)[0]
+            else z.b
+        )
+        for z in state.zones
+    }
+
+    def failed(check: Verification) -> Result:
+        return finish(
+            state,
+            _not_proven(
+                "the paper's method (SLSQP) returned speeds that fail verification ("
+                + "; ".join(check.problems[:3])
+                + "); infeasibility is not proven",
+                state,
+            ),
+        )
+
+    return verified(state, schedule_draft(state, orders, out.x, "feasible"), failed)
+
+
+def _not_proven(reason: str, state: SolveState) -> dict[str, object]:
+    """No schedule from the paper's method, which proves nothing: the exact method may."""
+    extra = {"suggestions": [suggest("method", "set", "exact")]}
+    return infeasible(reason, state.names, [], proven=False, extra=extra)
 
 
 @dataclass(frozen=True)

@@ -103,6 +103,21 @@ class Fault(BaseModel):
     zones: list[str]
 
 
+class Suggestion(BaseModel):
+    """A change of one solve option that may give a schedule (the command line words it)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    option: str = Field(
+        description="The option, by its name in SolveOptions: time_limit, method, zones, "
+        "allow_wait or margin (the time margin)."
+    )
+    change: Literal["set", "raise", "lower"] = Field(
+        description="set: to value; raise or lower: beyond the value used, to at most value "
+        "when given."
+    )
+    value: str | float | bool | None = Field(default=None, description="The value to try.")
+
+
 class Report(BaseModel):
     """The ``report`` of a result: how it was found and checked (more keys than these)."""
 
@@ -120,6 +135,11 @@ class Report(BaseModel):
     infeasibility_proven: bool | None = Field(
         default=None, description="For an infeasible result: whether no schedule exists."
     )
+    suggestions: list[Suggestion] | None = Field(
+        default=None,
+        description="For an infeasible result: changes of the solve's options that may give "
+        "a schedule.",
+    )
     free_flow_agv_time: float | None = Field(
         default=None,
         description="AGV-Time with every AGV alone at its top speed [s]: a lower bound of "
@@ -135,7 +155,18 @@ class Report(BaseModel):
 def _document_report(schema: dict[str, Any]) -> None:
     """Put :class:`Report` into the schema; ``report`` stays an extra key of the model, a
     plain dict to read and fill, as results of other versions may carry other keys."""
-    schema.setdefault("properties", {})["report"] = Report.model_json_schema()
+    report = Report.model_json_schema()
+    defs = report.pop("$defs", {})
+
+    def inline(node: Any) -> Any:  # its models' refs would point into the result's $defs
+        if isinstance(node, dict):
+            ref = node.get("$ref", "")
+            if ref.startswith("#/$defs/"):
+                return inline(defs[ref.removeprefix("#/$defs/")])
+            return {k: inline(v) for k, v in node.items()}
+        return [inline(v) for v in node] if isinstance(node, list) else node
+
+    schema.setdefault("properties", {})["report"] = inline(report)
 
 
 class Result(BaseModel):

@@ -20,6 +20,7 @@ import numpy as np
 from agvcoord.deadline import Deadline, TimeLimitReached
 from agvcoord.methods.milp import solve_geometry_milp, solve_milp
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.infeasibility import suggest
 from agvcoord.solve.options import DEFAULT_ZONE_MODEL
 from agvcoord.solve.ordering import forced_orders, is_acyclic
 from agvcoord.solve.problem import build_variables
@@ -124,6 +125,10 @@ def diagnose(
 ) -> dict[str, Any]:
     """An irreducible infeasible core and the fixes found, as a JSON-ready dict.
 
+    A fix of an option is a suggestion (``option``, by its :class:`SolveOptions` name,
+    ``change`` and ``value``, :func:`agvcoord.solve.infeasibility.suggest`) with a ``text``;
+    a fix of an AGV's ``v_min`` names the ``vehicle`` and the ``v_min``.
+
     ``budget`` bounds the wall-clock time [s], or ``deadline`` when given; what it cut short
     is said in ``incomplete``.
     """
@@ -180,10 +185,10 @@ def diagnose(
     ):
         fixes.append(
             {
-                "option": "--allow-wait",
+                **suggest("allow_wait", "set", True),
                 "text": "allowing AGVs to wait "
                 + ("at segment starts" if setting.zones == "geometry" else "outside the zones")
-                + " (--allow-wait) gives a schedule",
+                + " gives a schedule",
             }
         )
     if (
@@ -193,8 +198,8 @@ def diagnose(
     ):
         fixes.append(
             {
-                "option": "--zones segment",
-                "text": "the finer zone model (--zones segment: one window per pair of colliding segments) gives a schedule",
+                **suggest("zones", "set", "segment"),
+                "text": "the finer zone model (segment: one window per pair of colliding segments) gives a schedule",
             }
         )
     if setting.margin > 0 and not deadline.check("diagnosis"):
@@ -206,9 +211,8 @@ def diagnose(
         if best is not None:
             fixes.append(
                 {
-                    "option": "--time-margin",
-                    "value": best,
-                    "text": f"a time margin (--time-margin) of at most {_down(best)} s gives a schedule",
+                    **suggest("margin", "lower", best),
+                    "text": f"a time margin of at most {_down(best)} s gives a schedule",
                 }
             )
     for k in keep:

@@ -92,6 +92,17 @@ class Zone:
         return self.b if vehicle == self.a else self.a
 
 
+def zone_name(zone: Zone) -> str:
+    """The zone's name in results: ``z1``, ``z2``, ..."""
+    return f"z{zone.index + 1}"
+
+
+def zone_segments(snapshot: Snapshot, zone: Zone, vehicle: int) -> list[str]:
+    """The segments of ``vehicle``'s path in ``zone``."""
+    path = snapshot.vehicles[vehicle].path
+    return [path[k] for k in zone.positions(vehicle)]
+
+
 Edges = list[tuple[int, int]]
 
 

@@ -1,0 +1,421 @@
+"""The schedule of a solve and the result that reports it, verified once.
+
+The columns of a schedule (``phi = 1/v`` and waits, :class:`agvcoord.solve.problem.Variables`)
+come from the orders' least times (:func:`least_schedule`), smoothed among the schedules of
+equal value (:func:`smoothed_schedule`), or from a method that timed them itself. They are
+put on the speed bounds where the solver left them a hair inside (:func:`snap_to_bounds`),
+turned into the result's vehicles and conflicts (:func:`schedule_draft`), given the solve's
+report, options, solver and timings (:func:`finish`) and checked by
+:func:`agvcoord.solve.verification.verify_result` (:func:`verified`): nothing that fails the
+check is reported as a schedule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from agvcoord.errors import SolverError
+from agvcoord.model.result import Result
+from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.free_flow import free_flow_result, free_flow_times
+from agvcoord.solve.infeasibility import infeasible, longer_time_limit, time_limit_text
+from agvcoord.solve.objective import objective_value
+from agvcoord.solve.ordering import Orders, zone_windows
+from agvcoord.solve.problem import build_problem, smooth_problem
+from agvcoord.solve.state import SolveState
+from agvcoord.solve.verification import Verification, verify_result
+from agvcoord.solve.zones import zone_name, zone_segments
+
+#: Relative distance to a speed bound under which a speed is put on the bound.
+SNAP_RTOL = 1e-8
+#: Waits shorter than this are taken as none [s].
+WAIT_TOL = 1e-7
+#: The smoothing takes at most this share of what the search left, verification the rest.
+SMOOTH_SHARE = 0.5
+
+
+def least_schedule(state: SolveState, orders: Orders) -> np.ndarray:
+    """The columns of the earliest schedule of these orders, which is optimal for them.
+
+    Where waiting is allowed, an AGV that must lose time on a segment first drives at its
+    v_min there and stands still for the rest, or as long as it must stand before it drives
+    off into a zone (its drive-off time, :meth:`ConstraintGraph.drive_offs`).
+    """
+    snapshot, variables = state.snapshot, state.variables
+    graph = state.graph
+    t, _ = graph.earliest(orders, state.options.margin)
+    if t is None:
+        raise SolverError("the heuristic's orders have no schedule when solved again")
+    x = np.zeros(variables.n)
+    drive_offs = graph.drive_offs(t, snapshot)
+    for i, times in enumerate(graph.times(t, snapshot)):
+        v = snapshot.vehicles[i]
+        base = int(variables.offsets[i])
+        steps = np.diff(times)
+        for k in range(len(v.path)):
+            col = variables.wait_cols.get((i, k))
+            wait = 0.0
+            if col is not None:
+                wait = max(0.0, steps[k] - v.d[k] / v.v_lo[k], drive_offs[i][k] - times[k])
+                x[col] = wait
+            phi = (steps[k] - wait) / v.d[k]
+            x[base + k] = min(max(phi, 1.0 / v.v_hi[k]), 1.0 / v.v_lo[k])
+    return x
+
+
+def columns_value(state: SolveState, x: np.ndarray) -> float:
+    """The objective of the columns ``x`` (speeds and waits) [s]."""
+    completions = []
+    for i, v in enumerate(state.snapshot.vehicles):
+        cols, vals = state.variables.time_row(i, len(v.path))
+        completions.append(float(np.dot(x[cols], vals)))
+    return objective_value(completions, state.options.objective)
+
+
+def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
+    """The smoothed optimal schedule of these orders.
+
+    Longest paths give the exact optimum of the orders' linear program (the earliest
+    schedule, :func:`least_schedule`) and its value; the smoothing program then picks, among
+    all schedules within ``SMOOTH_RTOL`` of that value, the one with the least total waiting
+    and, of those, the one that spreads slowdowns evenly (:func:`smooth_problem`). Where the
+    smoothing program fails, the earliest schedule stands.
+    """
+    o = state.options
+    x = least_schedule(state, orders)
+    value = columns_value(state, x)
+    if o.objective == "agv-time" and value <= state.free_flow_value * (1 + 1e-12):
+        return x  # every AGV at its top speed: the only schedule of that AGV-Time
+    # Smoothing is a nicety: when there is no time for it, the optimal schedule stands as is.
+    smoothing = state.deadline.share(SMOOTH_SHARE)
+    if smoothing.check("smoothing"):
+        return x
+    started = time.perf_counter()
+    lp = build_problem(state.snapshot, state.zones, orders, o.objective, o.margin, state.variables)
+    built = time.perf_counter()
+    state.add_time("build", built - started)
+    if smoothing.check("smoothing"):
+        return x
+    try:
+        smooth = smooth_problem(lp, value, smoothing.remaining())
+    except SolverError:
+        if smoothing.expired():
+            smoothing.note("smoothing")
+        return x  # smoothing is a nicety; the optimal schedule stands without it
+    finally:
+        state.add_time("smoothing", time.perf_counter() - built)
+    state.lp_solves += smooth.solves
+    state.add_time("solver", smooth.solver_seconds)
+    if smooth.status != "optimal" or smooth.x is None:
+        return x
+    return smooth.x[: state.variables.n]
+
+
+def snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """Put values the interior-point solver left a hair inside a bound onto the bound.
+
+    Clarabel stops about 1e-9 short of active bounds; a speed of 1.4999999992 for a limit of
+    1.5 is the limit. The verification that follows judges the snapped schedule.
+    """
+    phi = np.where(np.abs(phi - lb) <= SNAP_RTOL * np.abs(lb), lb, phi)
+    return np.where(np.abs(phi - ub) <= SNAP_RTOL * np.abs(ub), ub, phi)
+
+
+def draft(
+    status: str, vehicles: list[dict[str, Any]], conflicts: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """A result with a schedule, before :func:`finish`: its AGV-Time and clearing time from
+    the vehicles' completion times."""
+    completions = [float(v["completion_time"]) for v in vehicles]
+    return {
+        "status": status,
+        "agv_time": objective_value(completions, "agv-time"),
+        "clearing_time": objective_value(completions, "clearing-time"),
+        "vehicles": vehicles,
+        "conflicts": conflicts,
+    }
+
+
+def schedule_draft(state: SolveState, orders: Orders, x: np.ndarray, status: str) -> dict[str, Any]:
+    """The draft result of the columns ``x`` for these orders: vehicles and conflicts."""
+    snapshot, zones, variables = state.snapshot, state.zones, state.variables
+    x = x.copy()
+    n_phi = variables.n_phi
+    x[:n_phi] = snap_to_bounds(x[:n_phi], variables.lb[:n_phi], variables.ub[:n_phi])
+    wait_cols = slice(n_phi, variables.n)
+    x[wait_cols] = np.where(x[wait_cols] < WAIT_TOL, 0.0, x[wait_cols])  # solver dust, not a wait
+    times = variables.times(x)
+    phi = x[:n_phi]
+    vehicles = []
+    for i, v in enumerate(snapshot.vehicles):
+        base = int(variables.offsets[i])
+        waits = variables.waits(x, i)
+        segs = []
+        velocities = 1.0 / phi[base : base + len(v.path)]
+        # np.isclose(velocity, bound, rtol=SNAP_RTOL, atol=0), for the whole path at once
+        at_max = np.abs(velocities - v.v_hi) <= SNAP_RTOL * np.abs(v.v_hi)
+        at_min = np.abs(velocities - v.v_lo) <= SNAP_RTOL * np.abs(v.v_lo)
+        for k, sid in enumerate(v.path):
+            velocity = float(velocities[k])
+            bound = "v_max" if at_max[k] else "v_min" if at_min[k] else None
+            seg: dict[str, Any] = {
+                "id": sid,
+                "velocity": velocity,
+                "enter": float(times[i][k]),
+                "exit": float(times[i][k + 1]),
+                "wait": float(waits[k]),
+            }
+            if bound:
+                seg["bound"] = bound
+            segs.append(seg)
+        vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segs})
+    all_waits = [variables.waits(x, i) for i in range(len(snapshot.vehicles))]
+    windows = zone_windows(snapshot, zones, times, all_waits).tolist()
+    return draft(status, vehicles, _conflicts(state, orders, times, all_waits, windows))
+
+
+def _conflicts(
+    state: SolveState,
+    orders: Orders,
+    times: list[np.ndarray],
+    waits: list[np.ndarray],
+    windows: list[list[float]],
+) -> list[dict[str, Any]]:
+    """The result's conflicts: one per zone, or per connected part of ``geometry`` zones (the
+    hull of its zones)."""
+    snapshot, names = state.snapshot, state.names
+    conflicts: list[dict[str, Any]] = []
+    hull: dict[int, list[Any]] = {}
+    for z, w in zip(state.zones, windows, strict=True):
+        if z.group < 0 or z.a_span is None or z.b_span is None:
+            first = orders[z.index]
+            second = z.other(first)
+            slack = float(
+                times[second][z.enter_boundary(second)]
+                + waits[second][z.enter_boundary(second)]  # drives off after its wait
+                - times[first][z.exit_boundary(first)]
+                + z.slack(first)
+            )
+            conflicts.append(
+                {
+                    "zone": zone_name(z),
+                    "vehicles": [names[z.a], names[z.b]],
+                    "first": names[first],
+                    "windows": {names[z.a]: w[:2], names[z.b]: w[2:]},
+                    "segments": {
+                        names[z.a]: zone_segments(snapshot, z, z.a),
+                        names[z.b]: zone_segments(snapshot, z, z.b),
+                    },
+                    "slack": slack,
+                    "forced": z.index in state.forced,
+                }
+            )
+            continue
+        found = hull.get(z.group)
+        if found is None:
+            # a geometry conflict has no one slack: its windows may overlap (a follower)
+            entry = {
+                "zone": zone_name(z),
+                "vehicles": [names[z.a], names[z.b]],
+                "first": names[orders[z.index]],
+                "forced": False,
+            }
+            conflicts.append(entry)
+            found = hull[z.group] = [entry, z, [*w], [*z.a_span, *z.b_span], set(), set()]
+        entry, lead, win, span, seg_a, seg_b = found
+        win[0], win[1] = min(win[0], w[0]), max(win[1], w[1])
+        win[2], win[3] = min(win[2], w[2]), max(win[3], w[3])
+        span[0], span[1] = min(span[0], z.a_span[0]), max(span[1], z.a_span[1])
+        span[2], span[3] = min(span[2], z.b_span[0]), max(span[3], z.b_span[1])
+        seg_a.update(z.a_positions)
+        seg_b.update(z.b_positions)
+        entry["forced"] = entry["forced"] or z.index in state.forced
+    for entry, lead, win, span, seg_a, seg_b in hull.values():
+        a, b = names[lead.a], names[lead.b]
+        path_a, path_b = snapshot.vehicles[lead.a].path, snapshot.vehicles[lead.b].path
+        entry["windows"] = {a: win[:2], b: win[2:]}
+        entry["segments"] = {
+            a: [path_a[k] for k in sorted(seg_a)],
+            b: [path_b[k] for k in sorted(seg_b)],
+        }
+        entry["intervals"] = {a: span[:2], b: span[2:]}
+    return conflicts
+
+
+def finish(state: SolveState, result: dict[str, Any]) -> Result:
+    """The result of a draft: the solve's report, options, solver and timings, validated."""
+    report = result.setdefault("report", {})
+    report.update(state.report)
+    report.update(state.time_limit_report())
+    # What coordination costs: every AGV alone at its top speed is a lower bound.
+    free_flow = state.free_flow_value
+    report["free_flow_agv_time"] = free_flow
+    if result.get("agv_time") is not None and free_flow > 0:
+        report["agv_time_over_free_flow"] = result["agv_time"] / free_flow
+        # at the free-flow AGV-Time every AGV drives at its top speed all the way
+        if result["agv_time"] <= free_flow * (1 + 1e-12):
+            report["free_flow"] = True
+    result["objective"] = state.options.objective
+    result["options"] = state.options.summary()
+    if state.stands_still:
+        result["options"]["allow_wait"] = True
+    result["solver"] = {
+        "method": state.options.method,
+        "schedule": state.schedule_by,
+        "searches": state.searches,
+        "lp_solves": state.lp_solves + sum(int(s.get("lp_solves", 0)) for s in state.searches),
+    }
+    result["timings"] = dict(state.timings)
+    started = time.perf_counter()
+    out = Result.model_validate(result)
+    done = time.perf_counter()
+    timings = extra(out)["timings"]  # what validation cost goes in after it
+    timings["result"] = timings.get("result", 0.0) + (done - started)
+    timings["total"] = done - state.started
+    return out
+
+
+def verified(
+    state: SolveState, result: dict[str, Any], failed: Callable[[Verification], Result]
+) -> Result:
+    """The finished result with its verification attached; ``failed(check)`` answers when the
+    schedule does not pass (it raises, or returns a result without a schedule)."""
+    out = finish(state, result)
+    started = time.perf_counter()
+    check = verify_result(state.snapshot, out, deadline=state.deadline)
+    if not check.complete:
+        return unverified(state, out, check, time.perf_counter() - started)
+    if not check.passed:
+        return failed(check)
+    return with_verification(state, out, check, time.perf_counter() - started)
+
+
+def unverified(state: SolveState, out: Result, check: Verification, seconds: float) -> Result:
+    """What is left when the time limit stopped verification: no schedule can be claimed."""
+    value = f"{out.agv_time:.6g} s" if out.agv_time is not None else "unknown"
+    answer = finish(
+        state,
+        infeasible(
+            f"{time_limit_text(state.options)} was reached while verifying the schedule found "
+            f"(AGV-Time {value}); a schedule that did not pass the whole verification is not "
+            "reported, and infeasibility is not proven",
+            state.names,
+            [],
+            proven=False,
+            extra=longer_time_limit(),
+        ),
+    )
+    more = extra(answer)
+    more["report"]["verification"] = check.to_dict()
+    more["timings"]["verification"] = seconds
+    more["timings"]["total"] = time.perf_counter() - state.started
+    return answer
+
+
+def with_verification(
+    state: SolveState, out: Result, check: Verification, seconds: float
+) -> Result:
+    """The result with its verification report and timing, without validating it again."""
+    more = extra(out)
+    more["report"]["verification"] = check.to_dict()
+    more["report"].update(state.time_limit_report())
+    more["timings"]["verification"] = seconds
+    more["timings"]["total"] = time.perf_counter() - state.started
+    return out
+
+
+def extra(result: Result) -> dict[str, Any]:
+    """The fields a result has beyond the model's (report, timings, ...), to fill in place."""
+    assert result.model_extra is not None  # the model allows extra fields
+    return result.model_extra
+
+
+def free_flow_answer(state: SolveState, searches_free_flow: bool = True) -> Result | None:
+    """Every AGV at its top speed, when that passes verification: then nothing is faster.
+
+    Each completion time is then the least it can be, so the free-flow AGV-Time (and
+    clearing time) bounds every schedule from below and this one attains it: ``optimal``,
+    whatever the zone model would have said. None when it is not safe, or when the time
+    limit stopped the check, or when no zone's order is in doubt and the method's own
+    search (``searches_free_flow``) finds it as its optimum, naming the zones' orders.
+    """
+    started = time.perf_counter()
+    doubtful = _free_flow_doubts(state)
+    if not doubtful and searches_free_flow:
+        return None
+    if not doubtful:
+        doubtful = {(z.a, z.b) for z in state.zones}
+    if _free_flow_collides(state.snapshot, doubtful):
+        state.add_time("free_flow", time.perf_counter() - started)
+        return None
+    answer = free_flow_result(state.snapshot).model_dump(exclude_none=True)
+    answer.pop("solver", None)
+    answer["report"] = {
+        "free_flow": True,
+        "bound": answer["agv_time"]
+        if state.options.objective == "agv-time"
+        else answer["clearing_time"],
+        "gap": 0.0,
+    }
+    state = dataclasses.replace(
+        state,
+        schedule_by="free flow: every AGV at its top speed, verified collision-free, so no "
+        "schedule is faster",
+    )
+    out = finish(state, answer)
+    check = verify_result(state.snapshot, out, deadline=state.deadline)
+    seconds = time.perf_counter() - started
+    state.add_time("free_flow", seconds)
+    if not (check.complete and check.passed):
+        return None
+    extra(out)["timings"]["free_flow"] = seconds
+    return with_verification(state, out, check, seconds)
+
+
+def _free_flow_doubts(state: SolveState) -> set[tuple[int, int]]:
+    """The pairs of AGVs whose zones every AGV at its top speed does not keep one way or the
+    other (a forced order its way; one order per group). Empty: the order search returns
+    free flow as its optimum."""
+    times = free_flow_times(state.snapshot)
+    margin = state.options.margin
+    group_ok: dict[int, set[int]] = {}
+    doubts: set[tuple[int, int]] = set()
+    for z in state.zones:
+        holds = set()
+        for first in (z.a, z.b):
+            second = z.other(first)
+            leaves = times[first][z.exit_boundary(first)] - z.slack(first) + margin
+            if leaves <= times[second][z.enter_boundary(second)] + 1e-9:
+                holds.add(first)
+        if z.index in state.forced:
+            holds &= {state.forced[z.index]}
+        if z.group >= 0:
+            holds = group_ok.setdefault(z.group, holds) & holds
+            group_ok[z.group] = holds
+        if not holds:
+            doubts.add((z.a, z.b))
+    if state.conflicts:
+        doubts |= {(c.zone.a, c.zone.b) for c in state.conflicts}
+    return doubts
+
+
+def _free_flow_collides(snapshot: Snapshot, pairs: set[tuple[int, int]]) -> bool:
+    """Whether two of these AGVs come closer than ``delta`` at their top speeds: the exact
+    distance of the doubtful pairs only, before the whole verification."""
+    from agvcoord.solve.verification import SEPARATION_RTOL, min_distance, motion_of
+
+    times = free_flow_times(snapshot)
+    motions = {}
+    for i in {i for pair in pairs for i in pair}:
+        t = times[i]
+        motions[i] = motion_of(snapshot, snapshot.vehicles[i], t[:-1], np.zeros(len(t) - 1), t[1:])
+    delta = snapshot.roadmap.delta
+    return any(
+        min_distance(motions[a], motions[b])[0] < delta * (1 - SEPARATION_RTOL)
+        for a, b in sorted(pairs)
+    )

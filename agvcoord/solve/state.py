@@ -1,0 +1,191 @@
+"""The state of one solve: its inputs, what is derived from them once, and its bookkeeping.
+
+:func:`prepare` builds it (conflict zones, columns, forced and first-come orders) before any
+method runs; every method (:mod:`agvcoord.methods`) takes it and reads what it needs: the
+constraint graph, the zone classes, the repaired first-come orders and the relaxation are
+built on first use and then shared by the search, the schedule and the explanation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from agvcoord.deadline import Deadline
+from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.free_flow import free_flow_times
+from agvcoord.solve.objective import objective_value
+from agvcoord.solve.options import SolveOptions
+from agvcoord.solve.ordering import (
+    Orders,
+    TimeZeroConflict,
+    ZoneClasses,
+    fcfs_orders,
+    forced_orders,
+    is_acyclic,
+    repair_orders,
+    zone_classes,
+)
+from agvcoord.solve.problem import Variables, build_variables, waitable_positions
+from agvcoord.solve.timing import ConstraintGraph
+from agvcoord.solve.zones import Zone, build_geometry, build_zones, relaxed
+
+# How one time limit is split (each a share of the time left when the stage starts, so the
+# stages together never take longer than the limit). The search leaves a fifth for the
+# schedule and its verification, or for the explanation of an infeasible snapshot.
+SEARCH_SHARE = 0.8
+
+
+@dataclass
+class SolveState:
+    """One call of :func:`agvcoord.solve_snapshot`: its inputs, derived objects and
+    bookkeeping (what the result's ``report``, ``solver`` and ``timings`` will say)."""
+
+    snapshot: Snapshot
+    css: Mapping[str, frozenset[str]]
+    options: SolveOptions
+    zones: list[Zone]
+    variables: Variables
+    forced: Orders
+    report: dict[str, Any]
+    started: float
+    fcfs: Orders = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+    searches: list[dict[str, Any]] = field(default_factory=list)
+    lp_solves: int = 0
+    schedule_by: str = (
+        "longest paths (the orders' exact optimum), smoothed among the optima by clarabel"
+    )
+    #: The negotiated strategy stands still by design, whatever the allow_wait option says.
+    stands_still: bool = False
+    #: The one deadline of this solve (``options.time_limit`` from its start).
+    deadline: Deadline = field(default_factory=Deadline)
+    #: Zones two AGVs are both inside at time 0.
+    conflicts: list[TimeZeroConflict] = field(default_factory=list)
+    #: ``geometry``: the rectangles of :func:`agvcoord.solve.conflicts.rectangles`, for the
+    #: program with exact times
+    rects: Any = None
+    #: True for :attr:`relaxation`: its zones bound the exact times from below
+    relaxed: bool = False
+
+    @functools.cached_property
+    def relaxation(self) -> SolveState:
+        """The same state on the relaxation of its ``geometry`` zones (:func:`relaxed`)."""
+        state = dataclasses.replace(self, zones=relaxed(self.zones), relaxed=True)
+        state.__dict__["classes"] = self.classes  # the same groups and forced orders
+        return state
+
+    @functools.cached_property
+    def classes(self) -> ZoneClasses | None:
+        """Zones whose orders must agree (:func:`zone_classes`), found once."""
+        return zone_classes(self.zones, self.forced)
+
+    @functools.cached_property
+    def graph(self) -> ConstraintGraph:
+        """The snapshot's constraint graph, built once for search, schedule and explanation."""
+        waitable = (
+            waitable_positions(self.snapshot, self.zones) if self.variables.wait_cols else None
+        )
+        return ConstraintGraph.of(self.snapshot, self.zones, waitable)
+
+    @functools.cached_property
+    def repaired(self) -> Orders | None:
+        """The first-come orders made cycle-free (:func:`repair_orders`), found once."""
+        if self.conflicts:
+            return None
+        return repair_orders(self.snapshot, self.zones, self.fcfs, self.options.margin, self.forced)
+
+    @functools.cached_property
+    def free_flow_value(self) -> float:
+        """The AGV-Time of every AGV at its top speed, a lower bound of every schedule [s]."""
+        return objective_value((t[-1] for t in free_flow_times(self.snapshot)), "agv-time")
+
+    @property
+    def names(self) -> list[str]:
+        return [v.id for v in self.snapshot.vehicles]
+
+    def add_time(self, key: str, seconds: float) -> None:
+        self.timings[key] = self.timings.get(key, 0.0) + seconds
+
+    def search_budget(self) -> Deadline:
+        """The share of the time left that a method's search may take."""
+        return self.deadline.share(SEARCH_SHARE)
+
+    def time_limit_report(self) -> dict[str, Any]:
+        """``time_limit_reached`` and, when it was, the stages it cut short."""
+        out: dict[str, Any] = {"time_limit_reached": self.deadline.reached}
+        if self.deadline.reached:
+            out["time_limit_stages"] = list(self.deadline.cut)
+        return out
+
+
+def empty_state(
+    snapshot: Snapshot,
+    css: Mapping[str, frozenset[str]],
+    options: SolveOptions,
+    deadline: Deadline,
+    started: float,
+) -> SolveState:
+    """The state of a solve that has no zones (yet): what the time limit left of it."""
+    return SolveState(
+        snapshot,
+        css,
+        options,
+        [],
+        build_variables(snapshot, [], options.allow_wait, options.margin),
+        {},
+        {"vehicles": len(snapshot.vehicles)},
+        started,
+        deadline=deadline,
+    )
+
+
+def prepare(
+    snapshot: Snapshot,
+    css: Mapping[str, frozenset[str]],
+    options: SolveOptions,
+    zone_model: str,
+    deadline: Deadline,
+    started: float,
+) -> SolveState:
+    """Zones (of ``zone_model``), columns, forced and first-come orders: the state before any
+    search.
+
+    Raises :class:`~agvcoord.deadline.TimeLimitReached` past ``deadline``: without all zones
+    nothing is safe.
+    """
+    rects = None
+    if zone_model == "geometry":
+        zones, rects = build_geometry(snapshot, css, deadline)
+    else:
+        zones = build_zones(snapshot, css, zone_model, deadline)
+    deadline.require("zones")
+    variables = build_variables(snapshot, zones, options.allow_wait, options.margin)
+    forced, conflicts = forced_orders(zones)
+    fcfs = fcfs_orders(snapshot, zones, forced)
+    deadline.require("zones")
+    report: dict[str, Any] = {
+        "vehicles": len(snapshot.vehicles),
+        "zones": len(zones),
+        "forced_orders": len(forced),
+    }
+    state = SolveState(
+        snapshot, css, options, zones, variables, forced, report, started, fcfs, deadline=deadline
+    )
+    state.conflicts = conflicts
+    state.rects = rects
+    # Repairing keeps every first-come order unless it would close a cycle, so the repaired
+    # orders differ from the first-come ones exactly when those are cyclic.
+    repaired = state.repaired
+    report["fcfs_cyclic"] = (
+        repaired != fcfs
+        if repaired is not None
+        else not is_acyclic(snapshot, zones, fcfs, options.margin)
+    )
+    deadline.require("zones")
+    state.timings["zones"] = time.perf_counter() - started
+    return state
