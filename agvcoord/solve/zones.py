@@ -13,8 +13,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from agvcoord.deadline import Deadline
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.options import DEFAULT_ZONE_MODEL, ZONE_MODELS
@@ -106,48 +104,27 @@ def zone_segments(snapshot: Snapshot, zone: Zone, vehicle: int) -> list[str]:
 Edges = list[tuple[int, int]]
 
 
-def _components(
-    sizes: list[int], pairs: list[Edges]
-) -> list[list[tuple[tuple[int, ...], tuple[int, ...]]]]:
-    """Per pair of paths, the components of the bipartite graph of path positions ``k`` of
-    ``a`` and ``m`` of ``b`` with the edges ``(k, m)`` (sorted), ordered by their first
-    position on ``a``; ``sizes[n]`` is the length of pair ``n``'s path ``a``.
+def _components(na: int, edges: Edges) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """Components of the bipartite graph of path positions ``k`` of ``a`` and ``m`` of ``b``
+    with the edges ``(k, m)``, ordered by their first position on ``a``."""
+    parent: dict[int, int] = {}
 
-    One :func:`scipy.sparse.csgraph.connected_components` call for all pairs: the nodes of
-    pair ``n`` are numbered after those of the pairs before it, ``a``'s positions first.
-    """
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
+    def find(x: int) -> int:
+        parent.setdefault(x, x)
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
 
-    counts = [len(edges) for edges in pairs]
-    out: list[list[tuple[tuple[int, ...], tuple[int, ...]]]] = [[] for _ in pairs]
-    if not sum(counts):
-        return out
-    flat = np.array([e for edges in pairs for e in edges], dtype=np.int64)
-    k, m = flat[:, 0], flat[:, 1]
-    owner = np.repeat(np.arange(len(pairs)), counts)
-    size_a = np.asarray(sizes, dtype=np.int64)
-    size_b = np.zeros(len(pairs), dtype=np.int64)
-    np.maximum.at(size_b, owner, m + 1)
-    base = np.concatenate(([0], np.cumsum(size_a + size_b)))
-    a_node = base[owner] + k  # non-decreasing: pairs in order, each pair's edges sorted
-    b_node = base[owner] + size_a[owner] + m
-    n = int(base[-1])
-    indptr = np.concatenate(([0], np.cumsum(np.bincount(a_node, minlength=n))))
-    graph = csr_matrix((np.ones(len(flat)), b_node, indptr), shape=(n, n))
-    _, label = connected_components(graph, directed=True, connection="weak")
-    comp = label[a_node]
-    # Per component with an edge (in the order of np.unique(comp)): its positions on each
-    # side, sorted and unique, and its first edge.
-    a_keys, b_keys = np.unique(comp * n + k), np.unique(comp * n + m)
-    a_parts = np.split(a_keys % n, np.flatnonzero(np.diff(a_keys // n)) + 1)
-    b_parts = np.split(b_keys % n, np.flatnonzero(np.diff(b_keys // n)) + 1)
-    _, first_edge = np.unique(comp, return_index=True)
-    # by pair, then by first position on a: the order of the first edges
-    for c in np.argsort(first_edge, kind="stable").tolist():
-        part = (tuple(a_parts[c].tolist()), tuple(b_parts[c].tolist()))
-        out[int(owner[first_edge[c]])].append(part)
-    return out
+    for k, m in edges:
+        ra, rb = find(k), find(na + m)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    groups: dict[int, tuple[list[int], list[int]]] = {}
+    for node in sorted(parent):
+        side_a, side_b = groups.setdefault(find(node), ([], []))
+        (side_a if node < na else side_b).append(node if node < na else node - na)
+    return sorted(((tuple(a), tuple(b)) for a, b in groups.values()), key=lambda ab: ab[0][0])
 
 
 def _edges(
@@ -166,7 +143,7 @@ def pair_zones(
     path_a: tuple[str, ...], path_b: tuple[str, ...], css: Mapping[str, frozenset[str]]
 ) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
     """Components of the bipartite collision graph of two paths, ordered by position on ``a``."""
-    return _components([len(path_a)], [_edges(path_a, path_b, css)])[0]
+    return _components(len(path_a), _edges(path_a, path_b, css))
 
 
 def segment_zones(
@@ -245,15 +222,15 @@ def build_zones(
         return build_geometry(snapshot, css, deadline)[0]
     pairs = colliding_positions(snapshot, css, deadline)
     vehicles = snapshot.vehicles
-    keys = sorted(pairs)
-    if model == "pair":
-        split = _components([len(vehicles[a].path) for a, _ in keys], [pairs[k] for k in keys])
-    else:
-        split = [[((k,), (m,)) for k, m in pairs[key]] for key in keys]
     zones: list[Zone] = []
-    for n, ((a, b), parts) in enumerate(zip(keys, split, strict=True)):
+    for n, (a, b) in enumerate(sorted(pairs)):
         if deadline is not None and n % CHECK_EVERY == 0:
             deadline.require("zones")
+        edges = pairs[a, b]
+        if model == "pair":
+            parts = _components(len(vehicles[a].path), edges)
+        else:
+            parts = [((k,), (m,)) for k, m in edges]
         for pa, pb in parts:
             zones.append(Zone(len(zones), a, b, pa, pb))
     return zones
