@@ -49,10 +49,10 @@ class SolveOptions:
         Wall-clock limit of the whole solve [s]: building the conflict zones, the order
         search (shared between the searches ``auto`` runs), the smoothing of the schedule,
         its verification and the explanation and diagnosis of an infeasible snapshot (see
-        :data:`SEARCH_SHARE`). Past it the answer is the best verified schedule found so
-        far (``feasible``, never ``optimal`` unless proven), or ``infeasible`` with
-        ``report.infeasibility_proven`` false; ``report.time_limit_reached`` says whether
-        any stage was cut short.
+        :data:`agvcoord.solve.state.SEARCH_SHARE`). Past it the answer is the best verified
+        schedule found so far (``feasible``, never ``optimal`` unless proven), or
+        ``infeasible`` with ``report.infeasibility_proven`` false (``report.suggestions``: a
+        longer limit); ``report.time_limit_reached`` says whether any stage was cut short.
     node_limit
         Largest number of nodes ``exact`` may explore.
     diagnose

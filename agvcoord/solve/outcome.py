@@ -14,8 +14,9 @@ class SearchOutcome:
     """What an order search found.
 
     ``status`` is ``optimal`` (proven best orders), ``feasible`` (orders with a schedule, not
-    proven best), ``infeasible`` (proven: no orders have a schedule) or ``unknown`` (nothing
-    found, nothing proven). ``bound`` is a proven lower bound on the objective (``-inf`` when
+    proven best), ``infeasible`` (proven: no orders have a schedule), ``bounded`` (with a
+    cutoff: no orders better than it) or ``unknown`` (nothing found, nothing proven).
+    ``bound`` is a proven lower bound on the objective (``-inf`` when
     the method proves none).
     """
 
