@@ -128,3 +128,27 @@ def test_chain_passes_equal_bellman_ford(crossing_turns, model, monkeypatch):
         assert outcomes["late"], outcomes
     else:
         assert handed_over > 0
+
+
+def test_the_objective_of_columns_is_the_objective_of_their_completion_times(crossing_turns):
+    """objective_vector is objective_value written over a program's columns: the AGV-Time of
+    any speeds and waits is ``c @ x``; the clearing time is the least ``z`` above every
+    completion time."""
+    from agvcoord.solve.objective import objective_vector
+
+    roadmap, pre = crossing_turns
+    rng = np.random.default_rng(11)
+    snapshot = random_snapshot(roadmap, pre, 4, rng)
+    zones = build_zones(snapshot, pre.css, "pair")
+    variables = build_variables(snapshot, zones, allow_wait=True)
+    assert variables.wait_cols
+    for _ in range(5):
+        x = rng.uniform(variables.lb, np.minimum(variables.ub, 10.0))
+        completions = [t[-1] for t in variables.times(x)]
+        c = objective_vector(variables, "agv-time")
+        assert c @ x == pytest.approx(objective_value(completions, "agv-time"), rel=1e-12)
+        z = objective_value(completions, "clearing-time")
+        assert objective_vector(variables, "clearing-time") @ np.append(x, z) == z
+        assert z == max(completions)
+    with pytest.raises(ValueError, match="agv-time"):
+        objective_value(completions, "speed")
