@@ -60,8 +60,8 @@ def exact_program(
     d = np.concatenate([v.d for v in vehicles])
     bounds = list(
         zip(
-            np.concatenate([1 / v.v_hi for v in vehicles]),
-            np.concatenate([1 / v.v_lo for v in vehicles]),
+            np.concatenate([1 / v.v_max for v in vehicles]),
+            np.concatenate([1 / v.v_min for v in vehicles]),
             strict=True,
         )
     )

@@ -67,7 +67,7 @@ def main() -> None:
     # Warm up imports and solver libraries so the first run is not charged for them.
     warm = random_snapshot(roadmap, pre, 2, np.random.default_rng(0))
     for m in methods:
-        solve_snapshot(warm, pre.css, SolveOptions(method=m, zones=args.zones, diagnose=False))
+        solve_snapshot(warm, pre.css, SolveOptions(method=m, zone_model=args.zones, diagnose=False))
     header = (
         f"{'AGVs':>4} | "
         + " ".join(f"{'ok ' + m[:5]:>9}" for m in methods)
@@ -85,7 +85,7 @@ def main() -> None:
             snapshot = random_snapshot(roadmap, pre, n, rng)
             for m in methods:
                 options = SolveOptions(
-                    method=m, zones=args.zones, time_limit=args.time_limit, diagnose=False
+                    method=m, zone_model=args.zones, time_limit=args.time_limit, diagnose=False
                 )
                 start = time.perf_counter()
                 result = solve_snapshot(snapshot, pre.css, options)

@@ -158,7 +158,7 @@ def _init(roadmap_path: str, zones: str) -> None:
     pre = precompute(roadmap)
     warm = random_snapshot(roadmap, pre, 2, np.random.default_rng(0))
     for method in METHODS:
-        solve_snapshot(warm, pre.css, SolveOptions(method=method, zones=zones, diagnose=False))
+        solve_snapshot(warm, pre.css, SolveOptions(method=method, zone_model=zones, diagnose=False))
     _STATE.update(roadmap=roadmap, pre=pre)
 
 
@@ -185,7 +185,7 @@ def run_task(task: Task) -> dict[str, Any]:
     except AgvcoordError as exc:
         return {**row, "status": "nofit", "error": str(exc)}
     options = SolveOptions(
-        method=task.method, zones=task.zones, time_limit=task.time_limit, diagnose=False
+        method=task.method, zone_model=task.zones, time_limit=task.time_limit, diagnose=False
     )
     start = time.perf_counter()
     try:

@@ -117,7 +117,7 @@ def main() -> None:
     parser.add_argument("--zones", default="pair", choices=("pair", "segment"))
     parser.add_argument("--diagnose", action="store_true", help="diagnose infeasible ones")
     args = parser.parse_args()
-    options = SolveOptions(zones=args.zones, diagnose=args.diagnose)
+    options = SolveOptions(zone_model=args.zones, diagnose=args.diagnose)
     print(
         f"per-snapshot time split [ms, median], zones {args.zones}, diagnose {args.diagnose}, "
         f"{args.runs} runs per sample, seed {args.seed}, python {platform.python_version()}"

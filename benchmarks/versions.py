@@ -33,14 +33,22 @@ CHILD = """
 import sys, time
 import numpy as np
 sys.path.insert(0, sys.argv[1])
-from agvcoord.solve.coordination import SolveOptions, solve_snapshot
-from agvcoord.io.files import read_roadmap
-from agvcoord.geometry.precompute import precompute
-from agvcoord.sim import scenarios
+try:
+    from agvcoord.solve.coordination import solve_snapshot
+    from agvcoord.solve.options import SolveOptions
+    from agvcoord.io.files import read_roadmap
+    from agvcoord.geometry.precompute import precompute
+    from agvcoord.sim import scenarios
+except ImportError:  # a checkout from before the packages by layer (issue 15)
+    from agvcoord.coordination import SolveOptions, solve_snapshot
+    from agvcoord.files import read_roadmap
+    from agvcoord.precompute import precompute
+    from agvcoord import scenarios
 
 n, zones, diagnose, runs = int(sys.argv[2]), sys.argv[3], sys.argv[4] == "1", int(sys.argv[5])
 placements = sys.argv[7].split(",")
-options = SolveOptions(zones=zones, diagnose=diagnose)
+named = "zone_model" if "zone_model" in SolveOptions.__dataclass_fields__ else "zones"
+options = SolveOptions(**{named: zones}, diagnose=diagnose)
 times = []
 status = {"optimal": 0, "feasible": 0, "infeasible": 0}
 for name in ("plain-crossing", "crossing-turns", "t-junction", "double-lane"):

@@ -231,7 +231,7 @@ def test_zones_segment_from_the_cli(crossing):
     pair = run("solve", crossing / "slow-leader.json", "--zones", "pair")
     assert pair.exit_code == 3
     fixes = json.loads(pair.stdout)["report"]["diagnosis"]["fixes"]
-    assert any(f.get("option") == "zones" and f.get("value") == "segment" for f in fixes)
+    assert any(f.get("option") == "zone_model" and f.get("value") == "segment" for f in fixes)
     segment = run("solve", crossing / "slow-leader.json", "--zones", "segment")
     assert segment.exit_code == 0, segment.stderr
     default = run("solve", crossing / "slow-leader.json")
@@ -284,15 +284,15 @@ def test_help_keeps_the_units():
     assert checked >= 5
 
 
-@pytest.mark.parametrize("margin", ["inf", "1e300", "1e12"])
-def test_a_time_margin_beyond_the_bound_is_a_usage_error(tmp_path, margin):
+@pytest.mark.parametrize("time_margin", ["inf", "1e300", "1e12"])
+def test_a_time_margin_beyond_the_bound_is_a_usage_error(tmp_path, time_margin):
     # Second sweep of issue 13: --time-margin inf was an internal error (ValueError), 1e200 leaked
     # numpy overflow warnings from the paper's method, and 1e12 made the negotiated schedule fail
     # its own verification (seconds lost next to the margin in floating point).
     snapshot = SAMPLES / "crossing-4way" / "two-crossing.json"
     for command in (["solve", str(snapshot), "-o", str(tmp_path / "r.json")], ["stream"]):
         extra = ["--cache", str(tmp_path / "none.cache")] if command == ["stream"] else []
-        result = runner.invoke(app, [*command, *extra, "--time-margin", margin], input="")
+        result = runner.invoke(app, [*command, *extra, "--time-margin", time_margin], input="")
         assert result.exit_code == 2, result.stderr
         assert "internal error" not in result.stderr
         assert "--time-margin" in result.stderr
@@ -302,9 +302,9 @@ def test_a_time_margin_beyond_the_bound_is_a_usage_error(tmp_path, margin):
 def test_solve_options_refuse_a_margin_beyond_max_margin():
     from agvcoord.solve.options import MAX_MARGIN, SolveOptions
 
-    assert SolveOptions(margin=MAX_MARGIN).margin == MAX_MARGIN
+    assert SolveOptions(time_margin=MAX_MARGIN).time_margin == MAX_MARGIN
     with pytest.raises(ValueError, match="margin must be in"):
-        SolveOptions(margin=MAX_MARGIN * 10)
+        SolveOptions(time_margin=MAX_MARGIN * 10)
 
 
 def test_quiet_milp_solve_prints_nothing_even_from_highs(tmp_path):

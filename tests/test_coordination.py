@@ -22,7 +22,7 @@ def schedule_of(result, vehicle_id):
     return next(v for v in result.vehicles if v.id == vehicle_id)
 
 
-def brute_force_best(snapshot, css, objective="agv-time", margin=0.0):
+def brute_force_best(snapshot, css, objective="agv-time", time_margin=0.0):
     """The best LP value over every cycle-free order of every zone, by enumeration."""
     zones = build_zones(snapshot, css)
     best = np.inf
@@ -30,7 +30,7 @@ def brute_force_best(snapshot, css, objective="agv-time", margin=0.0):
         orders = {z.index: first for z, first in zip(zones, choice, strict=True)}
         if not is_acyclic(snapshot, zones, orders):
             continue
-        sol = solve_lp(build_problem(snapshot, zones, orders, objective, margin))
+        sol = solve_lp(build_problem(snapshot, zones, orders, objective, time_margin))
         if sol.status == "optimal":
             best = min(best, sol.value)
     return best
@@ -44,7 +44,7 @@ def brute_force_best(snapshot, css, objective="agv-time", margin=0.0):
 def test_two_crossing_is_free_flow_on_every_model(load_job):
     job = load_job("crossing-4way", "two-crossing")
     for zones in ("geometry", "pair", "segment"):
-        result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones=zones))
+        result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model=zones))
         report = result.model_extra["report"]
         assert result.status == "optimal" and report["free_flow"] is True, zones
         assert result.agv_time == pytest.approx(report["free_flow_agv_time"], rel=1e-12)
@@ -65,7 +65,7 @@ def test_two_crossing_is_free_flow_on_every_model(load_job):
 
 def test_close_crossing_hand_optimum_on_pair_zones(load_job):
     job = load_job("crossing-4way", "close-crossing")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
     assert result.status == "optimal"
     assert result.agv_time == pytest.approx(92 / 3, rel=1e-8)
     assert result.clearing_time == pytest.approx(16.0, rel=1e-8)
@@ -97,7 +97,7 @@ def test_close_crossing_geometry_beats_the_pair_zones(load_job):
 def test_the_result_says_what_coordination_costs(load_job):
     """Free flow, both AGVs alone at top speed: 20 m + 22 m at 1.5 m/s; the optimum is 92/3 s."""
     job = load_job("crossing-4way", "close-crossing")
-    options = SolveOptions(zones="pair")
+    options = SolveOptions(zone_model="pair")
     report = solve_snapshot(job.snapshot, job.pre.css, options).model_extra["report"]
     assert report["free_flow_agv_time"] == pytest.approx(84 / 3, rel=1e-12)
     assert report["agv_time_over_free_flow"] == pytest.approx(92 / 84, rel=1e-8)
@@ -121,7 +121,7 @@ def test_close_crossing_each_order_by_hand(load_job):
 
 def test_time_margin_delays_the_second(load_job):
     job = load_job("crossing-4way", "close-crossing")
-    options = SolveOptions(margin=1.0, zones="pair")
+    options = SolveOptions(time_margin=1.0, zone_model="pair")
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "optimal"
     # east now loses 8/3 + 1 s: 84/3 + 11/3.
@@ -135,7 +135,7 @@ def test_time_margin_on_the_default_model_keeps_it_between_every_pair(load_job):
     first has left its part, in the result's own times (read at the rectangle's ends)."""
     job = load_job("crossing-4way", "close-crossing")
     plain = solve_snapshot(job.snapshot, job.pre.css)
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1.0))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(time_margin=1.0))
     assert result.status == "optimal" and result.agv_time > plain.agv_time
     assert verify_result(job.snapshot, result).passed
     assert geometry_margins(job.snapshot, job.pre.css, result) >= 1.0 - 1e-6
@@ -143,7 +143,7 @@ def test_time_margin_on_the_default_model_keeps_it_between_every_pair(load_job):
 
 def test_clearing_time_objective(load_job):
     job = load_job("crossing-4way", "close-crossing")
-    options = SolveOptions(objective="clearing-time", zones="pair")
+    options = SolveOptions(objective="clearing-time", zone_model="pair")
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "optimal"
     # north first: east finishes at 22/3 + 13 / 1.5 = 16; east first: north at 8 + 16 / 1.5.
@@ -167,7 +167,7 @@ def test_fcfs_is_cyclic_at_the_four_way_crossing(load_job):
     assert solve_lp(build_problem(snapshot, zones, fcfs)).status == "infeasible"
     repaired = repair_orders(snapshot, zones, fcfs)
     assert repaired is not None and is_acyclic(snapshot, zones, repaired)
-    result = solve_snapshot(snapshot, job.pre.css, SolveOptions(zones="pair"))
+    result = solve_snapshot(snapshot, job.pre.css, SolveOptions(zone_model="pair"))
     assert result.status == "optimal"
     assert result.model_extra["report"]["fcfs_cyclic"] is True
     chosen = {
@@ -215,7 +215,7 @@ def test_random_offsets_match_brute_force(load_job):
             offset = float(rng.uniform(0.0, 7.5))
             d = v.d.copy()
             d[0] = 8.0 - offset
-            vehicles.append(type(v)(v.id, v.path, offset, d, v.v_lo, v.v_hi))
+            vehicles.append(type(v)(v.id, v.path, offset, d, v.v_min, v.v_max))
         snapshot = type(base)(base.roadmap, base.sector, tuple(vehicles), base.source)
         result = solve_snapshot(snapshot, job.pre.css)
         best = brute_force_best(snapshot, job.pre.css)
@@ -242,7 +242,7 @@ def test_conflict_at_time_zero(load_job):
     zones = build_zones(job.snapshot, job.pre.css, "pair")
     _, conflicts = forced_orders(zones)
     assert len(conflicts) == 1
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
     assert result.status == "infeasible"
     assert "already in conflict at time 0" in result.reason
     assert sorted(result.at_fault.vehicles) == ["east", "north"]
@@ -268,7 +268,7 @@ def test_speed_bounds_make_it_infeasible(load_job):
     # too-slow-close: east 1 m further on than in too-slow-to-clear, so that it is in
     # south's way at top speed too (too-slow-to-clear is free flow: south passes first).
     job = load_job("crossing-4way", "too-slow-close")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
     assert result.status == "infeasible"
     report = result.model_extra["report"]
     assert report["infeasibility_proven"] is True
@@ -319,7 +319,7 @@ def test_windows_never_overlap_in_any_sample_result(load_job):
         # geometry conflicts' windows may overlap (the two are at different ends of one):
         # in every rectangle the second comes after the first has left
         assert geometry_margins(job.snapshot, job.pre.css, result) >= -1e-6
-        pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+        pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
         for c in pair.conflicts:
             second = next(v for v in c.vehicles if v != c.first)
             assert c.windows[c.first][1] <= c.windows[second][0] + 1e-9
@@ -328,7 +328,7 @@ def test_windows_never_overlap_in_any_sample_result(load_job):
 
 def test_boundary_times_are_cumulative(load_job):
     job = load_job("crossing-4way", "two-crossing")
-    phi = np.concatenate([1.0 / v.v_hi for v in job.snapshot.vehicles])
+    phi = np.concatenate([1.0 / v.v_max for v in job.snapshot.vehicles])
     variables = build_variables(job.snapshot, build_zones(job.snapshot, job.pre.css))
     times = variables.times(phi)
     assert times[0] == pytest.approx([0, 4, 6, 7.3333333, 9.3333333, 14.6666667], rel=1e-6)
@@ -395,7 +395,7 @@ SLOW_SWAP_ROADMAP = {
 def test_forced_orders_of_equal_times_have_a_schedule(method, zones):
     roadmap = SWAP_ROADMAP if method == "paper" else SLOW_SWAP_ROADMAP
     snapshot, pre = snapshot_on(roadmap, SWAP_VEHICLES)
-    options = SolveOptions(method=method, zones=zones, diagnose=False)
+    options = SolveOptions(method=method, zone_model=zones, diagnose=False)
     result = solve_snapshot(snapshot, pre.css, options)
     assert result.status in ("optimal", "feasible"), result.reason
     assert "free_flow" not in result.model_extra["report"]
@@ -412,7 +412,7 @@ def test_forced_orders_of_equal_times_have_a_schedule(method, zones):
 @pytest.mark.parametrize("zones", ["pair", "segment"])
 def test_forced_orders_of_equal_times_with_a_margin_are_infeasible(zones):
     snapshot, pre = snapshot_on(SLOW_SWAP_ROADMAP, SWAP_VEHICLES)
-    options = SolveOptions(margin=0.1, zones=zones, diagnose=False)
+    options = SolveOptions(time_margin=0.1, zone_model=zones, diagnose=False)
     result = solve_snapshot(snapshot, pre.css, options)
     assert result.status == "infeasible"
     assert result.model_extra["report"]["infeasibility_proven"] is True
@@ -423,8 +423,10 @@ def test_the_default_model_lets_v1_pass_b2_before_v2_comes_down():
     """Neither AGV stands within delta of the other's path, so there is no cycle: v1 passes
     B2 first and v2 slows a little, margin or not."""
     snapshot, pre = snapshot_on(SLOW_SWAP_ROADMAP, SWAP_VEHICLES)
-    for margin in (0.0, 0.1):
-        result = solve_snapshot(snapshot, pre.css, SolveOptions(margin=margin, diagnose=False))
+    for time_margin in (0.0, 0.1):
+        result = solve_snapshot(
+            snapshot, pre.css, SolveOptions(time_margin=time_margin, diagnose=False)
+        )
         assert result.status == "optimal"
         assert verify_result(snapshot, result).passed
         report = result.model_extra["report"]
@@ -440,6 +442,6 @@ def test_precedence_cycles_are_contradictions_only_when_longer_than_zero():
     assert not graph.closes_cycle(graph.node(1, 1), graph.node(0, 1))  # t0(1) == t1(1)
     assert graph.closes_cycle(graph.node(1, 2), graph.node(0, 1))  # through a travel arc
     assert graph.closes_cycle(graph.node(1, 1), graph.node(0, 0))  # t0(0) < t0(1)
-    strict = PrecedenceGraph([2, 2], margin=0.5)
+    strict = PrecedenceGraph([2, 2], time_margin=0.5)
     strict.add(strict.node(0, 1), strict.node(1, 1))
     assert strict.closes_cycle(strict.node(1, 1), strict.node(0, 1))

@@ -74,7 +74,7 @@ def test_free_flow_drives_every_segment_at_the_top_speed():
 
 def test_free_flow_agv_time_is_the_sum_of_d_over_v_hi():
     job = read_job(SAMPLES / "tjunction" / "three-movements.json")
-    expected = sum(float(np.sum(v.d / v.v_hi)) for v in job.snapshot.vehicles)
+    expected = sum(float(np.sum(v.d / v.v_max)) for v in job.snapshot.vehicles)
     assert free_flow_result(job.snapshot).agv_time == pytest.approx(expected, rel=1e-12)
 
 
@@ -109,7 +109,9 @@ def test_a_time_margin_is_kept_even_where_free_flow_is_safe(zones):
     from agvcoord.solve.coordination import SolveOptions
 
     job = read_job(SAMPLES / "crossing-4way" / "two-crossing.json")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=5.0, zones=zones))
+    result = solve_snapshot(
+        job.snapshot, job.pre.css, SolveOptions(time_margin=5.0, zone_model=zones)
+    )
     assert result.status == "optimal"
     assert result.agv_time > result.model_extra["report"]["free_flow_agv_time"] + 1.0
     assert result.conflicts and verify_result(job.snapshot, result).passed

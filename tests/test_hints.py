@@ -23,12 +23,12 @@ def test_suggestions_become_sentences_with_flags():
         "a longer --time-limit may give a schedule"
     )
     assert hint({"option": "method", "change": "set", "value": "exact"}) == "try --method exact"
-    assert hint({"option": "zones", "change": "set", "value": "geometry"}) == (
+    assert hint({"option": "zone_model", "change": "set", "value": "geometry"}) == (
         "try --zones geometry"
     )
     assert hint({"option": "allow_wait", "change": "set", "value": True}) == "try --allow-wait"
     fix = {
-        "option": "margin",
+        "option": "time_margin",
         "change": "lower",
         "value": 37.66,
         "text": "a time margin of at most 37.6 s gives a schedule",
@@ -39,7 +39,7 @@ def test_suggestions_become_sentences_with_flags():
 def test_hints_of_a_diagnosed_result_name_the_flags():
     """slow-leader on the pair model: the finer zone model would give a schedule."""
     job = read_job(SAMPLES / "crossing-4way" / "slow-leader.json")
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
     assert result.status == "infeasible"
     assert result.reason and "--" not in result.reason
     said = hints(result.model_extra["report"])

@@ -38,14 +38,14 @@ FEASIBLE_SAMPLES = [
 
 
 def enumerate_best(
-    snapshot, css, objective="agv-time", zones_model="pair", allow_wait=False, margin=0.0
+    snapshot, css, objective="agv-time", zones_model="pair", allow_wait=False, time_margin=0.0
 ):
     """Best LP value over every cycle-free order, by brute force; inf when none is feasible.
 
     Zones of one group (``geometry`` model) share their order, so it is chosen per group.
     """
     zones = build_zones(snapshot, css, zones_model)
-    variables = build_variables(snapshot, zones, allow_wait, margin)
+    variables = build_variables(snapshot, zones, allow_wait, time_margin)
     keys = sorted({(z.a, z.b, z.group if z.group >= 0 else -1 - z.index) for z in zones})
     best = np.inf
     for choice in itertools.product(*[(a, b) for a, b, _ in keys]):
@@ -55,7 +55,7 @@ def enumerate_best(
         }
         if not is_acyclic(snapshot, zones, orders):
             continue
-        sol = solve_lp(build_problem(snapshot, zones, orders, objective, margin, variables))
+        sol = solve_lp(build_problem(snapshot, zones, orders, objective, time_margin, variables))
         if sol.status == "optimal":
             best = min(best, sol.value)
     return best
@@ -71,7 +71,7 @@ def value_of(result, objective):
 @pytest.mark.parametrize("zones", ["geometry", "pair"])
 def test_exact_methods_match_brute_force(load_job, sample, snapshot, method, objective, zones):
     job = load_job(sample, snapshot)
-    options = SolveOptions(method=method, objective=objective, zones=zones)
+    options = SolveOptions(method=method, objective=objective, zone_model=zones)
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "optimal"
     assert "free_flow" not in result.model_extra["report"]
@@ -85,7 +85,7 @@ def test_exact_methods_match_brute_force(load_job, sample, snapshot, method, obj
 def test_the_default_model_is_never_worse_than_the_pair_model(load_job, sample, snapshot):
     job = load_job(sample, snapshot)
     geometry = solve_snapshot(job.snapshot, job.pre.css)
-    pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+    pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
     report = geometry.model_extra["report"]
     assert report["free_flow_agv_time"] < geometry.agv_time <= pair.agv_time * (1 + 1e-9)
 
@@ -97,14 +97,16 @@ def test_free_flow_is_the_answer_where_full_speed_is_safe(
     load_job, sample, snapshot, method, zones
 ):
     job = load_job(sample, snapshot)
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method=method, zones=zones))
+    result = solve_snapshot(
+        job.snapshot, job.pre.css, SolveOptions(method=method, zone_model=zones)
+    )
     report = result.model_extra["report"]
     assert result.status == "optimal" and report["free_flow"] is True
     assert result.agv_time == pytest.approx(report["free_flow_agv_time"], rel=1e-12)
     assert all(
         s.velocity == pytest.approx(s_hi, rel=1e-12)
         for v, veh in zip(result.vehicles, job.snapshot.vehicles, strict=True)
-        for s, s_hi in zip(v.segments, veh.v_hi, strict=True)
+        for s, s_hi in zip(v.segments, veh.v_max, strict=True)
     )
     assert verify_result(job.snapshot, result).passed
 
@@ -112,7 +114,7 @@ def test_free_flow_is_the_answer_where_full_speed_is_safe(
 @pytest.mark.parametrize(("sample", "snapshot"), FEASIBLE_SAMPLES)
 def test_exact_with_waiting_and_segment_zones_matches_brute_force(load_job, sample, snapshot):
     job = load_job(sample, snapshot)
-    options = SolveOptions(method="exact", zones="segment", allow_wait=True)
+    options = SolveOptions(method="exact", zone_model="segment", allow_wait=True)
     zones = build_zones(job.snapshot, job.pre.css, "segment")
     if len(zones) > 10:
         pytest.skip("too many segment zones to enumerate")
@@ -141,11 +143,13 @@ def test_local_methods_are_valid_and_never_beat_exact(load_job, sample, snapshot
 
 def test_heuristic_finds_the_optimum_where_fcfs_is_cyclic(load_job):
     job = load_job("crossing-4way", "four-cyclic-close")
-    options = SolveOptions(method="heuristic", zones="pair")
+    options = SolveOptions(method="heuristic", zone_model="pair")
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "feasible"
     assert result.model_extra["report"]["fcfs_cyclic"] is True
-    exact = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method="exact", zones="pair"))
+    exact = solve_snapshot(
+        job.snapshot, job.pre.css, SolveOptions(method="exact", zone_model="pair")
+    )
     assert result.agv_time == pytest.approx(exact.agv_time, rel=1e-7)
 
 
@@ -159,9 +163,9 @@ def test_paper_method_reproduces_the_hand_optimum(load_job):
 def test_waiting_makes_the_blocked_snapshot_feasible(load_job):
     # too-slow-close, not too-slow-to-clear: there south passes first at top speed.
     job = load_job("crossing-4way", "too-slow-close")
-    pair = SolveOptions(zones="pair")
+    pair = SolveOptions(zone_model="pair")
     assert solve_snapshot(job.snapshot, job.pre.css, pair).status == "infeasible"
-    options = SolveOptions(zones="pair", allow_wait=True)
+    options = SolveOptions(zone_model="pair", allow_wait=True)
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "optimal"
     south = next(v for v in result.vehicles if v.id == "south")
@@ -193,11 +197,11 @@ def test_only_the_finer_models_let_the_follower_follow(load_job):
     # slow-leader: the leader drives at most 0.5 m/s, so the follower (v_min 0.5) must follow
     # it (in crossing-4way/follower the leader is away at top speed: free flow).
     job = load_job("crossing-4way", "slow-leader")
-    pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="pair"))
+    pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
     assert pair.status == "infeasible"
     fixes = pair.model_extra["report"]["diagnosis"]["fixes"]
-    assert any(f.get("option") == "zones" and f.get("value") == "segment" for f in fixes)
-    segment = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zones="segment"))
+    assert any(f.get("option") == "zone_model" and f.get("value") == "segment" for f in fixes)
+    segment = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="segment"))
     assert segment.status == "optimal"
     check = verify_result(job.snapshot, segment)
     assert check.passed and check.min_separation >= job.snapshot.roadmap.delta
@@ -229,11 +233,11 @@ def test_time_zero_conflict_hints_at_the_segment_model(tmp_path):
     # merge/slow-lead: lead on m2 at most 0.5 m/s, follow on m1; m1 and m2 touch at M1, so
     # on the pair and segment models both stand in one zone (merge/follower is free flow).
     job2 = read_job(SAMPLES / "merge" / "slow-lead.json")
-    result = solve_snapshot(job2.snapshot, job2.pre.css, SolveOptions(zones="pair"))
+    result = solve_snapshot(job2.snapshot, job2.pre.css, SolveOptions(zone_model="pair"))
     assert "already in conflict at time 0" in result.reason
     assert "the exact geometry" in result.reason and "--zones" not in result.reason
     suggestions = result.model_extra["report"]["suggestions"]
-    assert suggestions == [{"option": "zones", "change": "set", "value": "geometry"}]
+    assert suggestions == [{"option": "zone_model", "change": "set", "value": "geometry"}]
     geometry = solve_snapshot(job2.snapshot, job2.pre.css)
     assert geometry.status == "optimal"
     assert verify_result(job2.snapshot, geometry).passed
@@ -241,23 +245,23 @@ def test_time_zero_conflict_hints_at_the_segment_model(tmp_path):
 
 def test_margin_diagnosis_finds_the_largest_margin(load_job):
     job = load_job("crossing-4way", "two-crossing")
-    options = SolveOptions(margin=1000.0, zones="pair")
+    options = SolveOptions(time_margin=1000.0, zone_model="pair")
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "infeasible"
     fixes = result.model_extra["report"]["diagnosis"]["fixes"]
-    (margin_fix,) = [f for f in fixes if f.get("option") == "margin"]
+    (margin_fix,) = [f for f in fixes if f.get("option") == "time_margin"]
     # north first: east may enter e3 at most at 9 m / 0.2 m/s = 45 s; north leaves at 22/3 s.
     assert margin_fix["value"] == pytest.approx(45 - 22 / 3, rel=1e-4)
     assert margin_fix["value"] <= 45 - 22 / 3
-    options = SolveOptions(margin=margin_fix["value"], zones="pair")
+    options = SolveOptions(time_margin=margin_fix["value"], zone_model="pair")
     ok = solve_snapshot(job.snapshot, job.pre.css, options)
     assert ok.status == "optimal"
     # The default model's diagnosis finds its own largest margin, which solves too.
-    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=1000.0))
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(time_margin=1000.0))
     assert result.status == "infeasible"
     fixes = result.model_extra["report"]["diagnosis"]["fixes"]
-    (margin_fix,) = [f for f in fixes if f.get("option") == "margin"]
-    ok = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(margin=margin_fix["value"]))
+    (margin_fix,) = [f for f in fixes if f.get("option") == "time_margin"]
+    ok = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(time_margin=margin_fix["value"]))
     assert ok.status == "optimal" and verify_result(job.snapshot, ok).passed
 
 
@@ -272,7 +276,7 @@ def test_auto_reports_what_it_searched(load_job):
 def test_node_limit_stops_exact_honestly(load_job, zones):
     # (geometry's exact search goes on to the exact-times program, which has no node limit)
     job = load_job("crossing-4way", "four-cyclic-close")
-    options = SolveOptions(method="exact", node_limit=1, zones=zones)
+    options = SolveOptions(method="exact", node_limit=1, zone_model=zones)
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status in ("feasible", "infeasible")
     if result.status == "feasible":
@@ -301,10 +305,10 @@ def test_every_method_on_every_sample_is_honest(path):
 def test_options_are_checked():
     with pytest.raises(ValueError, match="method"):
         SolveOptions(method="magic")
-    with pytest.raises(ValueError, match="zones"):
-        SolveOptions(zones="lanes")
+    with pytest.raises(ValueError, match="zone_model"):
+        SolveOptions(zone_model="lanes")
     with pytest.raises(ValueError, match="margin"):
-        SolveOptions(margin=-1.0)
+        SolveOptions(time_margin=-1.0)
 
 
 @pytest.mark.parametrize("zones_model", ["geometry", "pair", "segment"])
@@ -322,7 +326,7 @@ def test_two_exact_methods_agree_on_random_snapshots(zones_model):
         snapshot = random_snapshot(roadmap, pre, 2 + run % 6, rng)
         results = {
             m: solve_snapshot(
-                snapshot, pre.css, SolveOptions(method=m, zones=zones_model, diagnose=False)
+                snapshot, pre.css, SolveOptions(method=m, zone_model=zones_model, diagnose=False)
             )
             for m in ("exact", "milp")
         }
@@ -364,7 +368,7 @@ def test_the_stream_warm_up_imports_what_the_method_needs(method):
         "from agvcoord.io.files import read_job\n"
         "from agvcoord.io.stream import warm_up\n"
         "from agvcoord.solve.coordination import SolveOptions, solve_snapshot\n"
-        f"options = SolveOptions(method={method!r}, zones='pair', diagnose=False)\n"
+        f"options = SolveOptions(method={method!r}, zone_model='pair', diagnose=False)\n"
         f"job = read_job({str(SAMPLES / 'crossing-4way' / 'close-crossing.json')!r})\n"
         "warm_up(options)\n"
         "before = {m for m in sys.modules if m.startswith('agvcoord')}\n"

@@ -51,7 +51,7 @@ def test_negotiated_result_waits_at_full_speed_and_verifies(load_job, zones):
     # close-crossing (two-crossing is free flow): east 2 m further on, so it reaches its zone
     # after 7 m at 14/3 s and stands at e3 until north has left n2+n3 at 22/3 s.
     job = load_job("crossing-4way", "close-crossing")
-    options = SolveOptions(method="negotiated", zones=zones)
+    options = SolveOptions(method="negotiated", zone_model=zones)
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     assert result.status == "feasible"
     assert result.agv_time == pytest.approx(92 / 3)
@@ -100,7 +100,7 @@ def test_deadlock_is_reported_not_run_forever(tmp_path):
     found = search_priorities(job.snapshot, zones)
     assert found.best.finished and found.deadlocks >= 0
     result = solve_snapshot(
-        job.snapshot, job.pre.css, SolveOptions(method="negotiated", zones="segment")
+        job.snapshot, job.pre.css, SolveOptions(method="negotiated", zone_model="segment")
     )
     assert result.status == "feasible"
     assert verify_result(job.snapshot, result).passed

@@ -89,7 +89,7 @@ def test_many_agvs_in_one_zone(zones):
     pre = precompute(roadmap)
     for seed in range(3):
         snapshot = random_snapshot(roadmap, pre, 10, np.random.default_rng(seed))
-        result = solve_snapshot(snapshot, pre.css, SolveOptions(zones=zones, diagnose=False))
+        result = solve_snapshot(snapshot, pre.css, SolveOptions(zone_model=zones, diagnose=False))
         if result.status == "infeasible":
             assert result.reason
         else:

@@ -209,8 +209,8 @@ def order_program(
             h.append(z.slack(first))
     bounds = np.column_stack(
         (
-            np.concatenate([1 / v.v_hi for v in vehicles]),
-            np.concatenate([1 / v.v_lo for v in vehicles]),
+            np.concatenate([1 / v.v_max for v in vehicles]),
+            np.concatenate([1 / v.v_min for v in vehicles]),
         )
     )
     return d, np.array(rows).reshape(len(rows), len(d)), np.array(h), bounds
@@ -252,8 +252,8 @@ def rectangle_program(
             rows.append(time_row(b, float(hi)) - time_row(a, float(table.row_p1[r])))
     bounds = np.column_stack(
         (
-            np.concatenate([1 / v.v_hi for v in vehicles]),
-            np.concatenate([1 / v.v_lo for v in vehicles]),
+            np.concatenate([1 / v.v_max for v in vehicles]),
+            np.concatenate([1 / v.v_min for v in vehicles]),
         )
     )
     return d, np.array(rows).reshape(len(rows), len(d)), np.zeros(len(rows)), bounds
@@ -321,8 +321,8 @@ def interpolated_program(
             rows.append(leave - enter)
     bounds = np.column_stack(
         (
-            np.concatenate([1 / v.v_hi for v in vehicles]),
-            np.concatenate([1 / v.v_lo for v in vehicles]),
+            np.concatenate([1 / v.v_max for v in vehicles]),
+            np.concatenate([1 / v.v_min for v in vehicles]),
         )
     )
     return d, np.array(rows).reshape(len(rows), len(d)), np.zeros(len(rows)), bounds
@@ -549,7 +549,9 @@ def check_waiting(
     exact = solve_snapshot(
         snapshot,
         pre.css,
-        SolveOptions(method="exact", zones=zones, diagnose=False, allow_wait=True, time_limit=5.0),
+        SolveOptions(
+            method="exact", zone_model=zones, diagnose=False, allow_wait=True, time_limit=5.0
+        ),
     )
     tally[f"{zones} exact --allow-wait {exact.status}"] += 1
     if exact.status == "infeasible":
@@ -569,7 +571,7 @@ def check_snapshot(snapshot: Snapshot, pre, zones: str, seed: int, tally: Counte
     tally[f"{zones} free flow safe"] += free_flow_safe
     results = {}
     for method in METHODS:
-        options = SolveOptions(method=method, zones=zones, diagnose=False, time_limit=5.0)
+        options = SolveOptions(method=method, zone_model=zones, diagnose=False, time_limit=5.0)
         result = solve_snapshot(snapshot, pre.css, options)
         results[method] = result
         tally[f"{zones} {method} {result.status}"] += 1
@@ -612,7 +614,7 @@ def check_snapshot(snapshot: Snapshot, pre, zones: str, seed: int, tally: Counte
         assert milp.status == "optimal", (zones, seed)
         assert milp.agv_time == pytest.approx(exact.agv_time, rel=1e-6), (zones, seed)
     again = solve_snapshot(
-        snapshot, pre.css, SolveOptions(method="exact", zones=zones, diagnose=False)
+        snapshot, pre.css, SolveOptions(method="exact", zone_model=zones, diagnose=False)
     )
     assert again.status == exact.status and again.agv_time == exact.agv_time
     assert [c.first for c in again.conflicts] == [c.first for c in exact.conflicts]
@@ -716,8 +718,8 @@ def merge_two() -> tuple[Snapshot, Precomputed]:
 def test_a_slowed_agv_keeps_delta_at_the_merge(merge_two) -> None:
     """agv-2 at its v_min on its first segment, everyone else at top speed: verified."""
     snapshot, _ = merge_two
-    phi = np.concatenate([1 / v.v_hi for v in snapshot.vehicles])
-    phi[len(snapshot.vehicles[0].path)] = 1 / snapshot.vehicles[1].v_lo[0]
+    phi = np.concatenate([1 / v.v_max for v in snapshot.vehicles])
+    phi[len(snapshot.vehicles[0].path)] = 1 / snapshot.vehicles[1].v_min[0]
     assert not verify_result(snapshot, free_flow_result(snapshot)).passed
     assert verify_result(snapshot, schedule_of(snapshot, phi)).passed
 
@@ -727,7 +729,9 @@ def test_geometry_does_not_prove_the_merge_infeasible(merge_two, allow_wait: boo
     """The order search's top-speed bound alone once proved this infeasible (slowing down on
     the segment an AGV stands on could not make way); the exact-times program decides."""
     snapshot, pre = merge_two
-    options = SolveOptions(method="exact", zones="geometry", diagnose=False, allow_wait=allow_wait)
+    options = SolveOptions(
+        method="exact", zone_model="geometry", diagnose=False, allow_wait=allow_wait
+    )
     result = solve_snapshot(snapshot, pre.css, options)
     assert result.status != "infeasible", result.reason
     assert verify_result(snapshot, result).passed

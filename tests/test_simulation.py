@@ -425,7 +425,7 @@ def test_verify_trace_rejects_3d_positions_time_going_back_and_positions_off_the
     assert "Traceback" not in result.stderr
 
 
-CLI_OPTIONS = SolveOptions(zones="segment", allow_wait=False, diagnose=False, time_limit=2.0)
+CLI_OPTIONS = SolveOptions(zone_model="segment", allow_wait=False, diagnose=False, time_limit=2.0)
 
 
 def test_an_agv_held_at_the_entrance_is_planned_standing(warehouse):
@@ -513,5 +513,9 @@ def test_fleet_tasks_draw_between_the_stations_for_the_first_agvs(warehouse):
 
 def test_plan_options_are_the_simulations_defaults():
     options = plan_options("heuristic", "geometry", False)
-    assert (options.method, options.zones, options.allow_wait) == ("heuristic", "geometry", False)
+    assert (options.method, options.zone_model, options.allow_wait) == (
+        "heuristic",
+        "geometry",
+        False,
+    )
     assert not options.diagnose and not plan_options().diagnose

@@ -68,7 +68,7 @@ def test_least_times_respect_every_constraint(crossing_turns):
     for v, ti in zip(snapshot.vehicles, times, strict=True):
         steps = np.diff(ti)
         assert ti[0] == 0.0
-        assert np.all(steps >= v.d / v.v_hi - 1e-12) and np.all(steps <= v.d / v.v_lo + 1e-12)
+        assert np.all(steps >= v.d / v.v_max - 1e-12) and np.all(steps <= v.d / v.v_min + 1e-12)
     for zi, first in orders.items():
         z = zones[zi]
         second = z.other(first)
@@ -110,9 +110,9 @@ def test_chain_passes_equal_bellman_ford(crossing_turns, model, monkeypatch):
         slow = dataclasses.replace(fast, chains=None)
         for _trial in range(6):
             orders = {z.index: (z.a if rng.random() < 0.5 else z.b) for z in zones}
-            margin = float(rng.choice([0.0, 0.5]))
-            t1, v1 = fast.earliest(orders, margin)
-            t2, v2 = slow.earliest(orders, margin)
+            time_margin = float(rng.choice([0.0, 0.5]))
+            t1, v1 = fast.earliest(orders, time_margin)
+            t2, v2 = slow.earliest(orders, time_margin)
             assert (t1 is None) == (t2 is None)
             if t2 is not None:
                 np.testing.assert_allclose(t1, t2, rtol=1e-12, atol=1e-9)

@@ -67,9 +67,9 @@ def test_a_solved_result_passes(solved):
 def all_at_full_speed(snapshot, data):
     for veh, sched in zip(snapshot.vehicles, data["vehicles"], strict=True):
         t = 0.0
-        for d, v_hi, seg in zip(veh.d, veh.v_hi, sched["segments"], strict=True):
-            seg["velocity"], seg["enter"] = float(v_hi), t
-            t += d / v_hi
+        for d, v_max, seg in zip(veh.d, veh.v_max, sched["segments"], strict=True):
+            seg["velocity"], seg["enter"] = float(v_max), t
+            t += d / v_max
             seg["exit"] = t
         sched["completion_time"] = t
     completions = [s["completion_time"] for s in data["vehicles"]]

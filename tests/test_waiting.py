@@ -216,7 +216,7 @@ def test_a_leader_that_cannot_slow_enough_waits(tmp_path):
     for sched in result.vehicles:
         for k, seg in enumerate(sched.segments):
             if seg.wait > 0:
-                assert seg.velocity <= by_id[sched.id].v_lo[k] * (1 + SPEED_RTOL)
+                assert seg.velocity <= by_id[sched.id].v_min[k] * (1 + SPEED_RTOL)
 
 
 def lane_roadmap(tmp_path):

@@ -15,9 +15,9 @@ from typing import Any
 FLAGS = {
     "time_limit": "--time-limit",
     "method": "--method",
-    "zones": "--zones",
+    "zone_model": "--zones",
     "allow_wait": "--allow-wait",
-    "margin": "--time-margin",
+    "time_margin": "--time-margin",
     "objective": "--objective",
 }
 
@@ -39,7 +39,7 @@ def hint(suggestion: Mapping[str, Any]) -> str:
     'a longer --time-limit may give a schedule'
     >>> hint({"option": "method", "change": "set", "value": "exact"})
     'try --method exact'
-    >>> hint({"option": "margin", "change": "lower", "value": 37.6, "text": "a time margin of at most 37.6 s gives a schedule"})
+    >>> hint({"option": "time_margin", "change": "lower", "value": 37.6, "text": "a time margin of at most 37.6 s gives a schedule"})
     'a time margin of at most 37.6 s gives a schedule (--time-margin)'
     """
     if "text" in suggestion:

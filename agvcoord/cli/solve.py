@@ -123,9 +123,9 @@ def _solve_options(
     return SolveOptions(
         method=method.value,
         objective=objective.value,
-        margin=time_margin,
+        time_margin=time_margin,
         allow_wait=allow_wait,
-        zones=zones.value,
+        zone_model=zones.value,
         time_limit=time_limit,
         diagnose=diagnose,
         seed=seed,

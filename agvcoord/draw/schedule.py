@@ -126,8 +126,8 @@ def _draw_time_chart(
     colours: Mapping[str, Any],
 ) -> None:
     rows = {v.id: i for i, v in enumerate(snapshot.vehicles)}
-    lows = [float(v.v_lo.min()) for v in snapshot.vehicles]
-    highs = [float(v.v_hi.max()) for v in snapshot.vehicles]
+    lows = [float(v.v_min.min()) for v in snapshot.vehicles]
+    highs = [float(v.v_max.max()) for v in snapshot.vehicles]
     speeds = [s.velocity for sched in schedules.values() for s in sched.segments]
     norm = Normalize(min([*lows, *speeds]), max([*highs, *speeds]))
     cmap = matplotlib.colormaps[SPEED_CMAP]

@@ -192,7 +192,7 @@ def warm_up(options: SolveOptions) -> None:
         "scipy.sparse.csgraph",  # cycles of orders the chain passes do not settle
         "qpsolvers",  # and its backends: clarabel, the smoothing program's default
     ]
-    if options.zones == "geometry":
+    if options.zone_model == "geometry":
         # its conflicts, and the exact-times program where the two bounds do not meet
         modules += ["agvcoord.solve.conflicts", "scipy.optimize"]
     if options.diagnose:

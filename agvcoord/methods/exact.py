@@ -63,7 +63,7 @@ def order_search(
         state.forced,
         state.variables,
         objective=o.objective,
-        margin=o.margin,
+        time_margin=o.time_margin,
         time_limit=o.time_limit,
         node_limit=o.node_limit,
         incumbent=None if state.relaxed else state.repaired,
@@ -80,7 +80,7 @@ def solve_branch_and_bound(
     forced: Orders,
     variables: Variables,
     objective: str = "agv-time",
-    margin: float = 0.0,
+    time_margin: float = 0.0,
     time_limit: float = 10.0,
     node_limit: int = 200_000,
     incumbent: Orders | None = None,
@@ -121,8 +121,8 @@ def solve_branch_and_bound(
     exit_a, exit_b, enter_a, enter_b = ends[:, 2], ends[:, 3], ends[:, 4], ends[:, 5]
     # the length of each zone's order arc, a or b first (the margin, less any slack)
     every = np.arange(len(zones))[by_class]
-    arc_a = graph.order_weights(every, np.ones(len(every), dtype=bool), margin)
-    arc_b = graph.order_weights(every, np.zeros(len(every), dtype=bool), margin)
+    arc_a = graph.order_weights(every, np.ones(len(every), dtype=bool), time_margin)
+    arc_b = graph.order_weights(every, np.zeros(len(every), dtype=bool), time_margin)
     last = np.array(
         [graph.base[i] + len(v.path) for i, v in enumerate(snapshot.vehicles)], dtype=int
     )
@@ -148,14 +148,14 @@ def solve_branch_and_bound(
             )
         per_zone = choice[label]
         zi = np.flatnonzero(per_zone >= 0)
-        t, _ = graph.earliest_of(zi, per_zone[zi] == 1, margin, below)
+        t, _ = graph.earliest_of(zi, per_zone[zi] == 1, time_margin, below)
         if t is None:
             return None
         return value_of(t), t
 
     best_value, best_orders = (np.inf if cutoff is None else cutoff), None
     if incumbent is not None:
-        t, _ = graph.earliest(incumbent, margin)
+        t, _ = graph.earliest(incumbent, time_margin)
         if t is not None and value_of(t) < best_value:
             best_value = value_of(t)
             best_orders = dict(incumbent)

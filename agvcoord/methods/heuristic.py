@@ -54,7 +54,7 @@ def order_search(
         state.zones,
         state.variables,
         o.objective,
-        o.margin,
+        o.time_margin,
         o.time_limit,
         deadline=deadline,
         graph=state.graph,
@@ -63,13 +63,13 @@ def order_search(
 
 
 def priority_orders(
-    snapshot: Snapshot, zones: list[Zone], forced: Orders, margin: float = 0.0
+    snapshot: Snapshot, zones: list[Zone], forced: Orders, time_margin: float = 0.0
 ) -> Orders | None:
     """Everyone yields to the AGVs that reach their first zone earlier at top speed."""
     rank = arrival_rank(snapshot, zones)
     preferred = {z.index: (z.a if rank[z.a] < rank[z.b] else z.b) for z in zones}
     preferred.update(forced)
-    return repair_orders(snapshot, zones, preferred, margin)
+    return repair_orders(snapshot, zones, preferred, time_margin)
 
 
 def solve_heuristic(
@@ -77,7 +77,7 @@ def solve_heuristic(
     zones: list[Zone],
     variables: Variables,
     objective: str = "agv-time",
-    margin: float = 0.0,
+    time_margin: float = 0.0,
     time_limit: float = 10.0,
     deadline: Deadline | None = None,
     graph: ConstraintGraph | None = None,
@@ -107,7 +107,7 @@ def solve_heuristic(
         """(how far from feasible, objective) of these orders."""
         nonlocal evaluations
         evaluations += 1
-        t, violation = graph.earliest(orders, margin)
+        t, violation = graph.earliest(orders, time_margin)
         if t is None:
             return violation, np.inf
         return 0.0, objective_value((float(s[-1]) for s in graph.times(t, snapshot)), objective)
@@ -126,8 +126,8 @@ def solve_heuristic(
         return out
 
     candidates = [
-        repair_orders(snapshot, zones, fcfs_orders(snapshot, zones), margin),
-        priority_orders(snapshot, zones, forced, margin),
+        repair_orders(snapshot, zones, fcfs_orders(snapshot, zones), time_margin),
+        priority_orders(snapshot, zones, forced, time_margin),
     ]
     best: Orders | None = None
     best_key = (np.inf, np.inf)

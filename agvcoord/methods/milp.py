@@ -59,7 +59,7 @@ def order_search(
         state.forced,
         state.variables,
         o.objective,
-        o.margin,
+        o.time_margin,
         o.time_limit,
         deadline=deadline,
     )
@@ -76,7 +76,7 @@ def exact_times(state: SolveState, deadline: Deadline, method: str = "milp") -> 
         state.forced,
         state.variables,
         o.objective,
-        o.margin,
+        o.time_margin,
         deadline,
         method=method,
     )
@@ -90,7 +90,7 @@ def _time_bounds(
     """Earliest and latest time of every path boundary [s]."""
     late = []
     for i, v in enumerate(snapshot.vehicles):
-        steps = v.d / v.v_lo + np.array(
+        steps = v.d / v.v_min + np.array(
             [cap if (i, k) in variables.wait_cols else 0.0 for k in range(len(v.path))]
         )
         late.append(np.concatenate(([0.0], np.cumsum(steps))))
@@ -169,7 +169,7 @@ def solve_milp(
     forced: Orders,
     variables: Variables,
     objective: str = "agv-time",
-    margin: float = 0.0,
+    time_margin: float = 0.0,
     time_limit: float = 10.0,
     deadline: Deadline | None = None,
 ) -> SearchOutcome:
@@ -207,7 +207,7 @@ def solve_milp(
             0,
             "the forced orders contradict each other",
         )
-    cap = horizon(snapshot, zones, margin)
+    cap = horizon(snapshot, zones, time_margin)
     early, late = _time_bounds(snapshot, variables, cap)
     c_cont = objective_vector(variables, objective)
     n_cont = len(c_cont)
@@ -251,7 +251,7 @@ def solve_milp(
                 first = getattr(z, side)
                 second = z.other(first)
                 rc, rv = order_row(variables, z, first)
-                arc = margin - z.slack(first)
+                arc = time_margin - z.slack(first)
                 if fixed is not None:
                     add(rc, rv, -arc)
                     continue
@@ -310,7 +310,7 @@ def solve_geometry_milp(
     forced: Orders,
     variables: Variables,
     objective: str = "agv-time",
-    margin: float = 0.0,
+    time_margin: float = 0.0,
     deadline: Deadline | None = None,
     method: str = "milp",
 ) -> SearchOutcome:
@@ -346,8 +346,8 @@ def solve_geometry_milp(
     free = [g for g in groups if g not in first_of_group]
     y_col = {g: n_var + n_nodes + j for j, g in enumerate(free)}
     n = n_var + n_nodes + len(free) + (1 if objective == "clearing-time" else 0)
-    cap = horizon(snapshot, zones, margin)
-    big = cap + margin
+    cap = horizon(snapshot, zones, time_margin)
+    big = cap + time_margin
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []
     vals: list[np.ndarray] = []
@@ -447,10 +447,18 @@ def solve_geometry_milp(
     b_side = fixed != 1
     # a first (binding when y = 1): T_a(p2) - T_b(q1) + big y <= big - margin
     m = a_side
-    add_rows(a[m], p2[m], b[m], q1[m], ycol[m], 1.0, np.where(ycol[m] >= 0, big - margin, -margin))
+    add_rows(
+        a[m],
+        p2[m],
+        b[m],
+        q1[m],
+        ycol[m],
+        1.0,
+        np.where(ycol[m] >= 0, big - time_margin, -time_margin),
+    )
     # b first (binding when y = 0): T_b(q2) - T_a(p1) - big y <= -margin
     m = b_side
-    add_rows(b[m], q2[m], a[m], p1[m], ycol[m], -1.0, np.full(int(m.sum()), -margin))
+    add_rows(b[m], q2[m], a[m], p1[m], ycol[m], -1.0, np.full(int(m.sum()), -time_margin))
     n_ub = sum(len(x) for x in ub_parts)
     A_ub = sp.csr_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n_ub, n)

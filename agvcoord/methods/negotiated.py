@@ -50,7 +50,7 @@ def solve(state: SolveState) -> Result:
         state, schedule_by="event-driven negotiation by priority", stands_still=True
     )
     found = search_priorities(
-        snapshot, state.zones, o.objective, o.margin, o.seed, deadline=state.search_budget()
+        snapshot, state.zones, o.objective, o.time_margin, o.seed, deadline=state.search_budget()
     )
     state.searches.append(
         {
@@ -103,7 +103,7 @@ def _vehicles(snapshot: Snapshot, run: NegotiatedRun) -> list[dict[str, Any]]:
             segs.append(
                 {
                     "id": sid,
-                    "velocity": float(v.v_hi[k]),
+                    "velocity": float(v.v_max[k]),
                     "enter": float(run.arrive[i][k]),
                     "exit": float(run.arrive[i][k + 1]),
                     "wait": wait if wait > WAIT_TOL else 0.0,
@@ -188,13 +188,13 @@ def zone_orders(zones: list[Zone], rank: tuple[int, ...], forced: Orders) -> Ord
 
 
 def simulate(
-    snapshot: Snapshot, zones: list[Zone], rank: tuple[int, ...], margin: float = 0.0
+    snapshot: Snapshot, zones: list[Zone], rank: tuple[int, ...], time_margin: float = 0.0
 ) -> NegotiatedRun:
     """Run the protocol; ``rank[i]`` is AGV ``i``'s priority (0 is the highest)."""
     forced, _ = forced_orders(zones)
     orders = zone_orders(zones, rank, forced)
     n = len(snapshot.vehicles)
-    travel = [v.d / v.v_hi for v in snapshot.vehicles]
+    travel = [v.d / v.v_max for v in snapshot.vehicles]
     # AGV i, before entering segment b, waits for (j, boundary): j's leaving of the zone.
     gates: list[dict[int, list[tuple[int, int]]]] = [{} for _ in range(n)]
     for z in zones:
@@ -222,7 +222,7 @@ def simulate(
                     if np.isnan(gone):
                         blocked = True
                         break
-                    release = max(release, gone + margin)
+                    release = max(release, gone + time_margin)
                 if blocked:
                     break
                 depart[i][b] = release
@@ -248,7 +248,7 @@ def search_priorities(
     snapshot: Snapshot,
     zones: list[Zone],
     objective: str = "agv-time",
-    margin: float = 0.0,
+    time_margin: float = 0.0,
     seed: int = 0,
     restarts: int = 3,
     time_limit: float = 10.0,
@@ -268,7 +268,7 @@ def search_priorities(
     def run(rank: tuple[int, ...]) -> NegotiatedRun:
         nonlocal runs, deadlocks
         runs += 1
-        out = simulate(snapshot, zones, rank, margin)
+        out = simulate(snapshot, zones, rank, time_margin)
         deadlocks += not out.finished
         return out
 

@@ -54,7 +54,7 @@ def solve(state: SolveState) -> Result:
     """
     o = state.options
     # The paper has no waiting; its program is in the speeds alone.
-    variables = build_variables(state.snapshot, state.zones, False, o.margin)
+    variables = build_variables(state.snapshot, state.zones, False, o.time_margin)
     state = dataclasses.replace(
         state, variables=variables, schedule_by="SLSQP (the paper's eq. 36)"
     )
@@ -63,7 +63,7 @@ def solve(state: SolveState) -> Result:
         state.zones,
         variables,
         o.objective,
-        o.margin,
+        o.time_margin,
         deadline=state.search_budget(),
     )
     state.searches.append(
@@ -191,7 +191,7 @@ def solve_paper(
     zones: list[Zone],
     variables: Variables,
     objective: str = "agv-time",
-    margin: float = 0.0,
+    time_margin: float = 0.0,
     max_iter: int = 500,
     deadline: Deadline | None = None,
     isolate: bool | None = None,
@@ -211,7 +211,7 @@ def solve_paper(
     if isolate is None:
         isolate = len(zones) * n > INLINE_ENTRIES and np.isfinite(deadline.end)
     isolate = isolate and hasattr(os, "fork")
-    run = functools.partial(_slsqp, snapshot, zones, variables, objective, margin, max_iter)
+    run = functools.partial(_slsqp, snapshot, zones, variables, objective, time_margin, max_iter)
     if isolate:
         found = _in_child(run, deadline)
     else:
@@ -318,7 +318,7 @@ def _slsqp(
     zones: list[Zone],
     variables: Variables,
     objective: str,
-    margin: float,
+    time_margin: float,
     max_iter: int,
     deadline: Deadline,
     improved: Callable[[np.ndarray], None],
@@ -331,13 +331,13 @@ def _slsqp(
     n = len(c)
     # Scaled by a time squared so that constraints and objective are of one magnitude; SLSQP
     # is sensitive to that.
-    t_scale = max(1.0, float(np.max([np.sum(v.d / v.v_hi) for v in snapshot.vehicles])))
+    t_scale = max(1.0, float(np.max([np.sum(v.d / v.v_max) for v in snapshot.vehicles])))
     # Windows as linear maps: omega_min = E x, omega_max = X x, one row per (zone, side).
     built = _window_rows(variables, zones, n, t_scale, deadline)
     if built is None:
         return {"stopped": True, "nit": 0}
     alpha_diff, beta_sum = built
-    two_margin = 2 * margin / t_scale
+    two_margin = 2 * time_margin / t_scale
 
     def separation(x: np.ndarray) -> np.ndarray:  # eq. 17, >= 0 when feasible
         return (alpha_diff @ x) ** 2 - (beta_sum @ x + two_margin) ** 2
@@ -365,7 +365,7 @@ def _slsqp(
             }
         )
         lb = np.append(lb, 0.0)
-        ub = np.append(ub, horizon(snapshot, zones, margin) * len(snapshot.vehicles))
+        ub = np.append(ub, horizon(snapshot, zones, time_margin) * len(snapshot.vehicles))
         x0 = np.append(x0, float(np.max(finish[:, :-1] @ x0)))
 
     def satisfies(x: np.ndarray) -> bool:

@@ -108,8 +108,8 @@ class Suggestion(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     option: str = Field(
-        description="The option, by its name in SolveOptions: time_limit, method, zones, "
-        "allow_wait or margin (the time margin)."
+        description="The option, by its name in SolveOptions: time_limit, method, "
+        "zone_model (--zones), allow_wait or time_margin."
     )
     change: Literal["set", "raise", "lower"] = Field(
         description="set: to value; raise or lower: beyond the value used, to at most value "

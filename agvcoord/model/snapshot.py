@@ -88,8 +88,8 @@ class Vehicle:
     path: tuple[str, ...]
     offset: float
     d: np.ndarray
-    v_lo: np.ndarray
-    v_hi: np.ndarray
+    v_min: np.ndarray
+    v_max: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -190,16 +190,16 @@ def build_snapshot(
                     ),
                 )
             )
-        v_lo = veh.v_min if veh.v_min is not None else roadmap.v_min
+        v_min = veh.v_min if veh.v_min is not None else roadmap.v_min
         v_hi_default = veh.v_max if veh.v_max is not None else roadmap.v_max
         # Say where a bound comes from: a default taken from the roadmap is not in this file.
         lo_name = "v_min" if veh.v_min is not None else "the roadmap's vehicle.v_min"
-        if v_lo >= v_hi_default:
+        if v_min >= v_hi_default:
             hi_name = "v_max" if veh.v_max is not None else "the roadmap's vehicle.v_max"
             problems.append(
                 doc.problem(
                     (*loc, "v_min" if veh.v_min is not None else "v_max"),
-                    (f"vehicle {name}: {lo_name} {v_lo} must be below {hi_name} {v_hi_default}"),
+                    (f"vehicle {name}: {lo_name} {v_min} must be below {hi_name} {v_hi_default}"),
                 )
             )
         lo_owner = "the vehicle's v_min" if veh.v_min is not None else lo_name
@@ -208,13 +208,13 @@ def build_snapshot(
             hi = min(v_hi_default, seg.v_max) if seg.v_max is not None else v_hi_default
             # Only the segment's own limit is reported here; a vehicle v_max below v_min
             # was reported above, once, rather than again for every segment.
-            if seg.v_max is not None and seg.v_max < v_lo:
+            if seg.v_max is not None and seg.v_max < v_min:
                 problems.append(
                     doc.problem(
                         (*loc, "path", k),
                         (
                             f"vehicle {name}: segment {quote(seg.id)} allows at most "
-                            f"{seg.v_max} m/s (its v_max), below {lo_owner} {v_lo}; "
+                            f"{seg.v_max} m/s (its v_max), below {lo_owner} {v_min}; "
                             "lower the vehicle's v_min or raise the segment's v_max"
                         ),
                     )
@@ -230,8 +230,8 @@ def build_snapshot(
                 path=tuple(veh.path),
                 offset=veh.offset,
                 d=d,
-                v_lo=np.full(len(segs), v_lo),
-                v_hi=np.array(highs, dtype=float),
+                v_min=np.full(len(segs), v_min),
+                v_max=np.array(highs, dtype=float),
             )
         )
     index = {v.id: i for i, v in enumerate(spec.vehicles)}

@@ -152,7 +152,7 @@ def plan_options(
     again as its AGVs move), :data:`PLAN_TIME_LIMIT` per plan."""
     return SolveOptions(
         method=method,
-        zones=zones,
+        zone_model=zones,
         allow_wait=allow_wait,
         diagnose=False,
         time_limit=PLAN_TIME_LIMIT,
@@ -194,7 +194,7 @@ def simulate_warehouse(
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {STRATEGIES}, not {strategy!r}")
     options = options or plan_options()
-    if options.zones != "geometry" and options.free_flow_first:
+    if options.zone_model != "geometry" and options.free_flow_first:
         # whole-segment plans keep delta; free flow that passes at delta is closer than the
         # guard below lets AGVs come, and the guard fighting such plans deadlocked the fleet
         options = dataclasses.replace(options, free_flow_first=False)
@@ -213,7 +213,7 @@ def simulate_warehouse(
     # warehouse sample). They are planned with the guard's clearance instead. The pair and
     # segment models keep whole segments apart and are planned with delta, as in the paper.
     plan_roadmap = (
-        dataclasses.replace(roadmap, delta=guard) if options.zones == "geometry" else roadmap
+        dataclasses.replace(roadmap, delta=guard) if options.zone_model == "geometry" else roadmap
     )
     # ... and with the collision sets of that clearance: the precomputed ones (at delta) miss
     # the segments between delta and the guard's distance, whose conflicts the plans then
@@ -349,7 +349,7 @@ def simulate_warehouse(
             if a.standing:
                 # Whole-segment windows: standing first and then driving at top speed
                 # occupies the segment for the same time as the planned crawl.
-                top = float(vehicle.v_hi[0])
+                top = float(vehicle.v_max[0])
                 drive = (segs[a.route[a.k]].length - a.s) / top
                 a.plan[a.k] = (top, 0.0)
                 a.wait_left = max(0.0, segments[0].exit - drive)
@@ -361,8 +361,8 @@ def simulate_warehouse(
         for a in group:
             path = tuple(in_sector(a, sector))
             d = np.array([segs[p].length for p in path])
-            v_lo = np.full(len(path), roadmap.v_min)
-            v_hi = np.array([min(roadmap.v_max, segs[p].v_max or np.inf) for p in path])
+            v_min = np.full(len(path), roadmap.v_min)
+            v_max = np.array([min(roadmap.v_max, segs[p].v_max or np.inf) for p in path])
             offset = a.s
             d[0] = max(d[0] - a.s, 1e-9)
             if a.standing:
@@ -372,8 +372,8 @@ def simulate_warehouse(
                 # an AGV inside, and a sector with a schedule would be called infeasible.
                 d[0] = max(d[0], min(STAND_ROOM, segs[path[0]].length))
                 offset = segs[path[0]].length - d[0]
-                v_lo[0] = min(v_lo[0], d[0] / STAND_MAX)
-            vehicles.append(Vehicle(a.id, path, offset, d, v_lo, v_hi))
+                v_min[0] = min(v_min[0], d[0] / STAND_MAX)
+            vehicles.append(Vehicle(a.id, path, offset, d, v_min, v_max))
         snapshot = Snapshot(plan_roadmap, sector, tuple(vehicles), "<simulation>")
         start = time.perf_counter()
         try:

@@ -120,7 +120,7 @@ def run_case(case: Case) -> list[StudyRow]:
         method = "negotiated" if strategy == "negotiated" else "auto"
         options = SolveOptions(
             method=method,
-            zones=case.zones,
+            zone_model=case.zones,
             time_limit=case.time_limit,
             diagnose=False,
             seed=case.run,

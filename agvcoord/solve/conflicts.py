@@ -361,11 +361,11 @@ def zone_rows(
     s_a0, s_a1 = bound_a[0] - shift[a], bound_a[1] - shift[a]
     s_b_lo = flat[first[b] + k_lo] - shift[b]
     s_b_hi = flat[first[b] + k_hi + 1] - shift[b]
-    v_hi = np.concatenate([v.v_hi for v in vehicles])
+    v_max = np.concatenate([v.v_max for v in vehicles])
     seg_first = np.concatenate(([0], np.cumsum(n_seg)))[:-1]
-    va = v_hi[seg_first[a] + seg]
-    vb_lo = v_hi[seg_first[b] + k_lo]
-    vb_hi = v_hi[seg_first[b] + k_hi]
+    va = v_max[seg_first[a] + seg]
+    vb_lo = v_max[seg_first[b] + k_lo]
+    vb_hi = v_max[seg_first[b] + k_hi]
     # a first: T_a(p2) <= T_a(end of l) - (end - p2) / v_max; T_b(q1) >= T_b(start of k_lo) + ..
     slack_a = np.maximum(s_a1 - p2, 0.0) / va + np.maximum(q1 - s_b_lo, 0.0) / vb_lo
     # b first: T_b(q2) <= T_b(end of k_hi) - ...; T_a(p1) >= T_a(start of l) + ...

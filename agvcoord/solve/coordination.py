@@ -85,13 +85,13 @@ def solve_snapshot(
         return finish(state, zones_cut_short(state, stop.stage))
     # Verification checks distances, not the time margin between windows that a positive
     # time margin asks for: free flow is the answer only without one.
-    if chosen.traits.free_flow_first and options.margin == 0 and options.free_flow_first:
+    if chosen.traits.free_flow_first and options.time_margin == 0 and options.free_flow_first:
         answer = free_flow_answer(state, chosen.traits.searches_free_flow)
         if answer is not None:
             return answer
     if state.conflicts:
         return finish(state, conflict_at_start(state))
-    if not is_acyclic(snapshot, state.zones, state.forced, options.margin):
+    if not is_acyclic(snapshot, state.zones, state.forced, options.time_margin):
         return finish(state, cyclic_forced(state))
     return chosen.solve(state)
 
@@ -100,6 +100,6 @@ def zone_model(chosen: Method, options: SolveOptions) -> str:
     """The zone model a solve runs on: ``options.zones``, or the first the method knows
     when it does not know that one (the paper's program knows whole segments only)."""
     known = chosen.traits.zone_models
-    if known is None or options.zones in known:
-        return options.zones
+    if known is None or options.zone_model in known:
+        return options.zone_model
     return known[0]

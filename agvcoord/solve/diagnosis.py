@@ -35,9 +35,9 @@ class Setting:
     """The model choices a feasibility check depends on."""
 
     objective: str = "agv-time"
-    margin: float = 0.0
+    time_margin: float = 0.0
     allow_wait: bool = False
-    zones: str = DEFAULT_ZONE_MODEL
+    zone_model: str = DEFAULT_ZONE_MODEL
     time_limit: float = 2.0
 
 
@@ -61,10 +61,10 @@ def feasible(
         return None
     rects = None
     try:
-        if setting.zones == "geometry":
+        if setting.zone_model == "geometry":
             zones, rects = build_geometry(snapshot, css, deadline)
         else:
-            zones = build_zones(snapshot, css, setting.zones, deadline)
+            zones = build_zones(snapshot, css, setting.zone_model, deadline)
     except TimeLimitReached:
         return None
     kept = zones if zone_filter is None else [z for z in zones if z.index in zone_filter]
@@ -72,10 +72,10 @@ def feasible(
     forced, conflicts = forced_orders(kept)
     # geometry: the relaxation's cycles are contradictions, the restriction's need not be
     cyclic = relaxed(kept) if rects is not None else kept
-    if conflicts or not is_acyclic(snapshot, cyclic, forced, setting.margin):
+    if conflicts or not is_acyclic(snapshot, cyclic, forced, setting.time_margin):
         return False
-    variables = build_variables(snapshot, zones, setting.allow_wait, setting.margin)
-    if setting.zones == "geometry":
+    variables = build_variables(snapshot, zones, setting.allow_wait, setting.time_margin)
+    if setting.zone_model == "geometry":
         if rects is None or not kept:
             return True  # no conflict left: every AGV at its top speed
         groups = np.array(sorted({z.group for z in kept}))
@@ -88,7 +88,7 @@ def feasible(
             forced,
             variables,
             setting.objective,
-            setting.margin,
+            setting.time_margin,
             deadline,
         )
     else:
@@ -98,7 +98,7 @@ def feasible(
             forced,
             variables,
             setting.objective,
-            setting.margin,
+            setting.time_margin,
             setting.time_limit,
             deadline=deadline,
         )
@@ -112,7 +112,9 @@ def subset(snapshot: Snapshot, keep: list[int]) -> Snapshot:
 def with_v_min(snapshot: Snapshot, vehicle: int, v_min: float) -> Snapshot:
     vehicles = list(snapshot.vehicles)
     v = vehicles[vehicle]
-    vehicles[vehicle] = dataclasses.replace(v, v_lo=np.minimum(np.full(len(v.path), v_min), v.v_hi))
+    vehicles[vehicle] = dataclasses.replace(
+        v, v_min=np.minimum(np.full(len(v.path), v_min), v.v_max)
+    )
     return dataclasses.replace(snapshot, vehicles=tuple(vehicles))
 
 
@@ -152,7 +154,7 @@ def diagnose(
 
     # Irreducible set of zones among them.
     try:
-        zones: list[Zone] = build_zones(core, css, setting.zones, deadline)
+        zones: list[Zone] = build_zones(core, css, setting.zone_model, deadline)
     except TimeLimitReached:
         zones = []
         incomplete.append("zones")
@@ -187,31 +189,31 @@ def diagnose(
             {
                 **suggest("allow_wait", "set", True),
                 "text": "allowing AGVs to wait "
-                + ("at segment starts" if setting.zones == "geometry" else "outside the zones")
+                + ("at segment starts" if setting.zone_model == "geometry" else "outside the zones")
                 + " gives a schedule",
             }
         )
     if (
-        setting.zones == "pair"
+        setting.zone_model == "pair"
         and not deadline.check("diagnosis")
-        and check(snapshot, css, dataclasses.replace(setting, zones="segment"))
+        and check(snapshot, css, dataclasses.replace(setting, zone_model="segment"))
     ):
         fixes.append(
             {
-                **suggest("zones", "set", "segment"),
+                **suggest("zone_model", "set", "segment"),
                 "text": "the finer zone model (segment: one window per pair of colliding segments) gives a schedule",
             }
         )
-    if setting.margin > 0 and not deadline.check("diagnosis"):
+    if setting.time_margin > 0 and not deadline.check("diagnosis"):
         best = _largest(
-            lambda m: check(snapshot, css, dataclasses.replace(setting, margin=m)),
+            lambda m: check(snapshot, css, dataclasses.replace(setting, time_margin=m)),
             0.0,
-            setting.margin,
+            setting.time_margin,
         )
         if best is not None:
             fixes.append(
                 {
-                    **suggest("margin", "lower", best),
+                    **suggest("time_margin", "lower", best),
                     "text": f"a time margin of at most {_down(best)} s gives a schedule",
                 }
             )
@@ -220,7 +222,7 @@ def diagnose(
             incomplete.append("fixes")
             break
         v = snapshot.vehicles[k]
-        current = float(np.max(v.v_lo))
+        current = float(np.max(v.v_min))
         best = _largest(
             lambda s, k=k: check(with_v_min(snapshot, k, s), css, setting),
             current * 1e-3,

@@ -19,7 +19,7 @@ from agvcoord.model.snapshot import Snapshot
 def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
     """Boundary times of every AGV driving alone at its top speed [s]: the earliest each
     boundary can be passed."""
-    return [np.concatenate(([0.0], np.cumsum(v.d / v.v_hi))) for v in snapshot.vehicles]
+    return [np.concatenate(([0.0], np.cumsum(v.d / v.v_max))) for v in snapshot.vehicles]
 
 
 def free_flow_result(snapshot: Snapshot) -> Result:
@@ -34,7 +34,7 @@ def free_flow_result(snapshot: Snapshot) -> Result:
         segments = [
             {
                 "id": sid,
-                "velocity": float(v.v_hi[k]),
+                "velocity": float(v.v_max[k]),
                 "enter": float(times[k]),
                 "exit": float(times[k + 1]),
                 "wait": 0.0,

@@ -109,14 +109,14 @@ def conflict_at_start(state: SolveState) -> dict[str, Any]:
                 "; the exact geometry (the geometry zone model, the default) has no conflict "
                 "at time 0 here and may give a schedule"
             )
-            extra["suggestions"] = [suggest("zones", "set", "geometry")]
+            extra["suggestions"] = [suggest("zone_model", "set", "geometry")]
     vehicles = sorted({names[c.zone.a] for c in conflicts} | {names[c.zone.b] for c in conflicts})
     return infeasible(reason, vehicles, [zone_name(c.zone) for c in conflicts], True, extra)
 
 
 def _geometry_has_no_conflict(state: SolveState) -> bool:
     """Whether the ``geometry`` zones of a ``pair`` solve have no conflict at time 0."""
-    if state.options.zones != "pair":
+    if state.options.zone_model != "pair":
         return False
     try:
         finer = build_zones(
@@ -142,21 +142,21 @@ def cyclic_forced(state: SolveState) -> dict[str, Any]:
 
 
 def _slack(
-    graph: ConstraintGraph, zone: Zone, first: int, times: np.ndarray, margin: float
+    graph: ConstraintGraph, zone: Zone, first: int, times: np.ndarray, time_margin: float
 ) -> float:
     """``T(second enters) - T(first exits) - margin`` in ``times``: how loose the order is
     (through the zone's order arc, which its slack shortens)."""
     second = zone.other(first)
     leaves = times[graph.base[first] + zone.exit_boundary(first)]
     enters = times[graph.base[second] + zone.enter_boundary(second)]
-    return float(enters - leaves - margin + zone.slack(first))
+    return float(enters - leaves - time_margin + zone.slack(first))
 
 
 def deletion_filter(
     graph: ConstraintGraph,
     zones: list[Zone],
     orders: Orders,
-    margin: float,
+    time_margin: float,
     deadline: Deadline | None = None,
 ) -> Orders:
     """An irreducible infeasible subset of infeasible ``orders``: the deletion filter.
@@ -174,12 +174,12 @@ def deletion_filter(
       infeasible). A run that cannot go whole is split in halves, first half first.
     """
     keep = orders
-    times, _ = graph.least_times(keep, margin)
+    times, _ = graph.least_times(keep, time_margin)
 
     def without(block: set[int]) -> tuple[Orders, Any] | None:
         """The kept orders minus ``block`` and their times, if they are still infeasible."""
         trial = {z: f for z, f in keep.items() if z not in block}
-        trial_times, late = graph.least_times(trial, margin)
+        trial_times, late = graph.least_times(trial, time_margin)
         infeasible = trial_times is None or late > LATE_TOL
         return (trial, trial_times) if infeasible else None
 
@@ -196,7 +196,10 @@ def deletion_filter(
             visit(block[len(block) // 2 :])
             return
         for zi in block:
-            if times is not None and _slack(graph, zones[zi], keep[zi], times, margin) > SLACK_TOL:
+            if (
+                times is not None
+                and _slack(graph, zones[zi], keep[zi], times, time_margin) > SLACK_TOL
+            ):
                 del keep[zi]
                 continue
             if deadline is not None and deadline.check("explanation"):
@@ -223,9 +226,9 @@ def explain_infeasible(state: SolveState, outcome: SearchOutcome, orders: Orders
 
     # Feasibility of fixed orders is a question of difference constraints: longest paths
     # answer it exactly and far faster than an LP solver, which matters with hundreds of zones.
-    keep = deletion_filter(state.graph, zones, dict(orders), o.margin, state.deadline)
+    keep = deletion_filter(state.graph, zones, dict(orders), o.time_margin, state.deadline)
     fastest = free_flow_times(snapshot)
-    slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_lo))) for v in snapshot.vehicles]
+    slowest = [np.concatenate(([0.0], np.cumsum(v.d / v.v_min))) for v in snapshot.vehicles]
     conflicting: list[dict[str, Any]] = []
     for zi, first in sorted(keep.items()):
         z = zones[zi]
@@ -273,7 +276,9 @@ def explain_infeasible(state: SolveState, outcome: SearchOutcome, orders: Orders
     if o.diagnose:
         from agvcoord.solve.diagnosis import Setting, diagnose
 
-        setting = Setting(o.objective, o.margin, o.allow_wait, o.zones, min(2.0, o.time_limit))
+        setting = Setting(
+            o.objective, o.time_margin, o.allow_wait, o.zone_model, min(2.0, o.time_limit)
+        )
         found = diagnose(snapshot, state.css, setting, deadline=state.deadline)
         extra["diagnosis"] = found
         if found.get("proven"):

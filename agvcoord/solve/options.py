@@ -42,7 +42,7 @@ class SolveOptions:
         Among the schedules of the optimal objective, the one with the least total waiting
         is chosen, its waits as early on each path as they can be, then the smoothest: an
         AGV only stands still where driving slower cannot lose the same time.
-    zones
+    zone_model
         ``geometry`` (the default: the colliding parts of two paths in arc length, a
         follower ``delta`` behind its leader, docs/format.md section 1), ``pair`` (one window
         of whole segments per zone of a pair, the paper's) or ``segment`` (one window per
@@ -76,9 +76,9 @@ class SolveOptions:
 
     method: str = "auto"
     objective: str = "agv-time"
-    margin: float = 0.0
+    time_margin: float = 0.0
     allow_wait: bool = False
-    zones: str = DEFAULT_ZONE_MODEL
+    zone_model: str = DEFAULT_ZONE_MODEL
     time_limit: float = 10.0
     node_limit: int = 200_000
     diagnose: bool = True
@@ -90,12 +90,14 @@ class SolveOptions:
         for name, value, choices in (
             ("method", self.method, METHODS),
             ("objective", self.objective, OBJECTIVES),
-            ("zones", self.zones, ZONE_MODELS),
+            ("zone_model", self.zone_model, ZONE_MODELS),
         ):
             if value not in choices:
                 raise ValueError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
-        if not 0 <= self.margin <= MAX_MARGIN:
-            raise ValueError(f"margin must be in [0, {MAX_MARGIN:g}] s, not {self.margin!r}")
+        if not 0 <= self.time_margin <= MAX_MARGIN:
+            raise ValueError(
+                f"time_margin must be in [0, {MAX_MARGIN:g}] s, not {self.time_margin!r}"
+            )
         if not self.time_limit > 0:
             raise ValueError(f"time_limit must be > 0, not {self.time_limit!r}")
         if self.qp_solver != DEFAULT_QP_SOLVER:
@@ -108,9 +110,9 @@ class SolveOptions:
         return {
             "method": self.method,
             "objective": self.objective,
-            "time_margin": self.margin,
+            "time_margin": self.time_margin,
             "allow_wait": self.allow_wait,
-            "zones": self.zones,
+            "zones": self.zone_model,
             "time_limit": self.time_limit,
             "seed": self.seed,
         }

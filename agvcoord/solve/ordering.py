@@ -84,12 +84,12 @@ class PrecedenceGraph:
     """
 
     def __init__(
-        self, sizes: list[int], margin: float = 0.0, durations: list[np.ndarray] | None = None
+        self, sizes: list[int], time_margin: float = 0.0, durations: list[np.ndarray] | None = None
     ) -> None:
         self.base = np.concatenate(([0], np.cumsum([m + 1 for m in sizes]))).astype(int).tolist()
         n = self.base[-1]
-        self.strict_orders = margin > 0
-        self.margin = margin
+        self.strict_orders = time_margin > 0
+        self.time_margin = time_margin
         # travel arcs (i, b) -> (i, b + 1) are implicit: every node but an AGV's last has one
         self.last = np.zeros(n, dtype=bool)
         self.last[np.asarray(self.base[1:], dtype=int) - 1] = True
@@ -120,7 +120,7 @@ class PrecedenceGraph:
         ``weight`` (the margin less the zone's slack).
         """
         if self.weighted:
-            w = self.margin if weight is None else weight
+            w = self.time_margin if weight is None else weight
             if self.potential[dst] >= self.potential[src] + w:
                 return False
             return self._longest(dst, src) + w > CYCLE_TOL
@@ -166,7 +166,7 @@ class PrecedenceGraph:
     def add(self, src: int, dst: int, weight: float | None = None) -> None:
         self.succ[src].append(dst)
         if self.weighted:
-            w = self.margin if weight is None else weight
+            w = self.time_margin if weight is None else weight
             self.weights[src].append(w)
             if self.potential[dst] < self.potential[src] + w:
                 self._raise(dst, self.potential[src] + w)
@@ -198,12 +198,12 @@ class PrecedenceGraph:
 CYCLE_TOL = 1e-9
 
 
-def precedence_graph(snapshot: Snapshot, zones: list[Zone], margin: float) -> PrecedenceGraph:
+def precedence_graph(snapshot: Snapshot, zones: list[Zone], time_margin: float) -> PrecedenceGraph:
     """The empty precedence graph of a snapshot: weighted when some zone has slack."""
     sizes = [len(v.path) for v in snapshot.vehicles]
     if any(z.slack_a or z.slack_b for z in zones):
-        return PrecedenceGraph(sizes, margin, [v.d / v.v_hi for v in snapshot.vehicles])
-    return PrecedenceGraph(sizes, margin)
+        return PrecedenceGraph(sizes, time_margin, [v.d / v.v_max for v in snapshot.vehicles])
+    return PrecedenceGraph(sizes, time_margin)
 
 
 def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -216,21 +216,21 @@ def creates_cycle(graph: PrecedenceGraph, zone: Zone, first: int) -> bool:
     """Whether this order would close a cycle of precedences that no schedule satisfies."""
     (f, fb), (s, sb) = order_arc(zone, first)
     return graph.closes_cycle(
-        graph.node(f, fb), graph.node(s, sb), graph.margin - zone.slack(first)
+        graph.node(f, fb), graph.node(s, sb), graph.time_margin - zone.slack(first)
     )
 
 
 def add_order(graph: PrecedenceGraph, zone: Zone, first: int) -> None:
     """Add this zone order's arc to the graph."""
     (f, fb), (s, sb) = order_arc(zone, first)
-    graph.add(graph.node(f, fb), graph.node(s, sb), graph.margin - zone.slack(first))
+    graph.add(graph.node(f, fb), graph.node(s, sb), graph.time_margin - zone.slack(first))
 
 
 def is_acyclic(
-    snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int], margin: float = 0.0
+    snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int], time_margin: float = 0.0
 ) -> bool:
     """Whether these orders are free of cycles longer than zero (see :class:`PrecedenceGraph`)."""
-    graph = precedence_graph(snapshot, zones, margin)
+    graph = precedence_graph(snapshot, zones, time_margin)
     for zi, first in orders.items():
         if creates_cycle(graph, zones[zi], first):
             return False
@@ -360,7 +360,7 @@ def repair_orders(
     snapshot: Snapshot,
     zones: list[Zone],
     preferred: Orders,
-    margin: float = 0.0,
+    time_margin: float = 0.0,
     forced: Orders | None = None,
 ) -> Orders | None:
     """A cycle-free choice of orders as close to ``preferred`` as a greedy pass gets.
@@ -380,7 +380,7 @@ def repair_orders(
         z.index: a
         for z, a in zip(zones, np.minimum(windows[:, 0], windows[:, 2]).tolist(), strict=True)
     }
-    graph = precedence_graph(snapshot, zones, margin)
+    graph = precedence_graph(snapshot, zones, time_margin)
     out: Orders = {}
     # The zones of one group (geometry) share one order: decided together, at the arrival
     # of the group's first zone, arc by arc; when one arc of a group closes a cycle, the
@@ -413,7 +413,7 @@ def repair_orders(
                 out.update({z.index: first for z in members})
                 break
             if added:  # take the group's arcs out again
-                graph = precedence_graph(snapshot, zones, margin)
+                graph = precedence_graph(snapshot, zones, time_margin)
                 for zi, f in out.items():
                     add_order(graph, by_index[zi], f)
         else:

@@ -128,29 +128,31 @@ def waitable_positions(snapshot: Snapshot, zones: list[Zone]) -> list[list[int]]
     ]
 
 
-def horizon(snapshot: Snapshot, zones: list[Zone], margin: float) -> float:
+def horizon(snapshot: Snapshot, zones: list[Zone], time_margin: float) -> float:
     """An upper bound on every time of an optimal schedule [s].
 
     One AGV after the other, each at its slowest, is always a schedule when waiting is
     allowed, and no optimal schedule ends later than it.
     """
-    return float(sum(np.sum(v.d / v.v_lo) for v in snapshot.vehicles) + margin * (len(zones) + 1))
+    return float(
+        sum(np.sum(v.d / v.v_min) for v in snapshot.vehicles) + time_margin * (len(zones) + 1)
+    )
 
 
 def build_variables(
-    snapshot: Snapshot, zones: list[Zone], allow_wait: bool = False, margin: float = 0.0
+    snapshot: Snapshot, zones: list[Zone], allow_wait: bool = False, time_margin: float = 0.0
 ) -> Variables:
     offsets = np.concatenate(([0], np.cumsum([len(v.path) for v in snapshot.vehicles]))).astype(int)
     n_phi = int(offsets[-1])
     d = np.concatenate([v.d for v in snapshot.vehicles])
-    lb = np.concatenate([1.0 / v.v_hi for v in snapshot.vehicles])
-    ub = np.concatenate([1.0 / v.v_lo for v in snapshot.vehicles])
+    lb = np.concatenate([1.0 / v.v_max for v in snapshot.vehicles])
+    ub = np.concatenate([1.0 / v.v_min for v in snapshot.vehicles])
     wait_cols: dict[tuple[int, int], int] = {}
     if allow_wait:
         for i, positions in enumerate(waitable_positions(snapshot, zones)):
             for k in positions:
                 wait_cols[(i, k)] = n_phi + len(wait_cols)
-        cap = horizon(snapshot, zones, margin)
+        cap = horizon(snapshot, zones, time_margin)
         lb = np.concatenate((lb, np.zeros(len(wait_cols))))
         ub = np.concatenate((ub, np.full(len(wait_cols), cap)))
     return Variables(offsets, n_phi, wait_cols, d, lb, ub)
@@ -199,7 +201,7 @@ def build_problem(
     zones: list[Zone],
     orders: Mapping[int, int],
     objective: str = "agv-time",
-    margin: float = 0.0,
+    time_margin: float = 0.0,
     variables: Variables | None = None,
 ) -> LinearProgram:
     """Build the linear program for the given orders (zone index -> first vehicle index).
@@ -235,7 +237,7 @@ def build_problem(
         cols += rc
         vals += rv
         rows.extend([len(h)] * len(rc))
-        h.append(zones[zi].slack(first) - margin)
+        h.append(zones[zi].slack(first) - time_margin)
         row_zone.append(zi)
     if objective == "clearing-time":
         z = variables.n
@@ -247,7 +249,7 @@ def build_problem(
             h.append(0.0)
             row_zone.append(-1)
         lb = np.append(lb, 0.0)
-        ub = np.append(ub, horizon(snapshot, zones, margin) * len(snapshot.vehicles))
+        ub = np.append(ub, horizon(snapshot, zones, time_margin) * len(snapshot.vehicles))
     G = sp.csc_matrix((vals, (rows, cols)), shape=(len(h), len(c)))
     return LinearProgram(
         c=c,

@@ -48,7 +48,7 @@ def least_schedule(state: SolveState, orders: Orders) -> np.ndarray:
     """
     snapshot, variables = state.snapshot, state.variables
     graph = state.graph
-    t, _ = graph.earliest(orders, state.options.margin)
+    t, _ = graph.earliest(orders, state.options.time_margin)
     if t is None:
         raise SolverError("the heuristic's orders have no schedule when solved again")
     x = np.zeros(variables.n)
@@ -61,10 +61,10 @@ def least_schedule(state: SolveState, orders: Orders) -> np.ndarray:
             col = variables.wait_cols.get((i, k))
             wait = 0.0
             if col is not None:
-                wait = max(0.0, steps[k] - v.d[k] / v.v_lo[k], drive_offs[i][k] - times[k])
+                wait = max(0.0, steps[k] - v.d[k] / v.v_min[k], drive_offs[i][k] - times[k])
                 x[col] = wait
             phi = (steps[k] - wait) / v.d[k]
-            x[base + k] = min(max(phi, 1.0 / v.v_hi[k]), 1.0 / v.v_lo[k])
+            x[base + k] = min(max(phi, 1.0 / v.v_max[k]), 1.0 / v.v_min[k])
     return x
 
 
@@ -96,7 +96,9 @@ def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
     if smoothing.check("smoothing"):
         return x
     started = time.perf_counter()
-    lp = build_problem(state.snapshot, state.zones, orders, o.objective, o.margin, state.variables)
+    lp = build_problem(
+        state.snapshot, state.zones, orders, o.objective, o.time_margin, state.variables
+    )
     built = time.perf_counter()
     state.add_time("build", built - started)
     if smoothing.check("smoothing"):
@@ -158,8 +160,8 @@ def schedule_draft(state: SolveState, orders: Orders, x: np.ndarray, status: str
         segs = []
         velocities = 1.0 / phi[base : base + len(v.path)]
         # np.isclose(velocity, bound, rtol=SNAP_RTOL, atol=0), for the whole path at once
-        at_max = np.abs(velocities - v.v_hi) <= SNAP_RTOL * np.abs(v.v_hi)
-        at_min = np.abs(velocities - v.v_lo) <= SNAP_RTOL * np.abs(v.v_lo)
+        at_max = np.abs(velocities - v.v_max) <= SNAP_RTOL * np.abs(v.v_max)
+        at_min = np.abs(velocities - v.v_min) <= SNAP_RTOL * np.abs(v.v_min)
         for k, sid in enumerate(v.path):
             velocity = float(velocities[k])
             bound = "v_max" if at_max[k] else "v_min" if at_min[k] else None
@@ -382,14 +384,14 @@ def _free_flow_doubts(state: SolveState) -> set[tuple[int, int]]:
     other (a forced order its way; one order per group). Empty: the order search returns
     free flow as its optimum."""
     times = free_flow_times(state.snapshot)
-    margin = state.options.margin
+    time_margin = state.options.time_margin
     group_ok: dict[int, set[int]] = {}
     doubts: set[tuple[int, int]] = set()
     for z in state.zones:
         holds = set()
         for first in (z.a, z.b):
             second = z.other(first)
-            leaves = times[first][z.exit_boundary(first)] - z.slack(first) + margin
+            leaves = times[first][z.exit_boundary(first)] - z.slack(first) + time_margin
             if leaves <= times[second][z.enter_boundary(second)] + 1e-9:
                 holds.add(first)
         if z.index in state.forced:

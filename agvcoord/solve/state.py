@@ -104,7 +104,9 @@ class SolveState:
         """The first-come orders made cycle-free (:func:`repair_orders`), found once."""
         if self.conflicts:
             return None
-        return repair_orders(self.snapshot, self.zones, self.fcfs, self.options.margin, self.forced)
+        return repair_orders(
+            self.snapshot, self.zones, self.fcfs, self.options.time_margin, self.forced
+        )
 
     @functools.cached_property
     def free_flow_value(self) -> float:
@@ -143,7 +145,7 @@ def empty_state(
         css,
         options,
         [],
-        build_variables(snapshot, [], options.allow_wait, options.margin),
+        build_variables(snapshot, [], options.allow_wait, options.time_margin),
         {},
         {"vehicles": len(snapshot.vehicles)},
         started,
@@ -171,7 +173,7 @@ def prepare(
     else:
         zones = build_zones(snapshot, css, zone_model, deadline)
     deadline.require("zones")
-    variables = build_variables(snapshot, zones, options.allow_wait, options.margin)
+    variables = build_variables(snapshot, zones, options.allow_wait, options.time_margin)
     forced, conflicts = forced_orders(zones)
     fcfs = fcfs_orders(snapshot, zones, forced)
     deadline.require("zones")
@@ -191,7 +193,7 @@ def prepare(
     report["fcfs_cyclic"] = (
         repaired != fcfs
         if repaired is not None
-        else not is_acyclic(snapshot, zones, fcfs, options.margin)
+        else not is_acyclic(snapshot, zones, fcfs, options.time_margin)
     )
     deadline.require("zones")
     state.timings["zones"] = time.perf_counter() - started

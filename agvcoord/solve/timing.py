@@ -65,13 +65,13 @@ class ConstraintGraph:
             here = base[i] + np.arange(len(v.path))
             src.append(here)  # not faster than the top speed: T[k+1] >= T[k] + d / v_max
             dst.append(here + 1)
-            w.append(v.d / v.v_hi)
+            w.append(v.d / v.v_max)
             slow = np.ones(len(v.path), dtype=bool)  # not slower than v_min, unless waiting
             if waitable is not None and waitable[i]:
                 slow[list(waitable[i])] = False
             src.append(here[slow] + 1)
             dst.append(here[slow])
-            w.append(-(v.d / v.v_lo)[slow])
+            w.append(-(v.d / v.v_min)[slow])
         starts = base.tolist()
         # A drive-off node D_i(k) after each (AGV, position) where it may wait and some
         # zone's window of it starts, numbered after every boundary node.
@@ -89,7 +89,7 @@ class ConstraintGraph:
                 v = snapshot.vehicles[i]
                 src.append(np.array([base[i] + k, node]))
                 dst.append(np.array([node, base[i] + k + 1]))
-                w.append(np.array([0.0, v.d[k] / v.v_hi[k]]))
+                w.append(np.array([0.0, v.d[k] / v.v_max[k]]))
 
         def enter(z: Zone, i: int) -> int:
             k = z.enter_boundary(i)
@@ -127,28 +127,30 @@ class ConstraintGraph:
             departs,
         )
 
-    def order_weights(self, zi: np.ndarray, a_first: np.ndarray, margin: float) -> np.ndarray:
+    def order_weights(self, zi: np.ndarray, a_first: np.ndarray, time_margin: float) -> np.ndarray:
         """The length of each order arc: the margin, less the zone's slack [s]."""
         if self.slacks is None:
-            return np.full(len(zi), margin)
-        return margin - np.where(a_first, self.slacks[zi, 0], self.slacks[zi, 1])
+            return np.full(len(zi), time_margin)
+        return time_margin - np.where(a_first, self.slacks[zi, 0], self.slacks[zi, 1])
 
-    def earliest(self, orders: Orders, margin: float = 0.0) -> tuple[np.ndarray | None, float]:
+    def earliest(self, orders: Orders, time_margin: float = 0.0) -> tuple[np.ndarray | None, float]:
         """The least times for these orders, or None, and how far from feasible they are.
 
         The second value is 0 for feasible orders; otherwise the total time by which AGVs
         would have had to start before now (infinite when the orders close a cycle).
         """
-        return self.earliest_of(*self._as_arrays(orders), margin)
+        return self.earliest_of(*self._as_arrays(orders), time_margin)
 
-    def least_times(self, orders: Orders, margin: float = 0.0) -> tuple[np.ndarray | None, float]:
+    def least_times(
+        self, orders: Orders, time_margin: float = 0.0
+    ) -> tuple[np.ndarray | None, float]:
         """The least times even when they push some start after now, and by how much.
 
         Returns None (and infinity) on a positive cycle. Where :meth:`earliest` says
         "infeasible" because AGVs would have had to start early, these are the times the
         orders would need: an order arc with slack in them does not make them infeasible.
         """
-        return self.earliest_of(*self._as_arrays(orders), margin, late_ok=True)
+        return self.earliest_of(*self._as_arrays(orders), time_margin, late_ok=True)
 
     def _as_arrays(self, orders: Orders) -> tuple[np.ndarray, np.ndarray]:
         """Orders as :meth:`earliest_of` takes them: zone indices, whether ``a`` goes first."""
@@ -160,7 +162,7 @@ class ConstraintGraph:
         self,
         zi: np.ndarray,
         a_first: np.ndarray,
-        margin: float = 0.0,
+        time_margin: float = 0.0,
         below: np.ndarray | None = None,
         late_ok: bool = False,
     ) -> tuple[np.ndarray | None, float]:
@@ -179,7 +181,7 @@ class ConstraintGraph:
         # (exit node of the first, enter node of the second) for each ordered zone
         extra_src = np.where(a_first, ends[zi, 2], ends[zi, 3])
         extra_dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
-        extra_w = self.order_weights(zi, a_first, margin)
+        extra_w = self.order_weights(zi, a_first, time_margin)
         if self.chains is not None:
             found = self.chains.earliest(extra_src, extra_dst, extra_w, below, late_ok)
             if found is not None:
@@ -188,7 +190,7 @@ class ConstraintGraph:
             # chain passes would only find after a round per order arc. Look for one
             # directly (only sound when no order arc is shorter than zero); Bellman-Ford
             # decides what remains within a pass per node.
-            if (extra_w >= 0).all() and self._precedence_cycle(extra_src, extra_dst, margin):
+            if (extra_w >= 0).all() and self._precedence_cycle(extra_src, extra_dst, time_margin):
                 return None, np.inf
         src = np.concatenate((self.src, extra_src))
         dst = np.concatenate((self.dst, extra_dst))
@@ -217,7 +219,7 @@ class ConstraintGraph:
             return None, late_start
         return t, 0.0
 
-    def _precedence_cycle(self, src: np.ndarray, dst: np.ndarray, margin: float) -> bool:
+    def _precedence_cycle(self, src: np.ndarray, dst: np.ndarray, time_margin: float) -> bool:
         """Whether the top-speed arcs and these order arcs close a cycle of positive length.
 
         Every top-speed arc is longer than zero, so a strongly connected component that
@@ -243,7 +245,7 @@ class ConstraintGraph:
         # a component with fewer AGVs than boundaries holds two boundaries of one AGV
         if np.any(per_component[sizes > 1] < sizes[sizes > 1]):
             return True
-        return margin > 0
+        return time_margin > 0
 
     def drive_offs(self, t: np.ndarray, snapshot: Snapshot) -> list[np.ndarray]:
         """Per AGV and path position, the least time it drives off from the segment's start:
@@ -303,7 +305,7 @@ class _Chains:
         flat: list[np.ndarray] = []
         for i, (v, lo) in enumerate(zip(snapshot.vehicles, free_flow_times(snapshot), strict=True)):
             m = len(v.path)
-            hi = np.concatenate(([0.0], np.cumsum(v.d / v.v_lo)))
+            hi = np.concatenate(([0.0], np.cumsum(v.d / v.v_min)))
             # Padding continues the row flat: no arc leaves a padded cell but into padding.
             lo_sum[i, : m + 1], lo_sum[i, m + 1 :] = lo, lo[-1]
             hi_sum[i, : m + 1], hi_sum[i, m + 1 :] = hi, hi[-1]

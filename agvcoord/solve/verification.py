@@ -341,11 +341,13 @@ def verify_result(
         with np.errstate(over="ignore", invalid="ignore"):
             for k, sid in enumerate(veh.path):
                 where = f"vehicle {veh.id!r} segment {sid!r}"
-                in_bounds = veh.v_lo[k] * (1 - SPEED_RTOL) <= v[k] <= veh.v_hi[k] * (1 + SPEED_RTOL)
+                in_bounds = (
+                    veh.v_min[k] * (1 - SPEED_RTOL) <= v[k] <= veh.v_max[k] * (1 + SPEED_RTOL)
+                )
                 if not in_bounds:
                     problems.append(
-                        f"{where}: velocity {v[k]:.9g} outside [{veh.v_lo[k]:.9g}, "
-                        f"{veh.v_hi[k]:.9g}] m/s"
+                        f"{where}: velocity {v[k]:.9g} outside [{veh.v_min[k]:.9g}, "
+                        f"{veh.v_max[k]:.9g}] m/s"
                     )
                 if wait[k] > 0 and not allow_wait:
                     problems.append(f"{where}: waits {wait[k]:.9g} s, but waiting was not allowed")
