@@ -461,3 +461,40 @@ def test_a_bug_is_one_internal_error_line_and_exit_1(crossing, monkeypatch):
         "error: internal error (RuntimeError: boom); this is a bug in agvcoord, please report "
         "it with the input files (set AGVCOORD_DEBUG=1 for a traceback)"
     ]
+
+
+def test_an_infeasible_solve_prints_the_fixes_as_hints_with_their_flags(crossing):
+    """The library says what would fix it as data; the command words it with its flags."""
+    result = run("solve", crossing / "blocked.json")
+    assert result.exit_code == 3, result.stderr
+    data = json.loads(result.stdout)
+    assert "--" not in data["reason"]  # no flag in the library's reason
+    fixes = data["report"]["diagnosis"]["fixes"]
+    assert any(f.get("option") == "allow_wait" for f in fixes)
+    hints = [line for line in result.stderr.splitlines() if line.startswith("hint: ")]
+    assert any(line.endswith("(--allow-wait)") for line in hints), result.stderr
+    # and the hint's advice holds: waiting gives a schedule that passes verify
+    waited = run("solve", crossing / "blocked.json", "--allow-wait", "-o", crossing / "w.json")
+    assert waited.exit_code == 0, waited.stderr
+    checked = run("verify", crossing / "blocked.json", crossing / "w.json")
+    assert checked.exit_code == 0, checked.stderr
+
+
+def test_qp_solver_picks_the_smoothing_backend(crossing):
+    pytest.importorskip("osqp")
+    result = run("solve", crossing / "four-crossing.json", "--qp-solver", "osqp", "-q")
+    assert result.exit_code == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["solver"]["schedule"].endswith("by osqp")
+    out = crossing / "osqp.json"
+    out.write_text(result.stdout)
+    assert run("verify", crossing / "four-crossing.json", out).exit_code == 0
+
+
+def test_an_unknown_qp_solver_is_one_error_line(crossing):
+    result = run("solve", crossing / "four-crossing.json", "--qp-solver", "no-such-solver")
+    assert result.exit_code == 1
+    assert result.stdout == ""
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "no-such-solver" in errors[0], result.stderr
+    assert "internal error" not in result.stderr

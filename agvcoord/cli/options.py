@@ -17,6 +17,7 @@ import typer
 from agvcoord.io.formats import LAYOUT_FORMATS, VDA5050_VERSIONS
 from agvcoord.sim import SIMULATION_ZONE_MODEL, STRATEGIES
 from agvcoord.solve.options import (
+    DEFAULT_QP_SOLVER,
     DEFAULT_ZONE_MODEL,
     MAX_MARGIN,
     METHODS,
@@ -118,6 +119,14 @@ DiagnoseOpt = Annotated[
     typer.Option(
         "--diagnose/--no-diagnose",
         help="On an infeasible snapshot, find an irreducible core and what would fix it.",
+    ),
+]
+QPSolverOpt = Annotated[
+    str,
+    typer.Option(
+        "--qp-solver",
+        help="QP solver (a qpsolvers backend) that smooths the schedule among the optimal ones: "
+        f"{DEFAULT_QP_SOLVER} by default, or another installed one.",
     ),
 ]
 RoadmapOpt = Annotated[

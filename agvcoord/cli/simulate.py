@@ -11,9 +11,11 @@ import typer
 from agvcoord.cli.app import EXIT_ERROR, EXIT_INFEASIBLE, app, err_console, handle_errors, say
 from agvcoord.cli.options import (
     DEFAULT_METHOD,
+    DEFAULT_QP_SOLVER,
     DEFAULT_STRATEGY,
     SIMULATION_ZONES,
     Method,
+    QPSolverOpt,
     QuietOpt,
     Strategy,
     ZoneModel,
@@ -70,6 +72,7 @@ def simulate(
         Path | None, typer.Option(help="Write positions at every step as JSON lines.")
     ] = None,
     output: Annotated[str, typer.Option("--output", "-o", help="Summary file; - is stdout.")] = "-",
+    qp_solver: QPSolverOpt = DEFAULT_QP_SOLVER,
     quiet: QuietOpt = False,
 ) -> None:
     """Simulate a whole warehouse: tasks along shortest paths, sectors re-planned as AGVs come and go (the paper's Algorithm 1), or the negotiated strategy.
@@ -98,7 +101,7 @@ def simulate(
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap).pre
     job = fleet_tasks(load_tasks(read_document(tasks), rm), random_tasks_n, seed, agvs)
-    options = plan_options(method.value, zones.value, allow_wait)
+    options = plan_options(method.value, zones.value, allow_wait, qp_solver)
     from rich.progress import BarColumn, Progress, TextColumn
 
     console = err_console()

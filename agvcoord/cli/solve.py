@@ -13,6 +13,7 @@ from agvcoord.cli.app import EXIT_ERROR, EXIT_INFEASIBLE, app, err_console, hand
 from agvcoord.cli.options import (
     DEFAULT_METHOD,
     DEFAULT_OBJECTIVE,
+    DEFAULT_QP_SOLVER,
     DEFAULT_ZONES,
     AllowWaitOpt,
     DiagnoseOpt,
@@ -20,6 +21,7 @@ from agvcoord.cli.options import (
     MethodOpt,
     Objective,
     ObjectiveOpt,
+    QPSolverOpt,
     QuietOpt,
     RoadmapOpt,
     SeedOpt,
@@ -66,6 +68,7 @@ def solve(
     time_limit: TimeLimitOpt = 10.0,
     seed: SeedOpt = 0,
     diagnose: DiagnoseOpt = True,
+    qp_solver: QPSolverOpt = DEFAULT_QP_SOLVER,
     quiet: QuietOpt = False,
 ) -> None:
     """Solve one sector snapshot: speeds per AGV and segment, verified collision-free.
@@ -79,7 +82,7 @@ def solve(
 
     job = open_job(snapshot, roadmap, cache, quiet, {"result (--output)": output})
     options = _solve_options(
-        method, objective, time_margin, allow_wait, zones, time_limit, diagnose, seed
+        method, objective, time_margin, allow_wait, zones, time_limit, diagnose, seed, qp_solver
     )
     result = solve_snapshot(job.snapshot, job.pre.css, options)
     data = result_to_dict(result)
@@ -103,6 +106,12 @@ def solve(
         from agvcoord.cli.render import status_line
 
         err_console().print(status_line(result), soft_wrap=True)
+        if result.status == "infeasible":
+            from agvcoord.cli.hints import hints
+
+            report: Any = data.get("report", {})
+            for text in hints(report):
+                say(f"hint: {text}")
     if result.status == "infeasible":
         raise typer.Exit(EXIT_INFEASIBLE)
 
@@ -116,6 +125,7 @@ def _solve_options(
     time_limit: float,
     diagnose: bool,
     seed: int,
+    qp_solver: str,
 ) -> Any:
     """The :class:`SolveOptions` of the options `solve` and `stream` share."""
     from agvcoord.solve.options import SolveOptions
@@ -129,6 +139,7 @@ def _solve_options(
         time_limit=time_limit,
         diagnose=diagnose,
         seed=seed,
+        qp_solver=qp_solver,
     )
 
 
@@ -191,6 +202,7 @@ def stream(
     time_limit: TimeLimitOpt = 10.0,
     seed: SeedOpt = 0,
     diagnose: DiagnoseOpt = False,
+    qp_solver: QPSolverOpt = DEFAULT_QP_SOLVER,
     quiet: QuietOpt = False,
 ) -> None:
     """Solve snapshots read as JSON lines on stdin; write one result line each on stdout.
@@ -205,7 +217,7 @@ def stream(
 
     served = open_served(cache, roadmap)
     options = _solve_options(
-        method, objective, time_margin, allow_wait, zones, time_limit, diagnose, seed
+        method, objective, time_margin, allow_wait, zones, time_limit, diagnose, seed, qp_solver
     )
     if not quiet:
         say(

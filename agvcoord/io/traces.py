@@ -11,9 +11,7 @@ import numpy as np
 
 from agvcoord.errors import InputError, Problem
 from agvcoord.model.roadmap import Roadmap
-
-#: Two AGVs may come closer than delta by this fraction of delta.
-SEPARATION_RTOL = 1e-9
+from agvcoord.solve.verification import SEPARATION_RTOL  # the one of results, for traces too
 
 #: How far a trace position may lie from every segment and node of the roadmap [m]: simulate
 #: writes positions on the roadmap rounded to 1e-6 m; recorded traces need a larger one.

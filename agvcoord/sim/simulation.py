@@ -50,7 +50,8 @@ from agvcoord.model.snapshot import Snapshot, Vehicle
 from agvcoord.model.tasks import Router, Task, Tasks, random_tasks
 from agvcoord.sim import SIMULATION_ZONE_MODEL, STRATEGIES
 from agvcoord.solve.coordination import solve_snapshot
-from agvcoord.solve.options import SolveOptions
+from agvcoord.solve.options import DEFAULT_QP_SOLVER, SolveOptions
+from agvcoord.solve.verification import SEPARATION_RTOL
 
 #: A sector is planned again when one of its AGVs has been stopped by the guard this long [s].
 STUCK_REPLAN = 2.0
@@ -146,13 +147,17 @@ PLAN_TIME_LIMIT = 2.0
 
 
 def plan_options(
-    method: str = "auto", zones: str = SIMULATION_ZONE_MODEL, allow_wait: bool = True
+    method: str = "auto",
+    zone_model: str = SIMULATION_ZONE_MODEL,
+    allow_wait: bool = True,
+    qp_solver: str = DEFAULT_QP_SOLVER,
 ) -> SolveOptions:
     """The options of the sector plans: no diagnosis (a sector without a plan is planned
     again as its AGVs move), :data:`PLAN_TIME_LIMIT` per plan."""
     return SolveOptions(
         method=method,
-        zone_model=zones,
+        zone_model=zone_model,
+        qp_solver=qp_solver,
         allow_wait=allow_wait,
         diagnose=False,
         time_limit=PLAN_TIME_LIMIT,
@@ -504,7 +509,7 @@ def simulate_warehouse(
             np.fill_diagonal(gaps, np.inf)
             closest = float(gaps.min())
             min_sep = closest if min_sep is None else min(min_sep, closest)
-            if closest < delta * (1 - 1e-9):
+            if closest < delta * (1 - SEPARATION_RTOL):
                 i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
                 raise SimulationError(
                     f"AGVs {ids[i]!r} and {ids[j]!r} came {closest:.4f} m apart at t = {t:.2f} s, "
