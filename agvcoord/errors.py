@@ -6,6 +6,8 @@ exception carries its evidence so that the message can say what to fix.
 
 from __future__ import annotations
 
+import os
+import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -125,3 +127,29 @@ def bounded(
         count = f"at least {rest:,}" if at_least else f"{rest:,}"
         out.append(Problem(source, "", f"... and {count} more {what}"))
     return out
+
+
+#: The exit codes of the command line, and of each line of ``stream`` (docs/format.md): 0
+#: success, 1 bad input or another error the tool understands (2 is the usage error of the
+#: command-line framework), 3 an infeasible snapshot, 130 interrupted.
+EXIT_OK, EXIT_ERROR, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 0, 1, 3, 130
+
+
+def internal_error(exc: BaseException, evidence: str, where: str = "") -> str:
+    """The message of an exception agvcoord did not raise on purpose: a bug, never the user's.
+
+    With ``AGVCOORD_DEBUG`` set the traceback goes to stderr first.
+
+    Parameters
+    ----------
+    evidence
+        What to attach to the bug report (``"the input files"``).
+    where
+        Where the traceback would go, appended to the hint (``" on stderr"``).
+    """
+    if os.environ.get("AGVCOORD_DEBUG"):
+        traceback.print_exc()
+    return (
+        f"internal error ({type(exc).__name__}: {exc}); this is a bug in agvcoord, please "
+        f"report it with {evidence} (set AGVCOORD_DEBUG=1 for a traceback{where})"
+    )

@@ -80,3 +80,39 @@ def test_the_import_scan_sees_every_form(tmp_path: Path) -> None:
     )
     names = {name for _, name in _imported(sample, tmp_path)}
     assert {"agvcoord.io.disk", "agvcoord.io", "agvcoord.io.files"} <= names
+
+
+def _library_files() -> list[Path]:
+    """Every module of the library below the command line (``python -m agvcoord`` runs it)."""
+    return sorted(
+        p
+        for p in PACKAGE.rglob("*.py")
+        if p.relative_to(PACKAGE).parts[0] not in ("cli", "__main__.py")
+    )
+
+
+@pytest.mark.parametrize("path", _library_files(), ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_the_library_imports_nothing_from_the_command_line(path: Path) -> None:
+    offending = [
+        f"{path.relative_to(ROOT)}:{line}: imports {name}"
+        for line, name in _imported(path)
+        if name == "agvcoord.cli" or name.startswith("agvcoord.cli.")
+    ]
+    assert offending == [], (
+        "the command line sits on the library, never below it: what a command and the library "
+        "share (exit codes, the wording of an internal error) lives in agvcoord.errors"
+    )
+
+
+@pytest.mark.parametrize(
+    "path", sorted((PACKAGE / "draw").rglob("*.py")), ids=lambda p: p.relative_to(ROOT).as_posix()
+)
+def test_pictures_draw_what_they_are_given(path: Path) -> None:
+    """draw/ takes roadmaps, snapshots, results and rows; it never solves or simulates."""
+    offending = [
+        f"{path.relative_to(ROOT)}:{line}: imports {name}"
+        for line, name in _imported(path)
+        if name.startswith(("agvcoord.solve.", "agvcoord.methods", "agvcoord.sim."))
+        and not name.startswith("agvcoord.sim.study")  # the study's row type, for annotations
+    ]
+    assert offending == []

@@ -3,24 +3,28 @@
 Machine-readable output goes to stdout (or ``-o``), everything for people to stderr. Exit
 codes (docs/format.md): 0 success, 1 bad input or another error the tool understands, 2 usage
 error (typer's own), 3 the snapshot is infeasible (the result is still written). ``stream`` reports the same
-codes per line and words an internal error the same way (:func:`internal_error`).
+codes per line and words an internal error the same way
+(:func:`agvcoord.errors.internal_error`; the codes live there too).
 """
 
 from __future__ import annotations
 
 import functools
-import os
 import sys
-import traceback
 from collections.abc import Callable
 from typing import Annotated, Any, TypeVar
 
 import typer
 
 from agvcoord import __version__
-from agvcoord.errors import AgvcoordError, InputError, bounded
-
-EXIT_OK, EXIT_ERROR, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 0, 1, 3, 130
+from agvcoord.errors import (
+    EXIT_ERROR,
+    EXIT_INTERRUPTED,
+    AgvcoordError,
+    InputError,
+    bounded,
+    internal_error,
+)
 
 #: Settings every command group shares.
 CONTEXT = {"help_option_names": ["-h", "--help"]}
@@ -64,26 +68,6 @@ def err_console() -> Any:
 def say(message: str) -> None:
     """One line for people, on stderr."""
     print(message, file=sys.stderr)
-
-
-def internal_error(exc: BaseException, evidence: str, where: str = "") -> str:
-    """The message of an exception agvcoord did not raise on purpose: a bug, never the user's.
-
-    With ``AGVCOORD_DEBUG`` set the traceback goes to stderr first.
-
-    Parameters
-    ----------
-    evidence
-        What to attach to the bug report (``"the input files"``).
-    where
-        Where the traceback would go, appended to the hint (``" on stderr"``).
-    """
-    if os.environ.get("AGVCOORD_DEBUG"):
-        traceback.print_exc()
-    return (
-        f"internal error ({type(exc).__name__}: {exc}); this is a bug in agvcoord, please "
-        f"report it with {evidence} (set AGVCOORD_DEBUG=1 for a traceback{where})"
-    )
 
 
 def handle_errors(func: F) -> F:

@@ -10,7 +10,8 @@ from typing import Annotated
 
 import typer
 
-from agvcoord.cli.app import EXIT_INFEASIBLE, app, err_console, handle_errors, say
+from agvcoord.cli.app import app, err_console, handle_errors, say
+from agvcoord.errors import EXIT_INFEASIBLE
 
 
 @app.command()

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from agvcoord.cli.app import EXIT_ERROR, EXIT_INFEASIBLE, app, err_console, handle_errors, say
+from agvcoord.cli.app import app, err_console, handle_errors, say
 from agvcoord.cli.options import (
     DEFAULT_METHOD,
     DEFAULT_QP_SOLVER,
@@ -20,6 +20,7 @@ from agvcoord.cli.options import (
     Strategy,
     ZoneModel,
 )
+from agvcoord.errors import EXIT_ERROR, EXIT_INFEASIBLE
 
 
 @app.command()

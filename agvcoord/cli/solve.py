@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 import typer
 
-from agvcoord.cli.app import EXIT_ERROR, EXIT_INFEASIBLE, app, err_console, handle_errors, say
+from agvcoord.cli.app import app, err_console, handle_errors, say
 from agvcoord.cli.options import (
     DEFAULT_METHOD,
     DEFAULT_OBJECTIVE,
@@ -30,6 +30,7 @@ from agvcoord.cli.options import (
     ZoneModel,
     ZonesOpt,
 )
+from agvcoord.errors import EXIT_ERROR, EXIT_INFEASIBLE
 
 
 @app.command()

@@ -36,14 +36,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from agvcoord.cli.app import EXIT_ERROR, EXIT_INFEASIBLE, EXIT_OK, internal_error
 from agvcoord.errors import (
+    EXIT_ERROR,
+    EXIT_INFEASIBLE,
+    EXIT_OK,
     AgvcoordError,
     CacheError,
     InputError,
     Problem,
     SnapshotError,
     bounded,
+    internal_error,
     quote,
 )
 from agvcoord.geometry.precompute import Precomputed
