@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -28,6 +28,9 @@ from agvcoord.io.disk import write_atomic
 from agvcoord.sim import STRATEGIES
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 from agvcoord.solve.options import DEFAULT_ZONE_MODEL
+
+_Case = TypeVar("_Case")
+_Row = TypeVar("_Row")
 
 #: The four junctions of the study, in order of complexity.
 INTERSECTIONS = ("plain-crossing", "crossing-turns", "t-junction", "double-lane")
@@ -157,6 +160,32 @@ def run_case(case: Case) -> list[StudyRow]:
     return rows
 
 
+def _run_cases(
+    run: Callable[[_Case], list[_Row]],
+    cases: list[_Case],
+    jobs: int,
+    progress: Callable[[int, int], None] | None,
+    chunksize: int = 1,
+) -> list[_Row]:
+    """The rows of every case in order, in ``jobs`` processes when ``jobs > 1`` (``run`` and
+    the cases must pickle); ``progress(done, total)`` after each case."""
+    rows: list[_Row] = []
+    if jobs <= 1:
+        for k, case in enumerate(cases):
+            rows.extend(run(case))
+            if progress:
+                progress(k + 1, len(cases))
+        return rows
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for k, part in enumerate(pool.map(run, cases, chunksize=chunksize)):
+            rows.extend(part)
+            if progress:
+                progress(k + 1, len(cases))
+    return rows
+
+
 def run_study(
     intersections: Iterable[str],
     agvs: Iterable[int],
@@ -174,21 +203,7 @@ def run_study(
         for n in agvs
         for r in range(runs)
     ]
-    rows: list[StudyRow] = []
-    if jobs <= 1:
-        for k, case in enumerate(cases):
-            rows.extend(run_case(case))
-            if progress:
-                progress(k + 1, len(cases))
-        return rows
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for k, part in enumerate(pool.map(run_case, cases, chunksize=2)):
-            rows.extend(part)
-            if progress:
-                progress(k + 1, len(cases))
-    return rows
+    return _run_cases(run_case, cases, jobs, progress, chunksize=2)
 
 
 def _mean_std(values: list[float]) -> tuple[float | None, float | None]:
@@ -408,21 +423,7 @@ def run_warehouse_study(
         for n in counts
         for r in range(kind.runs)
     ]
-    rows: list[dict[str, Any]] = []
-    if jobs <= 1:
-        for k, case in enumerate(cases):
-            rows.extend(run_warehouse_case(case))
-            if progress:
-                progress(k + 1, len(cases))
-        return rows
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for k, part in enumerate(pool.map(run_warehouse_case, cases)):
-            rows.extend(part)
-            if progress:
-                progress(k + 1, len(cases))
-    return rows
+    return _run_cases(run_warehouse_case, cases, jobs, progress)
 
 
 def summarize_warehouse(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
