@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -38,6 +40,23 @@ def _int_range(text: str) -> list[int]:
             "give at least one AGV count, each at least 1", param_hint="--agvs"
         )
     return values
+
+
+@contextmanager
+def _progress(console: Any, label: str, total: int) -> Iterator[Callable[[int, int], None]]:
+    """A progress bar of ``total`` cases on ``console`` while the block runs; it yields the
+    ``progress(done, total)`` callback of the studies."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(
+        TextColumn("[progress.description]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeRemainingColumn(),
+        console=console,
+    ) as bar:
+        task = bar.add_task(label, total=total)
+        yield lambda done, total: bar.update(task, completed=done)
 
 
 @bench_app.command("intersections")
@@ -82,8 +101,6 @@ def bench_intersections(
 
     For every intersection, AGV count and run, random paths through the junction are drawn (the same for both strategies) and solved by the default method and by the negotiated strategy. Writes OUT/runs.csv, OUT/summary.json and the figures OUT/fig7_clearing_time.png, OUT/fig11_waiting_time.png and OUT/fig12_calculation_time.png; prints a table with the t-test of Table 1 on stderr.
     """
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
     from agvcoord.cli.render import study_table
     from agvcoord.io.disk import check_outputs, make_directory
     from agvcoord.io.samples import samples_dir
@@ -112,23 +129,9 @@ def bench_intersections(
     make_directory(out)
     console = err_console()
     started = time.perf_counter()
-    with Progress(
-        TextColumn("[progress.description]{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeRemainingColumn(),
-        console=console,
-    ) as bar:
-        task = bar.add_task("intersection study", total=len(names) * len(counts) * runs)
+    with _progress(console, "intersection study", len(names) * len(counts) * runs) as progress:
         rows = run_study(
-            names,
-            counts,
-            runs,
-            seed,
-            zones.value,
-            time_limit,
-            jobs,
-            progress=lambda done, total: bar.update(task, completed=done),
+            names, counts, runs, seed, zones.value, time_limit, jobs, progress=progress
         )
     summary = summarize(rows)
     meta = {
@@ -195,8 +198,6 @@ def bench_warehouse(
 
     Two series: --runs task sets of --tasks-per-agv tasks per AGV, and --tasks-runs sets of --tasks tasks in all, for every AGV count. Writes OUT/runs.csv, OUT/summary.json (per series and AGV count: runs finished, deadlocks and their share per strategy, the t-test as in Table 1) and OUT/fig10_total_time.png; prints a table on stderr.
     """
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
     from agvcoord.cli.render import warehouse_table
     from agvcoord.io.disk import check_outputs, make_directory
     from agvcoord.io.samples import samples_dir
@@ -224,20 +225,15 @@ def bench_warehouse(
     make_directory(out)
     console = err_console()
     started = time.perf_counter()
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeRemainingColumn(),
-        console=console,
-    ) as bar:
-        task = bar.add_task("warehouse study", total=len(counts) * sum(k.runs for k in series))
+    with _progress(
+        console, "warehouse study", len(counts) * sum(k.runs for k in series)
+    ) as progress:
         rows = run_warehouse_study(
             counts,
             series,
             seed,
             jobs=jobs,
-            progress=lambda done, total: bar.update(task, completed=done),
+            progress=progress,
         )
     summary = summarize_warehouse(rows)
     meta = {
