@@ -21,6 +21,13 @@ PlotOut = Annotated[
     typer.Option("--output", "-o", help="Picture to write: .png or .svg (.gif for an animation)."),
 ]
 
+SnapshotArg = Annotated[
+    str, typer.Argument(help="Snapshot file.", show_default=False, metavar="SNAPSHOT")
+]
+ResultArg = Annotated[
+    str, typer.Argument(help="Result of `solve`.", show_default=False, metavar="RESULT")
+]
+
 
 def _picture(output: Path, allowed: tuple[str, ...] = (".png", ".svg")) -> None:
     if output.suffix.lower() not in allowed:
@@ -41,6 +48,19 @@ def _saved(fig: Any, output: Path, started: float) -> None:
 
     save_figure(fig, output)
     say(f"wrote {output} ({time.perf_counter() - started:.2f} s)")
+
+
+def _answered_job(snapshot: str, result: str, output: Path) -> tuple[Any, Any]:
+    """The job of ``snapshot`` and the ``result`` checked to answer it, once ``output`` is
+    known to be a picture that overwrites neither."""
+    from agvcoord.io.files import read_result
+    from agvcoord.solve.verification import check_answers
+
+    _picture(output)
+    job = open_job(snapshot, None, None, True, {"picture (--output)": output}, result)
+    parsed = read_result(result)
+    check_answers(job.snapshot, parsed)
+    return job, parsed
 
 
 @plot_app.command("roadmap")
@@ -78,49 +98,31 @@ def plot_roadmap_cmd(
 @plot_app.command("schedule")
 @handle_errors
 def plot_schedule_cmd(
-    snapshot: Annotated[
-        str, typer.Argument(help="Snapshot file.", show_default=False, metavar="SNAPSHOT")
-    ],
-    result: Annotated[
-        str, typer.Argument(help="Result of `solve`.", show_default=False, metavar="RESULT")
-    ],
+    snapshot: SnapshotArg,
+    result: ResultArg,
     output: PlotOut = Path("schedule.png"),
 ) -> None:
     """Draw a schedule: the AGVs' paths in the sector, and a time chart of segments coloured by speed with the zone windows outlined."""
     from agvcoord.draw import plot_schedule
-    from agvcoord.io.files import read_result
-    from agvcoord.solve.verification import check_answers
 
-    _picture(output)
     started = time.perf_counter()
-    job = open_job(snapshot, None, None, True, {"picture (--output)": output}, result)
-    parsed = read_result(result)
-    check_answers(job.snapshot, parsed)
+    job, parsed = _answered_job(snapshot, result, output)
     _saved(plot_schedule(job.snapshot, parsed), output, started)
 
 
 @plot_app.command("coordination")
 @handle_errors
 def plot_coordination_cmd(
-    snapshot: Annotated[
-        str, typer.Argument(help="Snapshot file.", show_default=False, metavar="SNAPSHOT")
-    ],
-    result: Annotated[
-        str, typer.Argument(help="Result of `solve`.", show_default=False, metavar="RESULT")
-    ],
+    snapshot: SnapshotArg,
+    result: ResultArg,
     pair: Annotated[tuple[str, str], typer.Option(help="The two AGVs.", metavar="A B")],
     output: PlotOut = Path("coordination.png"),
 ) -> None:
     """Draw the coordination space of two AGVs (paper Fig. 4): path abscissa against time, their collision regions and disjoint time windows."""
     from agvcoord.draw import plot_coordination
-    from agvcoord.io.files import read_result
-    from agvcoord.solve.verification import check_answers
 
-    _picture(output)
     started = time.perf_counter()
-    job = open_job(snapshot, None, None, True, {"picture (--output)": output}, result)
-    parsed = read_result(result)
-    check_answers(job.snapshot, parsed)
+    job, parsed = _answered_job(snapshot, result, output)
     try:
         fig = plot_coordination(job.snapshot, parsed, pair[0], pair[1])
     except ValueError as exc:
