@@ -174,21 +174,6 @@ def _compose_events(loader: Any, ends_with_break: bool) -> FastResult:
                     seen.add(text)
                 key, key_text = value, text
                 continue
-            if container is None:
-                loc: Location = ()
-                root = value
-            elif is_map:
-                loc = (*where, key_text)
-                container[key] = value
-                key = missing
-            else:
-                loc = (*where, len(container))
-                container.append(value)
-            lines[loc] = event.start_mark.line + 1
-            if not text and implicit:
-                if flow:
-                    raise _Fallback  # the two place an empty value in braces differently
-                empties.append(loc)
         elif kind is mapping_start or kind is sequence_start:
             if event.anchor is not None:
                 if event.anchor in anchors:
@@ -200,29 +185,37 @@ def _compose_events(loader: Any, ends_with_break: bool) -> FastResult:
             tag = event.tag
             if tag is not None and tag != "!" and tag != (_MAP_TAG if opens_map else _SEQ_TAG):
                 raise _Fallback
-            new: Any = {} if opens_map else []
-            if container is None:
-                loc = ()
-                root = new
-            elif is_map:
-                loc = (*where, key_text)
-                container[key] = new
-                key = missing
-            else:
-                loc = (*where, len(container))
-                container.append(new)
-            lines[loc] = event.start_mark.line + 1
-            stack.append((container, is_map, where, seen, key, key_text, flow))
-            if len(stack) > _FAST_MAX_DEPTH:
-                raise _Fallback
-            container, is_map, where, seen = new, opens_map, loc, set()
-            key, key_text, flow = missing, "", bool(event.flow_style)
+            value = {} if opens_map else []
         elif kind is mapping_end or kind is sequence_end:
             container, is_map, where, seen, key, key_text, flow = stack.pop()
+            continue
         elif kind is events.DocumentEndEvent and not stack:
             break
         else:  # an alias, or anything unexpected
             raise _Fallback
+        # A value (a scalar or a new collection): into the open collection, or the root.
+        if container is None:
+            loc: Location = ()
+            root = value
+        elif is_map:
+            loc = (*where, key_text)
+            container[key] = value
+            key = missing
+        else:
+            loc = (*where, len(container))
+            container.append(value)
+        lines[loc] = event.start_mark.line + 1
+        if kind is scalar_event:
+            if not text and implicit:
+                if flow:
+                    raise _Fallback  # the two place an empty value in braces differently
+                empties.append(loc)
+        else:
+            stack.append((container, is_map, where, seen, key, key_text, flow))
+            if len(stack) > _FAST_MAX_DEPTH:
+                raise _Fallback
+            container, is_map, where, seen = value, opens_map, loc, set()
+            key, key_text, flow = missing, "", bool(event.flow_style)
     end = get()
     end_mark: Any = end.start_mark
     if type(end) is not events.StreamEndEvent:
