@@ -163,6 +163,27 @@ def _highs(
     return res, float(bound) if bound is not None and np.isfinite(bound) else -np.inf
 
 
+def _outcome(
+    method: str,
+    res: Any,
+    bound: float,
+    seconds: float,
+    detail: str,
+    orders: Orders | None = None,
+    x: np.ndarray | None = None,
+) -> SearchOutcome:
+    """The outcome of a HiGHS run (see :func:`_highs`): ``orders`` (and the columns ``x``)
+    read from its solution when it has one, optimal when HiGHS proved it."""
+    if orders is not None:
+        value = float(res.fun)
+        if res.status == 0:
+            return SearchOutcome(method, "optimal", orders, value, value, seconds, 0, detail, x)
+        return SearchOutcome(method, "feasible", orders, value, bound, seconds, 0, detail, x)
+    if res.status == 2:
+        return SearchOutcome(method, "infeasible", None, np.inf, np.inf, seconds, 0, detail)
+    return SearchOutcome(method, "unknown", None, np.inf, bound, seconds, 0, detail)
+
+
 def solve_milp(
     snapshot: Snapshot,
     zones: list[Zone],
@@ -293,14 +314,8 @@ def solve_milp(
                 else int(res.x[column[cls]] > 0.5)
             )
             orders[z.index] = z.a if y == 1 else z.b
-        if res.status == 0:
-            return SearchOutcome(
-                "milp", "optimal", orders, float(res.fun), float(res.fun), seconds, 0, message
-            )
-        return SearchOutcome("milp", "feasible", orders, float(res.fun), bound, seconds, 0, message)
-    if res.status == 2:
-        return SearchOutcome("milp", "infeasible", None, np.inf, np.inf, seconds, 0, message)
-    return SearchOutcome("milp", "unknown", None, np.inf, bound, seconds, 0, message)
+        return _outcome("milp", res, bound, seconds, message, orders)
+    return _outcome("milp", res, bound, seconds, message)
 
 
 def solve_geometry_milp(
@@ -506,19 +521,5 @@ def solve_geometry_milp(
         # HiGHS keeps bounds to its feasibility tolerance (1e-7): a speed of 1.5000014 for
         # a limit of 1.5 is the limit
         x = np.clip(np.asarray(res.x[:n_var], dtype=float), variables.lb, variables.ub)
-        status = "optimal" if res.status == 0 else "feasible"
-        value = float(res.fun)
-        return SearchOutcome(
-            method,
-            status,
-            orders,
-            value,
-            value if status == "optimal" else bound,
-            seconds,
-            0,
-            detail,
-            x,
-        )
-    if res.status == 2:
-        return SearchOutcome(method, "infeasible", None, np.inf, np.inf, seconds, 0, detail)
-    return SearchOutcome(method, "unknown", None, np.inf, bound, seconds, 0, detail)
+        return _outcome(method, res, bound, seconds, detail, orders, x)
+    return _outcome(method, res, bound, seconds, detail)
