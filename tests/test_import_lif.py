@@ -402,6 +402,23 @@ def test_bad_references_are_one_problem_each(tmp_path: Path) -> None:
     assert all(p.source == str(tmp_path / "layout.json") for p in exc.value.problems)
 
 
+def test_bad_node_and_edge_ids_are_one_problem_each(tmp_path: Path) -> None:
+    data = _lif(
+        [_node("A", 0, 0), _node("A", 1, 0), 5, {"nodeId": ""}, _node("B", 4, 0)],
+        [3, {"edgeId": 1}, _edge("e0", "A", "B"), _edge("e0", "B", "A")],
+    )
+    with pytest.raises(InputError) as exc:
+        import_lif(_write(tmp_path, data))
+    assert _problems(exc) == [
+        ("layouts[0].nodes[1].nodeId", "node id 'A' is given twice"),
+        ("layouts[0].nodes[2]", "a node must be a JSON object"),
+        ("layouts[0].nodes[3].nodeId", "every node needs a `nodeId` string"),
+        ("layouts[0].edges[0]", "an edge must be a JSON object"),
+        ("layouts[0].edges[1].edgeId", "every edge needs an `edgeId` string"),
+        ("layouts[0].edges[3].edgeId", "edge id 'e0' is given twice"),
+    ]
+
+
 def test_edges_between_layouts(tmp_path: Path) -> None:
     """LIF lets an edge end in another layout (a level change); it must start in its own."""
     data = _lif(

@@ -259,18 +259,7 @@ class _LifReader(LifAccount):
         nodes: dict[str, tuple[tuple[float, float], set[str] | None]] = {}
         if not nodes_raw:
             self.fail((*loc, "nodes"), "the layout has no nodes")
-        for i, node in enumerate(nodes_raw):
-            nloc: Location = (*loc, "nodes", i)
-            if not isinstance(node, dict):
-                self.fail(nloc, "a node must be a JSON object")
-                continue
-            nid = node.get("nodeId")
-            if not isinstance(nid, str) or not nid:
-                self.fail((*nloc, "nodeId"), "every node needs a `nodeId` string")
-                continue
-            if nid in nodes:
-                self.fail((*nloc, "nodeId"), f"node id {nid!r} is given twice")
-                continue
+        for nloc, node, nid in self.identified(nodes_raw, (*loc, "nodes"), "node"):
             xy = self.position(node.get("nodePosition"), (*nloc, "nodePosition"), f"node {nid!r}")
             types = self._node_types(node, nloc)
             # A node without a position is still known, so edges to it are not reported too.

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from typing import Any
 
 from agvcoord.errors import InputError, Problem
@@ -55,3 +56,30 @@ class LifAccount:
                 return None
             out.append(float(value))
         return out[0], out[1]
+
+    def identified(
+        self, items: list[Any], loc: Location, kind: str
+    ) -> Iterator[tuple[Location, dict[str, Any], str]]:
+        """Each object of the list ``items`` at ``loc`` with its ``<kind>Id`` string, where
+        it has one not given before; any other item is a fault, passed over."""
+        key = f"{kind}Id"
+        seen: set[str] = set()
+        for i, item in enumerate(items):
+            iloc: Location = (*loc, i)
+            if not isinstance(item, dict):
+                self.fail(iloc, f"{_a(kind)} must be a JSON object")
+                continue
+            ident = item.get(key)
+            if not isinstance(ident, str) or not ident:
+                self.fail((*iloc, key), f"every {kind} needs {_a(f'`{key}`')} string")
+                continue
+            if ident in seen:
+                self.fail((*iloc, key), f"{kind} id {ident!r} is given twice")
+                continue
+            seen.add(ident)
+            yield iloc, item, ident
+
+
+def _a(word: str) -> str:
+    """``word`` after its indefinite article: "a node", "an edge"."""
+    return f"{'an' if word.lstrip('`')[:1] in 'aeiou' else 'a'} {word}"

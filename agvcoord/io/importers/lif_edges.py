@@ -35,21 +35,8 @@ def read_edges(
     chosen type may use, ``other_nodes`` the nodes of the file's other layouts.
     """
     segments: list[dict[str, Any]] = []
-    seen: set[str] = set()
     trajectories = 0
-    for i, edge in enumerate(edges_raw):
-        eloc: Location = (*loc, "edges", i)
-        if not isinstance(edge, dict):
-            acc.fail(eloc, "an edge must be a JSON object")
-            continue
-        eid = edge.get("edgeId")
-        if not isinstance(eid, str) or not eid:
-            acc.fail((*eloc, "edgeId"), "every edge needs an `edgeId` string")
-            continue
-        if eid in seen:
-            acc.fail((*eloc, "edgeId"), f"edge id {eid!r} is given twice")
-            continue
-        seen.add(eid)
+    for eloc, edge, eid in acc.identified(edges_raw, (*loc, "edges"), "edge"):
         ends = _edge_ends(acc, edge, eloc, eid, nodes, other_nodes)
         if ends is None:
             continue
