@@ -206,6 +206,14 @@ def run_study(
     return _run_cases(run_case, cases, jobs, progress, chunksize=2)
 
 
+def _both(by: dict[str, dict[int, _Row]], ok: Callable[[_Row], bool]) -> list[int]:
+    """The runs of ``by`` (strategy -> run -> row) that both strategies have, each ``ok``."""
+    optimized, negotiated = by["optimized"], by["negotiated"]
+    return [
+        run for run in optimized if run in negotiated and ok(optimized[run]) and ok(negotiated[run])
+    ]
+
+
 def _mean_std(values: list[float]) -> tuple[float | None, float | None]:
     if not values:
         return None, None
@@ -228,13 +236,7 @@ def summarize(rows: list[StudyRow]) -> list[dict[str, Any]]:
         ),
     ):
         by = {s: {r.run: r for r in group if r.strategy == s} for s in STRATEGIES}
-        both = [
-            run
-            for run in by["optimized"]
-            if run in by["negotiated"]
-            and by["optimized"][run].status != "infeasible"
-            and by["negotiated"][run].status != "infeasible"
-        ]
+        both = _both(by, lambda r: r.status != "infeasible")
         entry: dict[str, Any] = {
             "intersection": name,
             "n_agvs": n,
@@ -438,13 +440,7 @@ def summarize_warehouse(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for n in sorted({r["n_agvs"] for r in rows if r["series"] == name}):
             group = [r for r in rows if r["n_agvs"] == n and r["series"] == name]
             by = {s: {r["run"]: r for r in group if r["strategy"] == s} for s in STRATEGIES}
-            both = [
-                run
-                for run in by["optimized"]
-                if run in by["negotiated"]
-                and by["optimized"][run]["finished"]
-                and by["negotiated"][run]["finished"]
-            ]
+            both = _both(by, lambda r: bool(r["finished"]))
             entry: dict[str, Any] = {
                 "series": name,
                 "n_agvs": n,
