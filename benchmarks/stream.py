@@ -154,6 +154,9 @@ def compare(
         "other": float(np.median(per_line["other"])),
         "diff": float(np.median(diff)),
         "smoothed": int(smoothed.sum()),
+        # the status mix (optimal/feasible/infeasible/error) of each, from its first round
+        "mix_this": _mix(runs["this"][0]["statuses"]),
+        "mix_other": _mix(runs["other"][0]["statuses"]),
     }
     out["share"] = out["diff"] / out["other"]
     if smoothed.any():
@@ -170,16 +173,22 @@ def compare(
     return out
 
 
+def _mix(statuses: collections.Counter[str]) -> str:
+    return "/".join(str(statuses[k]) for k in ("optimal", "feasible", "infeasible", "error"))
+
+
 def print_comparison(args: argparse.Namespace, counts: list[int], extra: list[str]) -> None:
     print(f"against {args.against}, {args.rounds} interleaved rounds each, times in ms")
     print(
         "solve: median of each and of the line-by-line difference (this - other), as a share "
         "of other's median; smoothing: the same over the lines both smoothed, the difference "
-        "as a share of other's median solve of those lines"
+        "as a share of other's median solve of those lines; mix: optimal/feasible/infeasible/"
+        "error of other, then this"
     )
     print(
         f"{'AGVs':>4} | {'sample':<15} {'results':>7} {'other':>7} {'this':>7} {'diff':>7} "
-        f"{'share':>6} | {'smoothed':>8} {'other':>7} {'this':>7} {'diff':>7} {'share':>6}"
+        f"{'share':>6} | {'mix other':>11} {'mix this':>11} | {'smoothed':>8} {'other':>7} "
+        f"{'this':>7} {'diff':>7} {'share':>6}"
     )
     with tempfile.TemporaryDirectory() as tmp:
         workdir = Path(tmp)
@@ -193,7 +202,8 @@ def print_comparison(args: argparse.Namespace, counts: list[int], extra: list[st
                 line = (
                     f"{n:>4} | {name:<15} {out['results']:>7} {1000 * out['other']:>7.3f} "
                     f"{1000 * out['this']:>7.3f} {1000 * out['diff']:>+7.3f} "
-                    f"{100 * out['share']:>+5.1f}% | {out['smoothed']:>8}"
+                    f"{100 * out['share']:>+5.1f}% | {out['mix_other']:>11} {out['mix_this']:>11} | "
+                    f"{out['smoothed']:>8}"
                 )
                 if out["smoothed"]:
                     line += (
@@ -208,7 +218,7 @@ def main() -> None:
     parser.add_argument("--agvs", default="2,5,11,20", help="AGV counts, comma-separated")
     parser.add_argument("--runs", type=int, default=40, help="snapshots per sample and count")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--zones", default="pair", choices=("pair", "segment"))
+    parser.add_argument("--zones", default="pair", choices=("pair", "segment", "geometry"))
     parser.add_argument(
         "--against", type=Path, help="another checkout to compare with, line by line"
     )
