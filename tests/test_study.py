@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
-from agvcoord.sim.study import COLUMNS, StudyRow, summarize
+from agvcoord.sim.study import COLUMNS, StudyRow, run_study, summarize
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -129,3 +129,11 @@ def test_warehouse_figure_has_a_panel_per_series(tmp_path):
     # Two panels of 6 x 4.8 inches at 110 dots per inch.
     assert (width, height) == (1320, 528)
     assert [p.name for p in tmp_path.iterdir()] == [WAREHOUSE_FIGURE]  # no temporary left
+
+
+def test_the_study_smooths_with_the_qp_solver_it_is_given():
+    """--qp-solver reaches every solve of the study: an unknown one is refused, not ignored."""
+    from agvcoord.solve.qp import QPSolverNotFound
+
+    with pytest.raises(QPSolverNotFound, match="no-such-solver"):
+        run_study(["plain-crossing"], [2], 1, qp_solver="no-such-solver")

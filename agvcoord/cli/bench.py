@@ -13,7 +13,7 @@ import typer
 
 from agvcoord import __version__
 from agvcoord.cli.app import add_group, err_console, handle_errors, say
-from agvcoord.cli.options import DEFAULT_ZONES, ZoneModel
+from agvcoord.cli.options import DEFAULT_QP_SOLVER, DEFAULT_ZONES, QPSolverOpt, ZoneModel
 
 bench_app = add_group("bench", "Studies that rerun the paper's experiments on the bundled samples.")
 
@@ -96,6 +96,7 @@ def bench_intersections(
         str | None,
         typer.Option(help="Comma-separated samples (default: the four of the study)."),
     ] = None,
+    qp_solver: QPSolverOpt = DEFAULT_QP_SOLVER,
 ) -> None:
     """The paper's intersection study (section 5.1): optimized against negotiated strategy.
 
@@ -131,7 +132,7 @@ def bench_intersections(
     started = time.perf_counter()
     with _progress(console, "intersection study", len(names) * len(counts) * runs) as progress:
         rows = run_study(
-            names, counts, runs, seed, zones.value, time_limit, jobs, progress=progress
+            names, counts, runs, seed, zones.value, time_limit, jobs, qp_solver, progress=progress
         )
     summary = summarize(rows)
     meta = {

@@ -27,7 +27,7 @@ from agvcoord.errors import AgvcoordError
 from agvcoord.io.disk import write_atomic
 from agvcoord.sim import STRATEGIES
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
-from agvcoord.solve.options import DEFAULT_ZONE_MODEL
+from agvcoord.solve.options import DEFAULT_QP_SOLVER, DEFAULT_ZONE_MODEL
 
 _Case = TypeVar("_Case")
 _Row = TypeVar("_Row")
@@ -74,6 +74,7 @@ class Case:
     seed: int
     zones: str
     time_limit: float
+    qp_solver: str = DEFAULT_QP_SOLVER
 
 
 _LOADED: dict[str, Any] = {}
@@ -127,6 +128,7 @@ def run_case(case: Case) -> list[StudyRow]:
             time_limit=case.time_limit,
             diagnose=False,
             seed=case.run,
+            qp_solver=case.qp_solver,
         )
         start = time.perf_counter()
         result = solve_snapshot(snapshot, pre.css, options)
@@ -194,11 +196,12 @@ def run_study(
     zones: str = DEFAULT_ZONE_MODEL,
     time_limit: float = 10.0,
     jobs: int = 1,
+    qp_solver: str = DEFAULT_QP_SOLVER,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[StudyRow]:
     """All cases, in parallel processes when ``jobs > 1``; ``progress(done, total)`` per case."""
     cases = [
-        Case(name, n, r, seed, zones, time_limit)
+        Case(name, n, r, seed, zones, time_limit, qp_solver)
         for name in intersections
         for n in agvs
         for r in range(runs)
