@@ -101,7 +101,7 @@ def simulate(
     )
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap).pre
-    job = fleet_tasks(load_tasks(read_document(tasks), rm), random_tasks_n, seed, agvs)
+    fleet = fleet_tasks(load_tasks(read_document(tasks), rm), random_tasks_n, seed, agvs)
     options = plan_options(method.value, zones.value, allow_wait, qp_solver)
     from rich.progress import BarColumn, Progress, TextColumn
 
@@ -117,11 +117,11 @@ def simulate(
             disable=quiet,
         ) as bar,
     ):
-        task_bar = bar.add_task(f"simulate ({strategy.value})", total=len(job.tasks))
+        task_bar = bar.add_task(f"simulate ({strategy.value})", total=len(fleet.tasks))
         result = simulate_warehouse(
             rm,
             pre,
-            job,
+            fleet,
             strategy.value,
             options,
             step,
