@@ -519,3 +519,16 @@ def test_plan_options_are_the_simulations_defaults():
         False,
     )
     assert not options.diagnose and not plan_options().diagnose
+
+
+def test_a_trace_line_reads_back_as_its_frame():
+    """simulate writes its trace with io.traces.trace_line; parse_frames reads the same format."""
+    import numpy as np
+
+    from agvcoord.io.traces import parse_frames, trace_line
+
+    line = trace_line(1.23456789, {"a": np.array([0.1234567, 2.0]), "b": (3.0, -4.5)})
+    assert line.endswith("\n") and line.count("\n") == 1
+    (frame,) = parse_frames(line + "\n" + trace_line(2.0, {"a": (0.0, 0.0)}), "<test>")[:1]
+    assert frame["t"] == pytest.approx(1.234568)
+    assert frame["positions"] == {"a": [0.123457, 2.0], "b": [3.0, -4.5]}

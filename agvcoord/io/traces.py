@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +16,30 @@ from agvcoord.solve.verification import SEPARATION_RTOL  # the one of results, f
 #: How far a trace position may lie from every segment and node of the roadmap [m]: simulate
 #: writes positions on the roadmap rounded to 1e-6 m; recorded traces need a larger one.
 OFF_ROAD_TOLERANCE = 1e-3
+
+
+#: Positions and times in a trace line are rounded to this many decimals [m, s].
+TRACE_DECIMALS = 6
+
+
+def trace_line(t: float, positions: Mapping[str, Any]) -> str:
+    """One line of a trace: the time ``t`` [s] and every AGV's ``(x, y)`` [m] (a pair or an
+    array of two), as JSON.
+
+    The generating half of the format :func:`parse_frames` reads.
+    """
+    return (
+        json.dumps(
+            {
+                "t": round(t, TRACE_DECIMALS),
+                "positions": {
+                    agv: [round(float(xy[0]), TRACE_DECIMALS), round(float(xy[1]), TRACE_DECIMALS)]
+                    for agv, xy in positions.items()
+                },
+            }
+        )
+        + "\n"
+    )
 
 
 def read_frames(path: Path) -> list[dict[str, Any]]:

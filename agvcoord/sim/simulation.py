@@ -35,7 +35,6 @@ cannot be reached by any AGV from where it stands, it stops and names those task
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -45,6 +44,7 @@ import numpy as np
 
 from agvcoord.errors import AgvcoordError
 from agvcoord.geometry.precompute import Precomputed
+from agvcoord.io.traces import trace_line
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import Snapshot, Vehicle
 from agvcoord.model.tasks import Router, Task, Tasks, random_tasks
@@ -516,17 +516,7 @@ def simulate_warehouse(
                     f"closer than delta = {delta} m"
                 )
         if trace is not None:
-            trace.write(
-                json.dumps(
-                    {
-                        "t": round(t, 6),
-                        "positions": {
-                            i: [round(float(pos[i][0]), 6), round(float(pos[i][1]), 6)] for i in ids
-                        },
-                    }
-                )
-                + "\n"
-            )
+            trace.write(trace_line(t, {i: pos[i] for i in ids}))
         assign()
         if progress is not None and steps % 50 == 0:
             progress(
