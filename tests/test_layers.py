@@ -48,6 +48,15 @@ def _pure_files() -> list[Path]:
     return sorted(p for layer in PURE for p in (PACKAGE / layer).rglob("*.py"))
 
 
+def _imports_of(path: Path, package: str) -> list[str]:
+    """Where ``path`` imports ``package`` or one of its modules: ``file:line: imports name``."""
+    return [
+        f"{path.relative_to(ROOT)}:{line}: imports {name}"
+        for line, name in _imported(path)
+        if name == package or name.startswith(package + ".")
+    ]
+
+
 def test_the_pure_layers_exist() -> None:
     assert all((PACKAGE / layer / "__init__.py").is_file() for layer in PURE)
     assert len(_pure_files()) > len(PURE)
@@ -55,12 +64,7 @@ def test_the_pure_layers_exist() -> None:
 
 @pytest.mark.parametrize("path", _pure_files(), ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_model_and_solver_modules_import_nothing_from_io(path: Path) -> None:
-    offending = [
-        f"{path.relative_to(ROOT)}:{line}: imports {name}"
-        for line, name in _imported(path)
-        if name == "agvcoord.io" or name.startswith("agvcoord.io.")
-    ]
-    assert offending == [], (
+    assert _imports_of(path, "agvcoord.io") == [], (
         "model, solve, methods and geometry take and return objects; reading and writing "
         "files is agvcoord.io's (move the file work there, or the pure part here)"
     )
@@ -93,12 +97,7 @@ def _library_files() -> list[Path]:
 
 @pytest.mark.parametrize("path", _library_files(), ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_the_library_imports_nothing_from_the_command_line(path: Path) -> None:
-    offending = [
-        f"{path.relative_to(ROOT)}:{line}: imports {name}"
-        for line, name in _imported(path)
-        if name == "agvcoord.cli" or name.startswith("agvcoord.cli.")
-    ]
-    assert offending == [], (
+    assert _imports_of(path, "agvcoord.cli") == [], (
         "the command line sits on the library, never below it: what a command and the library "
         "share (exit codes, the wording of an internal error) lives in agvcoord.errors"
     )
