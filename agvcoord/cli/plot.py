@@ -51,16 +51,14 @@ def _saved(fig: Any, output: Path, started: float) -> None:
 
 
 def _answered_job(snapshot: str, result: str, output: Path) -> tuple[Any, Any]:
-    """The job of ``snapshot`` and the ``result`` checked to answer it, once ``output`` is
-    known to be a picture that overwrites neither."""
+    """The job of ``snapshot`` and its ``result``, once ``output`` is known to be a picture
+    that overwrites neither (the pictures check that the result answers the snapshot:
+    :func:`agvcoord.model.snapshot.check_answers`)."""
     from agvcoord.io.files import read_result
-    from agvcoord.solve.verification import check_answers
 
     _picture(output)
     job = open_job(snapshot, None, None, True, {"picture (--output)": output}, result)
-    parsed = read_result(result)
-    check_answers(job.snapshot, parsed)
-    return job, parsed
+    return job, read_result(result)
 
 
 @plot_app.command("roadmap")

@@ -28,10 +28,9 @@ from agvcoord.draw.figure import (
     new_figure,
     settled,
 )
-from agvcoord.errors import AgvcoordError, listing, shorten
 from agvcoord.model.result import Conflict, Result, VehicleSchedule
 from agvcoord.model.roadmap import Roadmap
-from agvcoord.model.snapshot import Snapshot, Vehicle
+from agvcoord.model.snapshot import Snapshot, Vehicle, check_answers
 
 #: Above this many bars the time chart leaves the segment ids out of its bars.
 BAR_LABEL_LIMIT = 60
@@ -265,17 +264,9 @@ def _draw_time_chart(
 
 
 def vehicle_schedules(snapshot: Snapshot, result: Result) -> dict[str, VehicleSchedule]:
-    known = {v.id for v in snapshot.vehicles}
-    unknown = [s.id for s in result.vehicles if s.id not in known]
-    if unknown:
-        # The two files do not belong together: an input error, not a choice of --pair.
-        raise AgvcoordError(
-            shorten(
-                f"the result schedules {listing(unknown, 8)}, which the "
-                f"snapshot does not have (it has {listing(sorted(known), 8)}); is it "
-                "the snapshot's result?"
-            )
-        )
+    """The result's schedule of each AGV by its id, once the result is known to answer the
+    snapshot (:func:`agvcoord.model.snapshot.check_answers`)."""
+    check_answers(snapshot, result)
     return {s.id: s for s in result.vehicles}
 
 

@@ -16,9 +16,18 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-from agvcoord.errors import MAX_PROBLEMS, Problem, SnapshotError, bounded, listing, quote
+from agvcoord.errors import (
+    MAX_PROBLEMS,
+    AgvcoordError,
+    Problem,
+    SnapshotError,
+    bounded,
+    listing,
+    quote,
+    shorten,
+)
 from agvcoord.model.document import Document, validate
-from agvcoord.model.result import MAX_LINE_ID, LineId
+from agvcoord.model.result import MAX_LINE_ID, LineId, Result
 from agvcoord.model.roadmap import MAX_SPEED, MIN_SPEED, Id, Roadmap
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
@@ -80,7 +89,7 @@ class Vehicle:
     ----------
     d
         Distance still to travel on each path segment [m] (paper eq. 7).
-    v_lo, v_hi
+    v_min, v_max
         Effective speed bounds on each path segment [m/s].
     """
 
@@ -385,3 +394,37 @@ class _Suggestions:
 def _did_you_mean(name: str, known: Iterable[str]) -> str:
     close = difflib.get_close_matches(name, list(known), n=1)
     return f" (did you mean {quote(close[0])}?)" if close else ""
+
+
+def check_answers(snapshot: Snapshot, result: Result) -> None:
+    """Raise unless ``result`` can be the answer to ``snapshot``: the same AGVs on the same paths.
+
+    An infeasible result need not schedule every AGV. Not a verification (see
+    :func:`agvcoord.solve.verification.verify_result`): only whether the two files belong together.
+
+    Raises
+    ------
+    agvcoord.errors.AgvcoordError
+        Naming the AGVs or the path that differ.
+    """
+    paths = {v.id: list(v.path) for v in snapshot.vehicles}
+    timed = {s.id: [seg.id for seg in s.segments] for s in result.vehicles}
+    unknown = [a for a in timed if a not in paths]
+    missing = [a for a in paths if a not in timed] if result.status != "infeasible" else []
+    wrong = [a for a in timed if a in paths and timed[a] != paths[a]]
+    if unknown:
+        message = (
+            f"the result schedules {listing(unknown)}, which the snapshot does not have "
+            f"(it has {listing(list(paths))})"
+        )
+    elif missing:
+        message = f"the result has no schedule for the snapshot's {listing(missing)}"
+    elif wrong:
+        a = wrong[0]
+        message = (
+            f"the result's segments of {a!r} ({', '.join(timed[a])}) are not its path in the "
+            f"snapshot ({', '.join(paths[a])})"
+        )
+    else:
+        return
+    raise AgvcoordError(shorten(f"{message}; is it the snapshot's result?"))

@@ -409,39 +409,3 @@ def verify_result(
         out.min_separation_delta = out.min_separation / delta
     out.passed = not problems
     return out
-
-
-def check_answers(snapshot: Snapshot, result: Result) -> None:
-    """Raise unless ``result`` can be the answer to ``snapshot``: the same AGVs on the same paths.
-
-    An infeasible result need not schedule every AGV. Not a verification (see
-    :func:`verify_result`): only whether the two files belong together.
-
-    Raises
-    ------
-    agvcoord.errors.AgvcoordError
-        Naming the AGVs or the path that differ.
-    """
-    from agvcoord.errors import AgvcoordError, shorten
-
-    paths = {v.id: list(v.path) for v in snapshot.vehicles}
-    timed = {s.id: [seg.id for seg in s.segments] for s in result.vehicles}
-    unknown = [a for a in timed if a not in paths]
-    missing = [a for a in paths if a not in timed] if result.status != "infeasible" else []
-    wrong = [a for a in timed if a in paths and timed[a] != paths[a]]
-    if unknown:
-        message = (
-            f"the result schedules {', '.join(map(repr, unknown))}, which the snapshot does "
-            f"not have (it has {', '.join(map(repr, paths))})"
-        )
-    elif missing:
-        message = f"the result has no schedule for the snapshot's {', '.join(map(repr, missing))}"
-    elif wrong:
-        a = wrong[0]
-        message = (
-            f"the result's segments of {a!r} ({', '.join(timed[a])}) are not its path in the "
-            f"snapshot ({', '.join(paths[a])})"
-        )
-    else:
-        return
-    raise AgvcoordError(shorten(f"{message}; is it the snapshot's result?"))
