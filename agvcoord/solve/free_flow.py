@@ -14,6 +14,7 @@ import numpy as np
 
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.objective import objective_value
 
 
 def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
@@ -23,7 +24,7 @@ def free_flow_times(snapshot: Snapshot) -> list[np.ndarray]:
 
 
 def free_flow_result(snapshot: Snapshot) -> Result:
-    """The schedule with every segment at the AGV's effective upper bound ``v_hi`` [m/s].
+    """The schedule with every segment at the AGV's effective upper bound ``v_max`` [m/s].
 
     The result says ``optimal``, which it is exactly when it is collision-free: check it
     with :func:`agvcoord.solve.verification.verify_result` before using it as an answer. It names
@@ -47,8 +48,8 @@ def free_flow_result(snapshot: Snapshot) -> Result:
     return Result.model_validate(
         {
             "status": "optimal",
-            "agv_time": float(sum(completions)),
-            "clearing_time": float(max(completions)),
+            "agv_time": objective_value(completions, "agv-time"),
+            "clearing_time": objective_value(completions, "clearing-time"),
             "vehicles": vehicles,
             "conflicts": [],
             "solver": {"method": "free-flow", "schedule": "every AGV at its top speed"},

@@ -22,7 +22,7 @@ import numpy as np
 from agvcoord.errors import SolverError
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
-from agvcoord.solve.free_flow import free_flow_result, free_flow_times
+from agvcoord.solve.free_flow import free_flow_result
 from agvcoord.solve.infeasibility import infeasible, longer_time_limit, time_limit_text
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import Orders, zone_windows
@@ -89,7 +89,7 @@ def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
     o = state.options
     x = least_schedule(state, orders)
     value = columns_value(state, x)
-    if o.objective == "agv-time" and value <= state.free_flow_value * (1 + 1e-12):
+    if o.objective == "agv-time" and state.at_free_flow(value):
         return x  # every AGV at its top speed: the only schedule of that AGV-Time
     # Smoothing is a nicety: when there is no time for it, the optimal schedule stands as is.
     smoothing = state.deadline.share(SMOOTH_SHARE)
@@ -259,8 +259,7 @@ def finish(state: SolveState, result: dict[str, Any]) -> Result:
     report["free_flow_agv_time"] = free_flow
     if result.get("agv_time") is not None and free_flow > 0:
         report["agv_time_over_free_flow"] = result["agv_time"] / free_flow
-        # at the free-flow AGV-Time every AGV drives at its top speed all the way
-        if result["agv_time"] <= free_flow * (1 + 1e-12):
+        if state.at_free_flow(result["agv_time"]):
             report["free_flow"] = True
     result["objective"] = state.options.objective
     result["options"] = state.options.summary()
@@ -312,11 +311,7 @@ def unverified(state: SolveState, out: Result, check: Verification, seconds: flo
             extra=longer_time_limit(),
         ),
     )
-    more = extra(answer)
-    more["report"]["verification"] = check.to_dict()
-    more["timings"]["verification"] = seconds
-    more["timings"]["total"] = time.perf_counter() - state.started
-    return answer
+    return with_verification(state, answer, check, seconds)
 
 
 def with_verification(
@@ -352,7 +347,7 @@ def free_flow_answer(state: SolveState, searches_free_flow: bool = True) -> Resu
         return None
     if not doubtful:
         doubtful = {(z.a, z.b) for z in state.zones}
-    if _free_flow_collides(state.snapshot, doubtful):
+    if _free_flow_collides(state.snapshot, state.free_flow_times, doubtful):
         state.add_time("free_flow", time.perf_counter() - started)
         return None
     answer = free_flow_result(state.snapshot).model_dump(exclude_none=True)
@@ -383,7 +378,7 @@ def _free_flow_doubts(state: SolveState) -> set[tuple[int, int]]:
     """The pairs of AGVs whose zones every AGV at its top speed does not keep one way or the
     other (a forced order its way; one order per group). Empty: the order search returns
     free flow as its optimum."""
-    times = free_flow_times(state.snapshot)
+    times = state.free_flow_times
     time_margin = state.options.time_margin
     group_ok: dict[int, set[int]] = {}
     doubts: set[tuple[int, int]] = set()
@@ -406,12 +401,14 @@ def _free_flow_doubts(state: SolveState) -> set[tuple[int, int]]:
     return doubts
 
 
-def _free_flow_collides(snapshot: Snapshot, pairs: set[tuple[int, int]]) -> bool:
-    """Whether two of these AGVs come closer than ``delta`` at their top speeds: the exact
-    distance of the doubtful pairs only, before the whole verification."""
+def _free_flow_collides(
+    snapshot: Snapshot, times: list[np.ndarray], pairs: set[tuple[int, int]]
+) -> bool:
+    """Whether two of these AGVs come closer than ``delta`` at their top speeds (``times``,
+    :func:`~agvcoord.solve.free_flow.free_flow_times`): the exact distance of the doubtful pairs only, before the
+    whole verification."""
     from agvcoord.solve.verification import SEPARATION_RTOL, min_distance, motion_of
 
-    times = free_flow_times(snapshot)
     motions = {}
     for i in {i for pair in pairs for i in pair}:
         t = times[i]

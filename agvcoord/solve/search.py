@@ -122,7 +122,7 @@ def search(
     if budget.check("search"):
         if upper.orders is None:
             return dataclasses.replace(upper, status="unknown", bound=low)
-        return dataclasses.replace(upper, status="feasible", bound=max(low, -np.inf))
+        return dataclasses.replace(upper, status="feasible", bound=low)
     from agvcoord.methods.milp import exact_times
 
     exact = exact_times(state, budget, "exact")
@@ -150,9 +150,7 @@ def search_result(state: SolveState, outcome: SearchOutcome) -> Result:
         state.add_time("explanation", time.perf_counter() - explaining)
         return finish(state, why)
     status = "optimal" if outcome.status == "optimal" else "feasible"
-    if state.options.objective == "agv-time" and outcome.value <= state.free_flow_value * (
-        1 + 1e-12
-    ):
+    if state.options.objective == "agv-time" and state.at_free_flow(outcome.value):
         status = "optimal"  # every AGV at its top speed: nothing is faster
     if status == "feasible" and np.isfinite(outcome.bound):
         state.report.update({"bound": outcome.bound, "gap": outcome.gap})

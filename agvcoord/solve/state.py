@@ -15,6 +15,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from agvcoord.deadline import Deadline
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.free_flow import free_flow_times
@@ -38,6 +40,8 @@ from agvcoord.solve.zones import Zone, build_geometry, build_zones, relaxed
 # stages together never take longer than the limit). The search leaves a fifth for the
 # schedule and its verification, or for the explanation of an infeasible snapshot.
 SEARCH_SHARE = 0.8
+#: Relative excess over the free-flow AGV-Time still taken as free flow (float dust).
+FREE_FLOW_RTOL = 1e-12
 
 
 @dataclass
@@ -109,9 +113,19 @@ class SolveState:
         )
 
     @functools.cached_property
+    def free_flow_times(self) -> list[np.ndarray]:
+        """Every AGV's boundary times at its top speed (:func:`free_flow_times`), found once."""
+        return free_flow_times(self.snapshot)
+
+    @functools.cached_property
     def free_flow_value(self) -> float:
         """The AGV-Time of every AGV at its top speed, a lower bound of every schedule [s]."""
-        return objective_value((t[-1] for t in free_flow_times(self.snapshot)), "agv-time")
+        return objective_value((t[-1] for t in self.free_flow_times), "agv-time")
+
+    def at_free_flow(self, agv_time: float) -> bool:
+        """Whether an AGV-Time is the free-flow one (up to :data:`FREE_FLOW_RTOL`): then every
+        AGV drives at its top speed all the way, and nothing is faster."""
+        return agv_time <= self.free_flow_value * (1 + FREE_FLOW_RTOL)
 
     @property
     def names(self) -> list[str]:
