@@ -144,7 +144,13 @@ def assert_like_reference(roadmap: Roadmap) -> None:
     assert collision_sets(ids, map(tuple, pairs.tolist())) == collision_sets(ids, pairs)
     assert lane_labels(roadmap) == reference_lane_labels(roadmap)
     areas = intersection_areas(roadmap, pairs)
-    assert areas == reference_areas(roadmap, pairs)
+    # The areas of colliding parts hold the segments the old rule put in areas, and are as
+    # fine or finer: each lies inside one area of the old rule (tests/test_parts.py checks
+    # the parts themselves).
+    old = reference_areas(roadmap, pairs)
+    assert sorted(m for a in areas for m in a) == sorted(m for a in old for m in a)
+    old_of = {m: k for k, a in enumerate(old) for m in a}
+    assert all(len({old_of[m] for m in area}) == 1 for area in areas)
     assert partition_sectors(roadmap, areas) == reference_sectors(roadmap, areas)
 
 

@@ -52,6 +52,17 @@ def import_layout(
     cell: Annotated[
         float, typer.Option(min=0.0, help="movingai: size of a grid cell \\[m].")
     ] = 1.0,
+    split: Annotated[
+        bool,
+        typer.Option(
+            "--split/--no-split",
+            help=(
+                "Cut segments where an intersection area's border falls inside them (pieces "
+                "S#1, S#2, ... with `part_of`), so that sectors follow the junctions; "
+                "--no-split keeps the layout's segments whole."
+            ),
+        ),
+    ] = True,
     quiet: QuietOpt = False,
 ) -> None:
     """Import a layout from openTCS, VDMA LIF or a MovingAI grid map as an agvcoord roadmap.
@@ -72,6 +83,7 @@ def import_layout(
         layout=layout,
         vehicle_type=vehicle_type,
         cell=cell,
+        split=split,
     )
     header = f"# Imported by agvcoord {__version__} from {source} ({fmt.value}).\n"
     write_roadmap(result.roadmap, output, header)
@@ -84,6 +96,12 @@ def import_layout(
             say(f"warning: {warning}")
         if len(result.warnings) > 20:
             say(f"warning: ... and {len(result.warnings) - 20} more")
+        if result.pieces:
+            count = sum(len(p) for p in result.pieces.values())
+            say(
+                f"split {len(result.pieces)} segments into {count} pieces at "
+                "intersection-area borders (--no-split keeps them whole)"
+            )
         say(
             f"wrote {output}: {len(result.roadmap['nodes'])} nodes, {len(result.roadmap['segments'])} segments"
         )
@@ -98,6 +116,7 @@ def import_layout(
                 "warnings": len(result.warnings),
                 "nodes": len(result.roadmap["nodes"]),
                 "segments": len(result.roadmap["segments"]),
+                "split": len(result.pieces),
             }
         )
     )

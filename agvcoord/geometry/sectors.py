@@ -3,9 +3,9 @@
 A *lane* is a maximal chain of segments through nodes where the roadmap does not branch
 (nodes where segments of at most two distinct geometries meet), together with the reverse
 segments of a two-way lane. Consecutive segments of a lane share a node and so collide; that is expected
-and does not make an intersection. A segment is in an *intersection area* when it collides
-with a segment of another lane; an area is a cluster of such segments connected by
-collisions. A *sector* holds at most one area, every segment lies in exactly one sector, and
+and does not make an intersection. A segment is in an *intersection area* when a part of it comes
+within ``delta`` of a segment of another lane; an area is the cluster of such parts within
+``delta`` of each other (:mod:`agvcoord.geometry.parts`), widened to whole segments. A *sector* holds at most one area, every segment lies in exactly one sector, and
 no area is cut by a sector border.
 """
 
@@ -31,7 +31,7 @@ def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return smallest[label]
 
 
-def _shape_ids(roadmap: Roadmap) -> np.ndarray:
+def shape_ids(roadmap: Roadmap) -> np.ndarray:
     """One id per distinct geometry, the same for both directions of a two-way lane."""
     points = [seg.points for seg in roadmap.segments.values()]
     ids = np.empty(len(points), dtype=np.intp)
@@ -64,7 +64,7 @@ def lane_labels(roadmap: Roadmap) -> list[int]:
     n = len(roadmap.segments)
     if n == 0:
         return []
-    shape = _shape_ids(roadmap)
+    shape = shape_ids(roadmap)
     row = {node: r for r, node in enumerate(roadmap.nodes)}
     segs = roadmap.segments.values()
     ends = np.array([(row[seg.start], row[seg.end]) for seg in segs], dtype=np.intp)
@@ -83,25 +83,15 @@ def lane_labels(roadmap: Roadmap) -> list[int]:
 
 
 def intersection_areas(roadmap: Roadmap, pairs: np.ndarray) -> list[list[int]]:
-    """Intersection areas as lists of segment indices, each sorted, ordered by first index."""
-    n = len(roadmap.segments)
+    """Intersection areas as lists of segment indices, each sorted, ordered by first index.
+
+    The areas of the colliding parts (:mod:`agvcoord.geometry.parts`), each widened to the
+    whole segments holding its parts; a segment holding parts of two areas joins them.
+    """
+    from agvcoord.geometry.parts import colliding_parts, segment_areas
+
     lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
-    pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
-    i, j = pairs[:, 0], pairs[:, 1]
-    crossing = lanes[i] != lanes[j]
-    in_area = np.zeros(n, dtype=bool)
-    in_area[i[crossing]] = True
-    in_area[j[crossing]] = True
-    inside = in_area[i] & in_area[j]
-    root = _components(n, i[inside], j[inside])
-    members = np.flatnonzero(in_area)
-    if len(members) == 0:
-        return []
-    # Group the members by their component's first segment; the groups come out sorted by it.
-    order = np.argsort(root[members], kind="stable")
-    grouped, keys = members[order], root[members][order]
-    cuts = np.flatnonzero(np.diff(keys)) + 1
-    return [group.tolist() for group in np.split(grouped, cuts)]
+    return segment_areas(len(roadmap.segments), colliding_parts(roadmap, pairs, lanes))
 
 
 def _segments_at_nodes(roadmap: Roadmap) -> tuple[list[list[int]], list[tuple[int, int]]]:

@@ -27,12 +27,16 @@ def import_layout(
     layout: str | None = None,
     vehicle_type: str | None = None,
     cell: float = 1.0,
+    split: bool = True,
 ) -> ImportResult:
     """Read the layout ``source`` of format ``fmt`` (one of :data:`LAYOUT_FORMATS`).
 
     ``layout`` and ``vehicle_type`` are LIF's, ``cell`` [m] MovingAI's; ``diameter`` [m],
     ``v_min`` and ``v_max`` [m/s] override the vehicle the layout gives, for every format.
-    The roadmap document is validated as agvcoord reads roadmaps.
+    With ``split``, segments are cut where an intersection area's border falls inside them
+    (:func:`agvcoord.geometry.refine.refine`), so that sectors can follow the junctions; the
+    result's ``pieces`` say which. The roadmap document is validated as agvcoord reads
+    roadmaps.
 
     Raises
     ------
@@ -57,7 +61,15 @@ def import_layout(
     from agvcoord.model.document import Document
     from agvcoord.model.roadmap import load_roadmap
 
-    load_roadmap(Document(result.roadmap, str(source)))  # a bug if it fails: the importer's
+    roadmap = load_roadmap(Document(result.roadmap, str(source)))  # a bug if it fails
+    if split:
+        from agvcoord.geometry.refine import refine
+
+        refinement = refine(result.roadmap, roadmap)
+        if refinement.pieces:
+            result.roadmap = refinement.document
+            result.pieces = refinement.pieces
+            load_roadmap(Document(result.roadmap, str(source)))
     return result
 
 

@@ -50,6 +50,18 @@ class NodeSpec(BaseModel):
     y: float = Field(description="[m]")
 
 
+class PartOfSpec(BaseModel):
+    """The segment of the layout a piece was cut from (``agvcoord import`` splits segments at
+    intersection-area borders), and where on it the piece lies."""
+
+    model_config = ConfigDict(
+        extra="forbid", strict=True, allow_inf_nan=False, populate_by_name=True
+    )
+    segment: Id = Field(description="Id of the segment the piece was cut from.")
+    from_: float = Field(alias="from", ge=0, description="Start of the piece on it [m].")
+    to: float = Field(gt=0, description="End of the piece on it [m].")
+
+
 class SegmentSpec(BaseModel):
     """A directed segment: straight from ``from`` to ``to``, or a polyline through ``via``."""
 
@@ -62,6 +74,13 @@ class SegmentSpec(BaseModel):
     via: list[Point] = Field(default_factory=list, description="Intermediate polyline points.")
     v_max: float | None = Field(
         default=None, ge=MIN_SPEED, le=MAX_SPEED, description="Segment speed limit [m/s]."
+    )
+    part_of: PartOfSpec | None = Field(
+        default=None,
+        description=(
+            "This segment is a piece of another (that id is no segment itself): a snapshot "
+            "may name that one, and it reads as its pieces."
+        ),
     )
 
 
@@ -107,6 +126,8 @@ class Segment:
     points: np.ndarray
     cumulative: np.ndarray
     v_max: float | None
+    #: ``(segment, from, to)`` when this is a piece of a segment split at import.
+    part_of: tuple[str, float, float] | None = None
 
     @property
     def length(self) -> float:
@@ -142,6 +163,8 @@ class Roadmap:
     #: Hash and name of a separate sectors file, when the sectors came from one.
     sectors_hash: str | None = None
     sectors_source: str | None = None
+    #: A split segment's id -> its pieces' ids, in travel order.
+    pieces: dict[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
     def segment_index(self) -> dict[str, int]:
         return {sid: i for i, sid in enumerate(self.segments)}
@@ -149,9 +172,12 @@ class Roadmap:
 
 def content_hash(spec: BaseModel) -> str:
     """SHA-256 of a document's canonical JSON: formatting and key order do not matter."""
-    canonical = json.dumps(
-        spec.model_dump(mode="json", by_alias=True), sort_keys=True, separators=(",", ":")
-    )
+    data = spec.model_dump(mode="json", by_alias=True)
+    # A segment that is no piece hashes as before pieces existed: caches stay valid.
+    for seg in data.get("segments") or ():
+        if isinstance(seg, dict) and seg.get("part_of", 0) is None:
+            del seg["part_of"]
+    canonical = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()
 
 
@@ -211,6 +237,7 @@ def build_roadmap(
         nodes[node.id] = (node.x, node.y)
 
     segments = _build_segments(spec.segments, nodes, doc, problems)
+    pieces = _pieces(spec.segments, segments, doc, problems)
 
     sectors = None
     if spec.sectors is not None:
@@ -246,7 +273,67 @@ def build_roadmap(
         sectors=tuple(sectors) if sectors is not None else None,
         content_hash=spec_hash if spec_hash is not None else content_hash(spec),
         source=doc.source,
+        pieces=pieces,
     )
+
+
+#: How far the pieces of a split segment may miss each other's ends [m].
+PIECE_TOL = 1e-6
+
+
+def _pieces(
+    specs: list[SegmentSpec],
+    segments: dict[str, Segment],
+    doc: Document,
+    problems: list[Problem],
+) -> dict[str, tuple[str, ...]]:
+    """The pieces of every split segment; faults (a gap, a broken chain) go to ``problems``."""
+    found: dict[str, list[int]] = {}
+    for i, seg in enumerate(specs):
+        if seg.part_of is not None:
+            found.setdefault(seg.part_of.segment, []).append(i)
+    out: dict[str, tuple[str, ...]] = {}
+    for name, rows in found.items():
+        if name in segments:
+            problems.append(
+                doc.problem(
+                    ("segments", rows[0], "part_of", "segment"),
+                    f"segment {specs[rows[0]].id!r} is a piece of {name!r}, which is a "
+                    "segment itself; a split segment is replaced by its pieces",
+                )
+            )
+            continue
+        rows.sort(key=lambda r: specs[r].part_of.from_)  # type: ignore[union-attr]
+        at = 0.0
+        previous: str | None = None
+        for r in rows:
+            spec, part = specs[r], specs[r].part_of
+            assert part is not None
+            piece = segments.get(spec.id)
+            if piece is None:
+                continue  # reported by _build_segments
+            fault = None
+            if abs(part.from_ - at) > PIECE_TOL:
+                fault = f"starts at {part.from_} m on {name!r}, the piece before ends at {at} m"
+            elif previous is not None and segments[previous].end != piece.start:
+                fault = (
+                    f"starts at node {piece.start!r}, but the piece before, "
+                    f"{previous!r}, ends at {segments[previous].end!r}"
+                )
+            elif abs((part.to - part.from_) - piece.length) > PIECE_TOL + 1e-9 * part.to:
+                fault = (
+                    f"covers {part.to - part.from_:.9g} m of {name!r} but is "
+                    f"{piece.length:.9g} m long"
+                )
+            if fault:
+                problems.append(
+                    doc.problem(
+                        ("segments", r, "part_of"), f"piece {spec.id!r} of {name!r} {fault}"
+                    )
+                )
+            at, previous = part.to, spec.id
+        out[name] = tuple(specs[r].id for r in rows)
+    return out
 
 
 def _build_segments(
@@ -322,5 +409,10 @@ def _build_segments(
         if steps is not None:
             keep = np.concatenate(([True], steps > 0))  # drop repeated vertices
             pts, cumulative = pts[keep], cumulative[keep]
-        segments[sid] = Segment(sid, start, stop, pts, cumulative, seg.v_max)
+        part_of = (
+            (seg.part_of.segment, seg.part_of.from_, seg.part_of.to)
+            if seg.part_of is not None
+            else None
+        )
+        segments[sid] = Segment(sid, start, stop, pts, cumulative, seg.v_max, part_of)
     return segments

@@ -164,6 +164,9 @@ def build_snapshot(
             problems.append(doc.problem((*loc, "id"), f"duplicate vehicle id {name}"))
         seen.add(veh.id)
         before = len(problems)
+        path, offset = _as_pieces(roadmap, veh.path, veh.offset)
+        if path is not veh.path:
+            veh = veh.model_copy(update={"path": path, "offset": offset})
         for k, sid in enumerate(veh.path):
             if sid not in roadmap.segments:
                 problems.append(
@@ -265,6 +268,28 @@ def build_snapshot(
             else bounded(problems)
         )
     return Snapshot(roadmap, spec.sector, tuple(vehicles), doc.source)
+
+
+def _as_pieces(roadmap: Roadmap, path: list[str], offset: float) -> tuple[list[str], float]:
+    """``path`` with every segment the roadmap split replaced by its pieces, and ``offset``
+    moved onto the piece it falls on; ``path`` itself when nothing in it was split."""
+    if not roadmap.pieces or not any(sid in roadmap.pieces for sid in path):
+        return path, offset
+    out: list[str] = []
+    for k, sid in enumerate(path):
+        pieces = roadmap.pieces.get(sid)
+        if pieces is None:
+            out.append(sid)
+            continue
+        if k == 0:
+            # Skip the pieces behind the AGV: the offset lands on the one it stands on.
+            kept = list(pieces)
+            while len(kept) > 1 and offset >= roadmap.segments[kept[0]].length:
+                offset -= roadmap.segments[kept.pop(0)].length
+            out += kept
+        else:
+            out += pieces
+    return out, offset
 
 
 @dataclass(frozen=True)

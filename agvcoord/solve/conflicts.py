@@ -39,6 +39,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from agvcoord.deadline import Deadline
+from agvcoord.geometry.capsule import POSITION_TOL, Pieces, blocks, capsule_ranges
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import Snapshot
 
@@ -48,8 +49,6 @@ ROWS_PER_DELTA = 8
 #: ``delta / (ROWS_PER_DELTA * 2**START_REFINEMENT)``: an AGV counts as inside a conflict at
 #: time 0 only when it stands within ``delta`` plus that of the other's path.
 START_REFINEMENT = 5
-#: Arc length below which two positions are the same [m].
-POSITION_TOL = 1e-9
 #: Ranges of one row closer than this are merged into one [m].
 MERGE_TOL = 1e-6
 
@@ -60,39 +59,15 @@ Edges = list[tuple[int, int]]
 ZoneRow = tuple[int, int, int, int, float, float, float, float, float, float, float, float]
 
 
-class _Pieces:
-    """The straight pieces of every segment of a roadmap, flat: piece ``j`` of segment ``s``
-    is row ``first[s] + j``, with its start point, unit direction, start arc length on the
-    segment and length."""
-
-    def __init__(self, roadmap: Roadmap) -> None:
-        starts, units, at, lengths, first = [], [], [], [], [0]
-        for seg in roadmap.segments.values():
-            pts, cum = seg.points, seg.cumulative
-            span = cum[1:] - cum[:-1]
-            keep = span > POSITION_TOL
-            starts.append(pts[:-1][keep])
-            units.append(((pts[1:] - pts[:-1])[keep]) / span[keep][:, None])
-            at.append(cum[:-1][keep])
-            lengths.append(span[keep])
-            first.append(first[-1] + int(keep.sum()))
-        self.start = np.concatenate(starts) if starts else np.zeros((0, 2))
-        self.unit = np.concatenate(units) if units else np.zeros((0, 2))
-        self.at = np.concatenate(at) if at else np.zeros(0)
-        self.length = np.concatenate(lengths) if lengths else np.zeros(0)
-        self.first = np.asarray(first, dtype=int)
-        self.index = {sid: i for i, sid in enumerate(roadmap.segments)}
+_PIECES: dict[str, Pieces] = {}
 
 
-_PIECES: dict[str, _Pieces] = {}
-
-
-def _pieces_of(roadmap: Roadmap) -> _Pieces:
+def _pieces_of(roadmap: Roadmap) -> Pieces:
     found = _PIECES.get(roadmap.content_hash)
     if found is None:
         if len(_PIECES) >= 8:
             _PIECES.pop(next(iter(_PIECES)))
-        found = _PIECES[roadmap.content_hash] = _Pieces(roadmap)
+        found = _PIECES[roadmap.content_hash] = Pieces(roadmap)
     return found
 
 
@@ -153,82 +128,6 @@ class _Table:
         self.vehicle = np.array([i for i, _ in needed], dtype=int)
 
 
-def _interval(
-    lo: np.ndarray, hi: np.ndarray, f0: np.ndarray, f1: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The ``t`` with ``lo <= f0 + t f1 <= hi``, as ``[t_lo, t_hi]`` (empty: ``t_lo > t_hi``)."""
-    flat = np.abs(f1) < 1e-12
-    safe = np.where(flat, 1.0, f1)
-    a, b = (lo - f0) / safe, (hi - f0) / safe
-    t_lo, t_hi = np.minimum(a, b), np.maximum(a, b)
-    inside = (f0 >= lo) & (f0 <= hi)
-    t_lo = np.where(flat, np.where(inside, -np.inf, np.inf), t_lo)
-    t_hi = np.where(flat, np.where(inside, np.inf, -np.inf), t_hi)
-    return t_lo, t_hi
-
-
-def _disc(d: np.ndarray, v: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
-    """The ``t`` with ``|d + t v| <= r`` for unit ``v``."""
-    beta = np.einsum("ij,ij->i", v, d)
-    c = np.einsum("ij,ij->i", d, d) - r * r
-    disc = beta * beta - c
-    root = np.sqrt(np.maximum(disc, 0.0))
-    ok = disc >= 0
-    return np.where(ok, -beta - root, np.inf), np.where(ok, -beta + root, -np.inf)
-
-
-def capsule_ranges(
-    a_start: np.ndarray,
-    a_unit: np.ndarray,
-    a_len: np.ndarray,
-    b_start: np.ndarray,
-    b_unit: np.ndarray,
-    b_len: np.ndarray,
-    r: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per pair of pieces, the part ``[t_lo, t_hi]`` of piece ``b`` within ``r`` of piece ``a``.
-
-    The points within ``r`` of a straight piece form a capsule (a rectangle and two half
-    discs), which is convex, so a line meets it in one interval: the hull of where it meets
-    the two end discs and the rectangle. Empty where ``t_lo > t_hi``.
-    """
-    d1 = b_start - a_start
-    a_end = a_start + a_unit * a_len[:, None]
-    lo1, hi1 = _disc(d1, b_unit, r)
-    lo2, hi2 = _disc(b_start - a_end, b_unit, r)
-    normal = np.stack((-a_unit[:, 1], a_unit[:, 0]), axis=1)
-    x_lo, x_hi = _interval(
-        np.zeros(len(a_len)),
-        a_len,
-        np.einsum("ij,ij->i", a_unit, d1),
-        np.einsum("ij,ij->i", a_unit, b_unit),
-    )
-    y_lo, y_hi = _interval(
-        np.full(len(a_len), -r),
-        np.full(len(a_len), r),
-        np.einsum("ij,ij->i", normal, d1),
-        np.einsum("ij,ij->i", normal, b_unit),
-    )
-    s_lo, s_hi = np.maximum(x_lo, y_lo), np.minimum(x_hi, y_hi)
-    lows = np.stack((lo1, lo2, s_lo))
-    highs = np.stack((hi1, hi2, s_hi))
-    empty = lows > highs
-    t_lo = np.where(empty, np.inf, lows).min(axis=0)
-    t_hi = np.where(empty, -np.inf, highs).max(axis=0)
-    return np.maximum(t_lo, 0.0), np.minimum(t_hi, b_len)
-
-
-def _blocks(
-    first_a: np.ndarray, count_a: np.ndarray, first_b: np.ndarray, count_b: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every ``(i, j)`` of the blocks ``first_a[e] + [0, count_a[e])`` x ``first_b[e] + ...``,
-    with the block ``e`` of each."""
-    size = count_a * count_b
-    block = np.repeat(np.arange(len(size)), size)
-    local = np.arange(int(size.sum())) - np.repeat(np.cumsum(size) - size, size)
-    return first_a[block] + local // count_b[block], first_b[block] + local % count_b[block], block
-
-
 Rectangles = tuple[
     "_Table", list[tuple[int, int]], np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
 ]
@@ -266,7 +165,7 @@ def rectangles(
     edge_pair = np.array([pair_of[int(a), int(b)] for a, b, _, _ in edge_list], dtype=int)
     sa = np.array([slot[int(a), int(k)] for a, _, k, _ in edge_list], dtype=int)
     sb = np.array([slot[int(b), int(m)] for _, b, _, m in edge_list], dtype=int)
-    ri, pi, block = _blocks(
+    ri, pi, block = blocks(
         table.row_range[sa],
         table.row_range[sa + 1] - table.row_range[sa],
         table.piece_range[sb],

@@ -27,9 +27,13 @@ class ImportResult:
         Counts of what was left out and why, e.g. ``{"paths locked": 2}``.
     warnings
         One sentence each, for people.
+    pieces
+        The segments split at intersection-area borders, each id -> its pieces' ids (set by
+        :func:`agvcoord.io.layout.import_layout`, not by the importers).
     """
 
     roadmap: dict[str, Any]
     read: dict[str, int] = field(default_factory=dict)
     skipped: dict[str, int] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    pieces: dict[str, list[str]] = field(default_factory=dict)
