@@ -13,6 +13,7 @@ from conftest import SAMPLES
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
+from agvcoord.io.files import read_roadmap
 
 runner = CliRunner()
 
@@ -35,9 +36,19 @@ def test_precompute_writes_cache_and_reports(crossing):
     summary = json.loads(result.stdout)
     assert summary["segments"] == 20
     assert summary["intersection_areas"] == 1
-    assert summary["sectors"] == 1
+    assert summary["sector_count"] == 1
+    # Every sector listed, with its area, its segments and their length: a script can check
+    # the partition without reading the cache.
+    roadmap = read_roadmap(crossing / "roadmap.yaml")
+    (sector,) = summary["sectors"]
+    assert sector["area"] == 1
+    assert sorted(sector["segments"]) == sorted(roadmap.segments)
+    assert sector["length"] == pytest.approx(sum(s.length for s in roadmap.segments.values()))
+    assert 0 < sector["area_length"] <= sector["length"]
+    assert summary["joined_segments"] == 0
     assert (crossing / "roadmap.agvcache.json").is_file()
     assert "colliding segment pairs" in result.stderr
+    assert "sector length, largest" in result.stderr
 
 
 def test_solve_uses_cache_silently_and_verifies(crossing):

@@ -48,7 +48,7 @@ def demo(
         cache_file = Path(tmp) / "roadmap.agvcache.json"
         write_cache(pre, cache_file, str(roadmap_file))
         console.print(f"precompute {sample}/{roadmap_file.name}", soft_wrap=True)
-        console.print(precompute_table(pre))
+        console.print(precompute_table(pre, rm))
         job = read_job(snapshot_file, roadmap_file, cache_file)
     t0 = time.perf_counter()
     result = solve_snapshot(job.snapshot, job.pre.css)

@@ -11,17 +11,32 @@ from rich.text import Text
 
 from agvcoord.geometry.precompute import Precomputed
 from agvcoord.model.result import Result
+from agvcoord.model.roadmap import Roadmap
 
 
-def precompute_table(pre: Precomputed) -> Table:
+def precompute_table(pre: Precomputed, roadmap: Roadmap) -> Table:
+    """Counts, and the sectors' lengths against the roadmap's path length."""
     table = Table(show_header=False)
     table.add_column("what")
     table.add_column("count", justify="right")
     summary = pre.summary()
+    sectors = pre.sector_table(roadmap)
+    total = sum(seg.length for seg in roadmap.segments.values())
+    lengths = sorted(float(s["length"]) for s in sectors)  # type: ignore[arg-type]
     table.add_row("segments", str(summary["segments"]))
+    table.add_row("path length", f"{total:,.1f} m")
     table.add_row("colliding segment pairs", str(summary["collision_pairs"]))
     table.add_row("intersection areas", str(summary["intersection_areas"]))
-    table.add_row(f"sectors ({summary['sectors_source']})", str(summary["sectors"]))
+    with_area = sum(1 for s in sectors if s["area"] is not None)
+    table.add_row(
+        f"sectors ({summary['sectors_source']})",
+        f"{summary['sectors']} ({with_area} with an area)",
+    )
+    if lengths:
+        median = lengths[len(lengths) // 2]
+        share = lengths[-1] / total if total else 0.0
+        table.add_row("sector length, median", f"{median:,.1f} m")
+        table.add_row("sector length, largest", f"{lengths[-1]:,.1f} m ({share:.1%} of the paths)")
     table.add_row("time", f"{pre.seconds * 1000:.1f} ms")
     return table
 

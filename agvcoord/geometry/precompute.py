@@ -5,11 +5,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from agvcoord.errors import Problem, RoadmapError
 from agvcoord.model.roadmap import Roadmap, Sector
+
+if TYPE_CHECKING:
+    from agvcoord.geometry.parts import Parts
 
 
 @dataclass
@@ -21,7 +25,7 @@ class Precomputed:
     pairs
         Colliding segment pairs as indices into ``segment_ids``, ``i < j``.
     areas
-        Intersection areas as lists of segment indices.
+        Intersection areas as lists of segment indices (:mod:`agvcoord.geometry.parts`).
     sectors_source
         ``"given"`` when the sectors came from the roadmap or a sectors file, else ``"computed"``.
     seconds
@@ -40,6 +44,8 @@ class Precomputed:
     sectors_source: str
     seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
+    #: The colliding parts the areas came from (not kept in a cache file).
+    parts: Parts | None = field(default=None, repr=False)
     _css: dict[str, frozenset[str]] | None = field(default=None, repr=False)
 
     @property
@@ -53,6 +59,38 @@ class Precomputed:
 
     def sector_of(self) -> dict[str, str]:
         return {sid: sec.id for sec in self.sectors for sid in sec.segments}
+
+    def joined(self) -> int:
+        """How many segments hold parts of two areas and join them into one (none once a
+        roadmap is split at area borders; 0 when the parts are not known)."""
+        if self.parts is None:
+            return 0
+        from agvcoord.geometry.parts import joined_areas
+
+        return joined_areas(len(self.segment_ids), self.parts)
+
+    def sector_table(self, roadmap: Roadmap) -> list[dict[str, object]]:
+        """Every sector: id, its area (numbered from 1 as messages name them, or None),
+        segment ids, length and the length of its area's segments [m]."""
+        area_of = {m: a for a, members in enumerate(self.areas) for m in members}
+        index = {sid: i for i, sid in enumerate(self.segment_ids)}
+        out: list[dict[str, object]] = []
+        for sec in self.sectors:
+            rows = [index[sid] for sid in sec.segments]
+            held = sorted({area_of[r] for r in rows if r in area_of})
+            lengths = [roadmap.segments[sid].length for sid in sec.segments]
+            out.append(
+                {
+                    "id": sec.id,
+                    "area": held[0] + 1 if len(held) == 1 else None,
+                    "segments": list(sec.segments),
+                    "length": round(sum(lengths), 6),
+                    "area_length": round(
+                        sum(x for r, x in zip(rows, lengths, strict=True) if r in area_of), 6
+                    ),
+                }
+            )
+        return out
 
     def summary(self) -> dict[str, object]:
         return {
@@ -69,13 +107,20 @@ class Precomputed:
 STEPS = ("collision pairs", "intersection areas", "sectors")
 
 
-def precompute(roadmap: Roadmap, progress: Callable[[str], None] | None = None) -> Precomputed:
+def precompute(
+    roadmap: Roadmap,
+    progress: Callable[[str], None] | None = None,
+    reach: float | None = None,
+) -> Precomputed:
     """Compute CSS, intersection areas and the sector partition (or check the given one).
 
     Parameters
     ----------
     progress
         Called with the name of each step of :data:`STEPS` as it begins.
+    reach
+        Bound on a computed sector's extent: how far from its area its lanes reach [m]
+        (:func:`agvcoord.geometry.sectors.partition_sectors`); None, unbounded.
 
     Raises
     ------
@@ -85,7 +130,8 @@ def precompute(roadmap: Roadmap, progress: Callable[[str], None] | None = None) 
     # Imported here: shapely and scipy's graph routines are for precomputing, and `solve`
     # with a cache should not pay for loading them.
     from agvcoord.geometry.collision import collision_pairs
-    from agvcoord.geometry.sectors import check_sectors, intersection_areas, partition_sectors
+    from agvcoord.geometry.parts import colliding_parts, segment_areas
+    from agvcoord.geometry.sectors import check_sectors, lane_labels, partition_sectors
 
     timings: dict[str, float] = {}
     start = clock = time.perf_counter()
@@ -102,7 +148,9 @@ def precompute(roadmap: Roadmap, progress: Callable[[str], None] | None = None) 
     step(STEPS[0])
     pairs = collision_pairs(roadmap)
     step(STEPS[1], "collision_pairs")
-    areas = intersection_areas(roadmap, pairs)
+    lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
+    parts = colliding_parts(roadmap, pairs, lanes)
+    areas = segment_areas(len(roadmap.segments), parts)
     step(STEPS[2], "intersection_areas")
     if roadmap.sectors is not None:
         violations = check_sectors(roadmap, roadmap.sectors, areas)
@@ -121,7 +169,7 @@ def precompute(roadmap: Roadmap, progress: Callable[[str], None] | None = None) 
             )
         sectors, source = list(roadmap.sectors), "given"
     else:
-        sectors, source = partition_sectors(roadmap, areas), "computed"
+        sectors, source = partition_sectors(roadmap, areas, reach), "computed"
     step("", "sectors")
     return Precomputed(
         roadmap_hash=roadmap.content_hash,
@@ -134,4 +182,5 @@ def precompute(roadmap: Roadmap, progress: Callable[[str], None] | None = None) 
         sectors_source=source,
         seconds=time.perf_counter() - start,
         timings=timings,
+        parts=parts,
     )

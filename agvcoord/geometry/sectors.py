@@ -108,13 +108,21 @@ def _segments_at_nodes(roadmap: Roadmap) -> tuple[list[list[int]], list[tuple[in
     return at_node, ends
 
 
-def partition_sectors(roadmap: Roadmap, areas: list[list[int]]) -> list[Sector]:
+def partition_sectors(
+    roadmap: Roadmap, areas: list[list[int]], reach: float | None = None
+) -> list[Sector]:
     """Grow one sector around each area by breadth-first search over shared nodes.
 
     Each segment joins the area nearest to it in number of segments (ties go to the area
     listed first); segments that reach no area form sectors of their own, one per connected
     piece. Sectors are ``S1, S2, ...`` in the order of their areas.
+
+    With ``reach`` [m], a sector ends where its lanes get farther than that from its area:
+    each segment joins the area nearest to it in path length if its nearer end is within
+    ``reach`` of it, and the rest form sectors without an area, one per connected piece.
     """
+    if reach is not None:
+        return _partition_within(roadmap, areas, reach)
     ids = list(roadmap.segments)
     at_node, ends = _segments_at_nodes(roadmap)
     owner = [-1] * len(ids)
@@ -148,6 +156,53 @@ def partition_sectors(roadmap: Roadmap, areas: list[list[int]]) -> list[Sector]:
     members: list[list[str]] = [[] for _ in range(next_label)]
     for i, o in enumerate(owner):
         members[o].append(ids[i])
+    return [Sector(f"S{k + 1}", tuple(m)) for k, m in enumerate(members)]
+
+
+def _partition_within(roadmap: Roadmap, areas: list[list[int]], reach: float) -> list[Sector]:
+    """:func:`partition_sectors` with a ``reach``: nearest area by path length (Dijkstra from
+    every area's nodes at once), up to ``reach`` from it."""
+    ids = list(roadmap.segments)
+    n = len(ids)
+    row = {node: r for r, node in enumerate(roadmap.nodes)}
+    ends = np.array(
+        [(row[seg.start], row[seg.end]) for seg in roadmap.segments.values()], dtype=np.intp
+    ).reshape(-1, 2)
+    length = np.fromiter((seg.length for seg in roadmap.segments.values()), float, count=n)
+    owner = np.full(n, -1, dtype=np.intp)
+    node_area = np.full(len(row), -1, dtype=np.intp)
+    for a, area in enumerate(areas):
+        owner[area] = a
+        for node in ends[area].ravel().tolist():
+            if node_area[node] == -1:
+                node_area[node] = a
+    sources = np.flatnonzero(node_area >= 0)
+    free = np.flatnonzero(owner == -1)
+    if len(sources) and len(free):
+        graph = sparse.coo_matrix(
+            (length, (ends[:, 0], ends[:, 1])), shape=(len(row), len(row))
+        ).tocsr()
+        dist, _, nearest = csgraph.dijkstra(
+            graph, directed=False, indices=sources, min_only=True, return_predecessors=True
+        )
+        a, b = ends[free, 0], ends[free, 1]
+        near = np.where(dist[a] <= dist[b], a, b)
+        within = dist[near] <= reach
+        owner[free[within]] = node_area[nearest[near[within]]]
+    # The rest: one sector per connected piece of segments left without an area.
+    rest = np.flatnonzero(owner == -1)
+    sectors_of_areas = [[ids[m] for m in np.flatnonzero(owner == a)] for a in range(len(areas))]
+    pieces: list[list[str]] = []
+    if len(rest):
+        graph = sparse.coo_matrix(
+            (np.ones(len(rest)), (ends[rest, 0], ends[rest, 1])), shape=(len(row), len(row))
+        )
+        _, label = csgraph.connected_components(graph.tocsr(), directed=False)
+        groups: dict[int, list[str]] = {}
+        for m in rest.tolist():
+            groups.setdefault(int(label[ends[m, 0]]), []).append(ids[m])
+        pieces = list(groups.values())
+    members = sectors_of_areas + pieces
     return [Sector(f"S{k + 1}", tuple(m)) for k, m in enumerate(members)]
 
 
