@@ -505,7 +505,7 @@ def test_cli_precompute_writes_cache_and_summary(
     assert result.exit_code == 0, result.stderr
     summary = json.loads(result.stdout)  # stdout holds the JSON summary and nothing else
     got = tuple(
-        summary[k] for k in ("segments", "collision_pairs", "intersection_areas", "sectors")
+        summary[k] for k in ("segments", "collision_pairs", "intersection_areas", "sector_count")
     )
     assert got == counts
     assert summary["cache"] == str(cache)

@@ -88,6 +88,10 @@ def plot_roadmap_cmd(
     started = time.perf_counter()
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap, cache).pre
+    if pre.parts is None:  # a cache keeps no parts; the picture shades them
+        from agvcoord.geometry.parts import roadmap_parts
+
+        pre.parts = roadmap_parts(rm, pre.pairs)
     if segment is not None and segment not in rm.segments:
         raise typer.BadParameter(f"unknown segment {segment!r}", param_hint="--segment")
     _saved(plot_roadmap(rm, pre, segment=segment, labels=labels), output, started)

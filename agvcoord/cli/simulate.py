@@ -153,6 +153,12 @@ def simulate(
             f"{result.tasks_done}/{result.tasks_total} tasks, waiting {sum(result.waiting.values()):.1f} s, "
             f"{result.resolves} re-solves ({result.resolve_seconds:.2f} s), {closest}"
         )
+        if result.plan_sizes:
+            plans = result.to_dict()["plans"]
+            say(
+                f"  plans in {plans['sectors']} sectors, {plans['mean_agvs']:.1f} AGVs each on "
+                f"average, {plans['largest']} at most"
+            )
     if not summary["finished"]:
         raise typer.Exit(EXIT_INFEASIBLE)
 

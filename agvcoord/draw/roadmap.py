@@ -91,9 +91,10 @@ def plot_roadmap(
     handles: list[Any] = []
     handle_labels: dict[int, str] = {}
 
-    # Intersection areas, below everything else.
-    for area in pre.areas:
-        _draw_area(ax, [lines[i] for i in area], roadmap.delta, lw)
+    # Intersection areas, below everything else: the colliding parts of their segments where
+    # they are known, else the whole segments.
+    for shapes in _area_shapes(roadmap, pre, lines):
+        _draw_area(ax, shapes, roadmap.delta, lw)
     if pre.areas:
         handles.append(Patch(facecolor="tab:orange", alpha=0.3, label="intersection area"))
 
@@ -255,6 +256,23 @@ def plot_roadmap(
     map_axes(ax)
     figure_legend(fig, handles, handle_labels, loc="outside right upper", fontsize=8)
     return settled(fig)
+
+
+def _area_shapes(
+    roadmap: Roadmap, pre: Precomputed, lines: list[np.ndarray]
+) -> list[list[np.ndarray]]:
+    """Per intersection area the polylines to shade: its parts, or its whole segments."""
+    if pre.parts is None or len(pre.parts.segment) == 0:
+        return [[lines[i] for i in area] for area in pre.areas]
+    from agvcoord.geometry.parts import part_lines
+
+    parts = pre.parts
+    area_of = {m: a for a, members in enumerate(pre.areas) for m in members}
+    shapes: list[list[np.ndarray]] = [[] for _ in pre.areas]
+    drawn = part_lines(roadmap, parts.segment, parts.lo, parts.hi)
+    for k, line in enumerate(drawn):
+        shapes[area_of[int(parts.segment[k])]].append(np.asarray(line.coords))
+    return shapes
 
 
 def _draw_area(ax: Axes, lines: list[np.ndarray], delta: float, lw: float) -> None:

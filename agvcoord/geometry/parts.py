@@ -193,3 +193,10 @@ def joined_areas(n: int, parts: Parts) -> int:
         return 0
     distinct = np.unique(np.stack([parts.segment, parts.area], axis=1), axis=0)[:, 0]
     return int((np.bincount(distinct, minlength=n) > 1).sum())
+
+
+def roadmap_parts(roadmap: Roadmap, pairs: np.ndarray) -> Parts:
+    """:func:`colliding_parts` with the roadmap's own lanes."""
+    from agvcoord.geometry.sectors import lane_labels
+
+    return colliding_parts(roadmap, pairs, np.asarray(lane_labels(roadmap), dtype=np.intp))

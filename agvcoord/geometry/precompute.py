@@ -130,8 +130,8 @@ def precompute(
     # Imported here: shapely and scipy's graph routines are for precomputing, and `solve`
     # with a cache should not pay for loading them.
     from agvcoord.geometry.collision import collision_pairs
-    from agvcoord.geometry.parts import colliding_parts, segment_areas
-    from agvcoord.geometry.sectors import check_sectors, lane_labels, partition_sectors
+    from agvcoord.geometry.parts import roadmap_parts, segment_areas
+    from agvcoord.geometry.sectors import check_sectors, partition_sectors
 
     timings: dict[str, float] = {}
     start = clock = time.perf_counter()
@@ -148,8 +148,7 @@ def precompute(
     step(STEPS[0])
     pairs = collision_pairs(roadmap)
     step(STEPS[1], "collision_pairs")
-    lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
-    parts = colliding_parts(roadmap, pairs, lanes)
+    parts = roadmap_parts(roadmap, pairs)
     areas = segment_areas(len(roadmap.segments), parts)
     step(STEPS[2], "intersection_areas")
     if roadmap.sectors is not None:

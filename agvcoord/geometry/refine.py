@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from agvcoord.geometry.parts import Parts, colliding_parts
+from agvcoord.geometry.parts import Parts, roadmap_parts
 from agvcoord.model.roadmap import Roadmap
 
 #: How far past a part's end the cut is, as a fraction of ``delta`` [-].
@@ -76,7 +76,8 @@ def plan_cuts(length: float, parts: list[tuple[float, float, int]], delta: float
         else:
             wanted.append(hi + margin)
     cuts: list[float] = []
-    for at in sorted(wanted):
+    # To the micrometre: a cut lies half a delta from any part, and round numbers read well.
+    for at in sorted(round(x, 6) for x in wanted):
         if shortest <= at <= length - shortest and (not cuts or at - cuts[-1] >= shortest):
             cuts.append(at)
     return cuts
@@ -89,11 +90,10 @@ def refine(document: dict[str, Any], roadmap: Roadmap, parts: Parts | None = Non
     segments need no cut comes back as a copy, unchanged.
     """
     from agvcoord.geometry.collision import collision_pairs
-    from agvcoord.geometry.sectors import lane_labels, shape_ids
+    from agvcoord.geometry.sectors import shape_ids
 
     if parts is None:
-        lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
-        parts = colliding_parts(roadmap, collision_pairs(roadmap), lanes)
+        parts = roadmap_parts(roadmap, collision_pairs(roadmap))
     segments = list(roadmap.segments.values())
     shape = shape_ids(roadmap)
     # Cuts are planned on the first segment of each geometry and mirrored onto the others

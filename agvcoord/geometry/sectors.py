@@ -88,10 +88,9 @@ def intersection_areas(roadmap: Roadmap, pairs: np.ndarray) -> list[list[int]]:
     The areas of the colliding parts (:mod:`agvcoord.geometry.parts`), each widened to the
     whole segments holding its parts; a segment holding parts of two areas joins them.
     """
-    from agvcoord.geometry.parts import colliding_parts, segment_areas
+    from agvcoord.geometry.parts import roadmap_parts, segment_areas
 
-    lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
-    return segment_areas(len(roadmap.segments), colliding_parts(roadmap, pairs, lanes))
+    return segment_areas(len(roadmap.segments), roadmap_parts(roadmap, pairs))
 
 
 def _segments_at_nodes(roadmap: Roadmap) -> tuple[list[list[int]], list[tuple[int, int]]]:

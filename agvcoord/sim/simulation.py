@@ -111,6 +111,8 @@ class SimulationResult:
     wall_seconds: float
     unreachable: list[str] = field(default_factory=list)  # tasks no AGV could reach
     stopped: str | None = None  # why the run ended before every task was done
+    #: Per sector, the number of AGVs in each of its plans (optimized), in order.
+    plan_sizes: dict[str, list[int]] = field(default_factory=dict)
 
     @property
     def finished(self) -> bool:
@@ -135,6 +137,15 @@ class SimulationResult:
             "unreachable_tasks": self.unreachable,
             "steps": self.steps,
             "wall_seconds": self.wall_seconds,
+            "plans": {
+                "sectors": len(self.plan_sizes),
+                "largest": max((max(n) for n in self.plan_sizes.values()), default=0),
+                "mean_agvs": (
+                    sum(map(sum, self.plan_sizes.values()))
+                    / max(1, sum(map(len, self.plan_sizes.values())))
+                ),
+                "by_sector": {sec: len(n) for sec, n in sorted(self.plan_sizes.items())},
+            },
             "vehicles": {
                 a: {"completion_time": self.completion[a], "waiting_time": self.waiting[a]}
                 for a in self.completion
@@ -239,6 +250,7 @@ def simulate_warehouse(
     last_plan: dict[str, float] = {}
     resolves = failures = guard_stops = 0
     resolve_seconds = 0.0
+    plan_sizes: dict[str, list[int]] = {}
     min_sep: float | None = None
     t = 0.0
     steps = 0
@@ -387,6 +399,7 @@ def simulate_warehouse(
             result = None
         resolve_seconds += time.perf_counter() - start
         resolves += 1
+        plan_sizes.setdefault(sector, []).append(len(group))
         if result is None or result.status == "infeasible":
             return None
         return vehicles, result
@@ -564,4 +577,5 @@ def simulate_warehouse(
         time.perf_counter() - wall,
         [task.id for task in pending] if stopped == "unreachable" else [],
         stopped,
+        plan_sizes,
     )
