@@ -160,8 +160,18 @@ def test_demo_plant_counts_loads_and_precomputes() -> None:
 def test_plant_model_sample() -> None:
     result = import_opentcs(shared("PlantModelV7.sample.xml"))
     assert result.read == {"points": 15, "paths": 7, "vehicles": 1, "locations": 2, "blocks": 2}
-    # The only path allowed backwards is locked.
-    assert result.skipped == {"paths locked": 1}
+    # The only path allowed backwards is locked. Block-0001 holds a location and that path
+    # (members of no segment) and a point with no path to itself: no segment, as Block-0002,
+    # which is empty.
+    assert result.skipped == {
+        "paths locked": 1,
+        "block members not in the roadmap": 2,
+        "blocks holding no segment": 2,
+    }
+    assert result.blocks == {}
+    assert result.stations == [
+        {"location": "Location-0001", "node": "Point-0013", "type": "LType-0001"}
+    ]
     segments = {s["id"]: s for s in result.roadmap["segments"]}
     assert len(segments) == 6
     # 1500 x 600 mm, its reference point 10 mm and 20 mm off the box's centre.

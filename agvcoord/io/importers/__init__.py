@@ -27,9 +27,23 @@ class ImportResult:
         Counts of what was left out and why, e.g. ``{"paths locked": 2}``.
     warnings
         One sentence each, for people.
+    blocks
+        The plant's blocks (openTCS), block name -> ids of the segments it holds, in roadmap
+        order; a block that holds no segment is left out.
+    stations
+        Where the plant's locations (openTCS) are reached: ``{"location", "node", "type"}``,
+        one per location and point it links to, in file order.
+    parking
+        Ids of the nodes that are parking positions (openTCS ``PARK_POSITION`` points).
+    vehicles
+        Names of the plant's vehicles, in file order.
     """
 
     roadmap: dict[str, Any]
     read: dict[str, int] = field(default_factory=dict)
     skipped: dict[str, int] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    blocks: dict[str, list[str]] = field(default_factory=dict)
+    stations: list[dict[str, str]] = field(default_factory=list)
+    parking: list[str] = field(default_factory=list)
+    vehicles: list[str] = field(default_factory=list)

@@ -7,6 +7,12 @@ becomes a segment named like the path, from its source to its destination point 
 gets a second segment ``<name>~rev`` the other way. A path with both speeds 0, a locked path and
 a path joining two points at the same position are left out and counted.
 
+The plant's other parts come along in the :class:`ImportResult`: its blocks as the segments
+they hold (a path member gives its segments, point members the segments between points of the
+block; members that are locations or paths left out are counted and warned about), its
+locations as stations (one per location and point it links to; locked locations are left
+out), its parking positions and the names of its vehicles.
+
 Path shapes come from the path's layout: ``BEZIER`` (a cubic curve shaped by two control
 points), ``BEZIER_3`` (two cubic curves shaped by five control points, joined at the third) and
 ``POLYPATH`` (a polyline through the control points). Control points are in the Plant
@@ -28,6 +34,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import Counter
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +42,9 @@ from agvcoord.errors import InputError, Problem
 from agvcoord.io.disk import read_bytes
 from agvcoord.io.importers import ImportResult
 from agvcoord.io.importers.opentcs_xml import (
+    PlantBlock,
     PlantLayout,
+    PlantLocation,
     PlantPath,
     PlantPoint,
     PlantReader,
@@ -120,11 +129,14 @@ def parse_opentcs(
     points = reader.points(root, layout)
     paths = reader.paths(root, points, layout)
     vehicles = reader.vehicles(root)
+    locations = reader.locations(root)
+    blocks = reader.blocks(root)
     reader.raise_problems()
 
     warnings = reader.warnings
     skipped: Counter[str] = Counter()
     segments: list[dict[str, Any]] = []
+    of_path: dict[str, list[str]] = {}  # path name -> its segments' ids
     used: set[str] = set()
     refitted: list[str] = []
     for path in paths:
@@ -177,6 +189,7 @@ def parse_opentcs(
                 segment["via"] = pts
             segment["v_max"] = speed / 1000
             segments.append(segment)
+            of_path.setdefault(path.name, []).append(sid)
     if refitted:
         warnings.append(
             f"{len(refitted)} curved paths (first {refitted[0]!r}) are drawn between layout "
@@ -216,7 +229,101 @@ def parse_opentcs(
         "locations": len(root.findall("location")),
         "blocks": len(root.findall("block")),
     }
-    return ImportResult(roadmap=roadmap, read=read, skipped=dict(skipped), warnings=warnings)
+    others = {p.name: "a path left out of the roadmap" for p in paths if p.name not in of_path}
+    others.update((loc.name, "a location") for loc in locations)
+    held = _blocks(blocks, of_path, segments, points, others, skipped, warnings)
+    stations = _stations(locations, points, skipped, warnings)
+    return ImportResult(
+        roadmap=roadmap,
+        read=read,
+        skipped=dict(skipped),
+        warnings=warnings,
+        blocks=held,
+        stations=stations,
+        parking=[pt.name for pt in points.values() if pt.kind == "PARK_POSITION"],
+        vehicles=[v.name for v in vehicles],
+    )
+
+
+# --- blocks and stations ----------------------------------------------------------------------
+
+_SKIP_MEMBER = "block members not in the roadmap"
+_SKIP_BLOCK = "blocks holding no segment"
+_SKIP_LOCATION_LOCKED = "locations locked"
+_SKIP_LINK = "location links to no point"
+
+
+def _blocks(
+    blocks: list[PlantBlock],
+    of_path: dict[str, list[str]],
+    segments: list[dict[str, Any]],
+    points: Collection[str],
+    left_out_of_roadmap: dict[str, str],
+    skipped: Counter[str],
+    warnings: list[str],
+) -> dict[str, list[str]]:
+    """Each block's segments, in roadmap order: those of its paths, and those that start and
+    end at its points; ``skipped`` and ``warnings`` get the rest.
+
+    ``of_path`` maps each imported path to its segments' ids, ``points`` are the points (each
+    a node) and ``left_out_of_roadmap`` names what the model's other names are (a path left
+    out, a location).
+    """
+    out: dict[str, list[str]] = {}
+    for block in blocks:
+        held: set[str] = set()
+        block_points: set[str] = set()
+        left_out: list[str] = []
+        for member in block.members:
+            if member in of_path:
+                held.update(of_path[member])
+            elif member in points:
+                block_points.add(member)
+            else:
+                left_out.append(
+                    f"{member!r}, {left_out_of_roadmap.get(member, 'not in the model')}"
+                )
+        held.update(
+            s["id"] for s in segments if s["from"] in block_points and s["to"] in block_points
+        )
+        if left_out:
+            skipped[_SKIP_MEMBER] += len(left_out)
+            more = ", ..." if len(left_out) > 5 else ""
+            warnings.append(
+                f"{block.where}: {len(left_out)} members are no part of the roadmap "
+                f"({'; '.join(left_out[:5])}{more}); the block holds the rest"
+            )
+        if not held:
+            skipped[_SKIP_BLOCK] += 1
+            warnings.append(f"{block.where} holds no segment of the roadmap, so it is left out")
+            continue
+        out[block.name] = [s["id"] for s in segments if s["id"] in held]
+    return out
+
+
+def _stations(
+    locations: list[PlantLocation],
+    points: dict[str, PlantPoint],
+    skipped: Counter[str],
+    warnings: list[str],
+) -> list[dict[str, str]]:
+    """One station per location and point it links to, in file order; locked locations and
+    links to no point are left out, counted in ``skipped`` and warned about."""
+    stations: list[dict[str, str]] = []
+    for loc in locations:
+        if loc.locked and loc.links:
+            skipped[_SKIP_LOCATION_LOCKED] += 1
+            warnings.append(
+                f"{loc.where} is locked, so it is no station; unlock it to import it as one"
+            )
+            continue
+        for node in loc.links:
+            if node not in points:
+                skipped[_SKIP_LINK] += 1
+                warnings.append(f"{loc.where} links to {node!r}, which is no point of the model")
+                continue
+            stations.append({"location": loc.name, "node": node, "type": loc.kind})
+    return stations
 
 
 # --- geometry -------------------------------------------------------------------------------

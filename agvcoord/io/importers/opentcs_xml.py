@@ -1,4 +1,5 @@
-"""The XML of an openTCS plant model read into its points, paths, vehicles and layout.
+"""The XML of an openTCS plant model read into its points, paths, vehicles, locations, blocks
+and layout.
 
 :func:`parse_xml` parses the bytes (refusing any document type declaration, through
 defusedxml), :func:`check_model` checks that they are a plant model of a known version, and a
@@ -117,6 +118,7 @@ class PlantPoint:
     name: str
     position: complex  # [mm]
     layout: complex | None  # where the Plant Overview draws it, if it says so [mm]
+    kind: str  # the point's type: HALT_POSITION, PARK_POSITION (REPORT_POSITION in 0.0.x)
 
 
 @dataclass
@@ -138,6 +140,22 @@ class PlantVehicle:
     name: str
     diameter: float | None  # [mm]
     v_max: float  # 0 when unknown [mm/s]
+
+
+@dataclass
+class PlantLocation:
+    name: str
+    where: str
+    kind: str  # the location type's name
+    locked: bool
+    links: list[str]  # names of the points it links to, in file order
+
+
+@dataclass
+class PlantBlock:
+    name: str
+    where: str
+    members: list[str]  # names of points, paths and locations, in file order
 
 
 @dataclass
@@ -197,6 +215,13 @@ class PlantReader:
             return 0.0
         return value
 
+    def flag(self, el: ET.Element, attr: str, where: str) -> bool:
+        """The boolean attribute (false when absent); a problem when it is neither."""
+        text = (el.get(attr) or "false").strip().lower()
+        if text not in ("true", "false", "1", "0"):
+            self.problem(where, f"{attr}={el.get(attr)!r} is neither true nor false")
+        return text in ("true", "1")
+
     def name(self, el: ET.Element, kind: str, index: int) -> tuple[str, str]:
         name = el.get("name")
         if not name:
@@ -237,7 +262,10 @@ class PlantReader:
             if name in points:
                 self.problem(where, f"the point name {name!r} is used twice; names must be unique")
                 continue
-            points[name] = PlantPoint(name, complex(x, y), self._point_layout(el, name, layout))
+            kind = (el.get("type") or "HALT_POSITION").strip().upper()
+            points[name] = PlantPoint(
+                name, complex(x, y), self._point_layout(el, name, layout), kind
+            )
         if not points and not self.problems:
             self.problem("", "the model has no points, so there is no roadmap to import")
         return points
@@ -281,9 +309,7 @@ class PlantReader:
             length = self.number(el, "length", where, default=0.0, unsigned=True)
             forward = self.number(el, "maxVelocity", where, unsigned=True)
             reverse = self.number(el, "maxReverseVelocity", where, unsigned=True)
-            locked_text = (el.get("locked") or "false").strip().lower()
-            if locked_text not in ("true", "false", "1", "0"):
-                self.problem(where, f"locked={el.get('locked')!r} is neither true nor false")
+            locked = self.flag(el, "locked", where)
             shape, controls = self._path_shape(el, name, where, layout)
             if name in names:
                 self.problem(where, f"the path name {name!r} is used twice; names must be unique")
@@ -300,7 +326,7 @@ class PlantReader:
                     length=length,
                     forward=forward,
                     reverse=reverse,
-                    locked=locked_text in ("true", "1"),
+                    locked=locked,
                     shape=shape,
                     controls=controls,
                 )
@@ -371,3 +397,26 @@ class PlantReader:
                 "each is taken to be as wide as it is long; give diameter to override"
             )
         return vehicles
+
+    def locations(self, root: ET.Element) -> list[PlantLocation]:
+        """The locations with the points they link to (``<link point=...>``, every version)."""
+        locations: list[PlantLocation] = []
+        for i, el in enumerate(root.findall("location")):
+            name, where = self.name(el, "location", i)
+            locked = self.flag(el, "locked", where)
+            links = [link.get("point", "") for link in el.findall("link")]
+            if not name:
+                continue
+            kind = el.get("type", "")
+            locations.append(PlantLocation(name, where, kind, locked, [p for p in links if p]))
+        return locations
+
+    def blocks(self, root: ET.Element) -> list[PlantBlock]:
+        """The blocks with the names of their members (``<member name=...>``, every version)."""
+        blocks: list[PlantBlock] = []
+        for i, el in enumerate(root.findall("block")):
+            name, where = self.name(el, "block", i)
+            members = [m.get("name", "") for m in el.findall("member")]
+            if name:
+                blocks.append(PlantBlock(name, where, [m for m in members if m]))
+        return blocks
