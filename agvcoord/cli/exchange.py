@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -13,6 +14,7 @@ from agvcoord import __version__
 from agvcoord.cli.app import add_group, app, handle_errors, say
 from agvcoord.cli.options import DEFAULT_VDA_VERSION, LayoutFormat, QuietOpt, VdaVersion
 from agvcoord.cli.solve import open_job
+from agvcoord.errors import AgvcoordError
 
 
 @app.command("import")
@@ -52,6 +54,13 @@ def import_layout(
     cell: Annotated[
         float, typer.Option(min=0.0, help="movingai: size of a grid cell \\[m].")
     ] = 1.0,
+    tasks: Annotated[
+        Path | None,
+        typer.Option(
+            help="opentcs: also write a tasks file for simulate (.yaml or .json): the plant's "
+            "locations as stations, an AGV per vehicle."
+        ),
+    ] = None,
     quiet: QuietOpt = False,
 ) -> None:
     """Import a layout from openTCS, VDMA LIF or a MovingAI grid map as an agvcoord roadmap.
@@ -62,7 +71,12 @@ def import_layout(
     from agvcoord.io.layout import import_layout as read_layout
     from agvcoord.io.layout import write_roadmap
 
-    check_outputs({"roadmap (--output)": output}, {"layout": source})
+    if tasks is not None and fmt.value != "opentcs":
+        raise AgvcoordError(
+            f"--tasks is for openTCS plants, whose locations make the stations; a {fmt.value} "
+            "layout names none: write the tasks file by hand (`agvcoord schema tasks`)"
+        )
+    check_outputs({"roadmap (--output)": output, "tasks (--tasks)": tasks}, {"layout": source})
     result = read_layout(
         fmt.value,
         source,
@@ -74,7 +88,18 @@ def import_layout(
         cell=cell,
     )
     header = f"# Imported by agvcoord {__version__} from {source} ({fmt.value}).\n"
+    plan = None
+    if tasks is not None:
+        from agvcoord.io.importers.tasks import plant_tasks, write_tasks
+
+        roadmap_name = os.path.relpath(output.absolute(), tasks.absolute().parent)
+        plan = plant_tasks(result, Path(roadmap_name).as_posix(), str(tasks))
     write_roadmap(result.roadmap, output, header)
+    if plan is not None and tasks is not None:
+        usage = (
+            "# `agvcoord simulate ROADMAP THIS --random-tasks N` draws tasks between stations.\n"
+        )
+        write_tasks(plan.document, tasks, header + usage)
     if not quiet:
         read = ", ".join(f"{n} {what}" for what, n in result.read.items())
         say(f"import {fmt.value}: read {read}")
@@ -87,6 +112,11 @@ def import_layout(
         say(
             f"wrote {output}: {len(result.roadmap['nodes'])} nodes, {len(result.roadmap['segments'])} segments"
         )
+        if plan is not None:
+            for warning in plan.warnings:
+                say(f"warning: {warning}")
+            doc = plan.document
+            say(f"wrote {tasks}: {len(doc['stations'])} stations, {len(doc['agvs'])} AGVs")
     print(
         json.dumps(
             {
@@ -98,6 +128,9 @@ def import_layout(
                 "warnings": len(result.warnings),
                 "nodes": len(result.roadmap["nodes"]),
                 "segments": len(result.roadmap["segments"]),
+                "blocks": len(result.blocks),
+                "stations": len(result.stations),
+                **({"tasks": str(tasks)} if tasks is not None else {}),
             }
         )
     )
