@@ -289,8 +289,9 @@ def _blocks(
         if left_out:
             skipped[_SKIP_MEMBER] += len(left_out)
             more = ", ..." if len(left_out) > 5 else ""
+            are = "member is" if len(left_out) == 1 else "members are"
             warnings.append(
-                f"{block.where}: {len(left_out)} members are no part of the roadmap "
+                f"{block.where}: {len(left_out)} {are} no part of the roadmap "
                 f"({'; '.join(left_out[:5])}{more}); the block holds the rest"
             )
         if not held:
