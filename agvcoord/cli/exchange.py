@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -13,6 +14,7 @@ from agvcoord import __version__
 from agvcoord.cli.app import add_group, app, handle_errors, say
 from agvcoord.cli.options import DEFAULT_VDA_VERSION, LayoutFormat, QuietOpt, VdaVersion
 from agvcoord.cli.solve import open_job
+from agvcoord.errors import AgvcoordError
 
 
 @app.command("import")
@@ -63,6 +65,13 @@ def import_layout(
             ),
         ),
     ] = True,
+    tasks: Annotated[
+        Path | None,
+        typer.Option(
+            help="opentcs: also write a tasks file for simulate (.yaml or .json): the plant's "
+            "locations as stations, an AGV per vehicle."
+        ),
+    ] = None,
     quiet: QuietOpt = False,
 ) -> None:
     """Import a layout from openTCS, VDMA LIF or a MovingAI grid map as an agvcoord roadmap.
@@ -73,7 +82,12 @@ def import_layout(
     from agvcoord.io.layout import import_layout as read_layout
     from agvcoord.io.layout import write_roadmap
 
-    check_outputs({"roadmap (--output)": output}, {"layout": source})
+    if tasks is not None and fmt.value != "opentcs":
+        raise AgvcoordError(
+            f"--tasks is for openTCS plants, whose locations make the stations; a {fmt.value} "
+            "layout names none: write the tasks file by hand (`agvcoord schema tasks`)"
+        )
+    check_outputs({"roadmap (--output)": output, "tasks (--tasks)": tasks}, {"layout": source})
     result = read_layout(
         fmt.value,
         source,
@@ -86,7 +100,18 @@ def import_layout(
         split=split,
     )
     header = f"# Imported by agvcoord {__version__} from {source} ({fmt.value}).\n"
+    plan = None
+    if tasks is not None:
+        from agvcoord.io.importers.tasks import plant_tasks, write_tasks
+
+        roadmap_name = os.path.relpath(output.absolute(), tasks.absolute().parent)
+        plan = plant_tasks(result, Path(roadmap_name).as_posix(), str(tasks))
     write_roadmap(result.roadmap, output, header)
+    if plan is not None and tasks is not None:
+        usage = (
+            "# `agvcoord simulate ROADMAP THIS --random-tasks N` draws tasks between stations.\n"
+        )
+        write_tasks(plan.document, tasks, header + usage)
     if not quiet:
         read = ", ".join(f"{n} {what}" for what, n in result.read.items())
         say(f"import {fmt.value}: read {read}")
@@ -105,6 +130,11 @@ def import_layout(
         say(
             f"wrote {output}: {len(result.roadmap['nodes'])} nodes, {len(result.roadmap['segments'])} segments"
         )
+        if plan is not None:
+            for warning in plan.warnings:
+                say(f"warning: {warning}")
+            doc = plan.document
+            say(f"wrote {tasks}: {len(doc['stations'])} stations, {len(doc['agvs'])} AGVs")
     print(
         json.dumps(
             {
@@ -117,6 +147,9 @@ def import_layout(
                 "nodes": len(result.roadmap["nodes"]),
                 "segments": len(result.roadmap["segments"]),
                 "split": len(result.pieces),
+                "blocks": len(result.blocks),
+                "stations": len(result.stations),
+                **({"tasks": str(tasks)} if tasks is not None else {}),
             }
         )
     )

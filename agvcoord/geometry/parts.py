@@ -4,8 +4,8 @@ A *part* is an arc-length interval of one segment whose points come within ``del
 segment of another lane (:func:`agvcoord.geometry.sectors.lane_labels`): where the discs of two
 AGVs on different lanes can touch. It is computed exactly, straight piece by straight piece,
 with the capsules of :mod:`agvcoord.geometry.capsule`, and parts of one segment closer than
-``delta`` along it are one part. Two parts within ``delta`` of each other (on any segments,
-of any lanes) are in one *area*; an area is the neighbourhood of a junction, a crossing or a
+``delta`` along it are one part. Two parts within ``AREA_LINK * delta`` of each other (on
+any segments, of any lanes) are in one *area*; an area is the neighbourhood of a junction, a crossing or a
 merge, not every segment that touches it: a 10 m path between two junctions has a part at each
 end, in two areas.
 
@@ -30,6 +30,13 @@ from agvcoord.model.roadmap import Roadmap
 #: Relative slack on ``delta`` for the capsules: a pair that the collision test finds within
 #: ``delta`` (to rounding) always gets its part, if only a point of it.
 DELTA_RTOL = 1e-9
+#: Parts closer than this many ``delta`` are one area. ``1`` is the least that is sound (two
+#: AGVs in parts within ``delta`` can touch); with it, Demo-01's merges were areas a little
+#: more than a delta apart, an AGV left one straight into the next one's sector with no
+#: room to be planned in, and Algorithm 1 deadlocked in 6 of 8 runs (6 random tasks, seeds
+#: 0-7). At 1.5 a sector begins at least three quarters of a delta before its area's parts, and
+#: 20 of 20 runs finish (`agvcoord simulate` on the imported plant, 2026-12-16).
+AREA_LINK = 1.5
 
 
 @dataclass(frozen=True)
@@ -155,7 +162,9 @@ def colliding_parts(roadmap: Roadmap, pairs: np.ndarray, lanes: np.ndarray) -> P
         empty = np.zeros(0, dtype=np.intp)
         return Parts(empty, np.zeros(0), np.zeros(0), empty)
     tree = shapely.STRtree(lines)
-    a, b = tree.query(lines, predicate="dwithin", distance=roadmap.delta * (1 + DELTA_RTOL))
+    a, b = tree.query(
+        lines, predicate="dwithin", distance=AREA_LINK * roadmap.delta * (1 + DELTA_RTOL)
+    )
     graph = sparse.coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(len(lines),) * 2)
     _, label = csgraph.connected_components(graph.tocsr(), directed=False)
     # Number the areas in the order of their first part.
