@@ -88,7 +88,7 @@ def test_real_map_counts(stem):
     assert int(free.sum()) == n_free
 
     start = time.perf_counter()
-    result = import_movingai(path)
+    result = import_movingai(path, aisle_width=1)  # every link; the default: test_aisles
     seconds = time.perf_counter() - start
 
     assert seconds < 5.0
@@ -401,7 +401,8 @@ def test_random_grid(rows, cell):
         with pytest.raises(InputError):
             parse_movingai(text, "<random>", cell=cell)
         return
-    result = parse_movingai(text, "<random>", cell=cell)
+    # Every link; the links across aisles left out by default: tests/test_import_movingai_aisles.py
+    result = parse_movingai(text, "<random>", cell=cell, aisle_width=1)
     nodes = result.roadmap["nodes"]
     assert len(result.roadmap["segments"]) == 2 * pairs
     assert len(nodes) + result.skipped.get("isolated free cells", 0) == int(free.sum())

@@ -52,6 +52,15 @@ def import_layout(
     cell: Annotated[
         float, typer.Option(min=0.0, help="movingai: size of a grid cell \\[m].")
     ] = 1.0,
+    aisle_width: Annotated[
+        int,
+        typer.Option(
+            "--aisle-width",
+            min=1,
+            help="movingai: corridors up to this many cells wide become parallel lanes, "
+            "with no link across them (1 keeps every link).",
+        ),
+    ] = 2,
     quiet: QuietOpt = False,
 ) -> None:
     """Import a layout from openTCS, VDMA LIF or a MovingAI grid map as an agvcoord roadmap.
@@ -72,6 +81,7 @@ def import_layout(
         layout=layout,
         vehicle_type=vehicle_type,
         cell=cell,
+        aisle_width=aisle_width,
     )
     header = f"# Imported by agvcoord {__version__} from {source} ({fmt.value}).\n"
     write_roadmap(result.roadmap, output, header)

@@ -27,6 +27,7 @@ def import_layout(
     layout: str | None = None,
     vehicle_type: str | None = None,
     cell: float = 1.0,
+    aisle_width: int = 2,
 ) -> ImportResult:
     """Read the layout ``source`` of format ``fmt`` (one of :data:`LAYOUT_FORMATS`).
 
@@ -53,7 +54,7 @@ def import_layout(
     else:
         from agvcoord.io.importers.movingai import import_movingai
 
-        result = import_movingai(source, cell=cell, **common)
+        result = import_movingai(source, cell=cell, aisle_width=aisle_width, **common)
     from agvcoord.model.document import Document
     from agvcoord.model.roadmap import load_roadmap
 

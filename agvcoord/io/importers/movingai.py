@@ -4,10 +4,26 @@ A map is a header (``type octile``, ``height H``, ``width W``, ``map``) and then
 ``W`` characters: ``.``, ``G`` and ``S`` are free, ``@``, ``O``, ``T`` and ``W`` are obstacles
 (Sturtevant's format, as used by Stern et al. 2019). Every free cell becomes a node at its
 centre, with the first row at the top, so that north is up; every pair of 4-neighbouring free
-cells becomes two opposite straight segments. Node ``r12c34`` is the cell in row 12 (counted
-from the top, from 0) and column 34; segment ``r12c34>r12c35`` runs from it to its east.
+cells becomes two opposite straight segments (a link), except across aisles (below). Node
+``r12c34`` is the cell in row 12 (counted from the top, from 0) and column 34; segment
+``r12c34>r12c35`` runs from it to its east.
 A free cell with no free neighbour would be a node without a segment, so it is skipped and
 counted.
+
+Aisles become lanes. In a corridor at most ``aisle_width`` cells wide (default 2) the cells
+are parallel lanes along the corridor, joined only where corridors cross: the link between two
+neighbouring free cells is left out when it runs *across* such a corridor, that is when the
+run of free cells through both cells in the link's direction (the row run of an east-west
+link, the column run of a north-south one) is at most ``aisle_width`` long while at both
+cells the run in the other direction is longer. Without this a two-cell aisle is a ladder
+with a rung at every cell: every node a junction, every segment in conflict with the lane
+beside it, and the intersection areas of a whole warehouse merge into one. Open areas (both
+runs long) and crossings keep every link; ``aisle_width=1`` keeps every link (a one-cell
+corridor has no link across it). The link left out keeps both its cells linked (each has the
+long run along the corridor), and where leaving links out would split cells that were
+connected (a closed box two cells wide), the first of them in row-major order that rejoins
+the parts is kept. The links left out are counted as ``"links across aisles"`` (each a pair of
+opposite segments).
 
 :func:`parse_movingai` builds the roadmap from the text; :func:`import_movingai` reads the file.
 """
@@ -40,6 +56,9 @@ DEFAULT_DIAMETER_PER_CELL = 0.8
 #: the nanometre overflows near 1e299.
 MAX_EXTENT = 1e9
 
+#: Widest corridor [cells] whose cells become parallel lanes, by default.
+DEFAULT_AISLE_WIDTH = 2
+
 #: Row faults of one kind reported one by one before the rest are summed up in one problem.
 MAX_ROW_PROBLEMS = 10
 
@@ -52,6 +71,7 @@ def import_movingai(
     diameter: float | None = None,
     v_min: float | None = None,
     v_max: float | None = None,
+    aisle_width: int = DEFAULT_AISLE_WIDTH,
 ) -> ImportResult:
     """Read a MovingAI ``.map`` file as a roadmap of 4-connected cell centres.
 
@@ -65,6 +85,9 @@ def import_movingai(
         Vehicle disc diameter delta [m]; default ``0.8 * cell``.
     v_min, v_max
         Default speed bounds [m/s]; default 0.2 and 1.5.
+    aisle_width
+        Widest corridor [cells] whose cells become parallel lanes, with no link across the
+        corridor (see the module's docstring); 1 keeps every link.
 
     Raises
     ------
@@ -73,6 +96,7 @@ def import_movingai(
     """
     source = str(path)
     vehicle = _vehicle(source, cell, diameter, v_min, v_max)
+    _check_aisle_width(source, aisle_width)
     raw = read_bytes(Path(path))
     try:
         text = raw.decode("utf-8-sig")
@@ -86,7 +110,9 @@ def import_movingai(
         raise InputError(
             [Problem(source, f"line {line}", "not text (NUL bytes); expected a MovingAI map")]
         )
-    return parse_movingai(text, source, Path(path).stem, cell=cell, **vehicle)
+    return parse_movingai(
+        text, source, Path(path).stem, cell=cell, aisle_width=aisle_width, **vehicle
+    )
 
 
 def parse_movingai(
@@ -97,12 +123,14 @@ def parse_movingai(
     diameter: float | None = None,
     v_min: float | None = None,
     v_max: float | None = None,
+    aisle_width: int = DEFAULT_AISLE_WIDTH,
 ) -> ImportResult:
     """Build the roadmap of a MovingAI map given as text; see :func:`import_movingai`.
 
     ``source`` names the text in problems; ``name`` becomes the roadmap's name.
     """
     vehicle = _vehicle(source, cell, diameter, v_min, v_max)
+    _check_aisle_width(source, aisle_width)
     warnings: list[str] = []
     # Trailing blanks and carriage returns (Windows line ends) are not part of a row.
     lines = [line.rstrip(" \t\r") for line in text.split("\n")]
@@ -125,6 +153,9 @@ def parse_movingai(
         )
     east = free[:, :-1] & free[:, 1:]  # east[r, c]: cells (r, c) and (r, c + 1) are free
     south = free[:-1, :] & free[1:, :]  # south[r, c]: cells (r, c) and (r + 1, c) are free
+    across = 0
+    if aisle_width > 1:
+        east, south, across = _lanes(free, east, south, aisle_width)
     linked = np.zeros_like(free)
     linked[:, :-1] |= east
     linked[:, 1:] |= east
@@ -186,7 +217,11 @@ def parse_movingai(
             "free cells": n_free,
             "obstacle cells": height * width - n_free,
         },
-        skipped={"isolated free cells": isolated} if isolated else {},
+        skipped={
+            what: n
+            for what, n in (("isolated free cells", isolated), ("links across aisles", across))
+            if n
+        },
         warnings=warnings,
     )
 
@@ -209,6 +244,109 @@ def _vehicle(
     high, high_from = (DEFAULT_V_MAX, "the default") if v_max is None else (v_max, GIVEN_V_MAX)
     check_speeds(source, low, low_from, high, high_from)
     return {"diameter": float(delta), "v_min": float(low), "v_max": float(high)}
+
+
+def _check_aisle_width(source: str, aisle_width: int) -> None:
+    """Raise unless ``aisle_width`` is a whole number of cells, at least 1."""
+    if isinstance(aisle_width, int) and not isinstance(aisle_width, bool) and aisle_width >= 1:
+        return
+    raise InputError(
+        [
+            Problem(
+                source,
+                "",
+                f"the aisle width must be a whole number of cells, at least 1 (1 keeps every "
+                f"link), not {aisle_width!r}",
+            )
+        ]
+    )
+
+
+def _runs(free: np.ndarray) -> np.ndarray:
+    """Length of the run of free cells along each row through every cell (0 at obstacles)."""
+    starts = free.copy()
+    starts[:, 1:] &= ~free[:, :-1]
+    run = np.cumsum(starts.ravel()).reshape(free.shape)  # run r's cells are numbered r
+    lengths = np.bincount(run[free], minlength=int(run[-1, -1]) + 1)
+    return np.where(free, lengths[run], 0)
+
+
+def _lanes(
+    free: np.ndarray, east: np.ndarray, south: np.ndarray, aisle_width: int
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """``east`` and ``south`` without the links across corridors at most ``aisle_width`` wide.
+
+    Returns the links kept and how many were left out. A link is left out when its own run
+    (row run for ``east``, column run for ``south``) is at most ``aisle_width`` long and the
+    other run is longer at both its cells; links that rejoin cells the rest leaves apart are
+    then put back, the first in row-major order for each pair of parts.
+    """
+    rows = _runs(free)
+    cols = _runs(free.T).T
+    cut_east = east & (rows[:, :-1] <= aisle_width)
+    cut_east &= (cols[:, :-1] > aisle_width) & (cols[:, 1:] > aisle_width)
+    cut_south = south & (cols[:-1, :] <= aisle_width)
+    cut_south &= (rows[:-1, :] > aisle_width) & (rows[1:, :] > aisle_width)
+    if not (cut_east.any() or cut_south.any()):
+        return east, south, 0
+    kept_east, kept_south = east & ~cut_east, south & ~cut_south
+    _rejoin(free.shape, kept_east, kept_south, cut_east, cut_south)
+    across = int(east.sum() - kept_east.sum() + south.sum() - kept_south.sum())
+    return kept_east, kept_south, across
+
+
+def _rejoin(
+    shape: tuple[int, int],
+    east: np.ndarray,
+    south: np.ndarray,
+    cut_east: np.ndarray,
+    cut_south: np.ndarray,
+) -> None:
+    """Put back into ``east`` and ``south`` (in place) the cut links that parts need to meet.
+
+    The parts are the connected components of the cells under the links kept; the links put
+    back are a minimum spanning forest of the parts joined by cut links, weighted by their
+    row-major rank (so for each pair of parts the first link between them, and none where the
+    cut left every part whole).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
+
+    height, width = shape
+    cells = height * width
+    index = np.arange(cells).reshape(shape)
+    a = np.concatenate((index[:, :-1][east], index[:-1, :][south]))
+    b = np.concatenate((index[:, 1:][east], index[1:, :][south]))
+    graph = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(cells, cells))
+    _, part = connected_components(graph, directed=False)
+    # Cut links in row-major order of their west or north cell, east before south.
+    ca = np.concatenate((index[:, :-1][cut_east], index[:-1, :][cut_south]))
+    kind = np.concatenate((np.zeros(int(cut_east.sum()), int), np.ones(int(cut_south.sum()), int)))
+    order = np.lexsort((kind, ca))
+    ca, kind = ca[order], kind[order]
+    cb = ca + np.where(kind == 0, 1, width)
+    pa, pb = part[ca], part[cb]
+    between = np.nonzero(pa != pb)[0]
+    if len(between) == 0:
+        return
+    lo, hi = np.minimum(pa[between], pb[between]), np.maximum(pa[between], pb[between])
+    # The first cut link of each pair of parts (duplicates would add up in a sparse matrix).
+    pairs = np.unique(np.stack((lo, hi), axis=1), axis=0, return_index=True)[1]
+    first = between[pairs]
+    n_parts = int(part.max()) + 1
+    forest = minimum_spanning_tree(
+        coo_matrix(
+            (first + 1.0, (np.minimum(pa[first], pb[first]), np.maximum(pa[first], pb[first]))),
+            shape=(n_parts, n_parts),
+        )
+    ).tocoo()
+    back = np.rint(forest.data).astype(np.int64) - 1
+    for link in back.tolist():
+        r, c = divmod(int(ca[link]), width)
+        if kind[link] == 0:
+            east[r, c] = True
+        else:
+            south[r, c] = True
 
 
 def _check_extent(source: str, cell: float, height: int, width: int) -> None:
