@@ -14,7 +14,9 @@ reading the roadmap, the precomputation, writing the cache) and its largest peak
 ``--against DIR`` runs the same cases through another checkout (``PYTHONPATH=DIR``, e.g.
 ``git worktree add DIR REV``), interleaved run by run, and prints both side by side. Every
 process runs from a scratch folder: ``python -m`` puts the current folder first on the path,
-so from a checkout's root both sides would run that checkout. Options after ``--`` go to
+so from a checkout's root both sides would run that checkout; their bytecode goes to the scratch
+folder too (``PYTHONPYCACHEPREFIX``: the first process of a side compiles, so the checkouts
+stay as they are). Options after ``--`` go to
 ``agvcoord import`` of this checkout (e.g. ``-- --aisle-width 1``). A case whose data is
 missing is skipped with a note.
 
@@ -98,7 +100,7 @@ class Side:
         self.checkout, self.folder = checkout, folder
         self.seconds: list[float] = []
         self.rss_kb: list[int] = []
-        self.summary: dict[str, Any] = {}
+        self.sector_count = 0
 
     def import_layout(self, fmt: str, source: Path, options: list[str]) -> float:
         self.folder.mkdir(parents=True)
@@ -130,12 +132,19 @@ class Side:
         seconds, rss, out = run(command, self.checkout, self.folder)
         self.seconds.append(seconds)
         self.rss_kb.append(rss)
-        self.summary = json.loads(out.strip().splitlines()[-1])
+        summary = json.loads(out.strip().splitlines()[-1])
+        # A count, or (since issue 16) the list of sectors beside a count.
+        sectors = summary.get("sector_count", summary["sectors"])
+        self.sector_count = sectors if isinstance(sectors, int) else len(sectors)
 
     def row(self, imported: float) -> dict[str, Any]:
         command = [sys.executable, "-c", SECTORS, "roadmap.yaml", "cache.json"]
         found = json.loads(run(command, self.checkout, self.folder)[2].strip().splitlines()[-1])
-        assert found["sectors"] == self.summary["sectors"], (found, self.summary)
+        if found["sectors"] != self.sector_count:
+            raise SystemExit(
+                f"{self.folder}: the cache has {found['sectors']} sectors, precompute said "
+                f"{self.sector_count}"
+            )
         return {
             **found,
             "import_seconds": imported,
@@ -196,6 +205,7 @@ def main() -> None:
     )
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
+        os.environ["PYTHONPYCACHEPREFIX"] = str(Path(tmp) / "pycache")
         for name, fmt, relative in cases:
             source = args.data / relative
             if not source.is_file():
