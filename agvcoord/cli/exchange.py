@@ -54,6 +54,15 @@ def import_layout(
     cell: Annotated[
         float, typer.Option(min=0.0, help="movingai: size of a grid cell \\[m].")
     ] = 1.0,
+    aisle_width: Annotated[
+        int,
+        typer.Option(
+            "--aisle-width",
+            min=1,
+            help="movingai: corridors up to this many cells wide become parallel lanes, "
+            "with no link across them (1 keeps every link).",
+        ),
+    ] = 2,
     split: Annotated[
         bool,
         typer.Option(
@@ -97,6 +106,7 @@ def import_layout(
         layout=layout,
         vehicle_type=vehicle_type,
         cell=cell,
+        aisle_width=aisle_width,
         split=split,
     )
     header = f"# Imported by agvcoord {__version__} from {source} ({fmt.value}).\n"

@@ -27,11 +27,13 @@ def import_layout(
     layout: str | None = None,
     vehicle_type: str | None = None,
     cell: float = 1.0,
+    aisle_width: int = 2,
     split: bool = True,
 ) -> ImportResult:
     """Read the layout ``source`` of format ``fmt`` (one of :data:`LAYOUT_FORMATS`).
 
-    ``layout`` and ``vehicle_type`` are LIF's, ``cell`` [m] MovingAI's; ``diameter`` [m],
+    ``layout`` and ``vehicle_type`` are LIF's, ``cell`` [m] and ``aisle_width`` [cells]
+    MovingAI's; ``diameter`` [m],
     ``v_min`` and ``v_max`` [m/s] override the vehicle the layout gives, for every format.
     With ``split``, segments are cut where an intersection area's border falls inside them
     (:func:`agvcoord.geometry.refine.refine`), so that sectors can follow the junctions; the
@@ -57,7 +59,7 @@ def import_layout(
     else:
         from agvcoord.io.importers.movingai import import_movingai
 
-        result = import_movingai(source, cell=cell, **common)
+        result = import_movingai(source, cell=cell, aisle_width=aisle_width, **common)
     from agvcoord.model.document import Document
     from agvcoord.model.roadmap import load_roadmap
 
