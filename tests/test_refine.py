@@ -333,3 +333,125 @@ def test_stream_serves_snapshots_of_one_sector_of_a_split_roadmap(tmp_path: Path
     out = [json.loads(line) for line in result.stdout.splitlines()]
     assert [d["status"] for d in out] == ["optimal", "optimal"]
     assert [s["id"] for s in out[1]["vehicles"][0]["segments"]] == list(refined.pieces["ab"])
+
+
+# --- openTCS blocks as sectors ---------------------------------------------------------------
+
+
+def crossing_plant() -> str:
+    """Two paths crossing at right angles in the middle (20 m each), and one path far away."""
+    from test_import_opentcs import model, path, point
+
+    points = [point("W", 0, 10000), point("E", 20000, 10000), point("S", 10000, 0)]
+    points += [point("N", 10000, 20000), point("F", 40000, 0), point("G", 40000, 20000)]
+    paths = [path("W", "E", length=20000), path("S", "N", length=20000)]
+    paths.append(path("F", "G", length=20000))
+    block = (
+        '<block name="Crossing" type="SINGLE_VEHICLE_ONLY">'
+        '<member name="W --- E"/><member name="S --- N"/></block>'
+    )
+    return model(*points, *paths, block)
+
+
+def test_blocks_that_hold_whole_areas_become_the_plant_s_sectors(tmp_path: Path) -> None:
+    (tmp_path / "plant.xml").write_text(crossing_plant(), encoding="utf-8")
+    out = tmp_path / "plant.yaml"
+    result = runner.invoke(
+        cli.app,
+        [
+            "import",
+            "opentcs",
+            str(tmp_path / "plant.xml"),
+            "-o",
+            str(out),
+            "-q",
+            "--sectors-from-blocks",
+        ],
+    )
+    assert result.exit_code == 0, result.stderr
+    sectors = {s["id"]: s["segments"] for s in read_document(out).data["sectors"]}
+    # The block holds every piece of its two paths; the far path is a sector of its own.
+    assert sorted(sectors) == ["Crossing", "S1"]
+    assert sorted(sectors["Crossing"]) == sorted(
+        [p for p in read_roadmap(out).segments if p.startswith(("W --- E", "S --- N"))]
+    )
+    assert sectors["S1"] == ["F --- G"]
+    shown = runner.invoke(cli.app, ["precompute", str(out), "-q"])
+    assert shown.exit_code == 0, shown.stderr
+    summary = json.loads(shown.stdout)
+    assert summary["sectors_source"] == "given" and summary["sector_count"] == 2
+
+
+def test_blocks_that_cut_an_area_are_refused_with_what_they_cut(tmp_path: Path) -> None:
+    demo()
+    result = runner.invoke(
+        cli.app,
+        ["import", "opentcs", str(DEMO), "-o", str(tmp_path / "d.yaml"), "--sectors-from-blocks"],
+    )
+    assert result.exit_code == 1
+    assert "is cut by the border between sectors 'Block-0004'" in result.stderr
+    assert "import without --sectors-from-blocks" in result.stderr
+    assert not (tmp_path / "d.yaml").exists()
+    grid = runner.invoke(
+        cli.app,
+        [
+            "import",
+            "movingai",
+            str(tmp_path / "x.map"),
+            "-o",
+            str(tmp_path / "g.yaml"),
+            "--sectors-from-blocks",
+        ],
+    )
+    assert grid.exit_code == 1 and "for openTCS plants" in grid.stderr
+
+
+@pytest.mark.parametrize("strategy", ["optimized", "negotiated"])
+def test_demo_plant_simulates_with_its_locations_as_stations(tmp_path: Path, strategy: str) -> None:
+    demo()
+    imported = runner.invoke(
+        cli.app,
+        [
+            "import",
+            "opentcs",
+            str(DEMO),
+            "-o",
+            str(tmp_path / "demo01.yaml"),
+            "--tasks",
+            str(tmp_path / "tasks.yaml"),
+            "-q",
+        ],
+    )
+    assert imported.exit_code == 0, imported.stderr
+    trace = tmp_path / "trace.jsonl"
+    run = runner.invoke(
+        cli.app,
+        [
+            "simulate",
+            str(tmp_path / "demo01.yaml"),
+            str(tmp_path / "tasks.yaml"),
+            "--random-tasks",
+            "8",
+            "--seed",
+            "3",
+            "--strategy",
+            strategy,
+            "--trace",
+            str(trace),
+            "-o",
+            "-",
+            "-q",
+        ],
+    )
+    assert run.exit_code == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert summary["finished"] and summary["tasks_done"] == 8
+    checked = runner.invoke(cli.app, ["verify-trace", str(tmp_path / "demo01.yaml"), str(trace)])
+    assert checked.exit_code == 0, checked.stderr
+    if strategy == "optimized":
+        # Each re-solve is one junction's sector with the AGVs in it, never the whole fleet
+        # at once on a plant-wide sector: several sectors planned, each plan small.
+        plans = summary["plans"]
+        assert plans["sectors"] >= 4
+        assert plans["mean_agvs"] < 2.5
+        assert summary["resolves"] == sum(plans["by_sector"].values())

@@ -74,6 +74,16 @@ def import_layout(
             ),
         ),
     ] = True,
+    sectors_from_blocks: Annotated[
+        bool,
+        typer.Option(
+            "--sectors-from-blocks",
+            help=(
+                "opentcs: the plant's blocks become sectors (the rest computed around them), "
+                "checked as precompute checks given sectors."
+            ),
+        ),
+    ] = False,
     tasks: Annotated[
         Path | None,
         typer.Option(
@@ -91,6 +101,11 @@ def import_layout(
     from agvcoord.io.layout import import_layout as read_layout
     from agvcoord.io.layout import write_roadmap
 
+    if sectors_from_blocks and fmt.value != "opentcs":
+        raise AgvcoordError(
+            f"--sectors-from-blocks is for openTCS plants, whose blocks it reads; a {fmt.value} "
+            "layout has none"
+        )
     if tasks is not None and fmt.value != "opentcs":
         raise AgvcoordError(
             f"--tasks is for openTCS plants, whose locations make the stations; a {fmt.value} "
@@ -108,6 +123,7 @@ def import_layout(
         cell=cell,
         aisle_width=aisle_width,
         split=split,
+        sectors_from_blocks=sectors_from_blocks,
     )
     header = f"# Imported by agvcoord {__version__} from {source} ({fmt.value}).\n"
     plan = None

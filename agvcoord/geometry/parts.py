@@ -143,6 +143,15 @@ def part_lines(roadmap: Roadmap, seg: np.ndarray, lo: np.ndarray, hi: np.ndarray
     return lines
 
 
+def part_intervals(
+    roadmap: Roadmap, pairs: np.ndarray, lanes: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The colliding parts without their areas: ``(segment, lo, hi)``, sorted."""
+    seg, lo, hi = _intervals(roadmap, pairs, np.asarray(lanes, dtype=np.intp))
+    seg, lo, hi = _merge(seg, lo, hi, roadmap.delta)
+    return seg.astype(np.intp), lo, hi
+
+
 def colliding_parts(roadmap: Roadmap, pairs: np.ndarray, lanes: np.ndarray) -> Parts:
     """The colliding parts of every segment and their areas.
 
@@ -155,8 +164,7 @@ def colliding_parts(roadmap: Roadmap, pairs: np.ndarray, lanes: np.ndarray) -> P
     """
     import shapely
 
-    seg, lo, hi = _intervals(roadmap, pairs, np.asarray(lanes, dtype=np.intp))
-    seg, lo, hi = _merge(seg, lo, hi, roadmap.delta)
+    seg, lo, hi = part_intervals(roadmap, pairs, lanes)
     lines = part_lines(roadmap, seg, lo, hi)
     if len(lines) == 0:
         empty = np.zeros(0, dtype=np.intp)
@@ -171,7 +179,7 @@ def colliding_parts(roadmap: Roadmap, pairs: np.ndarray, lanes: np.ndarray) -> P
     _, first = np.unique(label, return_index=True)
     rank = np.empty(len(first), dtype=np.intp)
     rank[np.argsort(first)] = np.arange(len(first))
-    return Parts(seg.astype(np.intp), lo, hi, rank[label])
+    return Parts(seg, lo, hi, rank[label])
 
 
 def segment_areas(n: int, parts: Parts) -> list[list[int]]:

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from agvcoord.geometry.parts import Parts, roadmap_parts
+from agvcoord.geometry.parts import Parts, colliding_parts, part_intervals
 from agvcoord.model.roadmap import Roadmap
 
 #: How far past a part's end the cut is, as a fraction of ``delta`` [-].
@@ -83,17 +83,36 @@ def plan_cuts(length: float, parts: list[tuple[float, float, int]], delta: float
     return cuts
 
 
+def _any_cut(roadmap: Roadmap, seg: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether :func:`plan_cuts` could cut any segment with these parts, whatever their areas:
+    one with two parts or more, or one part leaving room for a cut before or after it."""
+    if len(seg) == 0:
+        return False
+    if len(np.unique(seg)) < len(seg):
+        return True
+    delta = roadmap.delta
+    length = np.fromiter((s.length for s in roadmap.segments.values()), float)[seg]
+    margin, shortest = BORDER_MARGIN * delta, MIN_PIECE * delta
+    return bool(np.any((lo - margin >= shortest) | (hi + margin <= length - shortest)))
+
+
 def refine(document: dict[str, Any], roadmap: Roadmap, parts: Parts | None = None) -> Refinement:
     """Cut the segments of ``document`` (the document ``roadmap`` was read from) at area borders.
 
     ``parts`` are the roadmap's colliding parts when the caller has them. A roadmap whose
-    segments need no cut comes back as a copy, unchanged.
+    segments need no cut comes back as it is (the same document).
     """
     from agvcoord.geometry.collision import collision_pairs
-    from agvcoord.geometry.sectors import shape_ids
+    from agvcoord.geometry.sectors import lane_labels, shape_ids
 
     if parts is None:
-        parts = roadmap_parts(roadmap, collision_pairs(roadmap))
+        pairs = collision_pairs(roadmap)
+        lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
+        # Most segments of a grid are too short to cut: when none can be, the areas (the
+        # costly part) are not needed at all.
+        if not _any_cut(roadmap, *part_intervals(roadmap, pairs, lanes)):
+            return Refinement(document)
+        parts = colliding_parts(roadmap, pairs, lanes)
     segments = list(roadmap.segments.values())
     shape = shape_ids(roadmap)
     # Cuts are planned on the first segment of each geometry and mirrored onto the others
@@ -107,11 +126,11 @@ def refine(document: dict[str, Any], roadmap: Roadmap, parts: Parts | None = Non
         lead = leader[int(shape[i])]
         if lead not in planned:
             planned[lead] = plan_cuts(segments[lead].length, parts.of_segment(lead), roadmap.delta)
+    if not any(planned.values()):
+        return Refinement(document)
     out = copy.deepcopy(document)
     refinement = Refinement(out)
     nodes_before = len(out["nodes"])
-    if not any(planned.values()):
-        return refinement
     node_ids = {node["id"] for node in out["nodes"]}
     segment_ids = {seg["id"] for seg in out["segments"]}
     cut_nodes: dict[tuple[int, int], str] = {}  # (leader, cut number) -> node id

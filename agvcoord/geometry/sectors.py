@@ -11,6 +11,7 @@ no area is cut by a sector border.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from dataclasses import dataclass
 
@@ -203,6 +204,34 @@ def _partition_within(roadmap: Roadmap, areas: list[list[int]], reach: float) ->
         pieces = list(groups.values())
     members = sectors_of_areas + pieces
     return [Sector(f"S{k + 1}", tuple(m)) for k, m in enumerate(members)]
+
+
+def partition_around(
+    roadmap: Roadmap, areas: list[list[int]], given: list[Sector], reach: float | None = None
+) -> list[Sector]:
+    """The ``given`` sectors (openTCS blocks, say) and, for every segment they leave out,
+    sectors grown as :func:`partition_sectors` grows them, numbered ``S1, S2, ...`` (skipping
+    the given ids).
+
+    The result is checked like any given sectors (:func:`check_sectors`) by whoever uses it.
+    """
+    taken = {sid for sec in given for sid in sec.segments}
+    rest = {sid: seg for sid, seg in roadmap.segments.items() if sid not in taken}
+    if not rest:
+        return list(given)
+    ids = list(roadmap.segments)
+    row = {sid: r for r, sid in enumerate(rest)}
+    inner = [[row[ids[m]] for m in area if ids[m] in row] for area in areas]
+    sub = dataclasses.replace(roadmap, segments=rest, sectors=None)
+    grown = partition_sectors(sub, [a for a in inner if a], reach)
+    names = {sec.id for sec in given}
+    out, k = list(given), 0
+    for sec in grown:
+        k += 1
+        while f"S{k}" in names:
+            k += 1
+        out.append(Sector(f"S{k}", sec.segments))
+    return out
 
 
 @dataclass(frozen=True)

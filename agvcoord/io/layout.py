@@ -15,6 +15,7 @@ from agvcoord.errors import InputError, Problem
 from agvcoord.io import disk
 from agvcoord.io.formats import LAYOUT_FORMATS
 from agvcoord.io.importers import ImportResult
+from agvcoord.model.roadmap import Roadmap, Sector
 
 
 def import_layout(
@@ -29,6 +30,7 @@ def import_layout(
     cell: float = 1.0,
     aisle_width: int = 2,
     split: bool = True,
+    sectors_from_blocks: bool = False,
 ) -> ImportResult:
     """Read the layout ``source`` of format ``fmt`` (one of :data:`LAYOUT_FORMATS`).
 
@@ -37,8 +39,10 @@ def import_layout(
     ``v_min`` and ``v_max`` [m/s] override the vehicle the layout gives, for every format.
     With ``split``, segments are cut where an intersection area's border falls inside them
     (:func:`agvcoord.geometry.refine.refine`), so that sectors can follow the junctions; the
-    result's ``pieces`` say which. The roadmap document is validated as agvcoord reads
-    roadmaps.
+    result's ``pieces`` say which. With ``sectors_from_blocks`` (openTCS), the plant's blocks
+    become given sectors and the segments they leave out get sectors of their own
+    (:func:`agvcoord.geometry.sectors.partition_around`); they are checked as precompute
+    checks given sectors. The roadmap document is validated as agvcoord reads roadmaps.
 
     Raises
     ------
@@ -71,8 +75,46 @@ def import_layout(
         if refinement.pieces:
             result.roadmap = refinement.document
             result.pieces = refinement.pieces
-            load_roadmap(Document(result.roadmap, str(source)))
+            roadmap = load_roadmap(Document(result.roadmap, str(source)))
+    if sectors_from_blocks:
+        result.roadmap["sectors"] = _block_sectors(result, roadmap, str(source))
+        load_roadmap(Document(result.roadmap, str(source)))
     return result
+
+
+def _block_sectors(result: ImportResult, roadmap: Roadmap, source: str) -> list[dict[str, Any]]:
+    """The plant's blocks as sectors (through the pieces of split paths), the rest computed;
+    raise :class:`InputError` when they break the rules of sectors."""
+    from agvcoord.geometry.collision import collision_pairs
+    from agvcoord.geometry.sectors import check_sectors, intersection_areas, partition_around
+
+    if not result.blocks:
+        raise InputError(
+            [Problem(source, "", "--sectors-from-blocks: the plant has no block holding a path")]
+        )
+    given = [
+        Sector(name, tuple(p for sid in members for p in result.pieces.get(sid, [sid])))
+        for name, members in result.blocks.items()
+    ]
+    areas = intersection_areas(roadmap, collision_pairs(roadmap))
+    sectors = partition_around(roadmap, areas, given)
+    violations = check_sectors(roadmap, sectors, areas)
+    if violations:
+        raise InputError(
+            [
+                Problem(source, f"block {v.sector!r}" if v.sector else "blocks", v.message)
+                for v in violations
+            ]
+            + [
+                Problem(
+                    source,
+                    "",
+                    "the plant's blocks cannot be sectors as they are; import without "
+                    "--sectors-from-blocks to have the sectors computed",
+                )
+            ]
+        )
+    return [{"id": sec.id, "segments": list(sec.segments)} for sec in sectors]
 
 
 def roadmap_text(roadmap: dict[str, Any], fmt: str = "yaml", header: str = "") -> str:
