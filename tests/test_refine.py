@@ -455,3 +455,27 @@ def test_demo_plant_simulates_with_its_locations_as_stations(tmp_path: Path, str
         assert plans["sectors"] >= 4
         assert plans["mean_agvs"] < 2.5
         assert summary["resolves"] == sum(plans["by_sector"].values())
+
+
+def test_a_piece_cut_again_keeps_its_layout_segment_and_sectors_may_name_it() -> None:
+    plain = two_junctions()
+    doc = refine(document_of(plain), plain).document
+    # Join the first two pieces of each direction back by hand: 0 to 5 m, which needs its cut
+    # past the junction's part again.
+    rows = {seg["id"]: seg for seg in doc["segments"]}
+    for first, second in (("ab#1", "ab#2"), ("ba#3", "ba#4")):
+        rows[first]["to"] = rows[second]["to"]
+        rows[first]["part_of"]["to"] = rows[second]["part_of"]["to"]
+    doc["segments"] = [seg for seg in doc["segments"] if seg["id"] not in ("ab#2", "ba#4")]
+    again = refine(doc, load_roadmap(Document(doc, "<joined>")))
+    assert again.pieces == {"ab#1": ["ab#1#1", "ab#1#2"], "ba#3": ["ba#3#1", "ba#3#2"]}
+    fine = load_roadmap(Document(again.document, "<again>"))
+    assert fine.pieces["ab"] == ("ab#1#1", "ab#1#2", "ab#3", "ab#4")
+    assert [fine.segments[p].part_of[1:] for p in fine.pieces["ab"][:2]] == [(0, 1.5), (1.5, 5)]
+    # Given sectors may name the layout's segment; they hold its pieces.
+    named = {**again.document, "sectors": [{"id": "all", "segments": ["ab", "ba"]}]}
+    named["sectors"][0]["segments"] += [
+        s["id"] for s in again.document["segments"] if not s["id"].startswith(("ab#", "ba#"))
+    ]
+    sectors = load_roadmap(Document(named, "<named>")).sectors
+    assert sectors is not None and set(fine.pieces["ab"]) <= set(sectors[0].segments)

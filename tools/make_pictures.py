@@ -1,6 +1,7 @@
 """Regenerate the pictures of the README in docs/pictures/: `python tools/make_pictures.py`.
 
-Every picture comes from a bundled sample through the same functions as `agvcoord plot`.
+Every picture comes from a bundled sample through the same functions as `agvcoord plot`, and
+the sectors of openTCS Demo-01 from ``../shared/data`` when that folder is there.
 """
 
 from __future__ import annotations
@@ -17,6 +18,9 @@ from agvcoord.geometry.precompute import precompute
 from agvcoord.sim.simulation import simulate_warehouse
 from agvcoord.model.tasks import load_tasks
 from agvcoord.io.traces import read_frames
+from agvcoord.io.layout import import_layout
+from agvcoord.model.document import Document
+from agvcoord.model.roadmap import load_roadmap
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "pictures"
@@ -52,6 +56,12 @@ def main() -> None:
     trace.unlink()
     frame = min(frames, key=lambda f: abs(float(f["t"]) - 60.0))
     timed("warehouse-t60.png", lambda: plot_trace_frame(warehouse, frame, warehouse.delta))
+    demo = ROOT.parent / "shared" / "data" / "opentcs" / "Demo-01.xml"
+    if demo.is_file():
+        plant = load_roadmap(Document(import_layout("opentcs", demo).roadmap, str(demo)))
+        timed("demo01-sectors.png", lambda: plot_roadmap(plant, precompute(plant), labels=False))
+    else:
+        print(f"{demo} is not here: demo01-sectors.png left as it is")
 
 
 if __name__ == "__main__":

@@ -185,7 +185,10 @@ def refine(document: dict[str, Any], roadmap: Roadmap, parts: Parts | None = Non
                 piece["via"] = inside.tolist()
             if entry.get("v_max") is not None:
                 piece["v_max"] = entry["v_max"]
-            piece["part_of"] = {"segment": entry["id"], "from": a, "to": b}
+            # A piece cut again stays traceable to the layout's segment, not to itself.
+            was = entry.get("part_of")
+            origin, shift = (was["segment"], was["from"]) if was else (entry["id"], 0.0)
+            piece["part_of"] = {"segment": origin, "from": shift + a, "to": shift + b}
             new_segments.append(piece)
         refinement.pieces[entry["id"]] = names
     out["segments"] = new_segments

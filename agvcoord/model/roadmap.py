@@ -251,6 +251,10 @@ def build_roadmap(
                     sector_doc.problem(("sectors", i, "id"), f"duplicate sector id {sec.id!r}")
                 )
             seen.add(sec.id)
+            # A sector may name a split segment: it holds its pieces.
+            named = [p for sid in sec.segments for p in pieces.get(sid, (sid,))]
+            if len(named) != len(sec.segments):
+                sec = sec.model_copy(update={"segments": named})
             for k, sid in enumerate(sec.segments):
                 if sid not in segments and not any(s.id == sid for s in spec.segments):
                     problems.append(
