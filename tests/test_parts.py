@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import shapely
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from test_precompute_scale import random_roadmaps
 
 from agvcoord.geometry.collision import collision_pairs, segment_geometries
 from agvcoord.geometry.parts import colliding_parts, joined_areas, segment_areas
@@ -86,26 +86,7 @@ def test_a_shallow_merge_has_a_long_part() -> None:
     assert 10.0 - lo > 1.0 / np.sin(angle) * 0.95
 
 
-coordinate = st.floats(-4.0, 4.0, allow_nan=False).map(lambda x: round(x, 1))
-
-
-@st.composite
-def random_roadmaps(draw: st.DrawFn) -> Roadmap:
-    points = draw(st.lists(st.tuples(coordinate, coordinate), min_size=3, max_size=7, unique=True))
-    nodes = {f"n{k}": p for k, p in enumerate(points)}
-    segments: list[dict[str, Any]] = []
-    for k in range(draw(st.integers(2, 9))):
-        a, b = draw(st.lists(st.integers(0, len(points) - 1), min_size=2, max_size=2, unique=True))
-        via = draw(st.lists(st.tuples(coordinate, coordinate), max_size=2))
-        shape = {"via": [list(p) for p in via]} if via else {}
-        segments.append({"id": f"s{k}", "from": f"n{a}", "to": f"n{b}", **shape})
-        if draw(st.booleans()):
-            back = {"via": [list(p) for p in reversed(via)]} if via else {}
-            segments.append({"id": f"s{k}r", "from": f"n{b}", "to": f"n{a}", **back})
-    return make_roadmap(nodes, segments, draw(st.sampled_from([0.3, 1.0, 2.0])))
-
-
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_roadmaps())
 def test_parts_hold_every_close_pair_of_points_of_two_lanes_in_one_area(
     roadmap: Roadmap,

@@ -249,6 +249,17 @@ def test_one_cell_aisles_keep_one_sector_per_crossing() -> None:
     assert (len(pre.areas), len(pre.sectors)) == (191, 191)
 
 
+def simulated(tmp_path: Path, roadmap: Path, tasks: Path, *options: str) -> dict[str, Any]:
+    """Simulate with a trace, check the trace with verify-trace, return the summary."""
+    trace = tmp_path / "trace.jsonl"
+    command = ["simulate", str(roadmap), str(tasks), "--trace", str(trace), "-o", "-", "-q"]
+    run = runner.invoke(cli.app, [*command, *options])
+    assert run.exit_code == 0, run.stderr
+    checked = runner.invoke(cli.app, ["verify-trace", str(roadmap), str(trace)])
+    assert checked.exit_code == 0, checked.stderr
+    return json.loads(run.stdout)
+
+
 # --- Algorithm 1 across a border inside a layout segment ---------------------------------
 
 
@@ -273,28 +284,11 @@ def test_a_simulation_hands_agvs_across_a_border_that_cuts_a_segment(
         ],
     }
     (tmp_path / "tasks.json").write_text(json.dumps(tasks))
-    trace = tmp_path / "trace.jsonl"
-    run = runner.invoke(
-        cli.app,
-        [
-            "simulate",
-            str(tmp_path / "roadmap.yaml"),
-            str(tmp_path / "tasks.json"),
-            "--strategy",
-            strategy,
-            "--trace",
-            str(trace),
-            "-o",
-            "-",
-            "-q",
-        ],
+    summary = simulated(
+        tmp_path, tmp_path / "roadmap.yaml", tmp_path / "tasks.json", "--strategy", strategy
     )
-    assert run.exit_code == 0, run.stderr
-    summary = json.loads(run.stdout)
     assert summary["finished"] and summary["tasks_done"] == 3
     assert summary["min_separation"] >= plain.delta * (1 - 1e-6)
-    checked = runner.invoke(cli.app, ["verify-trace", str(tmp_path / "roadmap.yaml"), str(trace)])
-    assert checked.exit_code == 0, checked.stderr
     if strategy == "optimized":
         # Each junction's sector planned its own AGVs: the lane's border between ab#2 and
         # ab#3 handed them from the first sector's queue to the second's.
@@ -423,31 +417,13 @@ def test_demo_plant_simulates_with_its_locations_as_stations(tmp_path: Path, str
         ],
     )
     assert imported.exit_code == 0, imported.stderr
-    trace = tmp_path / "trace.jsonl"
-    run = runner.invoke(
-        cli.app,
-        [
-            "simulate",
-            str(tmp_path / "demo01.yaml"),
-            str(tmp_path / "tasks.yaml"),
-            "--random-tasks",
-            "8",
-            "--seed",
-            "3",
-            "--strategy",
-            strategy,
-            "--trace",
-            str(trace),
-            "-o",
-            "-",
-            "-q",
-        ],
+    summary = simulated(
+        tmp_path,
+        tmp_path / "demo01.yaml",
+        tmp_path / "tasks.yaml",
+        *("--random-tasks", "8", "--seed", "3", "--strategy", strategy),
     )
-    assert run.exit_code == 0, run.stderr
-    summary = json.loads(run.stdout)
     assert summary["finished"] and summary["tasks_done"] == 8
-    checked = runner.invoke(cli.app, ["verify-trace", str(tmp_path / "demo01.yaml"), str(trace)])
-    assert checked.exit_code == 0, checked.stderr
     if strategy == "optimized":
         # Each re-solve is one junction's sector with the AGVs in it, never the whole fleet
         # at once on a plant-wide sector: several sectors planned, each plan small.
