@@ -88,7 +88,10 @@ def plot_roadmap_cmd(
     started = time.perf_counter()
     rm = read_roadmap(roadmap)
     pre = load_or_compute(rm, roadmap, cache).pre
-    if pre.parts is None:  # a cache keeps no parts; the picture shades them
+    from agvcoord.draw.roadmap import PARTS_LIMIT
+
+    if pre.parts is None and len(rm.segments) <= PARTS_LIMIT:
+        # A cache keeps no parts; the picture shades them.
         from agvcoord.geometry.parts import roadmap_parts
 
         pre.parts = roadmap_parts(rm, pre.pairs)

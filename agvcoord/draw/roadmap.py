@@ -43,6 +43,10 @@ NODE_LIMIT = 5000
 #: segments buffered by delta/2; larger ones as thick translucent lines (the union of
 #: 100,000 discs-swept segments takes longer than the rest of the picture).
 AREA_POLYGON_LIMIT = 5000
+#: Up to this many segments the areas are shaded as their colliding parts (computed for the
+#: picture when a cache, which keeps none, is drawn); beyond, as whole segments, which at that
+#: scale look the same and cost seconds less.
+PARTS_LIMIT = 20000
 
 
 def plot_roadmap(
