@@ -9,7 +9,7 @@ import the library when they run.
 
 # Importing a command module registers its commands: in this order, that of --help.
 # isort: off
-from agvcoord.cli import precompute, solve, catalog, exchange, plot, simulate, bench  # noqa: F401
+from agvcoord.cli import precompute, snapshot, solve, catalog, exchange, plot, simulate, bench  # noqa: F401
 from agvcoord.cli.app import app
 
 # isort: on
