@@ -315,6 +315,25 @@ def test_an_agv_with_no_order_is_left_out_with_a_note(roadmap, tmp_path):
     assert "no AGV has an order to drive" in alone.stderr
 
 
+def test_a_vehicle_at_the_end_of_its_last_edge_has_nothing_to_drive(roadmap, tmp_path):
+    done = state_message("2.1.0", "V1", [("CD", "D")], position=(0.0, 10.0))
+    busy = state_message("2.1.0", "V2", [("L", "B")], position=(1.0, 0.0))
+    got, result = from_states(roadmap, write_states(tmp_path / "s.jsonl", done, busy))
+    assert paths(got) == {"V2": (["L#1", "L#2"], 1.0)}
+    assert "AGV 'V1': no order to drive" in result.stderr
+
+
+def test_two_vehicles_of_one_serial_number_are_an_error(roadmap, tmp_path):
+    one = state_message("2.1.0", "V1", [("CD", "D")], last_node="C")
+    other = dict(state_message("2.1.0", "V1", [("L", "B")], last_node="A"), manufacturer="b")
+    states = write_states(tmp_path / "s.jsonl", one, other)
+    result = run("snapshot", roadmap, "--vda5050", states)
+    assert result.exit_code == 1
+    assert result.stderr.splitlines() == [
+        f"error: {states}: line 2: AGV 'V1': duplicate AGV id 'V1'; give each AGV its own"
+    ]
+
+
 def test_a_vehicle_not_localised_stands_at_its_last_node(roadmap, tmp_path):
     msg = state_message("3.0.0", "V1", [("BC", "C")], position=(10.0, 3.0), last_node="B")
     msg["mobileRobotPosition"]["localized"] = False
