@@ -29,8 +29,8 @@ from agvcoord.model.document import Document, Location
 from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH, Roadmap
 from agvcoord.model.snapshot import (
     Snapshot,
-    _as_pieces,
-    _Suggestions,
+    Suggestions,
+    as_pieces,
     build_snapshot,
     parse_snapshot,
 )
@@ -189,7 +189,7 @@ def place_routes(
         the target, a duplicate AGV id.
     """
     router = Router(roadmap)
-    nodes, segments = _Suggestions(roadmap.nodes), _Suggestions(_segment_names(roadmap))
+    nodes, segments = Suggestions(roadmap.nodes), Suggestions(_segment_names(roadmap))
     problems: list[Problem] = []
     placed: list[Placed] = []
     seen: set[str] = set()
@@ -213,8 +213,8 @@ def read_start(
     roadmap: Roadmap,
     text: str,
     tolerance: float,
-    nodes: _Suggestions | None = None,
-    segments: _Suggestions | None = None,
+    nodes: Suggestions | None = None,
+    segments: Suggestions | None = None,
 ) -> list[Start]:
     """The starts ``text`` may mean: a node id, ``SEGMENT@OFFSET`` or ``X,Y`` (as equally
     near points, one per segment, when the point lies on a two-way lane)."""
@@ -233,7 +233,7 @@ def read_start(
         xy = (float(point[1]), float(point[2]))
         if all(math.isfinite(v) for v in xy):
             return _snapped(roadmap, xy, tolerance)
-    hint = (nodes or _Suggestions(roadmap.nodes)).of(text)
+    hint = (nodes or Suggestions(roadmap.nodes)).of(text)
     raise _Fault(
         f"unknown node {quote(text)}{hint}; FROM is a node id, SEGMENT@OFFSET (metres along "
         "the segment) or X,Y (metres)",
@@ -241,10 +241,10 @@ def read_start(
     )
 
 
-def _on_segment(roadmap: Roadmap, sid: str, offset: float, segments: _Suggestions | None) -> Start:
+def _on_segment(roadmap: Roadmap, sid: str, offset: float, segments: Suggestions | None) -> Start:
     pieces = roadmap.pieces.get(sid)
     if pieces is None and sid not in roadmap.segments:
-        hint = (segments or _Suggestions(_segment_names(roadmap))).of(sid)
+        hint = (segments or Suggestions(_segment_names(roadmap))).of(sid)
         raise _Fault(f"unknown segment {quote(sid)}{hint}", ("FROM",))
     chain = pieces or (sid,)
     length = sum(roadmap.segments[p].length for p in chain)
@@ -254,7 +254,7 @@ def _on_segment(roadmap: Roadmap, sid: str, offset: float, segments: _Suggestion
             f"{length:.6g} m; it must be in [0, length)",
             ("FROM",),
         )
-    path, offset = _as_pieces(roadmap, [sid], offset)
+    path, offset = as_pieces(roadmap, [sid], offset)
     return Start(roadmap.segments[chain[-1]].end, tuple(path), offset)
 
 
@@ -331,7 +331,7 @@ def place_orders(
     problems: list[Problem] = []
     placements = Placements([])
     seen: set[str] = set()
-    names = _Suggestions(_segment_names(roadmap))
+    names = Suggestions(_segment_names(roadmap))
     for req in requests:
         try:
             if req.id in seen:
@@ -351,7 +351,7 @@ def place_orders(
 
 
 def _follow(
-    roadmap: Roadmap, req: OrderRequest, tolerance: float, names: _Suggestions
+    roadmap: Roadmap, req: OrderRequest, tolerance: float, names: Suggestions
 ) -> Placed | None:
     if not req.edges:
         return None
@@ -394,7 +394,7 @@ def _follow(
     if req.last_node not in roadmap.nodes:
         raise _Fault(
             f"no position, and lastNodeId {quote(req.last_node)} is no roadmap node"
-            f"{_Suggestions(roadmap.nodes).of(req.last_node) if req.last_node else ''}",
+            f"{Suggestions(roadmap.nodes).of(req.last_node) if req.last_node else ''}",
             req.last_node_location,
         )
     begin = roadmap.segments[first[0]].start

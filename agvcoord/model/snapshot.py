@@ -149,14 +149,14 @@ def build_snapshot(
                 ("sector",),
                 (
                     f"unknown sector {quote(spec.sector)}"
-                    f"{_Suggestions(sector_ids).of(spec.sector)}; "
+                    f"{Suggestions(sector_ids).of(spec.sector)}; "
                     f"the roadmap has {listing(sorted(sector_ids), 8) if sector_ids else 'no sectors'}"
                 ),
             )
         )
     seen: set[str] = set()
     vehicles: list[Vehicle] = []
-    suggestions = _Suggestions(roadmap.segments)
+    suggestions = Suggestions(roadmap.segments)
     for i, veh in enumerate(spec.vehicles):
         loc = ("vehicles", i)
         name = quote(veh.id)
@@ -164,7 +164,7 @@ def build_snapshot(
             problems.append(doc.problem((*loc, "id"), f"duplicate vehicle id {name}"))
         seen.add(veh.id)
         before = len(problems)
-        path, offset = _as_pieces(roadmap, veh.path, veh.offset)
+        path, offset = as_pieces(roadmap, veh.path, veh.offset)
         if path is not veh.path:
             veh = veh.model_copy(update={"path": path, "offset": offset})
         for k, sid in enumerate(veh.path):
@@ -270,7 +270,7 @@ def build_snapshot(
     return Snapshot(roadmap, spec.sector, tuple(vehicles), doc.source)
 
 
-def _as_pieces(roadmap: Roadmap, path: list[str], offset: float) -> tuple[list[str], float]:
+def as_pieces(roadmap: Roadmap, path: list[str], offset: float) -> tuple[list[str], float]:
     """``path`` with every segment the roadmap split replaced by its pieces, and ``offset``
     moved onto the piece it falls on; ``path`` itself when nothing in it was split."""
     if not roadmap.pieces or not any(sid in roadmap.pieces for sid in path):
@@ -394,7 +394,7 @@ def _overlaps_tree(starts: np.ndarray, delta: float, limit: int) -> Overlaps:
 _LISTED_SPOT_PAIRS = 1_000_000
 
 
-class _Suggestions:
+class Suggestions:
     """'did you mean' for unknown ids, within a budget of id comparisons per snapshot.
 
     ``difflib`` compares the unknown id with every known one, about 15 microseconds each for
