@@ -10,7 +10,8 @@ import pytest
 from conftest import SHARED_DATA
 
 from agvcoord.geometry.precompute import precompute
-from agvcoord.io.vda5050 import check_order, orders_from_result
+from agvcoord.io.vda5050.orders import check_order
+from agvcoord.io.vda5050.release import orders_from_result
 from agvcoord.model.document import Document
 from agvcoord.model.roadmap import load_roadmap
 from agvcoord.sim.scenarios import random_snapshot

@@ -14,7 +14,9 @@ import pytest
 
 from agvcoord.errors import AgvcoordError
 from agvcoord.io.files import read_job
-from agvcoord.io.vda5050 import VERSIONS, check_order, orders_from_result, orders_to_jsonl
+from agvcoord.io.formats import VDA5050_VERSIONS as VERSIONS
+from agvcoord.io.vda5050.orders import check_order, orders_to_jsonl, speed_down
+from agvcoord.io.vda5050.release import orders_from_result
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
@@ -92,26 +94,29 @@ def test_orders_follow_the_path_at_the_solved_speeds(sample, version):
         assert len(nodes) == len(veh.path) + 1
         assert len(edges) == len(veh.path)
         assert [e["edgeId"] for e in edges] == list(veh.path)
-        assert [e[speed_key] for e in edges] == [s.velocity for s in sched.segments]
-        assert [n["nodeId"] for n in nodes[1:]] == [s.end for s in segments]
+        # Rounded down to mm/s, never above the schedule's speed.
+        for edge, timing in zip(edges, sched.segments, strict=True):
+            assert edge[speed_key] <= timing.velocity
+            assert edge[speed_key] > timing.velocity - 1e-3
+            assert edge[speed_key] == round(edge[speed_key], 3)
+        assert [n["nodeId"] for n in nodes] == [segments[0].start] + [s.end for s in segments]
         assert all(n["released"] is True for n in nodes)
         assert all(e["released"] is True for e in edges)
-        # The first node is where the AGV stands; the others sit on their roadmap nodes.
-        first = nodes[0]["nodePosition"]
-        start = segments[0].point_at(veh.offset)
-        assert (first["x"], first["y"]) == pytest.approx(tuple(start), abs=1e-12)
-        if veh.offset == 0:
-            assert nodes[0]["nodeId"] == segments[0].start
-        else:
-            assert nodes[0]["nodeId"] not in roadmap.nodes
-        for node in nodes[1:]:
+        # Every node is a roadmap node at its position (to the millimetre): the first is
+        # where the AGV stands or the node it last passed (its lastNodeId).
+        for node in nodes:
             pos = node["nodePosition"]
-            assert (pos["x"], pos["y"]) == roadmap.nodes[node["nodeId"]]
-        # Lengths over speeds give back the result's driving times.
-        for edge, timing in zip(edges, sched.segments, strict=True):
-            assert edge["length"] / edge[speed_key] == pytest.approx(
-                timing.exit - timing.enter, rel=1e-9
-            )
+            xy = roadmap.nodes[node["nodeId"]]
+            assert (pos["x"], pos["y"]) == pytest.approx(xy, abs=5e-4)
+            assert pos["x"] == round(pos["x"], 3)
+        # An edge's length is start node to end node; what is left of it over its speed is
+        # the result's driving time (within the rounding).
+        for k, (edge, timing) in enumerate(zip(edges, sched.segments, strict=True)):
+            assert edge["length"] == pytest.approx(segments[k].length, abs=5e-4)
+            left = edge["length"] - (veh.offset if k == 0 else 0.0)
+            driving = timing.exit - timing.enter - timing.wait
+            assert left / edge[speed_key] == pytest.approx(driving, rel=2e-3, abs=1e-3)
+            assert left / edge[speed_key] >= driving - 1e-3
         if version.startswith("3."):
             assert not any({"startNodeId", "endNodeId", "maxSpeed"} & e.keys() for e in edges)
         else:
@@ -119,6 +124,19 @@ def test_orders_follow_the_path_at_the_solved_speeds(sample, version):
             for k, edge in enumerate(edges):
                 assert edge["startNodeId"] == nodes[k]["nodeId"]
                 assert edge["endNodeId"] == nodes[k + 1]["nodeId"]
+
+
+@pytest.mark.parametrize(
+    ("velocity", "speed"), [(1.0, 1.0), (0.7, 0.7), (0.6999, 0.699), (0.12345678, 0.123)]
+)
+def test_speeds_are_rounded_down_to_mm_per_s(velocity, speed):
+    assert speed_down(velocity) == speed
+    assert speed_down(velocity) <= velocity
+
+
+def test_speeds_below_a_mm_per_s_are_refused():
+    with pytest.raises(AgvcoordError, match="below 1 mm/s"):
+        speed_down(0.0004)
 
 
 def basis(knots: list[float], i: int, p: int, u: float) -> float:
@@ -153,10 +171,9 @@ def test_polyline_edges_carry_their_curve(version):
     orders = orders_from_result(snapshot, result, version=version, timestamp=STAMP)
     roadmap = snapshot.roadmap
     seen = 0
-    for veh, order in zip(snapshot.vehicles, orders, strict=True):
-        for k, edge in enumerate(order["edges"]):
+    for order in orders:
+        for edge in order["edges"]:
             seg = roadmap.segments[edge["edgeId"]]
-            s0 = veh.offset if k == 0 else 0.0
             if len(seg.points) == 2:
                 assert "trajectory" not in edge
                 continue
@@ -164,26 +181,30 @@ def test_polyline_edges_carry_their_curve(version):
             traj = edge["trajectory"]
             n = len(traj["controlPoints"])
             assert len(traj["knotVector"]) == n + traj["degree"] + 1
-            # The curve is the segment: compare at arc lengths along it.
+            # The curve is the whole segment (to the millimetre): compare along it.
             for frac in np.linspace(0.0, 1.0, 11):
-                s = s0 + frac * (seg.length - s0)
-                assert nurbs(traj, frac) == pytest.approx(seg.point_at(s), abs=1e-9)
+                s = frac * seg.length
+                assert nurbs(traj, frac) == pytest.approx(seg.point_at(s), abs=2e-3)
     assert seen >= 2
 
 
 def test_example_order_for_north():
     snapshot, result = solved("crossing-4way/two-crossing")
     orders = orders_from_result(
-        snapshot, result, manufacturer="acme", serial_prefix="AGV-", header_id=7, timestamp=STAMP
+        snapshot, result, manufacturer="acme", serial_prefix="AGV-", timestamp=STAMP
     )
     north = next(o for o in orders if o["serialNumber"] == "AGV-north")
+    veh = next(v for v in snapshot.vehicles if v.id == "north")
+    assert veh.offset == 2
     assert north["manufacturer"] == "acme"
-    assert north["headerId"] == 7
+    assert north["headerId"] == 0
     assert north["timestamp"] == STAMP
     assert north["orderId"].startswith("two-crossing-north-")
-    assert [n["nodeId"] for n in north["nodes"]] == ["n1@2", "N1", "N2", "N3", "N4", "N5"]
-    assert north["nodes"][0]["nodePosition"] == {"x": 1.5, "y": -10.0, "mapId": "map"}
-    assert north["edges"][0]["length"] == pytest.approx(6.0)
+    # 2 m along its first segment n1 it has left N0, its last node: the order starts there.
+    assert [n["nodeId"] for n in north["nodes"]] == ["N0", "N1", "N2", "N3", "N4", "N5"]
+    x, y = snapshot.roadmap.nodes["N0"]
+    assert north["nodes"][0]["nodePosition"] == {"x": x, "y": y, "mapId": "map"}
+    assert north["edges"][0]["length"] == pytest.approx(8.0)
 
 
 def test_orders_are_deterministic_and_ids_follow_the_plan():
@@ -230,12 +251,10 @@ def test_the_schema_check_of_timestamps_is_live():
     assert any("timestamp" in e for e in schema_errors(order, "2.1.0"))
 
 
-def test_unsupported_version_and_header_id_are_refused():
+def test_unsupported_versions_are_refused():
     snapshot, result = solved("crossing-4way/two-crossing")
     with pytest.raises(AgvcoordError, match=r"2\.1\.0, 3\.0\.0"):
         orders_from_result(snapshot, result, version="1.1")
-    with pytest.raises(AgvcoordError, match="header_id"):
-        orders_from_result(snapshot, result, header_id=-1)
 
 
 # --- check_order catches what the schema lets through ----------------------------------
@@ -321,7 +340,9 @@ def test_results_of_another_snapshot_are_refused():
 def test_results_with_waits_are_refused():
     snapshot, result = solved("crossing-4way/close-crossing", "negotiated")
     assert any(t.wait > 0 for v in result.vehicles for t in v.segments)
-    with pytest.raises(AgvcoordError, match=r"cannot make an AGV stand still.*'east' waits"):
+    with pytest.raises(
+        AgvcoordError, match=r"cannot make an AGV stand still.*'east' waits.*--release zones"
+    ):
         orders_from_result(snapshot, result)
 
 

@@ -5,14 +5,21 @@ from __future__ import annotations
 import json
 import os
 import sys
+from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, TypeAlias
 
 import typer
 
 from agvcoord import __version__
 from agvcoord.cli.app import add_group, app, handle_errors, say
-from agvcoord.cli.options import DEFAULT_VDA_VERSION, LayoutFormat, QuietOpt, VdaVersion
+from agvcoord.cli.options import (
+    DEFAULT_VDA_VERSION,
+    LayoutFormat,
+    QuietOpt,
+    VdaVersion,
+    choices,
+)
 from agvcoord.cli.solve import open_job
 from agvcoord.errors import AgvcoordError
 
@@ -186,6 +193,13 @@ export_app = add_group(
 )
 
 
+if TYPE_CHECKING:
+    VdaRelease: TypeAlias = Enum
+else:
+    VdaRelease = choices("VdaRelease", ("all", "zones"))
+DEFAULT_RELEASE = VdaRelease("all")
+
+
 @export_app.command("vda5050")
 @handle_errors
 def export_vda5050(
@@ -198,33 +212,94 @@ def export_vda5050(
         typer.Argument(help="Result of `agvcoord solve`.", show_default=False, metavar="RESULT"),
     ],
     version: Annotated[
-        VdaVersion, typer.Option(help="VDA 5050 version of the orders.")
+        VdaVersion, typer.Option(help="VDA 5050 version of AGVs without a fleet entry.")
     ] = DEFAULT_VDA_VERSION,
-    manufacturer: Annotated[str, typer.Option(help="Header manufacturer.")] = "agvcoord",
+    manufacturer: Annotated[
+        str | None,
+        typer.Option(help="Header manufacturer of AGVs without a fleet entry [agvcoord]."),
+    ] = None,
     serial_prefix: Annotated[
-        str, typer.Option("--serial-prefix", help="Prefix of each AGV's serialNumber.")
-    ] = "",
-    map_id: Annotated[str, typer.Option("--map-id", help="mapId of the node positions.")] = "map",
+        str | None,
+        typer.Option(
+            "--serial-prefix",
+            help="serialNumber of an AGV without a fleet entry: this prefix + its id.",
+        ),
+    ] = None,
+    map_id: Annotated[
+        str, typer.Option("--map-id", help="mapId of AGVs without a fleet entry.")
+    ] = "map",
+    fleet: Annotated[
+        Path | None,
+        typer.Option(
+            help="Fleet file (YAML or JSON, `agvcoord schema fleet`): each AGV id's "
+            "manufacturer, serial_number, version, map_id and interface."
+        ),
+    ] = None,
+    session: Annotated[
+        Path | None,
+        typer.Option(
+            help="Folder of the session: header ids and running orders continue across "
+            "exports (vda5050-session.json in it, made when missing)."
+        ),
+    ] = None,
+    release: Annotated[
+        VdaRelease,
+        typer.Option(
+            help="all: each whole path released, one order per AGV; zones: up to the next "
+            "conflict zone the AGV does not own yet, the rest as horizon, and a timeline "
+            "of the updates that extend it (results with waits need zones)."
+        ),
+    ] = DEFAULT_RELEASE,
+    merge_pieces: Annotated[
+        bool,
+        typer.Option(
+            "--merge-pieces",
+            help="The pieces of a split layout segment become one edge with its id (for a "
+            "vehicle map with only the plant's points), at the lowest speed of its pieces.",
+        ),
+    ] = False,
     roadmap: Annotated[
         Path | None, typer.Option("--roadmap", "-r", help="Roadmap, instead of the snapshot's.")
     ] = None,
 ) -> None:
-    """One VDA 5050 order per AGV as JSON lines on stdout: its nodes and edges, each edge's maximum speed the solver's choice.
+    """VDA 5050 orders as a master control sends them, as JSON lines on stdout.
 
-    The result is verified first; a result that fails verification, or an infeasible one, is not exported (exit 1).
+    With --release all, one order per AGV; with --release zones, a timeline: one line `{"at": s, "topic": ..., "message": order}` per order and update, `at` seconds after the start. The result is verified first; a result that fails verification, or an infeasible one, is not exported (exit 1).
     """
     from agvcoord.io.files import read_result
-    from agvcoord.io.vda5050 import orders_from_result, orders_to_jsonl
+    from agvcoord.io.vda5050.fleet import FleetDefault, fleet_vehicles, read_fleet
+    from agvcoord.io.vda5050.orders import orders_to_jsonl
+    from agvcoord.io.vda5050.release import export_vda5050 as export
+    from agvcoord.io.vda5050.session import read_session, write_session
 
     job = open_job(snapshot, roadmap, None, True)
     parsed = read_result(result)
-    orders = orders_from_result(
+    plan = read_fleet(fleet) if fleet is not None else None
+    default = None
+    if plan is None or manufacturer is not None or serial_prefix is not None:
+        default = FleetDefault(
+            manufacturer if manufacturer is not None else "agvcoord",
+            serial_prefix or "",
+            version.value,
+            map_id,
+        )
+    vehicles = fleet_vehicles([s.id for s in parsed.vehicles], plan, default)
+    state = read_session(session) if session is not None else None
+    out = export(
         job.snapshot,
         parsed,
-        version=version.value,
-        manufacturer=manufacturer,
-        serial_prefix=serial_prefix,
-        map_id=map_id,
+        vehicles,
+        release=release.value,
+        session=state,
+        merge_pieces=merge_pieces,
     )
-    sys.stdout.write(orders_to_jsonl(orders))
-    say(f"exported {len(orders)} VDA 5050 {version.value} orders")
+    sys.stdout.write(orders_to_jsonl(out.orders if release.value == "all" else out.lines))
+    sys.stdout.flush()
+    if session is not None:
+        write_session(session, out.session)
+    updates = len(out.lines) - len(parsed.vehicles)
+    say(
+        f"exported {len(parsed.vehicles)} VDA 5050 orders"
+        + (f" and {updates} order updates (a timeline)" if release.value == "zones" else "")
+        + (f"; session kept in {session}" if session is not None else "")
+    )

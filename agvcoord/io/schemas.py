@@ -14,6 +14,7 @@ DESCRIPTIONS = {
     "result": "agvcoord result of `solve`: speeds and times per AGV and segment, zone orders.",
     "stream-line": "agvcoord output line of `stream`: a result with its input line and exit code, or the errors of a bad line.",
     "stream-snapshot": "agvcoord input line of `stream`: a snapshot whose roadmap may be left out (the served one), with an optional id for correlation.",
+    "fleet": "agvcoord fleet file of `export vda5050 --fleet`: each AGV id's VDA 5050 manufacturer, serial number, version, map and topic prefix.",
     "tasks": "agvcoord tasks file of `simulate`: AGVs with start nodes, pick-and-drop tasks, stations.",
 }
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel
 
+from agvcoord.model.fleet import FleetFile
 from agvcoord.model.result import Result, StreamLine
 from agvcoord.model.roadmap import RoadmapFile, SectorsFile
 from agvcoord.model.snapshot import SnapshotFile, StreamSnapshot
@@ -15,6 +16,7 @@ MODELS: dict[str, type[BaseModel]] = {
     "snapshot": SnapshotFile,
     "result": Result,
     "tasks": TasksFile,
+    "fleet": FleetFile,
     "stream-line": StreamLine,
     "stream-snapshot": StreamSnapshot,
 }
