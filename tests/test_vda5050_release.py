@@ -1,0 +1,298 @@
+"""`export vda5050 --release zones` on imported Demo-01: timelines of orders and updates that
+the official schemas accept, that release the whole path in the end, hold waiting AGVs at a
+node, and continue across exports of one session."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT, SHARED_DATA
+from typer.testing import CliRunner
+
+from agvcoord.cli import app
+from agvcoord.io.files import read_job
+from agvcoord.io.vda5050.orders import check_order
+from agvcoord.model.result import Result
+
+jsonschema = pytest.importorskip("jsonschema")
+
+CASES = ROOT.parent / "shared" / "cases"
+DEMO = SHARED_DATA / "opentcs" / "Demo-01.xml"
+SCHEMA_DIRS = {"2.1.0": "2.1.0", "3.0.0": "3.0.0-main"}
+VERSIONS = tuple(SCHEMA_DIRS)
+
+runner = CliRunner()
+
+
+def run(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+@cache
+def validator(version: str):
+    path = SHARED_DATA / "vda5050" / SCHEMA_DIRS[version] / "order.schema"
+    if not path.is_file():
+        pytest.skip(f"the VDA 5050 schemas are not in {path.parent.parent}")
+    schema = json.loads(path.read_text(encoding="utf-8"))
+    cls = jsonschema.validators.validator_for(schema)
+    cls.check_schema(schema)
+    return cls(schema, format_checker=cls.FORMAT_CHECKER)
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory) -> Path:
+    """Imported Demo-01 with the shared 4-AGV case, solved, and a variant that waits."""
+    if not DEMO.is_file() or not (CASES / "demo01-crossover.json").is_file():
+        pytest.skip("the shared data (../shared) is not here")
+    folder = tmp_path_factory.mktemp("demo01")
+    done = run("import", "opentcs", DEMO, "-o", folder / "demo01.yaml")
+    assert done.exit_code == 0, done.stderr
+    shutil.copy(CASES / "demo01-crossover.json", folder / "case.json")
+    # AGVs closer together: Vehicle-02 one segment further on, Vehicle-04 at its node.
+    case = json.loads((folder / "case.json").read_text())
+    case["vehicles"][1]["path"] = case["vehicles"][1]["path"][1:]
+    case["vehicles"][3]["offset"] = 0.0
+    (folder / "wait.json").write_text(json.dumps(case))
+    for name, options in [("case", []), ("wait", ["--allow-wait"])]:
+        done = run("solve", folder / f"{name}.json", "-o", folder / f"{name}.result.json", *options)
+        assert done.exit_code == 0, done.stderr
+    waits = [
+        t["wait"]
+        for v in json.loads((folder / "wait.result.json").read_text())["vehicles"]
+        for t in v["segments"]
+    ]
+    assert max(waits) > 0, "the variant must really wait"
+    return folder
+
+
+def export(demo: Path, name: str, *options) -> list[dict]:
+    done = run(
+        "export",
+        "vda5050",
+        demo / f"{name}.json",
+        demo / f"{name}.result.json",
+        "--release",
+        "zones",
+        *options,
+    )
+    assert done.exit_code == 0, done.stderr
+    assert "order updates (a timeline)" in done.stderr
+    return [json.loads(line) for line in done.stdout.splitlines()]
+
+
+def by_agv(lines: list[dict]) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for line in lines:
+        out.setdefault(line["message"]["serialNumber"], []).append(line)
+    return out
+
+
+def plan(demo: Path, name: str):
+    job = read_job(demo / f"{name}.json")
+    result = Result.model_validate_json((demo / f"{name}.result.json").read_text())
+    return job.snapshot, result
+
+
+@pytest.mark.parametrize("name", ["case", "wait"])
+@pytest.mark.parametrize("version", VERSIONS)
+def test_zones_timeline_is_valid_and_releases_every_path(demo, name, version):
+    lines = export(demo, name, "--version", version)
+    snapshot, _ = plan(demo, name)
+    major = version.split(".")[0]
+    assert [line["at"] for line in lines] == sorted(line["at"] for line in lines)
+    for line in lines:
+        order = line["message"]
+        errors = [e.message for e in validator(version).iter_errors(order)]
+        assert errors == [], errors
+        assert check_order(order, version) == []
+        assert line["topic"] == f"uagv/v{major}/agvcoord/{order['serialNumber']}/order"
+    agvs = by_agv(lines)
+    assert set(agvs) == {v.id for v in snapshot.vehicles}
+    assert len(lines) > len(agvs), "the case holds some AGV at a decision point"
+    for veh in snapshot.vehicles:
+        mine = agvs[veh.id]
+        ats = [line["at"] for line in mine]
+        assert ats[0] == 0 and ats == sorted(ats)
+        orders = [line["message"] for line in mine]
+        assert [o["headerId"] for o in orders] == list(range(len(orders)))
+        assert [o["orderUpdateId"] for o in orders] == list(range(len(orders)))
+        assert len({o["orderId"] for o in orders}) == 1
+        released: list[tuple[int, str]] = []
+        for k, order in enumerate(orders):
+            base = [n for n in order["nodes"] if n["released"]]
+            if k:
+                # An update starts at the last released node, with its sequence id.
+                last = [n for n in orders[k - 1]["nodes"] if n["released"]][-1]
+                assert order["nodes"][0]["nodeId"] == last["nodeId"]
+                assert order["nodes"][0]["sequenceId"] == last["sequenceId"]
+                assert len(base) > 1, "an update releases more"
+            released += [(e["sequenceId"], e["edgeId"]) for e in order["edges"] if e["released"]]
+        # The union of the bases is the whole path, each edge released once.
+        assert released == [(2 * k + 1, sid) for k, sid in enumerate(veh.path)]
+        assert orders[-1]["nodes"][-1]["released"] is True
+        assert (
+            len(orders[-1]["nodes"]) - 1
+            == len(veh.path) - orders[-1]["nodes"][0]["sequenceId"] // 2
+        )
+
+
+@pytest.mark.parametrize("name", ["case", "wait"])
+def test_updates_follow_the_plan_and_hold_before_zones(demo, name):
+    """An update comes no later than the plan has the AGV leave its decision point; before
+    it, the base ends before every zone whose first AGV has not left it, unless the plan
+    itself has the AGV drive off earlier."""
+    snapshot, result = plan(demo, name)
+    agvs = by_agv(export(demo, name))
+    vehicles = {v.id: v for v in snapshot.vehicles}
+    scheds = {s.id: s for s in result.vehicles}
+
+    def position(agv: str, node: int) -> float:
+        veh = vehicles[agv]
+        return float(np.concatenate(([-veh.offset], np.cumsum(veh.d)))[node])
+
+    def departure(agv: str, node: int) -> float:
+        seg = scheds[agv].segments
+        return seg[node].enter + seg[node].wait if node < len(seg) else np.inf
+
+    for agv, mine in agvs.items():
+        for line in mine[1:]:
+            first = line["message"]["nodes"][0]["sequenceId"] // 2
+            assert line["at"] <= departure(agv, first) + 1e-9
+    checked = 0
+    for conflict in result.conflicts:
+        second = next(v for v in conflict.vehicles if v != conflict.first)
+        entrance = conflict.intervals[second][0]
+        owned = conflict.windows[conflict.first][1]
+        nodes = range(len(vehicles[second].path) + 1)
+        before = [i for i in nodes if position(second, i) <= entrance + 1e-9]
+        if vehicles[second].offset > 0:
+            before = [i for i in before if i > 0]  # it has left its first node
+        if not before:
+            continue  # in the zone or on the edge into it at time 0: nothing to hold
+        i_dec = before[-1]
+        until = min(owned, departure(second, i_dec))
+        for line in agvs[second]:
+            base_end = [n for n in line["message"]["nodes"] if n["released"]][-1]
+            if line["at"] < until - 1e-3:
+                assert position(second, base_end["sequenceId"] // 2) <= entrance + 1e-9
+                checked += 1
+    assert checked > 0
+
+
+def test_a_waiting_agv_stands_at_its_node_until_the_update(demo):
+    snapshot, result = plan(demo, "wait")
+    agvs = by_agv(export(demo, "wait"))
+    held = 0
+    for sched in result.vehicles:
+        for k, timing in enumerate(sched.segments):
+            if timing.wait <= 0:
+                continue
+            node = snapshot.roadmap.segments[timing.id].start
+            updates = [
+                line
+                for line in agvs[sched.id]
+                if line["message"]["nodes"][0]["nodeId"] == node
+                and line["message"]["orderUpdateId"] > 0
+            ]
+            assert updates, f"{sched.id} is not held at {node}"
+            assert updates[0]["at"] == pytest.approx(timing.enter + timing.wait, abs=1e-3)
+            assert updates[0]["message"]["nodes"][0]["sequenceId"] == 2 * k
+            held += 1
+    assert held
+
+
+def test_release_all_refuses_waits_and_points_to_zones(demo):
+    done = run("export", "vda5050", demo / "wait.json", demo / "wait.result.json")
+    assert done.exit_code == 1
+    assert "--release zones" in done.stderr
+    assert done.stdout == ""
+
+
+def test_merge_pieces_gives_the_layout_segments(demo):
+    lines = export(demo, "wait", "--merge-pieces", "--version", "3.0.0")
+    snapshot, result = plan(demo, "wait")
+    roadmap = snapshot.roadmap
+    speeds = {s.id: {t.id: t.velocity for t in s.segments} for s in result.vehicles}
+    for line in lines:
+        order = line["message"]
+        assert [e.message for e in validator("3.0.0").iter_errors(order)] == []
+        assert check_order(order, "3.0.0") == []
+        for node in order["nodes"]:
+            assert "@" not in node["nodeId"], "a cut node stayed"
+        for edge in order["edges"]:
+            assert "#" not in edge["edgeId"]
+            pieces = roadmap.pieces.get(edge["edgeId"])
+            if pieces is None:
+                continue
+            mine = [speeds[order["serialNumber"]].get(p) for p in pieces]
+            assert edge["maximumSpeed"] <= min(v for v in mine if v is not None)
+            assert edge["length"] == pytest.approx(
+                sum(roadmap.segments[p].length for p in pieces), abs=1e-3
+            )
+    merged = {e["edgeId"] for line in lines for e in line["message"]["edges"]}
+    assert merged & set(roadmap.pieces)
+
+
+def test_two_exports_in_one_session_continue_header_and_update_ids(demo, tmp_path):
+    session = tmp_path / "session"
+    first = by_agv(export(demo, "case", "--session", session))
+    state = json.loads((session / "vda5050-session.json").read_text())
+    last = first["Vehicle-01"][-1]["message"]
+    assert state["vehicles"]["agvcoord/Vehicle-01"]["order"]["order_id"] == last["orderId"]
+    # Vehicle-01 goes on from where its order ends.
+    snapshot, _ = plan(demo, "case")
+    end = last["nodes"][-1]
+    onward = next(s for s in snapshot.roadmap.segments.values() if s.start == end["nodeId"])
+    (demo / "onward.json").write_text(
+        json.dumps(
+            {"roadmap": "demo01.yaml", "vehicles": [{"id": "Vehicle-01", "path": [onward.id]}]}
+        )
+    )
+    done = run("solve", demo / "onward.json", "-o", demo / "onward.result.json")
+    assert done.exit_code == 0, done.stderr
+    second = export(demo, "onward", "--session", session)
+    update = second[0]["message"]
+    assert update["orderId"] == last["orderId"]
+    assert update["orderUpdateId"] == last["orderUpdateId"] + 1
+    assert update["headerId"] == last["headerId"] + 1
+    assert update["nodes"][0]["nodeId"] == end["nodeId"]
+    assert update["nodes"][0]["sequenceId"] == end["sequenceId"]
+    assert check_order(update, "2.1.0") == []
+    # The case again: no AGV starts where its order ended, so new orders; headers go on.
+    again = by_agv(export(demo, "case", "--session", session))
+    for agv, mine in again.items():
+        before = first[agv][-1]["message"]
+        if agv == "Vehicle-01":
+            before = second[-1]["message"]
+        order = mine[0]["message"]
+        assert order["orderId"] != before["orderId"]
+        assert order["orderUpdateId"] == 0
+        assert order["nodes"][0]["sequenceId"] == 0
+        assert order["headerId"] == before["headerId"] + 1
+
+
+def test_a_failed_export_leaves_the_session_alone(demo, tmp_path):
+    session = tmp_path / "session"
+    export(demo, "case", "--session", session)
+    kept = (session / "vda5050-session.json").read_text()
+    done = run(
+        "export", "vda5050", demo / "wait.json", demo / "wait.result.json", "--session", session
+    )
+    assert done.exit_code == 1
+    assert (session / "vda5050-session.json").read_text() == kept
+
+
+def test_a_damaged_session_is_an_input_error(demo, tmp_path):
+    session = tmp_path / "session"
+    session.mkdir()
+    (session / "vda5050-session.json").write_text('{"vehicles": {"a/b": {"header_ids": 3}}}')
+    done = run(
+        "export", "vda5050", demo / "case.json", demo / "case.result.json", "--session", session
+    )
+    assert done.exit_code == 1
+    assert "header_ids" in done.stderr
