@@ -296,3 +296,23 @@ def test_a_damaged_session_is_an_input_error(demo, tmp_path):
     )
     assert done.exit_code == 1
     assert "header_ids" in done.stderr
+
+
+def test_a_wait_where_no_node_is_is_refused(demo):
+    # Vehicle-04 3 m along its first segment has to wait where it stands.
+    case = json.loads((demo / "case.json").read_text())
+    case["vehicles"][1]["path"] = case["vehicles"][1]["path"][1:]
+    case["vehicles"][1]["offset"] = 4.0
+    case["vehicles"][3]["offset"] = 3.0
+    (demo / "midway.json").write_text(json.dumps(case))
+    done = run("solve", demo / "midway.json", "-o", demo / "midway.result.json", "--allow-wait")
+    assert done.exit_code == 0, done.stderr
+    result = json.loads((demo / "midway.result.json").read_text())
+    first_waits = {v["id"] for v in result["vehicles"] if v["segments"][0]["wait"] > 0}
+    assert "Vehicle-04" in first_waits, "the variant must wait where it stands"
+    done = run(
+        "export", "vda5050", demo / "midway.json", demo / "midway.result.json", "--release", "zones"
+    )
+    assert done.exit_code == 1
+    assert "'Vehicle-04' waits" in done.stderr
+    assert "only at a node" in done.stderr

@@ -216,7 +216,7 @@ def export_vda5050(
     ] = DEFAULT_VDA_VERSION,
     manufacturer: Annotated[
         str | None,
-        typer.Option(help="Header manufacturer of AGVs without a fleet entry [agvcoord]."),
+        typer.Option(help="Header manufacturer of AGVs without a fleet entry (default agvcoord)."),
     ] = None,
     serial_prefix: Annotated[
         str | None,
