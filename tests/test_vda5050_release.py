@@ -298,8 +298,9 @@ def test_a_damaged_session_is_an_input_error(demo, tmp_path):
     assert "header_ids" in done.stderr
 
 
-def test_a_wait_where_no_node_is_is_refused(demo):
-    # Vehicle-04 3 m along its first segment has to wait where it stands.
+@pytest.mark.parametrize("version", ["2.1.0", "3.0.0"])
+def test_a_wait_where_no_node_is_becomes_a_pause(demo, version):
+    # Vehicle-04 3 m along its first segment has to wait where it stands: no node holds it.
     case = json.loads((demo / "case.json").read_text())
     case["vehicles"][1]["path"] = case["vehicles"][1]["path"][1:]
     case["vehicles"][1]["offset"] = 4.0
@@ -308,11 +309,45 @@ def test_a_wait_where_no_node_is_is_refused(demo):
     done = run("solve", demo / "midway.json", "-o", demo / "midway.result.json", "--allow-wait")
     assert done.exit_code == 0, done.stderr
     result = json.loads((demo / "midway.result.json").read_text())
-    first_waits = {v["id"] for v in result["vehicles"] if v["segments"][0]["wait"] > 0}
+    first_waits = {
+        v["id"]: v["segments"][0]["wait"]
+        for v in result["vehicles"]
+        if v["segments"][0]["wait"] > 0
+    }
     assert "Vehicle-04" in first_waits, "the variant must wait where it stands"
     done = run(
-        "export", "vda5050", demo / "midway.json", demo / "midway.result.json", "--release", "zones"
+        "export",
+        "vda5050",
+        demo / "midway.json",
+        demo / "midway.result.json",
+        "--release",
+        "zones",
+        "--version",
+        version,
     )
-    assert done.exit_code == 1
-    assert "'Vehicle-04' waits" in done.stderr
-    assert "only at a node" in done.stderr
+    assert done.exit_code == 0, done.stderr
+    assert "instant actions (pauses)" in done.stderr
+    lines = [json.loads(line) for line in done.stdout.splitlines()]
+    pauses = [line for line in lines if line["topic"].endswith("/instantActions")]
+    mine = [p for p in pauses if p["message"]["serialNumber"] == "Vehicle-04"]
+    assert [p["message"]["actions"][0]["actionType"] for p in mine] == ["startPause", "stopPause"]
+    # Paused from the start, before its order, until the plan has it drive off (to the ms).
+    assert mine[0]["at"] == 0.0
+    assert lines.index(mine[0]) < min(
+        i
+        for i, line in enumerate(lines)
+        if line["topic"].endswith("/order") and line["message"]["serialNumber"] == "Vehicle-04"
+    )
+    assert mine[1]["at"] == pytest.approx(first_waits["Vehicle-04"], abs=1e-3)
+    assert mine[1]["at"] >= first_waits["Vehicle-04"]
+    assert [p["message"]["headerId"] for p in mine] == [0, 1]
+    schema = SHARED_DATA / "vda5050" / SCHEMA_DIRS[version] / "instantActions.schema"
+    if not schema.is_file():
+        pytest.skip(f"{schema} is not here")
+    check = jsonschema.Draft7Validator(json.loads(schema.read_text()))
+    for pause in pauses:
+        assert list(check.iter_errors(pause["message"])) == []
+    orders = validator(version)
+    for line in lines:
+        if line["topic"].endswith("/order"):
+            assert list(orders.iter_errors(line["message"])) == []

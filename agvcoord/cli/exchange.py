@@ -297,9 +297,10 @@ def export_vda5050(
     sys.stdout.flush()
     if session is not None:
         write_session(session, out.session)
-    updates = len(out.lines) - len(parsed.vehicles)
+    updates = len(out.orders) - len(parsed.vehicles)
+    pauses = f", {out.pauses} instant actions (pauses)" if out.pauses else ""
     say(
         f"exported {len(parsed.vehicles)} VDA 5050 orders"
-        + (f" and {updates} order updates (a timeline)" if release.value == "zones" else "")
+        + (f" and {updates} order updates{pauses} (a timeline)" if release.value == "zones" else "")
         + (f"; session kept in {session}" if session is not None else "")
     )

@@ -15,6 +15,9 @@ conflict zone it does not own yet, and releases the stretch after it by an order
   follower, whose window overlaps its leader's, and for a decision point well before the
   zone, the plan's departure comes first. A timeline that followed the plan to the letter
   thus never holds an AGV longer than the plan does; it holds AGVs that run early;
+- a wait where the AGV stands at time 0, part-way along its first edge, has no node to hold
+  it at: the timeline pauses it there, instant actions ``startPause`` at 0 and ``stopPause``
+  when the plan has it drive off (topic ``.../instantActions``);
 - a zone whose entrance lies before the first node the AGV can stop at (it is in it or on the
   edge into it at time 0) is released at once: the start positions decide it.
 
@@ -68,7 +71,13 @@ class Export:
 
     @property
     def orders(self) -> list[dict[str, Any]]:
-        return [line["message"] for line in self.lines]
+        """The orders and order updates, without the instant actions."""
+        return [line["message"] for line in self.lines if line["topic"].endswith("/order")]
+
+    @property
+    def pauses(self) -> int:
+        """How many instant actions (``startPause``/``stopPause``) the timeline holds."""
+        return sum(1 for line in self.lines if line["topic"].endswith("/instantActions"))
 
 
 def export_vda5050(
@@ -99,8 +108,7 @@ def export_vda5050(
     ------
     AgvcoordError
         When the result is infeasible or fails :func:`verify_result` for this snapshot, when
-        it waits and ``release`` is ``all``, when an AGV would wait where no node is, or when an
-        AGV has no vehicle.
+        it waits and ``release`` is ``all``, or when an AGV has no vehicle.
     """
     if release not in RELEASES:
         raise AgvcoordError(f"unknown release {release!r}; choose one of {', '.join(RELEASES)}")
@@ -121,6 +129,7 @@ def export_vda5050(
         else:
             holds = []
         steps = release_steps(path, holds)
+        lines += pause_lines(path, vehicles[sched.id], state, stamp)
         lines += _messages(
             path, vehicles[sched.id], steps, state, base_id + sched.id, digest, stamp
         )
@@ -165,23 +174,15 @@ def zone_holds(
 ) -> list[tuple[int, float]]:
     """Where and until when the AGV is held: ``(node index of the order, release [s])``.
 
-    Raises
-    ------
-    AgvcoordError
-        When the schedule has the AGV wait where it cannot be held: where it stands at time
-        0, past the start node of its first segment.
+    A wait where it stands at time 0, past the start node of its first segment, is no hold
+    at a node: :func:`pause_lines` carries it.
     """
     holds: list[tuple[int, float]] = []
     for i, stop in enumerate(path.stops):
         if stop.wait <= 0:
             continue
         if not stop.can_hold:
-            raise AgvcoordError(
-                f"{vehicle.id!r} waits {stop.wait:.6g} s where it stands at time 0, "
-                f"{vehicle.offset:g} m past {stop.node_id!r}: a VDA 5050 order holds an AGV "
-                "only at a node (solve without --allow-wait, or from a snapshot where it "
-                "stands at a node)"
-            )
+            continue  # it stands part-way along its first edge: a pause holds it (pause_lines)
         holds.append((i, _floor_ms(stop.departure)))
     for conflict in conflicts:
         if vehicle.id not in conflict.vehicles or conflict.first == vehicle.id:
@@ -198,6 +199,46 @@ def zone_holds(
         owned = conflict.windows[conflict.first][1]
         holds.append((i, _floor_ms(min(owned, path.stops[i].departure))))
     return holds
+
+
+def pause_lines(
+    path: OrderPath, vehicle: FleetVehicle, session: Session, stamp: str
+) -> list[dict[str, Any]]:
+    """A wait where the AGV stands at time 0, part-way along its first edge, where no node
+    is to hold it at: instant actions ``startPause`` at 0 and ``stopPause`` when the plan has
+    it drive off (rounded up to the ms, so it never moves before its plan). None otherwise.
+    """
+    first = path.stops[0]
+    if first.can_hold or first.wait <= 0:
+        return []
+    key = vehicle_key(vehicle.manufacturer, vehicle.serial_number)
+    known = session.vehicles.setdefault(key, SessionVehicle())
+    name = topic(vehicle, "instantActions")
+    header = known.header_ids.get(name, -1) + 1
+    # 3.0 makes every instant action NONE-blocking; in 2.x a pause stops driving: HARD.
+    blocking = "NONE" if vehicle.version.startswith("3.") else "HARD"
+    lines = []
+    for j, (at, action) in enumerate(
+        ((0.0, "startPause"), (math.ceil(first.departure * 1000.0) / 1000.0, "stopPause"))
+    ):
+        message = {
+            "headerId": header + j,
+            "timestamp": stamp,
+            "version": vehicle.version,
+            "manufacturer": vehicle.manufacturer,
+            "serialNumber": vehicle.serial_number,
+            "actions": [
+                {
+                    "actionType": action,
+                    "actionId": f"{path.vehicle}-{action}-{header + j}",
+                    "blockingType": blocking,
+                    "actionParameters": [],
+                }
+            ],
+        }
+        lines.append({"at": at, "topic": name, "message": message})
+    known.header_ids[name] = header + 1
+    return lines
 
 
 def release_steps(path: OrderPath, holds: list[tuple[int, float]]) -> list[tuple[float, int]]:
