@@ -66,3 +66,23 @@ def geometry_margins(snapshot, css, result) -> float:
             gap = time_at(a, table.row_p1[r], False) - time_at(b, hi, True)
         least = min(least, gap)
     return least
+
+
+#: The folders of the official VDA 5050 schemas in ../shared/data/vda5050, per version.
+VDA5050_SCHEMA_DIRS = {"2.1.0": "2.1.0", "3.0.0": "3.0.0-main"}
+
+
+def vda5050_validator(version: str, message: str = "order"):
+    """A jsonschema validator of the official VDA 5050 schema of ``message`` (``order``,
+    ``instantActions``, ``state``) of ``version``, with format checks; skips the test when
+    jsonschema or the shared schemas are missing."""
+    import json
+
+    jsonschema = pytest.importorskip("jsonschema")
+    path = SHARED_DATA / "vda5050" / VDA5050_SCHEMA_DIRS[version] / f"{message}.schema"
+    if not path.is_file():
+        pytest.skip(f"the VDA 5050 schemas are not in {path.parent.parent}")
+    schema = json.loads(path.read_text(encoding="utf-8"))
+    cls = jsonschema.validators.validator_for(schema)
+    cls.check_schema(schema)
+    return cls(schema, format_checker=cls.FORMAT_CHECKER)

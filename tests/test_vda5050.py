@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import vda5050_validator
 
 from agvcoord.errors import AgvcoordError
 from agvcoord.io.files import read_job
@@ -50,13 +51,7 @@ def have_schemas() -> bool:
 
 @cache
 def validator(version: str):
-    path = VDA5050 / SCHEMA_DIRS[version] / "order.schema"
-    if not path.is_file():
-        pytest.skip(f"the VDA 5050 schemas are not in {VDA5050}")
-    schema = json.loads(path.read_text(encoding="utf-8"))
-    cls = jsonschema.validators.validator_for(schema)
-    cls.check_schema(schema)
-    return cls(schema, format_checker=cls.FORMAT_CHECKER)
+    return vda5050_validator(version)
 
 
 def schema_errors(order: dict, version: str) -> list[str]:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, SHARED_DATA
+from conftest import ROOT, SHARED_DATA, vda5050_validator
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
@@ -35,13 +35,7 @@ def run(*args):
 
 @cache
 def validator(version: str):
-    path = SHARED_DATA / "vda5050" / SCHEMA_DIRS[version] / "order.schema"
-    if not path.is_file():
-        pytest.skip(f"the VDA 5050 schemas are not in {path.parent.parent}")
-    schema = json.loads(path.read_text(encoding="utf-8"))
-    cls = jsonschema.validators.validator_for(schema)
-    cls.check_schema(schema)
-    return cls(schema, format_checker=cls.FORMAT_CHECKER)
+    return vda5050_validator(version)
 
 
 @pytest.fixture(scope="module")
@@ -341,10 +335,7 @@ def test_a_wait_where_no_node_is_becomes_a_pause(demo, version):
     assert mine[1]["at"] == pytest.approx(first_waits["Vehicle-04"], abs=1e-3)
     assert mine[1]["at"] >= first_waits["Vehicle-04"]
     assert [p["message"]["headerId"] for p in mine] == [0, 1]
-    schema = SHARED_DATA / "vda5050" / SCHEMA_DIRS[version] / "instantActions.schema"
-    if not schema.is_file():
-        pytest.skip(f"{schema} is not here")
-    check = jsonschema.Draft7Validator(json.loads(schema.read_text()))
+    check = vda5050_validator(version, "instantActions")
     for pause in pauses:
         assert list(check.iter_errors(pause["message"])) == []
     orders = validator(version)
