@@ -98,6 +98,13 @@ def import_layout(
             "locations as stations, an AGV per vehicle."
         ),
     ] = None,
+    fleet: Annotated[
+        Path | None,
+        typer.Option(
+            help="opentcs: also write a fleet file for `export vda5050 --fleet` (.yaml or "
+            ".json) from the vehicles' vda5050:* properties."
+        ),
+    ] = None,
     quiet: QuietOpt = False,
 ) -> None:
     """Import a layout from openTCS, VDMA LIF or a MovingAI grid map as an agvcoord roadmap.
@@ -118,7 +125,15 @@ def import_layout(
             f"--tasks is for openTCS plants, whose locations make the stations; a {fmt.value} "
             "layout names none: write the tasks file by hand (`agvcoord schema tasks`)"
         )
-    check_outputs({"roadmap (--output)": output, "tasks (--tasks)": tasks}, {"layout": source})
+    if fleet is not None and fmt.value != "opentcs":
+        raise AgvcoordError(
+            f"--fleet is for openTCS plants, whose vehicles' vda5050:* properties make it; a "
+            f"{fmt.value} layout names none: write the fleet file by hand (`agvcoord schema fleet`)"
+        )
+    check_outputs(
+        {"roadmap (--output)": output, "tasks (--tasks)": tasks, "fleet (--fleet)": fleet},
+        {"layout": source},
+    )
     result = read_layout(
         fmt.value,
         source,
@@ -139,7 +154,16 @@ def import_layout(
 
         roadmap_name = os.path.relpath(output.absolute(), tasks.absolute().parent)
         plan = plant_tasks(result, Path(roadmap_name).as_posix(), str(tasks))
+    crew = None
+    if fleet is not None:
+        from agvcoord.io.importers.fleet import plant_fleet
+
+        crew = plant_fleet(result, str(source))
     write_roadmap(result.roadmap, output, header)
+    if crew is not None and fleet is not None:
+        from agvcoord.io.importers.tasks import write_tasks
+
+        write_tasks(crew.document, fleet, header)
     if plan is not None and tasks is not None:
         usage = (
             "# `agvcoord simulate ROADMAP THIS --random-tasks N` draws tasks between stations.\n"
@@ -168,6 +192,10 @@ def import_layout(
                 say(f"warning: {warning}")
             doc = plan.document
             say(f"wrote {tasks}: {len(doc['stations'])} stations, {len(doc['agvs'])} AGVs")
+        if crew is not None:
+            for warning in crew.warnings:
+                say(f"warning: {warning}")
+            say(f"wrote {fleet}: {len(crew.document['vehicles'])} VDA 5050 vehicles")
     print(
         json.dumps(
             {
@@ -183,6 +211,7 @@ def import_layout(
                 "blocks": len(result.blocks),
                 "stations": len(result.stations),
                 **({"tasks": str(tasks)} if tasks is not None else {}),
+                **({"fleet": str(fleet)} if fleet is not None else {}),
             }
         )
     )

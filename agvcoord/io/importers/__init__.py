@@ -37,6 +37,10 @@ class ImportResult:
         Ids of the nodes that are parking positions (openTCS ``PARK_POSITION`` points).
     vehicles
         Names of the plant's vehicles, in file order.
+    vehicle_vda5050
+        The ``vda5050:*`` properties of the vehicles that have any (openTCS's VDA 5050
+        driver: ``manufacturer``, ``serialNumber``, ``version``, ``mapId``,
+        ``interfaceName``, ...), by vehicle name, the prefix left out.
     pieces
         The segments split at intersection-area borders, each id -> its pieces' ids (set by
         :func:`agvcoord.io.layout.import_layout`, not by the importers).
@@ -50,4 +54,5 @@ class ImportResult:
     stations: list[dict[str, str]] = field(default_factory=list)
     parking: list[str] = field(default_factory=list)
     vehicles: list[str] = field(default_factory=list)
+    vehicle_vda5050: dict[str, dict[str, str]] = field(default_factory=dict)
     pieces: dict[str, list[str]] = field(default_factory=dict)

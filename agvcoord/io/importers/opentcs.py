@@ -242,6 +242,7 @@ def parse_opentcs(
         stations=stations,
         parking=[pt.name for pt in points.values() if pt.kind == "PARK_POSITION"],
         vehicles=[v.name for v in vehicles],
+        vehicle_vda5050={v.name: v.vda5050 for v in vehicles if v.vda5050},
     )
 
 

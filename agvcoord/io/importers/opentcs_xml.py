@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 from xml.parsers import expat
 
@@ -140,6 +140,8 @@ class PlantVehicle:
     name: str
     diameter: float | None  # [mm]
     v_max: float  # 0 when unknown [mm/s]
+    #: Its ``vda5050:*`` properties, the prefix left out (``manufacturer``, ``serialNumber``).
+    vda5050: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -390,7 +392,12 @@ class PlantReader:
                 size = math.sqrt(2) * length
                 squared.append(name)
             speed = self.number(el, "maxVelocity", where, default=0.0, unsigned=True)
-            vehicles.append(PlantVehicle(name, size if size else None, speed))
+            vda = {
+                p.get("name", "")[len("vda5050:") :].strip(): p.get("value", "").strip()
+                for p in el.findall("property")
+                if p.get("name", "").startswith("vda5050:")
+            }
+            vehicles.append(PlantVehicle(name, size if size else None, speed, vda))
         if squared:
             self.warnings.append(
                 f"{len(squared)} vehicles (first {squared[0]!r}) give a length but no width; "

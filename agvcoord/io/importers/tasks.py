@@ -114,7 +114,8 @@ def tasks_text(document: dict[str, Any], fmt: str = "yaml", header: str = "") ->
 
 
 def write_tasks(document: dict[str, Any], path: str | Path, header: str = "") -> None:
-    """Write the tasks document to ``path``: JSON for a ``.json`` name, else YAML.
+    """Write the tasks document (or another small document, a fleet) to ``path``: JSON for
+    a ``.json`` name, else YAML.
 
     Raises
     ------
