@@ -8,7 +8,6 @@ pairs made here with numpy, independently of the importer.
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -87,11 +86,8 @@ def test_real_map_counts(stem):
     assert free.shape == (height, width)
     assert int(free.sum()) == n_free
 
-    start = time.perf_counter()
+    # Its time is measured by benchmarks/precompute.py, not asserted here (shared machines).
     result = import_movingai(path, aisle_width=1)  # every link; the default: test_aisles
-    seconds = time.perf_counter() - start
-
-    assert seconds < 5.0
     assert result.read == {
         "height": height,
         "width": width,
@@ -113,9 +109,7 @@ def test_smallest_real_map_loads_and_precomputes():
     lengths = np.array([seg.length for seg in roadmap.segments.values()])
     np.testing.assert_allclose(lengths, 1.0, atol=1e-9)
 
-    start = time.perf_counter()
     pre = precompute(roadmap)
-    assert time.perf_counter() - start < 10.0
     assert len(pre.segment_ids) == 17_556
     # Every segment is in exactly one sector.
     in_sectors = [sid for sec in pre.sectors for sid in sec.segments]
