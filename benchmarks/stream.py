@@ -18,7 +18,13 @@ differences of the same line [ms], that as a share of the other's median solve, 
 
 Usage::
 
-    python benchmarks/stream.py [--agvs 2,5,11,20] [--runs 40] [--zones pair] [--against DIR [--rounds 3]] [-- extra stream options]
+    python benchmarks/stream.py [--agvs 2,5,8,11,15] [--runs 40] [--zones geometry] [--against DIR [--rounds 3]] [-- extra stream options]
+
+``--zones`` defaults to the library's default model (``geometry``): the throughput of the
+answers agvcoord gives by default. Each row has the status mix and the share of results that
+are schedules (optimal or feasible) beside the speed, and the median and 95th percentile of
+the solve times [ms]; a throughput of answers that are mostly ``infeasible`` measures how fast
+agvcoord refuses, not how fast it schedules.
 
 Options after ``--`` go to ``agvcoord stream`` (for example ``--no-diagnose`` or
 ``--method heuristic``).
@@ -45,6 +51,7 @@ from agvcoord.errors import AgvcoordError
 from agvcoord.geometry.precompute import precompute
 from agvcoord.io.files import read_roadmap, write_cache
 from agvcoord.sim.scenarios import random_snapshot
+from agvcoord.solve.options import DEFAULT_ZONE_MODEL
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ("plain-crossing", "crossing-turns", "t-junction", "double-lane")
@@ -213,12 +220,34 @@ def print_comparison(args: argparse.Namespace, counts: list[int], extra: list[st
                 print(line)
 
 
+def _row(
+    n: int,
+    name: str,
+    results: int,
+    rate: float,
+    statuses: collections.Counter[str],
+    solves: list[float],
+    start: float | None = None,
+) -> str:
+    """One line of the table: speed, the share of schedules, solve times, the status mix."""
+    schedules = (statuses["optimal"] + statuses["feasible"]) / max(1, sum(statuses.values()))
+    mix = ", ".join(f"{k} {v}" for k, v in sorted(statuses.items()))
+    started = f"{1000 * start:>8.0f}" if start is not None else f"{'':>8}"
+    return (
+        f"{n:>4} | {name:<15} {results:>7} {rate:>9.1f} {100 * schedules:>8.0f}% "
+        f"{1000 * float(np.median(solves)):>9.2f} {1000 * float(np.percentile(solves, 95)):>8.2f} "
+        f"{started} | {mix}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--agvs", default="2,5,11,20", help="AGV counts, comma-separated")
+    parser.add_argument("--agvs", default="2,5,8,11,15", help="AGV counts, comma-separated")
     parser.add_argument("--runs", type=int, default=40, help="snapshots per sample and count")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--zones", default="pair", choices=("pair", "segment", "geometry"))
+    parser.add_argument(
+        "--zones", default=DEFAULT_ZONE_MODEL, choices=("pair", "segment", "geometry")
+    )
     parser.add_argument(
         "--against", type=Path, help="another checkout to compare with, line by line"
     )
@@ -236,13 +265,15 @@ def main() -> None:
         print_comparison(args, counts, extra)
         return
     print(
-        f"{'AGVs':>4} | {'sample':<15} {'results':>7} {'results/s':>9} {'solve ms':>8} "
-        f"{'start ms':>8} | statuses"
+        f"{'AGVs':>4} | {'sample':<15} {'results':>7} {'results/s':>9} {'schedules':>9} "
+        f"{'median ms':>9} {'p95 ms':>8} {'start ms':>8} | statuses"
     )
     with tempfile.TemporaryDirectory() as tmp:
         workdir = Path(tmp)
         for n in counts:
             total_results = total_time = 0.0
+            solves: list[float] = []
+            mixes: collections.Counter[str] = collections.Counter()
             for name in SAMPLES:
                 drawn = draw(name, n, args.runs, args.seed, workdir)
                 if drawn is None:
@@ -252,13 +283,23 @@ def main() -> None:
                 rate = (out["results"] - 1) / out["steady_seconds"]
                 total_results += out["results"] - 1
                 total_time += out["steady_seconds"]
-                mix = ", ".join(f"{k} {v}" for k, v in sorted(out["statuses"].items()))
+                solves += out["solve_seconds"]
+                mixes += out["statuses"]
                 print(
-                    f"{n:>4} | {name:<15} {out['results']:>7} {rate:>9.1f} "
-                    f"{1000 * out['median_solve']:>8.2f} {1000 * out['start_seconds']:>8.0f} | {mix}"
+                    _row(
+                        n,
+                        name,
+                        out["results"],
+                        rate,
+                        out["statuses"],
+                        out["solve_seconds"],
+                        out["start_seconds"],
+                    )
                 )
             if total_time > 0:
-                print(f"{n:>4} | {'all samples':<15} {'':>7} {total_results / total_time:>9.1f}")
+                print(
+                    _row(n, "all samples", len(solves), total_results / total_time, mixes, solves)
+                )
 
 
 if __name__ == "__main__":
