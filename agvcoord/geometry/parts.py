@@ -162,9 +162,14 @@ def colliding_parts(roadmap: Roadmap, pairs: np.ndarray, lanes: np.ndarray) -> P
     lanes
         A lane label per segment (:func:`agvcoord.geometry.sectors.lane_labels`).
     """
+    return parts_with_areas(roadmap, *part_intervals(roadmap, pairs, lanes))
+
+
+def parts_with_areas(roadmap: Roadmap, seg: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Parts:
+    """The parts of :func:`part_intervals` with their areas: parts within
+    :data:`AREA_LINK` ``delta`` of each other are one area."""
     import shapely
 
-    seg, lo, hi = part_intervals(roadmap, pairs, lanes)
     lines = part_lines(roadmap, seg, lo, hi)
     if len(lines) == 0:
         empty = np.zeros(0, dtype=np.intp)

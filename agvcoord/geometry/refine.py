@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from agvcoord.geometry.parts import Parts, colliding_parts, part_intervals
+from agvcoord.geometry.parts import Parts, part_intervals, parts_with_areas
 from agvcoord.model.roadmap import Roadmap
 
 #: How far past a part's end the cut is, as a fraction of ``delta`` [-].
@@ -96,6 +96,15 @@ def _any_cut(roadmap: Roadmap, seg: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
     return bool(np.any((lo - margin >= shortest) | (hi + margin <= length - shortest)))
 
 
+def _fresh(name: str, taken: set[str]) -> str:
+    """``name``, or ``name~2``, ``name~3``, ... if taken; the one returned is taken now."""
+    fresh, n = name, 2
+    while fresh in taken:
+        fresh, n = f"{name}~{n}", n + 1
+    taken.add(fresh)
+    return fresh
+
+
 def refine(document: dict[str, Any], roadmap: Roadmap, parts: Parts | None = None) -> Refinement:
     """Cut the segments of ``document`` (the document ``roadmap`` was read from) at area borders.
 
@@ -110,9 +119,10 @@ def refine(document: dict[str, Any], roadmap: Roadmap, parts: Parts | None = Non
         lanes = np.asarray(lane_labels(roadmap), dtype=np.intp)
         # Most segments of a grid are too short to cut: when none can be, the areas (the
         # costly part) are not needed at all.
-        if not _any_cut(roadmap, *part_intervals(roadmap, pairs, lanes)):
+        intervals = part_intervals(roadmap, pairs, lanes)
+        if not _any_cut(roadmap, *intervals):
             return Refinement(document)
-        parts = colliding_parts(roadmap, pairs, lanes)
+        parts = parts_with_areas(roadmap, *intervals)
     segments = list(roadmap.segments.values())
     shape = shape_ids(roadmap)
     # Cuts are planned on the first segment of each geometry and mirrored onto the others
@@ -138,11 +148,7 @@ def refine(document: dict[str, Any], roadmap: Roadmap, parts: Parts | None = Non
     def cut_node(lead: int, k: int, at: float) -> str:
         key = (lead, k)
         if key not in cut_nodes:
-            base = name = f"{segments[lead].id}@{at:.3f}"
-            n = 2
-            while name in node_ids:
-                name, n = f"{base}~{n}", n + 1
-            node_ids.add(name)
+            name = _fresh(f"{segments[lead].id}@{at:.3f}", node_ids)
             x, y = segments[lead].point_at(at).tolist()
             out["nodes"].append({"id": name, "x": x, "y": y})
             cut_nodes[key] = name
@@ -168,19 +174,15 @@ def refine(document: dict[str, Any], roadmap: Roadmap, parts: Parts | None = Non
         )
         bounds = [0.0, *(min(max(c, 0.0), length) for c, _ in mine), length]
         ends = [entry["from"], *(cut_node(lead, k, cuts[k]) for _, k in mine), entry["to"]]
-        via = np.asarray(entry.get("via", []), dtype=float).reshape(-1, 2)
-        inner = seg.cumulative[1:-1] if len(via) else np.zeros(0)
+        # The polyline's inner vertices as the segment holds them (repeated ones dropped).
+        vertices, inner = seg.points[1:-1], seg.cumulative[1:-1]
         names = []
         for k in range(len(bounds) - 1):
             a, b = bounds[k], bounds[k + 1]
-            name = base = f"{entry['id']}#{k + 1}"
-            n = 2
-            while name in segment_ids:
-                name, n = f"{base}~{n}", n + 1
-            segment_ids.add(name)
+            name = _fresh(f"{entry['id']}#{k + 1}", segment_ids)
             names.append(name)
             piece: dict[str, Any] = {"id": name, "from": ends[k], "to": ends[k + 1]}
-            inside = via[(inner > a) & (inner < b)] if len(via) else via
+            inside = vertices[(inner > a) & (inner < b)]
             if len(inside):
                 piece["via"] = inside.tolist()
             if entry.get("v_max") is not None:
