@@ -79,12 +79,13 @@ def precompute(
         pre = run_precompute(rm, progress=step, reach=reach)
         step("writing the cache")
         write_cache(pre, target, str(roadmap))
+    sector_rows = pre.sector_table(rm)
+    joined = pre.joined()
     if not quiet:
         from agvcoord.cli.render import precompute_table
 
         console.print(f"precompute {roadmap} -> {target}", soft_wrap=True)
-        console.print(precompute_table(pre, rm))
-        joined = pre.joined()
+        console.print(precompute_table(pre, rm, sector_rows))
         if joined:
             console.print(
                 f"note: {joined} segment(s) hold parts of two intersection areas and join "
@@ -95,8 +96,8 @@ def precompute(
             )
     summary = {"roadmap": str(roadmap), "cache": str(target), **pre.summary()}
     summary["sector_count"] = summary.pop("sectors")
-    summary["joined_segments"] = pre.joined()
-    summary["sectors"] = pre.sector_table(rm)
+    summary["joined_segments"] = joined
+    summary["sectors"] = sector_rows
     print(json.dumps(summary))
 
 

@@ -14,13 +14,17 @@ from agvcoord.model.result import Result
 from agvcoord.model.roadmap import Roadmap
 
 
-def precompute_table(pre: Precomputed, roadmap: Roadmap) -> Table:
-    """Counts, and the sectors' lengths against the roadmap's path length."""
+def precompute_table(
+    pre: Precomputed, roadmap: Roadmap, sectors: list[dict[str, Any]] | None = None
+) -> Table:
+    """Counts, and the sectors' lengths against the roadmap's path length; ``sectors`` is
+    ``pre.sector_table(roadmap)`` when the caller has it already."""
     table = Table(show_header=False)
     table.add_column("what")
     table.add_column("count", justify="right")
     summary = pre.summary()
-    sectors = pre.sector_table(roadmap)
+    if sectors is None:
+        sectors = pre.sector_table(roadmap)
     total = sum(seg.length for seg in roadmap.segments.values())
     lengths = sorted(float(s["length"]) for s in sectors)  # type: ignore[arg-type]
     table.add_row("segments", str(summary["segments"]))
