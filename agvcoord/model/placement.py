@@ -26,7 +26,7 @@ import numpy as np
 
 from agvcoord.errors import Problem, SnapshotError, quote
 from agvcoord.model.document import Document, Location
-from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH, Roadmap
+from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH, Roadmap, path_in_sector
 from agvcoord.model.snapshot import (
     Snapshot,
     Suggestions,
@@ -441,11 +441,7 @@ def sector_documents(
     by_sector: dict[str | None, list[Placed]] = {}
     for v in vehicles:
         sector = sector_of.get(v.path[0])
-        kept = []
-        for sid in v.path:
-            if sector_of.get(sid) != sector:
-                break
-            kept.append(sid)
+        kept = path_in_sector(v.path, sector_of, sector)
         by_sector.setdefault(sector, []).append(Placed(v.id, tuple(kept), v.offset, v.snap))
     return [snapshot_document(vs, roadmap_ref, sector) for sector, vs in by_sector.items()]
 

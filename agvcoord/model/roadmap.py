@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import json
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -145,6 +146,19 @@ class Segment:
 class Sector:
     id: str
     segments: tuple[str, ...]
+
+
+def path_in_sector(
+    path: Iterable[str], sector_of: Mapping[str, str], sector: str | None
+) -> list[str]:
+    """The segments of ``path`` from its start up to where it leaves ``sector`` (what an AGV
+    on it drives in that sector, as one sector's snapshot plans it)."""
+    out = []
+    for sid in path:
+        if sector_of.get(sid) != sector:
+            break
+        out.append(sid)
+    return out
 
 
 @dataclass(frozen=True)

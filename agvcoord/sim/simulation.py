@@ -45,7 +45,7 @@ import numpy as np
 from agvcoord.errors import AgvcoordError
 from agvcoord.geometry.precompute import Precomputed
 from agvcoord.io.traces import trace_line
-from agvcoord.model.roadmap import Roadmap
+from agvcoord.model.roadmap import Roadmap, path_in_sector
 from agvcoord.model.snapshot import Snapshot, Vehicle
 from agvcoord.model.tasks import Router, Task, Tasks, random_tasks
 from agvcoord.sim import SIMULATION_ZONE_MODEL, STRATEGIES
@@ -291,12 +291,7 @@ def simulate_warehouse(
                 a.plan.clear()
 
     def in_sector(a: Agv, sector: str) -> list[str]:
-        out = []
-        for sid in a.route[a.k :]:
-            if sector_of.get(sid) != sector:
-                break
-            out.append(sid)
-        return out
+        return path_in_sector(a.route[a.k :], sector_of, sector)
 
     def to_area(a: Agv, sector: str) -> float:
         """Distance along the route to the sector's area (0 inside it, inf if never)."""
