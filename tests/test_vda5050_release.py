@@ -342,3 +342,21 @@ def test_a_wait_where_no_node_is_becomes_a_pause(demo, version):
     for line in lines:
         if line["topic"].endswith("/order"):
             assert list(orders.iter_errors(line["message"])) == []
+
+
+def test_a_session_that_cannot_be_written_stops_the_export_before_any_line(demo, tmp_path):
+    blocked = tmp_path / "in-the-way"
+    blocked.write_text("a file where the session folder should be")
+    done = run(
+        "export",
+        "vda5050",
+        demo / "case.json",
+        demo / "case.result.json",
+        "--release",
+        "zones",
+        "--session",
+        blocked,
+    )
+    assert done.exit_code == 1
+    assert "cannot make the folder" in done.stderr
+    assert done.stdout == ""

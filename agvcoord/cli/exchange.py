@@ -322,10 +322,12 @@ def export_vda5050(
         session=state,
         merge_pieces=merge_pieces,
     )
-    sys.stdout.write(orders_to_jsonl(out.orders if release.value == "all" else out.lines))
-    sys.stdout.flush()
+    # The session first: a session folder that cannot be written stops the export before a
+    # line is out, rather than after a timeline the session does not know of.
     if session is not None:
         write_session(session, out.session)
+    sys.stdout.write(orders_to_jsonl(out.orders if release.value == "all" else out.lines))
+    sys.stdout.flush()
     updates = len(out.orders) - len(parsed.vehicles)
     pauses = f", {out.pauses} instant actions (pauses)" if out.pauses else ""
     say(
