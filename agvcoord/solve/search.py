@@ -123,9 +123,7 @@ def search(
         if upper.orders is None:
             return dataclasses.replace(upper, status="unknown", bound=low)
         return dataclasses.replace(upper, status="feasible", bound=low)
-    from agvcoord.methods.milp import exact_times
-
-    exact = exact_times(state, budget, "exact")
+    exact = exact_search(state, budget, upper, low)
     if exact.status in ("optimal", "infeasible"):
         return exact
     candidates = [out for out in (upper, exact) if out.orders is not None]
@@ -133,6 +131,53 @@ def search(
         return dataclasses.replace(exact, bound=max(low, exact.bound))
     best = min(candidates, key=lambda out: out.value)
     return dataclasses.replace(best, status="feasible", bound=max(low, exact.bound))
+
+
+def exact_search(
+    state: SolveState, budget: Deadline, upper: SearchOutcome, low: float
+) -> SearchOutcome:
+    """The model with exact times where the two bounds do not meet, its summary recorded.
+
+    For the AGV-Time without waiting, the branch and bound of
+    :mod:`agvcoord.solve.exact_times`, seeded with the restriction's optimum (``upper``) and
+    the relaxation's bound ``low``; otherwise the mixed-integer program
+    (:func:`agvcoord.methods.milp.exact_times`).
+    """
+    o = state.options
+    if o.objective != "agv-time" or state.variables.wait_cols:
+        from agvcoord.methods.milp import exact_times
+
+        return exact_times(state, budget, "exact")
+    from agvcoord.solve.exact_times import ExactRows, exact_branch_and_bound
+
+    relaxation = state.relaxation
+    assert state.classes is not None  # the relaxation search ran on them
+    vehicles = state.snapshot.vehicles
+    rows = ExactRows.of(
+        relaxation.graph, [v.d for v in vehicles], state.rects, state.zones, state.classes
+    )
+    incumbent = (upper.value, upper.orders) if upper.orders is not None else None
+    out = exact_branch_and_bound(
+        relaxation.graph,
+        relaxation.zones,
+        rows,
+        state.classes,
+        [v.d / v.v_max for v in vehicles],
+        [v.d / v.v_min for v in vehicles],
+        o.time_margin,
+        budget,
+        incumbent,
+        low,
+        o.node_limit,
+    )
+    if out.x is not None:
+        # boundary times to the columns: one speed (pace) per segment
+        times = relaxation.graph.times(out.x, state.snapshot)
+        phi = np.concatenate([np.diff(t) / v.d for t, v in zip(times, vehicles, strict=True)])
+        x = np.clip(phi, state.variables.lb, state.variables.ub)
+        out = dataclasses.replace(out, x=x)
+    state.searches.append(out.summary())
+    return out
 
 
 def search_result(state: SolveState, outcome: SearchOutcome) -> Result:
