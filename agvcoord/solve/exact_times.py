@@ -51,32 +51,74 @@ PRUNE_RTOL = 1e-9
 
 
 @dataclass(frozen=True)
-class ExactRows:
-    """Per rectangle, the boundary nodes and fractions of its four corner times.
-
-    ``T_a(p2)`` is ``(1 - la2) t[na2] + la2 t[na2 + 1]`` (likewise ``p1`` on ``a``'s path,
-    ``q1``, ``q2`` on ``b``'s); ``cls`` is the class of the rectangle's group, and
-    ``order`` sorts rectangles by class (``start`` where each class begins in it).
+class OrderRows:
+    """The rows of one way round of every rectangle: ``first`` leaves before ``second``
+    reaches, ``(1 - l1) t[n1] + l1 t[n1 + 1] + margin <= (1 - l2) t[n2] + l2 t[n2 + 1]``,
+    only those that bind (:func:`binding_rows`), sorted by class (``start``: where each
+    class begins; ``present``: whether it has any).
     """
 
-    na1: np.ndarray
-    la1: np.ndarray
-    na2: np.ndarray
-    la2: np.ndarray
-    nb1: np.ndarray
-    lb1: np.ndarray
-    nb2: np.ndarray
-    lb2: np.ndarray
+    n1: np.ndarray
+    l1: np.ndarray
+    n2: np.ndarray
+    l2: np.ndarray
     cls: np.ndarray
-    order: np.ndarray
     start: np.ndarray
     present: np.ndarray
 
     @classmethod
     def of(
         cls,
+        n1: np.ndarray,
+        l1: np.ndarray,
+        n2: np.ndarray,
+        l2: np.ndarray,
+        label: np.ndarray,
+        n_classes: int,
+    ) -> OrderRows:
+        keep = binding_rows(label, n1, l1, n2, l2)
+        keep = keep[np.argsort(label[keep], kind="stable")]
+        label = label[keep]
+        return cls(
+            n1[keep],
+            l1[keep],
+            n2[keep],
+            l2[keep],
+            label,
+            np.searchsorted(label, np.arange(n_classes)),
+            np.bincount(label, minlength=n_classes) > 0,
+        )
+
+    def overlap(self, t: np.ndarray, margin: float) -> np.ndarray:
+        """Per class, by how much its rows fail in times ``t`` (at most 0: they hold;
+        ``-inf``: no rows)."""
+        n = len(self.start)
+        if not len(self.cls):
+            return np.full(n, -np.inf)
+        first = t[self.n1] + self.l1 * (t[self.n1 + 1] - t[self.n1])
+        second = t[self.n2] + self.l2 * (t[self.n2 + 1] - t[self.n2])
+        worst = np.maximum.reduceat(first + margin - second, np.minimum(self.start, len(first) - 1))
+        return np.where(self.present, worst, -np.inf)
+
+    def of_class(self, c: int) -> slice:
+        end = self.start[c + 1] if c + 1 < len(self.start) else len(self.cls)
+        return slice(int(self.start[c]), int(end))
+
+
+@dataclass(frozen=True)
+class ExactRows:
+    """Both ways round of every rectangle of :func:`agvcoord.solve.conflicts.rectangles`:
+    ``a_first`` holds ``T_a(p2) + margin <= T_b(q1)``, ``b_first`` ``T_b(q2) + margin <=
+    T_a(p1)``, in boundary times (the nodes of the relaxation's constraint graph)."""
+
+    a_first: OrderRows
+    b_first: OrderRows
+
+    @classmethod
+    def of(
+        cls,
         graph: ConstraintGraph,
-        snapshot_d: list[np.ndarray],
+        lengths: list[np.ndarray],
         rects: Rectangles,
         zones: list[Zone],
         classes: ZoneClasses,
@@ -85,58 +127,48 @@ class ExactRows:
         keys = np.asarray(pair_keys, dtype=int).reshape(-1, 2)
         a, b = keys[i_pair, 0], keys[i_pair, 1]
         p1, p2 = table.row_p1[i_row], table.row_p2[i_row]
-        at = [np.concatenate(([0.0], np.cumsum(d))) for d in snapshot_d]
+        at = [np.concatenate(([0.0], np.cumsum(d))) for d in lengths]
 
         def corner(who: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """The segment's start node and the fraction of it at ``p`` on ``who``'s path."""
             node = np.zeros(len(p), dtype=int)
             frac = np.zeros(len(p))
             for i in np.unique(who).tolist():
                 mine = who == i
-                m = len(snapshot_d[i])
-                k = np.clip(np.searchsorted(at[i], p[mine] - POSITION_TOL, side="right") - 1, 0, m - 1)
+                k = np.searchsorted(at[i], p[mine] - POSITION_TOL, side="right") - 1
+                k = np.clip(k, 0, len(lengths[i]) - 1)
                 node[mine] = graph.base[i] + k
-                frac[mine] = np.clip((p[mine] - at[i][k]) / snapshot_d[i][k], 0.0, 1.0)
+                frac[mine] = np.clip((p[mine] - at[i][k]) / lengths[i][k], 0.0, 1.0)
             return node, frac
 
-        na1, la1 = corner(a, p1)
-        na2, la2 = corner(a, p2)
-        nb1, lb1 = corner(b, q1)
-        nb2, lb2 = corner(b, q2)
         class_of_group: dict[int, int] = {}
         for z in zones:
             class_of_group.setdefault(z.group, classes.label[z.index])
         label = np.array([class_of_group[int(g)] for g in group.tolist()], dtype=int)
-        order = np.argsort(label, kind="stable")
-        n_classes = len(classes.fixed)
-        start = np.searchsorted(label[order], np.arange(n_classes))
-        present = np.bincount(label, minlength=n_classes) > 0
-        return cls(na1, la1, na2, la2, nb1, lb1, nb2, lb2, label, order, start, present)
+        n = len(classes.fixed)
+        na1, la1 = corner(a, p1)
+        na2, la2 = corner(a, p2)
+        nb1, lb1 = corner(b, q1)
+        nb2, lb2 = corner(b, q2)
+        return cls(
+            OrderRows.of(na2, la2, nb1, lb1, label, n), OrderRows.of(nb2, lb2, na1, la1, label, n)
+        )
 
     def overlaps(self, t: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
-        """Per class, how far ``a`` first and ``b`` first are from holding in times ``t``
-        (at most 0: it holds; classes without rectangles: ``-inf``)."""
+        """Per class, how far ``a`` first and ``b`` first are from holding in times ``t``."""
+        return self.a_first.overlap(t, margin), self.b_first.overlap(t, margin)
 
-        def at(node: np.ndarray, frac: np.ndarray) -> np.ndarray:
-            return t[node] + frac * (t[node + 1] - t[node])
-
-        over_a = (at(self.na2, self.la2) + margin - at(self.nb1, self.lb1))[self.order]
-        over_b = (at(self.nb2, self.lb2) + margin - at(self.na1, self.la1))[self.order]
-        n = len(self.start)
-        out_a = np.full(n, -np.inf)
-        out_b = np.full(n, -np.inf)
-        if len(over_a):
-            starts = np.minimum(self.start, len(over_a) - 1)
-            out_a = np.where(self.present, np.maximum.reduceat(over_a, starts), -np.inf)
-            out_b = np.where(self.present, np.maximum.reduceat(over_b, starts), -np.inf)
-        return out_a, out_b
+    def has(self, c: int) -> bool:
+        """Whether class ``c`` has rectangles."""
+        return bool(self.a_first.present[c] or self.b_first.present[c])
 
 
 class _Program:
     """The linear program of decided orders over boundary times, kept in one HiGHS model.
 
-    Every rectangle has its two rows from the start, free; deciding a class gives its rows
-    of the chosen order their bound. Between nodes only row bounds change, so HiGHS starts
-    each solve from the basis of the one before.
+    A class's rows join the model the first time it is decided; after that, changing the
+    decision only changes row bounds, so HiGHS starts each solve from the basis of the one
+    before.
     """
 
     def __init__(
@@ -152,88 +184,129 @@ class _Program:
 
         self.highs = h = highspy.Highs()
         h.setOptionValue("output_flag", False)
+        h.setOptionValue("presolve", "off")  # small and re-solved warm: presolve only costs
         n = graph.size
-        col_lo = np.zeros(n)
         col_hi = np.full(n, highspy.kHighsInf)
         col_hi[graph.starts] = 0.0
         cost = np.zeros(n)
         cost[last] = 1.0
-        h.addVars(n, col_lo, col_hi)
+        h.addVars(n, np.zeros(n), col_hi)
         h.changeColsCost(n, np.arange(n, dtype=np.int32), cost)
         # segments: d / v_max <= T(k+1) - T(k) <= d / v_min
-        tails = np.concatenate(
-            [graph.base[i] + np.arange(len(x)) for i, x in enumerate(lo)]
-        ).astype(np.int32)
+        tails = np.concatenate([graph.base[i] + np.arange(len(x)) for i, x in enumerate(lo)])
         n_seg = len(tails)
-        seg_lo = np.concatenate(lo)
-        seg_hi = np.minimum(np.concatenate(hi), highspy.kHighsInf)
-        idx = np.stack((tails, tails + 1), axis=1).reshape(-1)
-        val = np.tile([-1.0, 1.0], n_seg)
-        h.addRows(n_seg, seg_lo, seg_hi, 2 * n_seg, np.arange(0, 2 * n_seg, 2, dtype=np.int32), idx, val)
-        # per rectangle: a first, T_a(p2) - T_b(q1) <= -margin; b first, T_b(q2) - T_a(p1) <= -margin
-        r = len(rows.cls)
-
-        def four(n1, l1, n2, l2):
-            i = np.stack((n1, n1 + 1, n2, n2 + 1), axis=1).reshape(-1).astype(np.int32)
-            v = np.stack((1.0 - l1, l1, -(1.0 - l2), -l2), axis=1).reshape(-1)
-            return i, v
-
-        ia, va = four(rows.na2, rows.la2, rows.nb1, rows.lb1)
-        ib, vb = four(rows.nb2, rows.lb2, rows.na1, rows.la1)
-        free_lo = np.full(2 * r, -highspy.kHighsInf)
-        free_hi = np.full(2 * r, highspy.kHighsInf)
         h.addRows(
-            2 * r,
-            free_lo,
-            free_hi,
-            8 * r,
-            np.arange(0, 8 * r, 4, dtype=np.int32),
-            np.concatenate((ia, ib)),
-            np.concatenate((va, vb)),
+            n_seg,
+            np.concatenate(lo),
+            np.minimum(np.concatenate(hi), highspy.kHighsInf),
+            2 * n_seg,
+            np.arange(0, 2 * n_seg, 2, dtype=np.int32),
+            np.stack((tails, tails + 1), axis=1).reshape(-1).astype(np.int32),
+            np.tile([-1.0, 1.0], n_seg),
         )
-        self.first_row = n_seg
+        self.n_rows = n_seg
         self.rows = rows
         self.margin = margin
-        self.n = n
         self.inf = highspy.kHighsInf
         self.optimal = highspy.HighsModelStatus.kOptimal
         self.infeasible = highspy.HighsModelStatus.kInfeasible
         self.solves = 0
-        by_class: dict[int, list[int]] = {}
-        for k, c in enumerate(rows.cls.tolist()):
-            by_class.setdefault(c, []).append(k)
-        self.by_class = {c: np.asarray(v, dtype=np.int32) for c, v in by_class.items()}
+        #: per class in the model, its rows of a first and of b first
+        self.placed: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.active: dict[int, int] = {}
 
-    def solve(self, decided: dict[int, int]) -> tuple[float, np.ndarray] | None:
-        """The optimum of the decided orders' rows and its times; None: no schedule."""
-        changed_rows: list[np.ndarray] = []
+    def _place(self, c: int) -> tuple[np.ndarray, np.ndarray]:
+        """Add class ``c``'s rows (free) to the model: those of ``a`` first, of ``b`` first."""
+        out = []
+        for way in (self.rows.a_first, self.rows.b_first):
+            k = way.of_class(c)
+            n1, l1, n2, l2 = way.n1[k], way.l1[k], way.n2[k], way.l2[k]
+            count = len(n1)
+            self.highs.addRows(
+                count,
+                np.full(count, -self.inf),
+                np.full(count, self.inf),
+                4 * count,
+                np.arange(0, 4 * count, 4, dtype=np.int32),
+                np.stack((n1, n1 + 1, n2, n2 + 1), axis=1).reshape(-1).astype(np.int32),
+                np.stack((1.0 - l1, l1, -(1.0 - l2), -l2), axis=1).reshape(-1),
+            )
+            out.append(np.arange(self.n_rows, self.n_rows + count, dtype=np.int32))
+            self.n_rows += count
+        self.placed[c] = (out[0], out[1])
+        return self.placed[c]
+
+    def solve(self, decided: dict[int, int], broken: list[int]) -> tuple[float, np.ndarray] | None:
+        """The optimum of the decided orders' rows and its times; None: no schedule.
+
+        Rows are enforced lazily: first those of the ``broken`` classes (decided orders the
+        caller's times break) and of the classes enforced before that are still decided as
+        they were; then, while the optimum breaks another decided order, that one's too.
+        """
+        enforce = {c: y for c, y in self.active.items() if decided.get(c) == y}
+        enforce.update({c: decided[c] for c in broken})
+        keys = np.fromiter(decided, dtype=int, count=len(decided))
+        ys = np.fromiter(decided.values(), dtype=int, count=len(decided))
+        while True:
+            self._enforce(enforce)
+            self.solves += 1
+            self.highs.run()
+            status = self.highs.getModelStatus()
+            if status == self.infeasible:
+                return None
+            if status != self.optimal:
+                raise RuntimeError(f"HiGHS: {self.highs.modelStatusToString(status)}")
+            t = np.asarray(self.highs.getSolution().col_value, dtype=float)
+            over_a, over_b = self.rows.overlaps(t, self.margin)
+            fails = np.where(ys == 1, over_a[keys], over_b[keys]) > OVERLAP_TOL
+            more = [int(c) for c in keys[fails] if int(c) not in enforce]
+            if not more:
+                return float(self.highs.getInfo().objective_function_value), t
+            enforce.update({c: decided[c] for c in more})
+
+    def _enforce(self, enforce: dict[int, int]) -> None:
+        """Bound the rows of exactly these classes' orders; free every other row."""
+        changed: list[np.ndarray] = []
         uppers: list[np.ndarray] = []
-        r = len(self.rows.cls)
-        for c in set(self.active) | set(decided):
-            want, have = decided.get(c), self.active.get(c)
-            if want == have or c not in self.by_class:
+        for c in set(self.active) | set(enforce):
+            want, have = enforce.get(c), self.active.get(c)
+            if want == have or not self.rows.has(c):
                 continue
-            ks = self.by_class[c]
-            a_rows, b_rows = self.first_row + ks, self.first_row + r + ks
-            bound_a = -self.margin if want == 1 else self.inf
-            bound_b = -self.margin if want == 0 else self.inf
-            changed_rows += [a_rows, b_rows]
-            uppers += [np.full(len(ks), bound_a), np.full(len(ks), bound_b)]
-        self.active = {c: y for c, y in decided.items() if c in self.by_class}
-        if changed_rows:
-            idx = np.concatenate(changed_rows).astype(np.int32)
-            hi = np.concatenate(uppers)
-            self.highs.changeRowsBounds(len(idx), idx, np.full(len(idx), -self.inf), hi)
-        self.solves += 1
-        self.highs.run()
-        status = self.highs.getModelStatus()
-        if status == self.infeasible:
-            return None
-        if status != self.optimal:
-            raise RuntimeError(f"HiGHS: {self.highs.modelStatusToString(status)}")
-        t = np.asarray(self.highs.getSolution().col_value, dtype=float)
-        return float(self.highs.getInfo().objective_function_value), t
+            a_rows, b_rows = self.placed.get(c) or self._place(c)
+            changed += [a_rows, b_rows]
+            uppers += [
+                np.full(len(a_rows), -self.margin if want == 1 else self.inf),
+                np.full(len(b_rows), -self.margin if want == 0 else self.inf),
+            ]
+        self.active = {c: y for c, y in enforce.items() if self.rows.has(c)}
+        if changed:
+            idx = np.concatenate(changed).astype(np.int32)
+            self.highs.changeRowsBounds(
+                len(idx), idx, np.full(len(idx), -self.inf), np.concatenate(uppers)
+            )
+
+
+def binding_rows(
+    group: np.ndarray, n1: np.ndarray, l1: np.ndarray, n2: np.ndarray, l2: np.ndarray
+) -> np.ndarray:
+    """Indices of the rows ``(1 - l1) t[n1] + l1 t[n1+1] - (1 - l2) t[n2] - l2 t[n2+1] <= c``
+    (one ``c`` per ``group``) that no other row implies on its own.
+
+    Rows of one group and the same two segments differ in ``(l1, l2)`` only, and time only
+    grows along a segment: a row with a later point on the first segment (``l1`` at least
+    as large) and an earlier one on the second (``l2`` at most as large) implies it.
+    """
+    if not len(group):
+        return np.zeros(0, dtype=int)
+    order = np.lexsort((l2, -l1, n2, n1, group))
+    g, a, b = group[order], n1[order], n2[order]
+    new = np.concatenate(([True], (g[1:] != g[:-1]) | (a[1:] != a[:-1]) | (b[1:] != b[:-1])))
+    # The running minimum of l2 within each run of one (group, n1, n2), with l1 falling:
+    # lifting every run above all later ones makes one running minimum restart at each run.
+    run = np.cumsum(new) - 1
+    lifted = l2[order] + 2.0 * (run[-1] - run)
+    before = np.concatenate(([np.inf], np.minimum.accumulate(lifted)[:-1]))
+    return np.sort(order[new | (lifted < before)])
 
 
 def exact_branch_and_bound(
@@ -350,7 +423,7 @@ def exact_branch_and_bound(
                 # The relaxation forgave a decided order: its exact program decides.
                 if program is None:
                     program = _Program(relaxation, lo, hi, last, rows, margin)
-                solved = program.solve(decided)
+                solved = program.solve(decided, keys[broken].tolist())
                 if solved is None:
                     continue
                 bound, times = max(bound, solved[0]), solved[1]
