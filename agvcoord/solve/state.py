@@ -88,6 +88,8 @@ class SolveState:
         """The same state on the relaxation of its ``geometry`` zones (:func:`relaxed`)."""
         state = dataclasses.replace(self, zones=relaxed(self.zones), relaxed=True)
         state.__dict__["classes"] = self.classes  # the same groups and forced orders
+        if not self.variables.wait_cols:  # the same AGVs' arcs: only the zones' differ
+            state.__dict__["graph"] = self.graph.with_zones(state.zones)
         return state
 
     @functools.cached_property

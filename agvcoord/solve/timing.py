@@ -19,6 +19,7 @@ it at distance ``delta``, and the waits inside a window count in its exit.)
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,7 +73,6 @@ class ConstraintGraph:
             src.append(here[slow] + 1)
             dst.append(here[slow])
             w.append(-(v.d / v.v_min)[slow])
-        starts = base.tolist()
         # A drive-off node D_i(k) after each (AGV, position) where it may wait and some
         # zone's window of it starts, numbered after every boundary node.
         size = int(sum(sizes))
@@ -91,29 +91,9 @@ class ConstraintGraph:
                 dst.append(np.array([node, base[i] + k + 1]))
                 w.append(np.array([0.0, v.d[k] / v.v_max[k]]))
 
-        def enter(z: Zone, i: int) -> int:
-            k = z.enter_boundary(i)
-            if z.bounds is not None:
-                return starts[i] + k
-            return departs.get((i, k), starts[i] + k)
-
-        ends = np.array(
-            [
-                (
-                    z.a,
-                    z.b,
-                    starts[z.a] + z.exit_boundary(z.a),
-                    starts[z.b] + z.exit_boundary(z.b),
-                    enter(z, z.a),
-                    enter(z, z.b),
-                )
-                for z in zones
-            ],
-            dtype=int,
-        ).reshape(-1, 6)
+        ends, slacks = cls._zone_ends(zones, base, departs, size)
         no_waits = waitable is None or not any(waitable)
         empty = [np.zeros(0, dtype=int)]
-        slacks = np.array([(z.slack_a, z.slack_b) for z in zones], dtype=float).reshape(-1, 2)
         return cls(
             base,
             np.concatenate(src or empty).astype(int),
@@ -123,9 +103,50 @@ class ConstraintGraph:
             ends,
             size + len(departs),
             _Chains.of(snapshot, base) if no_waits and snapshot.vehicles else None,
-            slacks if slacks.any() else None,
+            slacks,
             departs,
         )
+
+    def with_zones(self, zones: list[Zone]) -> ConstraintGraph:
+        """The same AGVs' graph with other zones' order arcs: a relaxation's, whose arcs end
+        where the AGV arrives, on a graph without drive-off nodes."""
+        if self.departs:
+            raise ValueError("only a graph without drive-off nodes takes other zones")
+        ends, slacks = self._zone_ends(zones, self.base, {}, self.size)
+        return dataclasses.replace(self, ends=ends, slacks=slacks)
+
+    @staticmethod
+    def _zone_ends(
+        zones: list[Zone], base: np.ndarray, departs: dict[tuple[int, int], int], size: int
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Per zone, ``a``, ``b`` and the exit and enter nodes of each (see the class), and
+        the slacks of its two arcs (None: none has any)."""
+        # per zone: a, b, then (a enters, a exits, b enters, b exits) as boundaries
+        raw = np.array([(z.a, z.b, *z._ends) for z in zones], dtype=int).reshape(-1, 6)
+        a, b = raw[:, 0], raw[:, 1]
+        ends = np.stack(
+            (
+                a,
+                b,
+                base[a] + raw[:, 3],
+                base[b] + raw[:, 5],
+                base[a] + raw[:, 2],
+                base[b] + raw[:, 4],
+            ),
+            axis=1,
+        )
+        if departs:
+            # an order arc ends at the second's drive-off node where it has one (not for a
+            # relaxation's zones, whose arcs end where the AGV arrives)
+            drive_off = np.full(size, -1)
+            for (i, k), node in departs.items():
+                drive_off[base[i] + k] = node
+            exact = np.array([z.bounds is None for z in zones], dtype=bool)
+            for col in (4, 5):
+                node = drive_off[ends[:, col]]
+                ends[:, col] = np.where(exact & (node >= 0), node, ends[:, col])
+        slacks = np.array([(z.slack_a, z.slack_b) for z in zones], dtype=float).reshape(-1, 2)
+        return ends, (slacks if slacks.any() else None)
 
     def order_weights(self, zi: np.ndarray, a_first: np.ndarray, time_margin: float) -> np.ndarray:
         """The length of each order arc: the margin, less the zone's slack [s]."""
