@@ -204,7 +204,8 @@ def test_every_method_from_the_cli(crossing, method, tmp_path):
     data = json.loads(out.read_text())
     assert data["solver"]["method"] == method
     assert data["agv_time"] == pytest.approx(92 / 3, rel=1e-6)
-    assert data["status"] == ("feasible" if method in ("heuristic", "paper") else "optimal")
+    # the heuristic proves it too: its depth-first search runs out of nodes within its budget
+    assert data["status"] == ("feasible" if method == "paper" else "optimal")
     assert run("verify", snapshot, out).exit_code == 0
 
 

@@ -145,7 +145,10 @@ def test_heuristic_finds_the_optimum_where_fcfs_is_cyclic(load_job):
     job = load_job("crossing-4way", "four-cyclic-close")
     options = SolveOptions(method="heuristic", zone_model="pair")
     result = solve_snapshot(job.snapshot, job.pre.css, options)
-    assert result.status == "feasible"
+    # its depth-first search ran out of nodes to try within its budget: a proof
+    assert result.status == "optimal"
+    search = result.model_extra["solver"]["searches"][0]
+    assert search["detail"].startswith("depth first") and "stopped" not in search["detail"]
     assert result.model_extra["report"]["fcfs_cyclic"] is True
     exact = solve_snapshot(
         job.snapshot, job.pre.css, SolveOptions(method="exact", zone_model="pair")

@@ -610,6 +610,13 @@ def check_snapshot(snapshot: Snapshot, pre, zones: str, seed: int, tally: Counte
         # HiGHS may stop on a solve error; that is allowed only when milp says so honestly.
         assert milp.model_extra["report"]["infeasibility_proven"] is False, seed
         tally["milp solver error"] += 1
+    elif exact.status == "optimal" and milp.status == "feasible":
+        # HiGHS's time limit stopped it where the exact search proved: its schedule may not
+        # beat the optimum, and its bound must not be above it
+        assert milp.model_extra["report"]["time_limit_reached"], (zones, seed)
+        assert milp.agv_time >= exact.agv_time * (1 - 1e-6), (zones, seed)
+        assert milp.model_extra["report"]["bound"] <= exact.agv_time * (1 + 1e-6), (zones, seed)
+        tally["milp stopped by its time limit"] += 1
     elif exact.status == "optimal":
         assert milp.status == "optimal", (zones, seed)
         assert milp.agv_time == pytest.approx(exact.agv_time, rel=1e-6), (zones, seed)

@@ -88,6 +88,7 @@ def solve_branch_and_bound(
     deadline: Deadline | None = None,
     cutoff: float | None = None,
     classes: ZoneClasses | None = None,
+    depth_first: bool = False,
 ) -> SearchOutcome:
     """Best orders of all zones (``forced`` ones fixed); ``incumbent`` seeds the bound.
 
@@ -97,6 +98,12 @@ def solve_branch_and_bound(
     (every schedule is at least ``cutoff``), which proves a lower bound far faster than
     finding the optimum. ``classes``: the zones' :func:`zone_classes`, when the caller has
     them (not None: a contradiction of the forced orders is the caller's to report).
+
+    ``depth_first`` takes the nodes last in, first out, the better child first: the first
+    schedule comes after one dive (two nodes per level) instead of after most of the tree,
+    and each later one must beat it, so that a small ``node_limit`` makes a heuristic of
+    it. Run to the end, it proves the same optimum; stopped, its bound is the smallest of
+    the open nodes'.
     """
     start = time.perf_counter()
     deadline = Deadline.coerce(deadline, time_limit)
@@ -173,11 +180,11 @@ def solve_branch_and_bound(
     is_open = np.zeros(n_classes, dtype=bool)
     is_open[open_classes] = True
     while heap:
-        value, _, decided, t = heapq.heappop(heap)
+        value, _, decided, t = heap.pop() if depth_first else heapq.heappop(heap)
         if prune(value):
             continue
         if nodes >= node_limit or deadline.check("search"):
-            bound = min(value, best_value)
+            bound = min(value, best_value, *(node[0] for node in heap))
             status = "feasible" if best_orders is not None else "unknown"
             return SearchOutcome(
                 "exact",
@@ -206,11 +213,17 @@ def solve_branch_and_bound(
             }
             best_value, best_orders = value, orders_of({**decided, **implied})
             continue
+        children = []
         for y in (1, 0):
             child = {**decided, pick: y}
             found = evaluate(child, t)
             if found is not None and not prune(found[0]):
-                heapq.heappush(heap, (found[0], next(counter), child, found[1]))
+                children.append((found[0], next(counter), child, found[1]))
+        if depth_first:
+            heap.extend(sorted(children, key=lambda node: -node[0]))  # the better one on top
+        else:
+            for node in children:
+                heapq.heappush(heap, node)
     seconds = time.perf_counter() - start
     detail = f"{nodes} nodes, {len(open_classes)} open classes"
     if best_orders is None and cutoff is not None:

@@ -1,14 +1,14 @@
-"""A fast order search: good cycle-free starting orders, then local improvement.
+"""A fast order search: the branch and bound, depth first and cut short.
 
-Starting points are the repaired first-come order and a priority order (everyone yields to
-the AGVs that reach their first zone earlier). Orders are scored without an LP solver: with
-the orders fixed the program is a system of difference constraints whose least solution is
-optimal (:mod:`agvcoord.solve.timing`), found by longest paths in a fraction of a millisecond; an
-infeasible choice is scored by how much earlier than now the AGVs would have had to start.
-Then classes of zones whose orders must agree (:func:`agvcoord.solve.ordering.zone_classes`) are
-flipped one at a time, first improvement accepted, until a whole pass changes nothing or
-the time is up. Nothing is proven here: the result is ``feasible`` at best, unless no order
-was free to choose.
+The incumbent is the repaired first-come order (everyone yielding to the AGVs that reach
+their first zone earlier added nothing on the benchmark's snapshots, at the cost of another
+repair). Then the branch and bound of
+:mod:`agvcoord.methods.exact` runs depth first, the better child first, for at most
+:data:`NODE_BUDGET` nodes: its first dive ends in a schedule within two nodes per
+conflicting class, and what budget is left goes to schedules that beat it. Each node is one
+pass of longest paths (:mod:`agvcoord.solve.timing`), no LP solver. When the dive empties
+its stack within the budget, it has proven its orders the best; otherwise nothing is proven
+(``feasible`` at best), and where it found no schedule, that is no proof that none exists.
 """
 
 from __future__ import annotations
@@ -18,13 +18,14 @@ import time
 import numpy as np
 
 from agvcoord.deadline import Deadline
+from agvcoord.methods.exact import solve_branch_and_bound
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import (
     Orders,
+    TimeZeroConflict,
     ZoneClasses,
-    arrival_rank,
     fcfs_orders,
     forced_orders,
     repair_orders,
@@ -47,8 +48,11 @@ def solve(state: SolveState) -> Result:
 def order_search(
     state: SolveState, deadline: Deadline, cutoff: float | None = None
 ) -> SearchOutcome:
-    """:func:`solve_heuristic` on the state's zones, with its constraint graph and classes."""
+    """:func:`solve_heuristic` on the state's zones, with its constraint graph, classes and
+    repaired first-come orders."""
     o = state.options
+    if state.conflicts:  # AGVs already inside one zone: no orders to search
+        return SearchOutcome("heuristic", "unknown", None, np.inf, -np.inf, 0.0)
     return solve_heuristic(
         state.snapshot,
         state.zones,
@@ -59,17 +63,15 @@ def order_search(
         deadline=deadline,
         graph=state.graph,
         classes=state.classes,
+        starts=[state.repaired],
+        forced=state.forced,
     )
 
 
-def priority_orders(
-    snapshot: Snapshot, zones: list[Zone], forced: Orders, time_margin: float = 0.0
-) -> Orders | None:
-    """Everyone yields to the AGVs that reach their first zone earlier at top speed."""
-    rank = arrival_rank(snapshot, zones)
-    preferred = {z.index: (z.a if rank[z.a] < rank[z.b] else z.b) for z in zones}
-    preferred.update(forced)
-    return repair_orders(snapshot, zones, preferred, time_margin)
+#: Nodes of the depth-first branch and bound [-]: on the stream benchmark's snapshots (8 and
+#: 11 AGVs converging on the junction samples) its schedules are within 1% of the optimum on
+#: average (benchmarks/stream.py --heuristic).
+NODE_BUDGET = 32
 
 
 def solve_heuristic(
@@ -82,16 +84,21 @@ def solve_heuristic(
     deadline: Deadline | None = None,
     graph: ConstraintGraph | None = None,
     classes: ZoneClasses | None = None,
+    starts: list[Orders | None] | None = None,
+    forced: Orders | None = None,
 ) -> SearchOutcome:
-    """Search orders by local improvement from the best of a few starting points.
+    """The best of a few starting orders, improved by a short depth-first branch and bound.
 
     ``deadline``, when given, replaces ``time_limit`` [s] from now. ``graph`` and
     ``classes`` are the zones' :class:`ConstraintGraph` and :func:`zone_classes`, when the
-    caller has them.
+    caller has them; ``starts`` the starting orders (by default the repaired first-come
+    ones) and ``forced`` the orders the start positions force (by default found here).
     """
     start = time.perf_counter()
     deadline = Deadline.coerce(deadline, time_limit)
-    forced, conflicts = forced_orders(zones)
+    conflicts: list[TimeZeroConflict] = []
+    if forced is None:
+        forced, conflicts = forced_orders(zones)
     if classes is None:
         classes = zone_classes(zones, forced)
     if conflicts or classes is None:
@@ -101,17 +108,6 @@ def solve_heuristic(
     if graph is None:
         waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
         graph = ConstraintGraph.of(snapshot, zones, waitable)
-    evaluations = 0
-
-    def score(orders: Orders) -> tuple[float, float]:
-        """(how far from feasible, objective) of these orders."""
-        nonlocal evaluations
-        evaluations += 1
-        t, violation = graph.earliest(orders, time_margin)
-        if t is None:
-            return violation, np.inf
-        return 0.0, objective_value((float(s[-1]) for s in graph.times(t, snapshot)), objective)
-
     members: dict[int, list[Zone]] = {}
     for z in zones:
         members.setdefault(classes.label[z.index], []).append(z)
@@ -125,51 +121,38 @@ def solve_heuristic(
                     out[z.index] = z.a if fixed == 1 else z.b
         return out
 
-    candidates = [
-        repair_orders(snapshot, zones, fcfs_orders(snapshot, zones), time_margin),
-        priority_orders(snapshot, zones, forced, time_margin),
-    ]
     best: Orders | None = None
-    best_key = (np.inf, np.inf)
-    for cand in candidates:
+    best_value = np.inf
+    if starts is None:
+        starts = [repair_orders(snapshot, zones, fcfs_orders(snapshot, zones), time_margin)]
+    for cand in starts:
         if cand is None:
             continue
         cand = consistent(cand)
-        key = score(cand)
-        if _better(key, best_key):
-            best, best_key = cand, key
-    free = [c for c, fixed in enumerate(classes.fixed) if fixed is None]
-    passes = 0
-    improved = best is not None
-    while improved and not deadline.check("search"):
-        improved = False
-        passes += 1
-        for c in free:
-            if deadline.check("search"):
-                break
-            assert best is not None
-            # A class flips as one: its zones are a in all or b in all.
-            a_first = best[members[c][0].index] == members[c][0].a
-            trial = dict(best)
-            for z in members[c]:
-                trial[z.index] = z.b if a_first else z.a
-            key = score(trial)
-            if _better(key, best_key):
-                best, best_key, improved = trial, key, True
+        t, _ = graph.earliest(cand, time_margin)
+        if t is not None:
+            value = objective_value((float(s[-1]) for s in graph.times(t, snapshot)), objective)
+            if value < best_value:
+                best, best_value = cand, value
+    out = solve_branch_and_bound(
+        snapshot,
+        zones,
+        forced,
+        variables,
+        objective=objective,
+        time_margin=time_margin,
+        node_limit=NODE_BUDGET,
+        incumbent=best,
+        graph=graph,
+        deadline=deadline,
+        classes=classes,
+        depth_first=True,
+    )
     seconds = time.perf_counter() - start
-    detail = f"{passes} improvement passes, {evaluations} orders scored by longest paths"
-    if best is None or best_key[0] > 0.0:
-        return SearchOutcome("heuristic", "unknown", None, np.inf, -np.inf, seconds, 0, detail)
-    # With no order left to choose, the one program is the whole problem: proven.
-    status = "optimal" if not free else "feasible"
-    bound = best_key[1] if not free else -np.inf
-    return SearchOutcome("heuristic", status, best, best_key[1], bound, seconds, 0, detail)
-
-
-def _better(new: tuple[float, float], old: tuple[float, float]) -> bool:
-    """Less violation first; then a lower objective by more than round-off."""
-    if new[0] < old[0] - 1e-12:
-        return True
-    if new[0] > old[0] + 1e-12:
-        return False
-    return new[1] < old[1] - 1e-9 * max(1.0, abs(old[1]))
+    detail = f"depth first, {out.detail or out.status}"
+    if out.orders is None:
+        status = "infeasible" if out.status == "infeasible" else "unknown"
+        return SearchOutcome("heuristic", status, None, np.inf, out.bound, seconds, 0, detail)
+    return SearchOutcome(
+        "heuristic", out.status, out.orders, out.value, out.bound, seconds, 0, detail
+    )
