@@ -790,12 +790,18 @@ def test_campaign() -> None:
     print(f"  refuted --allow-wait proofs (zones, seed): {WAITING_REFUTED}")
 
 
-def test_the_heuristic_proves_nothing_where_the_restriction_has_no_schedule(merge_two) -> None:
-    """The heuristic searches the restriction only: its "no schedule" is no proof (the
-    exact-times model has one here)."""
+def test_the_heuristic_searches_exact_times_where_the_restriction_has_no_schedule(
+    merge_two,
+) -> None:
+    """The restriction has no schedule here, the exact-times model has one: the heuristic
+    finds it with a few nodes of the search with exact times, and claims no proof."""
     snapshot, pre = merge_two
     result = solve_snapshot(snapshot, pre.css, SolveOptions(method="heuristic", diagnose=False))
-    if result.status == "infeasible":
-        assert result.model_extra["report"]["infeasibility_proven"] is False
-    else:
-        assert verify_result(snapshot, result).passed
+    assert result.status == "feasible"
+    assert verify_result(snapshot, result).passed
+    searches = result.model_extra["solver"]["searches"]
+    # the restriction has none (proven for it), then the exact times have one
+    assert searches[0]["zones"] == "restriction" and searches[0]["status"] == "infeasible"
+    assert searches[-1]["detail"].startswith("exact times:")
+    exact = solve_snapshot(snapshot, pre.css, SolveOptions(method="exact", diagnose=False))
+    assert result.agv_time >= exact.agv_time * (1 - 1e-9)

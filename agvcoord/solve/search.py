@@ -40,6 +40,9 @@ OrderSearch = Callable[[SolveState, Deadline, float | None], SearchOutcome]
 AUTO_EXACT_SHARE = 0.75
 #: Relative difference under which the two bounds of the geometry search meet.
 BOUNDS_RTOL = 1e-9
+#: Nodes of the search with exact times a method that proves nothing (the heuristic) may
+#: spend where the restriction has no schedule [-].
+HEURISTIC_EXACT_NODES = 64
 
 
 def search_orders(
@@ -101,8 +104,16 @@ def search(
     if upper.orders is not None and upper.value <= floor * (1 + BOUNDS_RTOL):
         return dataclasses.replace(upper, status="optimal", bound=upper.value)
     if not proves:
-        # the restriction's "no schedule" is no proof: the model may still have one
-        return dataclasses.replace(upper, status="feasible" if upper.orders else "unknown")
+        if upper.orders is not None:
+            return dataclasses.replace(upper, status="feasible")
+        # The restriction's "no schedule" is no proof: the model may still have one, and
+        # the search with exact times finds many within a few nodes (AGVs queued close).
+        if o.objective != "agv-time" or state.variables.wait_cols:
+            return dataclasses.replace(upper, status="unknown")  # only a whole program
+        found = exact_search(state, budget, upper, floor, HEURISTIC_EXACT_NODES)
+        if found.orders is None:
+            return dataclasses.replace(upper, status="unknown")
+        return dataclasses.replace(found, method=upper.method, status="feasible")
     # Nothing of the relaxation below the restriction's optimum proves that optimum.
     cutoff = (
         upper.value * (1 - BOUNDS_RTOL)
@@ -134,14 +145,18 @@ def search(
 
 
 def exact_search(
-    state: SolveState, budget: Deadline, upper: SearchOutcome, low: float
+    state: SolveState,
+    budget: Deadline,
+    upper: SearchOutcome,
+    low: float,
+    node_limit: int | None = None,
 ) -> SearchOutcome:
     """The model with exact times where the two bounds do not meet, its summary recorded.
 
     For the AGV-Time without waiting, the branch and bound of
     :mod:`agvcoord.solve.exact_times`, seeded with the restriction's optimum (``upper``) and
-    the relaxation's bound ``low``; otherwise the mixed-integer program
-    (:func:`agvcoord.methods.milp.exact_times`).
+    the relaxation's bound ``low`` (at most ``node_limit`` nodes, by default the options');
+    otherwise the mixed-integer program (:func:`agvcoord.methods.milp.exact_times`).
     """
     o = state.options
     if o.objective != "agv-time" or state.variables.wait_cols:
@@ -168,7 +183,7 @@ def exact_search(
         budget,
         incumbent,
         low,
-        o.node_limit,
+        o.node_limit if node_limit is None else node_limit,
     )
     if out.x is not None:
         # boundary times to the columns: one speed (pace) per segment
