@@ -1,10 +1,11 @@
-"""The smoothing program through qpsolvers: clarabel by default, another backend on request.
+"""The smoothing program: clarabel called directly by default, another backend through qpsolvers.
 
 The schedule of a snapshot is smoothed among its optima by a quadratic program that
-:func:`agvcoord.solve.qp.solve_qp` hands to a qpsolvers backend. These tests check that the
-default goes through qpsolvers to clarabel, that a backend not installed is a clean error
-naming the installed ones, and that a schedule smoothed by another backend passes the
-independent verification at the same AGV-Time.
+:func:`agvcoord.solve.qp.solve_qp` hands to clarabel, or to the qpsolvers backend asked for.
+These tests check that the default calls clarabel itself (and agrees with clarabel through
+qpsolvers), that a backend not installed is a clean error naming the installed ones, and that
+a schedule smoothed by another backend passes the independent verification at the same
+AGV-Time.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import clarabel
 import numpy as np
 import pytest
 import qpsolvers
@@ -23,14 +25,15 @@ from agvcoord.cli.app import handle_errors
 from agvcoord.errors import AgvcoordError
 from agvcoord.io.files import read_job
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
-from agvcoord.solve.qp import QPSolverNotFound, solve_qp
+from agvcoord.solve.qp import TIGHT, QPSolverNotFound, solve_qp
 from agvcoord.solve.verification import verify_result
 
-#: Snapshots whose optimal schedule is smoothed (not free flow, not the exact-times program).
+#: Snapshots whose optimal schedule is smoothed (not free flow, not the exact-times program)
+#: and not unique, so that the smoothing has a program to solve.
 SMOOTHED = [
-    SAMPLES / "crossing-4way" / "four-crossing.json",
-    SAMPLES / "merge" / "three-close.json",
-    SAMPLES / "tjunction" / "three-movements-close.json",
+    SAMPLES / "crossing-4way" / "close-crossing.json",
+    SAMPLES / "crossing-4way" / "slow-leader.json",
+    SAMPLES / "merge" / "slow-lead.json",
 ]
 
 #: A second backend these tests know how to run, if one is installed.
@@ -51,15 +54,47 @@ def calls(monkeypatch):
     return names
 
 
+@pytest.fixture
+def clarabel_solvers(monkeypatch):
+    """How many of clarabel's own solvers are made; they still solve."""
+    made: list[int] = []
+    real = clarabel.DefaultSolver
+
+    def spy(*args, **kwargs):
+        made.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", spy)
+    return made
+
+
 @pytest.mark.parametrize("path", SMOOTHED, ids=lambda p: f"{p.parent.name}/{p.stem}")
-def test_default_smooths_through_qpsolvers_with_clarabel(path, calls):
+def test_default_smooths_with_clarabel_called_directly(path, calls, clarabel_solvers):
     job = read_job(path)
     result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(diagnose=False))
     assert result.status == "optimal"
-    assert result.timings["smoothing"] > 0
-    assert calls and set(calls) == {"clarabel"}
+    assert result.timings["smoothing"] > 0 and result.timings["solver"] > 0
+    assert clarabel_solvers and not calls  # clarabel itself, not through qpsolvers
     assert result.solver["schedule"].endswith("smoothed among the optima by clarabel")
     assert verify_result(job.snapshot, result).passed
+
+
+def test_clarabel_directly_and_through_qpsolvers_agree():
+    # min sum (x - target)^2 / 2 over a box and a few random rows that bind
+    rng = np.random.default_rng(7)
+    n = 12
+    target = rng.uniform(-2.0, 2.0, n)
+    rows = rng.normal(size=(6, n))
+    G = sp.csc_matrix(np.vstack((rows, np.eye(n), -np.eye(n))))
+    h = np.concatenate((rng.uniform(-1.0, 0.0, 6), np.ones(n), np.ones(n)))
+    P, q = sp.identity(n, format="csc"), -target
+    direct = solve_qp(P, q, G, h)
+    settings = TIGHT["clarabel"]
+    through = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, h), "clarabel", **settings)
+    assert direct.status == "optimal" and direct.solver_status == "Solved"
+    assert through.found
+    assert np.max(G @ direct.x - h) <= 1e-8
+    np.testing.assert_allclose(direct.x, through.x, atol=1e-7)
 
 
 def test_an_unknown_solver_is_a_clean_error_naming_the_installed_ones():

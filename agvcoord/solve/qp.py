@@ -1,14 +1,17 @@
-"""The quadratic programs of the smoothing, solved through qpsolvers.
+"""The quadratic programs of the smoothing: clarabel called directly, or a qpsolvers backend.
 
 :mod:`agvcoord.solve.problem` builds each program as data (``P, q, G, h``, bounds among the rows);
-:func:`solve_qp` hands it to the qpsolvers backend :attr:`SolveOptions.qp_solver` names,
-clarabel by default, and says what came of it.
+:func:`solve_qp` hands it to the backend :attr:`SolveOptions.qp_solver` names and says what
+came of it. The default, clarabel, is called directly (:func:`_clarabel`): through qpsolvers'
+``Problem`` and ``solve_problem`` its wrapper cost a third of the solve on programs this
+small. Every other backend goes through qpsolvers.
 """
 
 from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -67,7 +70,7 @@ class QPSolution:
     """What the backend made of one program.
 
     ``status`` is ``"optimal"`` or ``"infeasible"``; ``x`` is None when infeasible.
-    ``solver_seconds`` is the time inside the qpsolvers call(s) [s].
+    ``solver_seconds`` is the time inside the backend's call(s) [s].
     """
 
     status: str
@@ -86,10 +89,11 @@ def solve_qp(
 ) -> QPSolution:
     """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h`` with ``solver``; ``P`` symmetric, CSC.
 
-    Through qpsolvers' ``Problem`` and ``solve_problem``, bounds on ``x`` given as rows of
-    ``G``: its ``solve_qp``, handed ``lb`` and ``ub``, stacks them with scipy's ``vstack``
-    and ``eye``, which tripled the smoothing's time on the stream benchmark, and answers
-    None for infeasible, not converged and out of time alike.
+    Bounds on ``x`` come as rows of ``G``: qpsolvers' ``solve_qp``, handed ``lb`` and
+    ``ub``, stacks them with scipy's ``vstack`` and ``eye``, which tripled the smoothing's
+    time on the stream benchmark, and answers None for infeasible, not converged and out of
+    time alike. Clarabel is called directly with ``P``'s upper triangle (all it reads);
+    another backend through qpsolvers' ``Problem`` and ``solve_problem``.
 
     Tight tolerances first (:data:`TIGHT`); where the backend cannot reach them, its default
     ones, which are still far below what verification tolerates. ``time_limit`` bounds the
@@ -98,10 +102,11 @@ def solve_qp(
     Raises :class:`QPSolverNotFound` for a backend not installed, :class:`SolverError` when
     the backend neither solves the program nor proves it infeasible.
     """
-    import qpsolvers
-
-    check_qp_solver(solver)
-    problem = qpsolvers.Problem(P, q, G, h)
+    if solver == "clarabel":
+        call = _clarabel(P, q, G, h)
+    else:
+        check_qp_solver(solver)
+        call = _qpsolvers(P, q, G, h, solver)
     inside = 0.0
     status = "not solved"
     for tight in (True, False):
@@ -112,18 +117,60 @@ def solve_qp(
             warnings.simplefilter("ignore")  # a backend that does not converge warns; we raise
             called = time.perf_counter()
             try:
-                solution = qpsolvers.solve_problem(problem, solver, **settings)
+                x, status = call(settings)
             except Exception as exc:
                 raise SolverError(f"{solver} failed: {exc}") from exc
             inside += time.perf_counter() - called
-        status = _status(solution)
-        if solution.found and solution.x is not None:
-            return QPSolution("optimal", np.asarray(solution.x), status, inside)
+        if x is not None:
+            return QPSolution("optimal", x, status, inside)
         if status in INFEASIBLE:
             return QPSolution("infeasible", None, status, inside)
         if status in OUT_OF_TIME or (time_limit is not None and inside >= time_limit):
             break
     raise SolverError(f"{solver} stopped with status {status}; the schedule is not trusted")
+
+
+#: One try of a backend: its settings in, the solution (None unless solved) and the
+#: backend's own status word out.
+Call = Callable[[dict[str, Any]], tuple[np.ndarray | None, str]]
+
+
+def _clarabel(P: sp.csc_matrix, q: np.ndarray, G: sp.csc_matrix, h: np.ndarray) -> Call:
+    """Tries of clarabel's own solver on the program, all rows one nonnegative cone."""
+    import clarabel
+
+    P, G = sp.csc_matrix(P), sp.csc_matrix(G)
+    columns = np.repeat(np.arange(P.shape[1]), np.diff(P.indptr))
+    # scipy's triu costs several solves; the programs' P are upper already
+    upper = P if np.all(P.indices <= columns) else sp.triu(P, format="csc")
+    cones = [clarabel.NonnegativeConeT(len(h))]
+
+    def call(settings: dict[str, Any]) -> tuple[np.ndarray | None, str]:
+        options = clarabel.DefaultSettings()
+        options.verbose = False
+        for key, value in settings.items():
+            setattr(options, key, value)
+        found = clarabel.DefaultSolver(upper, q, G, h, cones, options).solve()
+        status = str(found.status).rsplit(".", 1)[-1]
+        return (np.asarray(found.x) if status == "Solved" else None), status
+
+    return call
+
+
+def _qpsolvers(
+    P: sp.csc_matrix, q: np.ndarray, G: sp.csc_matrix, h: np.ndarray, solver: str
+) -> Call:
+    """Tries of the qpsolvers backend ``solver`` on the program."""
+    import qpsolvers
+
+    problem = qpsolvers.Problem(P, q, G, h)
+
+    def call(settings: dict[str, Any]) -> tuple[np.ndarray | None, str]:
+        solution = qpsolvers.solve_problem(problem, solver, **settings)
+        found = solution.found and solution.x is not None
+        return (np.asarray(solution.x) if found else None), _status(solution)
+
+    return call
 
 
 #: Backend statuses (:func:`_status`) that prove the program infeasible.
