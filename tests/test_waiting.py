@@ -23,12 +23,8 @@ from agvcoord.model.result import Result
 from agvcoord.sim.scenarios import queued_snapshot
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 from agvcoord.solve.ordering import fcfs_orders, repair_orders, zone_window
-from agvcoord.solve.problem import (
-    build_problem,
-    build_variables,
-    smooth_problem,
-    waitable_positions,
-)
+from agvcoord.solve.problem import build_problem, build_variables, waitable_positions
+from agvcoord.solve.smoothing import smooth_problem
 from agvcoord.solve.verification import SPEED_RTOL, verify_result
 from agvcoord.solve.zones import Zone, build_zones
 

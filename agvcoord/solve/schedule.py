@@ -13,6 +13,7 @@ check is reported as a schedule.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Callable
 from typing import Any
@@ -26,7 +27,8 @@ from agvcoord.solve.free_flow import free_flow_result
 from agvcoord.solve.infeasibility import infeasible, longer_time_limit, time_limit_text
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import Orders, zone_windows
-from agvcoord.solve.problem import build_problem, smooth_problem
+from agvcoord.solve.problem import build_problem
+from agvcoord.solve.smoothing import LPSolution, build_face, smooth_face, smooth_problem
 from agvcoord.solve.state import SolveState
 from agvcoord.solve.verification import Verification, verify_result
 from agvcoord.solve.zones import zone_name, zone_segments
@@ -51,30 +53,34 @@ def least_schedule(state: SolveState, orders: Orders) -> np.ndarray:
     t, _ = graph.earliest(orders, state.options.time_margin)
     if t is None:
         raise SolverError("the heuristic's orders have no schedule when solved again")
+    n_phi, offsets = variables.n_phi, variables.offsets
+    owner = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+    start = graph.base[owner] + (np.arange(n_phi) - offsets[owner])  # node of each start
+    steps = t[start + 1] - t[start]
+    lb, ub = variables.lb[:n_phi], variables.ub[:n_phi]
     x = np.zeros(variables.n)
-    drive_offs = graph.drive_offs(t, snapshot)
-    for i, times in enumerate(graph.times(t, snapshot)):
-        v = snapshot.vehicles[i]
-        base = int(variables.offsets[i])
-        steps = np.diff(times)
-        for k in range(len(v.path)):
-            col = variables.wait_cols.get((i, k))
-            wait = 0.0
-            if col is not None:
-                wait = max(0.0, steps[k] - v.d[k] / v.v_min[k], drive_offs[i][k] - times[k])
-                x[col] = wait
-            phi = (steps[k] - wait) / v.d[k]
-            x[base + k] = min(max(phi, 1.0 / v.v_max[k]), 1.0 / v.v_min[k])
+    if variables.wait_cols:
+        keys = np.array(list(variables.wait_cols), dtype=int).reshape(-1, 2)
+        at = offsets[keys[:, 0]] + keys[:, 1]  # the segment of each wait column
+        drive_offs = np.concatenate(graph.drive_offs(t, snapshot))
+        wait = np.maximum(
+            np.maximum(0.0, steps[at] - variables.d[at] * ub[at]), drive_offs[at] - t[start[at]]
+        )
+        x[list(variables.wait_cols.values())] = wait
+        steps[at] -= wait
+    x[:n_phi] = np.minimum(np.maximum(steps / variables.d, lb), ub)
     return x
 
 
 def columns_value(state: SolveState, x: np.ndarray) -> float:
     """The objective of the columns ``x`` (speeds and waits) [s]."""
-    completions = []
-    for i, v in enumerate(state.snapshot.vehicles):
-        cols, vals = state.variables.time_row(i, len(v.path))
-        completions.append(float(np.dot(x[cols], vals)))
-    return objective_value(completions, state.options.objective)
+    variables = state.variables
+    steps = variables.d * x[: variables.n_phi]
+    for (i, k), col in variables.wait_cols.items():
+        steps[variables.offsets[i] + k] += x[col]
+    done = np.concatenate(([0.0], np.cumsum(steps)))
+    completions = done[variables.offsets[1:]] - done[variables.offsets[:-1]]
+    return objective_value(completions.tolist(), state.options.objective)
 
 
 def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
@@ -82,9 +88,11 @@ def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
 
     Longest paths give the exact optimum of the orders' linear program (the earliest
     schedule, :func:`least_schedule`) and its value; the smoothing program then picks, among
-    all schedules within ``SMOOTH_RTOL`` of that value, the one with the least total waiting
-    and, of those, the one that spreads slowdowns evenly (:func:`smooth_problem`). Where the
-    smoothing program fails, the earliest schedule stands.
+    the schedules of that value, the one that spreads slowdowns evenly: without waiting over
+    the times the optimum leaves free (:func:`build_face`, :func:`smooth_face`), with
+    waiting among all schedules within ``SMOOTH_RTOL`` of that value, first the one with
+    the least total waiting (:func:`smooth_problem`). Where the smoothing program fails,
+    the earliest schedule stands.
     """
     o = state.options
     x = least_schedule(state, orders)
@@ -96,26 +104,35 @@ def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
     if smoothing.check("smoothing"):
         return x
     started = time.perf_counter()
-    lp = build_problem(
-        state.snapshot, state.zones, orders, o.objective, o.time_margin, state.variables
-    )
+    smooth: Callable[[float | None, str], LPSolution]
+    if state.variables.wait_cols:
+        lp = build_problem(
+            state.snapshot, state.zones, orders, o.objective, o.time_margin, state.variables
+        )
+        smooth = functools.partial(smooth_problem, lp, value)
+    else:
+        try:
+            face = build_face(state.variables, state.graph, orders, x, o.objective, o.time_margin)
+        except SolverError:
+            return x
+        smooth = functools.partial(smooth_face, face)
     built = time.perf_counter()
     state.add_time("build", built - started)
     if smoothing.check("smoothing"):
         return x
     try:
-        smooth = smooth_problem(lp, value, smoothing.remaining(), o.qp_solver)
+        found = smooth(smoothing.remaining(), o.qp_solver)
     except SolverError:
         if smoothing.expired():
             smoothing.note("smoothing")
         return x  # smoothing is a nicety; the optimal schedule stands without it
     finally:
         state.add_time("smoothing", time.perf_counter() - built)
-    state.lp_solves += smooth.solves
-    state.add_time("solver", smooth.solver_seconds)
-    if smooth.status != "optimal" or smooth.x is None:
+    state.lp_solves += found.solves
+    state.add_time("solver", found.solver_seconds)
+    if found.status != "optimal" or found.x is None:
         return x
-    return smooth.x[: state.variables.n]
+    return found.x[: state.variables.n]
 
 
 def snap_to_bounds(phi: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
