@@ -14,6 +14,7 @@ through one extra variable ``z`` with ``T_i(M_i) <= z``.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -44,6 +45,14 @@ class Variables:
     @property
     def n(self) -> int:
         return self.n_phi + len(self.wait_cols)
+
+    @functools.cached_property
+    def wait_column(self) -> np.ndarray:
+        """Per ``phi`` column, the column of the wait at the start of its segment, or -1."""
+        out = np.full(self.n_phi, -1)
+        for (vehicle, k), col in self.wait_cols.items():
+            out[int(self.offsets[vehicle]) + k] = col
+        return out
 
     def time_row(self, vehicle: int, boundary: int) -> tuple[list[int], list[float]]:
         """Columns and coefficients of ``T_vehicle(boundary)``."""
@@ -212,48 +221,86 @@ def build_problem(
     variables = variables or build_variables(snapshot, zones)
     c = objective_vector(variables, objective)
     lb, ub = variables.lb, variables.ub
-    rows: list[int] = []
-    cols: list[int] = []
-    vals: list[float] = []
-    h: list[float] = []
-    row_zone: list[int] = []
     # Zones whose order arcs join the same two boundaries need one row, the tightest (the
     # least slack); the geometry model has many such.
-    tightest: dict[tuple[int, int, int, int], int] = {}
+    tightest: dict[tuple[int, int, int, int], tuple[int, float]] = {}
     for zi, first in sorted(orders.items()):
         zone = zones[zi]
         second = zone.other(first)
         key = (first, zone.exit_boundary(first), second, zone.enter_boundary(second))
+        slack = zone.slack(first)
         kept = tightest.get(key)
-        if kept is None or zone.slack(first) < zones[kept].slack(first):
-            tightest[key] = zi
-    for zi in sorted(tightest.values()):
-        first = orders[zi]
-        rc, rv = order_row(variables, zones[zi], first)
-        cols += rc
-        vals += rv
-        rows.extend([len(h)] * len(rc))
-        h.append(zones[zi].slack(first) - time_margin)
-        row_zone.append(zi)
+        if kept is None or slack < kept[1]:
+            tightest[key] = (zi, slack)
+    kept_rows = sorted((zi, key, slack) for key, (zi, slack) in tightest.items())
+    ends = np.array([key for _, key, _ in kept_rows], dtype=int).reshape(-1, 4)
+    # T_first(exit) - D_second(enter) <= slack - margin (see order_row)
+    r1, c1, v1 = time_rows(variables, ends[:, 0], ends[:, 1])
+    r2, c2, v2 = time_rows(variables, ends[:, 2], ends[:, 3], depart=True)
+    rows, cols, vals = [r1, r2], [c1, c2], [v1, -v2]
+    h = [np.array([slack for *_, slack in kept_rows]) - time_margin]
+    row_zone = [np.array([zi for zi, *_ in kept_rows], dtype=int)]
     if objective == "clearing-time":
-        z = variables.n
-        for i, v in enumerate(snapshot.vehicles):
-            rc, rv = variables.time_row(i, len(v.path))
-            cols += [*rc, z]
-            vals += [*rv, -1.0]
-            rows.extend([len(h)] * (len(rc) + 1))
-            h.append(0.0)
-            row_zone.append(-1)
+        # T_i(M_i) - z <= 0 for every AGV
+        vehicles = np.arange(len(snapshot.vehicles))
+        rc, cc, vc = time_rows(variables, vehicles, np.diff(variables.offsets))
+        rows += [rc + len(ends), vehicles + len(ends)]
+        cols += [cc, np.full(len(vehicles), variables.n)]
+        vals += [vc, -np.ones(len(vehicles))]
+        h.append(np.zeros(len(vehicles)))
+        row_zone.append(np.full(len(vehicles), -1))
         lb = np.append(lb, 0.0)
         ub = np.append(ub, horizon(snapshot, zones, time_margin) * len(snapshot.vehicles))
-    G = sp.csc_matrix((vals, (rows, cols)), shape=(len(h), len(c)))
+    height = sum(len(part) for part in h)
+    G = csc_of(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (height, len(c)))
     return LinearProgram(
         c=c,
         G=G,
-        h=np.array(h),
+        h=np.concatenate(h),
         lb=lb,
         ub=ub,
-        row_zone=np.array(row_zone, dtype=int),
+        row_zone=np.concatenate(row_zone),
         variables=variables,
         objective=objective,
     )
+
+
+def time_rows(
+    variables: Variables, vehicles: np.ndarray, boundaries: np.ndarray, depart: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Entries (row, column, coefficient) of ``T_vehicles[r](boundaries[r])``, row ``r`` for
+    each, as :meth:`Variables.time_row` gives them; with ``depart``, of ``D`` instead
+    (:meth:`Variables.depart_row`): plus any wait at the start of segment ``boundaries[r]``.
+    """
+    counts = np.asarray(boundaries, dtype=int)
+    row = np.repeat(np.arange(len(counts)), counts)
+    first = np.cumsum(counts) - counts
+    col = np.repeat(variables.offsets[vehicles], counts) + np.arange(len(row)) - first[row]
+    waits = variables.wait_column
+    parts = [(row, col, variables.d[col])]
+    if variables.wait_cols:
+        waited = waits[col] >= 0
+        parts.append((row[waited], waits[col][waited], np.ones(int(waited.sum()))))
+        if depart:
+            at = variables.offsets[vehicles] + counts  # the segment it drives off onto
+            inside = counts < np.diff(variables.offsets)[vehicles]
+            there = np.where(inside, waits[np.minimum(at, variables.n_phi - 1)], -1)
+            on = there >= 0
+            parts.append((np.flatnonzero(on), there[on], np.ones(int(on.sum()))))
+    return (
+        np.concatenate([p[0] for p in parts]),
+        np.concatenate([p[1] for p in parts]),
+        np.concatenate([p[2] for p in parts]),
+    )
+
+
+def csc_of(
+    row: np.ndarray, col: np.ndarray, val: np.ndarray, shape: tuple[int, int]
+) -> sp.csc_matrix:
+    """The CSC matrix of these entries (no two at one place), sorted with numpy: scipy's
+    ``coo`` route costs more than the solve on programs this small."""
+    order = np.lexsort((row, col))
+    indptr = np.zeros(shape[1] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(col, minlength=shape[1]), out=indptr[1:])
+    # int32 indices: scipy would check int64 ones for whether they fit, at a cost
+    return sp.csc_matrix((val[order], row[order].astype(np.int32), indptr), shape=shape)

@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from agvcoord.errors import SolverError
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.options import DEFAULT_QP_SOLVER
-from agvcoord.solve.problem import LinearProgram, Variables
+from agvcoord.solve.problem import LinearProgram, Variables, csc_of
 from agvcoord.solve.qp import solve_qp
 from agvcoord.solve.timing import ConstraintGraph
 
@@ -308,7 +308,7 @@ def build_face(
     on_a, on_b, both = ca >= 0, cb >= 0, (ca >= 0) & (cb >= 0)
     nf = len(free)
     diagonal = np.bincount(ca[on_a], weight[on_a], nf) + np.bincount(cb[on_b], weight[on_b], nf)
-    P = _csc(
+    P = csc_of(
         np.concatenate((np.arange(nf), ca[both])),
         np.concatenate((np.arange(nf), cb[both])),
         np.concatenate((diagonal, -weight[both])),
@@ -326,7 +326,7 @@ def build_face(
     bound = np.concatenate((hi_m[slow], -lo_m[fast], -w[order])) - t[plus] + t[minus]
     pairs = np.arange(len(plus))
     boxes = np.arange(nf)
-    G = _csc(
+    G = csc_of(
         np.concatenate((pairs, pairs, len(pairs) + boxes, len(pairs) + nf + boxes)),
         np.concatenate((col[plus], col[minus], boxes, boxes)),
         np.concatenate((np.ones(len(pairs)), -np.ones(len(pairs)), np.ones(nf), -np.ones(nf))),
@@ -334,18 +334,6 @@ def build_face(
     )
     h = np.concatenate((bound, u[free] - t[free], np.zeros(nf)))
     return FaceProgram(P, q, G, h, free, t, u, x.copy(), moved, tail, ends, variables, objective)
-
-
-def _csc(
-    row: np.ndarray, col: np.ndarray, val: np.ndarray, shape: tuple[int, int]
-) -> sp.csc_matrix:
-    """The CSC matrix of these entries (no two at one place), sorted with numpy: scipy's
-    ``coo`` route costs more than the solve on programs this small."""
-    order = np.lexsort((row, col))
-    indptr = np.zeros(shape[1] + 1, dtype=np.int32)
-    np.cumsum(np.bincount(col, minlength=shape[1]), out=indptr[1:])
-    # int32 indices: scipy would check int64 ones for whether they fit, at a cost
-    return sp.csc_matrix((val[order], row[order].astype(np.int32), indptr), shape=shape)
 
 
 def greatest_times(
