@@ -139,7 +139,7 @@ def _clarabel(P: sp.csc_matrix, q: np.ndarray, G: sp.csc_matrix, h: np.ndarray) 
     """Tries of clarabel's own solver on the program, all rows one nonnegative cone."""
     import clarabel
 
-    P, G = sp.csc_matrix(P), sp.csc_matrix(G)
+    P, G = (m if getattr(m, "format", None) == "csc" else sp.csc_matrix(m) for m in (P, G))
     columns = np.repeat(np.arange(P.shape[1]), np.diff(P.indptr))
     # scipy's triu costs several solves; the programs' P are upper already
     upper = P if np.all(P.indices <= columns) else sp.triu(P, format="csc")
