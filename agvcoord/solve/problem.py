@@ -14,8 +14,7 @@ through one extra variable ``z`` with ``T_i(M_i) <= z``.
 
 from __future__ import annotations
 
-import dataclasses
-import time
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -24,8 +23,6 @@ import scipy.sparse as sp
 
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.objective import objective_vector
-from agvcoord.solve.options import DEFAULT_QP_SOLVER
-from agvcoord.solve.qp import solve_qp
 from agvcoord.solve.zones import Zone
 
 
@@ -48,6 +45,14 @@ class Variables:
     @property
     def n(self) -> int:
         return self.n_phi + len(self.wait_cols)
+
+    @functools.cached_property
+    def wait_column(self) -> np.ndarray:
+        """Per ``phi`` column, the column of the wait at the start of its segment, or -1."""
+        out = np.full(self.n_phi, -1)
+        for (vehicle, k), col in self.wait_cols.items():
+            out[int(self.offsets[vehicle]) + k] = col
+        return out
 
     def time_row(self, vehicle: int, boundary: int) -> tuple[list[int], list[float]]:
         """Columns and coefficients of ``T_vehicle(boundary)``."""
@@ -216,227 +221,86 @@ def build_problem(
     variables = variables or build_variables(snapshot, zones)
     c = objective_vector(variables, objective)
     lb, ub = variables.lb, variables.ub
-    rows: list[int] = []
-    cols: list[int] = []
-    vals: list[float] = []
-    h: list[float] = []
-    row_zone: list[int] = []
     # Zones whose order arcs join the same two boundaries need one row, the tightest (the
     # least slack); the geometry model has many such.
-    tightest: dict[tuple[int, int, int, int], int] = {}
+    tightest: dict[tuple[int, int, int, int], tuple[int, float]] = {}
     for zi, first in sorted(orders.items()):
         zone = zones[zi]
         second = zone.other(first)
         key = (first, zone.exit_boundary(first), second, zone.enter_boundary(second))
+        slack = zone.slack(first)
         kept = tightest.get(key)
-        if kept is None or zone.slack(first) < zones[kept].slack(first):
-            tightest[key] = zi
-    for zi in sorted(tightest.values()):
-        first = orders[zi]
-        rc, rv = order_row(variables, zones[zi], first)
-        cols += rc
-        vals += rv
-        rows.extend([len(h)] * len(rc))
-        h.append(zones[zi].slack(first) - time_margin)
-        row_zone.append(zi)
+        if kept is None or slack < kept[1]:
+            tightest[key] = (zi, slack)
+    kept_rows = sorted((zi, key, slack) for key, (zi, slack) in tightest.items())
+    ends = np.array([key for _, key, _ in kept_rows], dtype=int).reshape(-1, 4)
+    # T_first(exit) - D_second(enter) <= slack - margin (see order_row)
+    r1, c1, v1 = time_rows(variables, ends[:, 0], ends[:, 1])
+    r2, c2, v2 = time_rows(variables, ends[:, 2], ends[:, 3], depart=True)
+    rows, cols, vals = [r1, r2], [c1, c2], [v1, -v2]
+    h = [np.array([slack for *_, slack in kept_rows]) - time_margin]
+    row_zone = [np.array([zi for zi, *_ in kept_rows], dtype=int)]
     if objective == "clearing-time":
-        z = variables.n
-        for i, v in enumerate(snapshot.vehicles):
-            rc, rv = variables.time_row(i, len(v.path))
-            cols += [*rc, z]
-            vals += [*rv, -1.0]
-            rows.extend([len(h)] * (len(rc) + 1))
-            h.append(0.0)
-            row_zone.append(-1)
+        # T_i(M_i) - z <= 0 for every AGV
+        vehicles = np.arange(len(snapshot.vehicles))
+        rc, cc, vc = time_rows(variables, vehicles, np.diff(variables.offsets))
+        rows += [rc + len(ends), vehicles + len(ends)]
+        cols += [cc, np.full(len(vehicles), variables.n)]
+        vals += [vc, -np.ones(len(vehicles))]
+        h.append(np.zeros(len(vehicles)))
+        row_zone.append(np.full(len(vehicles), -1))
         lb = np.append(lb, 0.0)
         ub = np.append(ub, horizon(snapshot, zones, time_margin) * len(snapshot.vehicles))
-    G = sp.csc_matrix((vals, (rows, cols)), shape=(len(h), len(c)))
+    height = sum(len(part) for part in h)
+    G = csc_of(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (height, len(c)))
     return LinearProgram(
         c=c,
         G=G,
-        h=np.array(h),
+        h=np.concatenate(h),
         lb=lb,
         ub=ub,
-        row_zone=np.array(row_zone, dtype=int),
+        row_zone=np.concatenate(row_zone),
         variables=variables,
         objective=objective,
     )
 
 
-@dataclass(frozen=True)
-class LPSolution:
-    """``status`` is ``"optimal"`` or ``"infeasible"``; ``x`` is None when infeasible."""
-
-    status: str
-    x: np.ndarray | None
-    value: float
-    seconds: float
-    #: Of ``seconds``, the time inside the solvers' own solve calls: the floor of the cost.
-    solver_seconds: float = 0.0
-    #: Solver calls it took (the stages of :func:`smooth_problem`).
-    solves: int = 1
-
-
-#: Relative loss of objective the smoothing step may take [-]; also what each tie-break
-#: stage may lose of the total it fixed before the next.
-SMOOTH_RTOL = 1e-9
-#: Least total wait [s] at or below which there is no wait to place: the smoothing then
-#: drops the wait columns (clarabel's optimum of zero is a few 1e-10 s, not a wait).
-NO_WAIT = 1e-7
-
-
-def smooth_problem(
-    lp: LinearProgram,
-    value: float,
-    time_limit: float | None = None,
-    qp_solver: str = DEFAULT_QP_SOLVER,
-) -> LPSolution:
-    """Among the optima of ``lp``: the least total waiting, the earliest waits, the smoothest.
-
-    An optimal linear program is often degenerate: an AGV that must lose two seconds before
-    a zone may lose them on any of the segments before it, by driving slower or by standing
-    still, at the same AGV-Time. Lexicographic stages pick one answer, each a solve by
-    ``qp_solver`` (:func:`agvcoord.solve.qp.solve_qp`, clarabel by default) under the
-    constraints of ``lp``, an objective within ``SMOOTH_RTOL`` of ``value`` and what the
-    stages before it fixed (each total within ``SMOOTH_RTOL`` of its least):
-
-    1. With wait columns, the least total wait ``sum w`` (a linear program): nobody stands
-       still where slowing down does the same. When it is none (``NO_WAIT``), the wait
-       columns are dropped and the last stage runs as without waiting.
-    2. Otherwise the waits that remain as early on each path as they can be, the least
-       ``sum (k + 1) w_k`` (``k`` the path position): one stop, where the AGV stands now if
-       it can, rather than a few short ones on its way.
-    3. The smoothest schedule: the least ``sum d (phi - phi_min)^2``, which spreads the
-       slowdown evenly (with ``sum w^2`` added, which keeps the program strictly convex).
-
-    ``time_limit`` bounds the solver's time over all stages [s]; past it, :class:`SolverError`.
+def time_rows(
+    variables: Variables, vehicles: np.ndarray, boundaries: np.ndarray, depart: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Entries (row, column, coefficient) of ``T_vehicles[r](boundaries[r])``, row ``r`` for
+    each, as :meth:`Variables.time_row` gives them; with ``depart``, of ``D`` instead
+    (:meth:`Variables.depart_row`): plus any wait at the start of segment ``boundaries[r]``.
     """
-    start = time.perf_counter()
-    n = len(lp.c)
-    n_waits = lp.variables.n - lp.n_phi
-    rows = [lp.c]
-    bounds = [value + SMOOTH_RTOL * max(1.0, abs(value))]
-    keep = np.ones(n, dtype=bool)
-    stages: list[LPSolution] = []
-
-    def stage(P: sp.csc_matrix, q: np.ndarray, columns: np.ndarray | None = None) -> LPSolution:
-        G = lp.G if columns is None else lp.G[:, columns]
-        extra = rows if columns is None else [row[columns] for row in rows]
-        left = _left(time_limit, start)
-        found = _solve(P, q, G, lp.h, lp, start, extra, bounds, left, columns, qp_solver)
-        stages.append(found)
-        return dataclasses.replace(
-            found,
-            solver_seconds=sum(s.solver_seconds for s in stages),
-            solves=len(stages),
-        )
-
-    if n_waits:
-        zero = _diagonal(np.zeros(n))
-        waits = np.zeros(n)
-        waits[lp.n_phi : lp.variables.n] = 1.0
-        least = stage(zero, waits)
-        if least.x is None:
-            return least
-        total = float(waits @ least.x)
-        if total <= NO_WAIT:
-            keep[lp.n_phi : lp.variables.n] = False
-        else:
-            rows.append(waits)
-            bounds.append(total + SMOOTH_RTOL * max(1.0, total))
-            rank = np.zeros(n)
-            for (_, k), col in lp.variables.wait_cols.items():
-                rank[col] = k + 1.0
-            early = stage(zero, rank)
-            if early.x is None:
-                return early
-            placed = float(rank @ early.x)
-            rows.append(rank)
-            bounds.append(placed + SMOOTH_RTOL * max(1.0, placed))
-    weight = np.zeros(n)
-    weight[: lp.n_phi] = lp.d
-    weight[lp.n_phi : lp.variables.n] = 1.0
-    if keep.all():
-        return stage(_diagonal(2.0 * weight), -2.0 * weight * lp.lb)
-    # No wait is needed: the same program without the wait columns, the waits zero.
-    found = stage(_diagonal(2.0 * weight[keep]), -2.0 * (weight * lp.lb)[keep], keep)
-    if found.x is None:
-        return found
-    x = np.zeros(n)
-    x[keep] = found.x
-    return dataclasses.replace(found, x=x, value=float(lp.c @ x))
+    counts = np.asarray(boundaries, dtype=int)
+    row = np.repeat(np.arange(len(counts)), counts)
+    first = np.cumsum(counts) - counts
+    col = np.repeat(variables.offsets[vehicles], counts) + np.arange(len(row)) - first[row]
+    waits = variables.wait_column
+    parts = [(row, col, variables.d[col])]
+    if variables.wait_cols:
+        waited = waits[col] >= 0
+        parts.append((row[waited], waits[col][waited], np.ones(int(waited.sum()))))
+        if depart:
+            at = variables.offsets[vehicles] + counts  # the segment it drives off onto
+            inside = counts < np.diff(variables.offsets)[vehicles]
+            there = np.where(inside, waits[np.minimum(at, variables.n_phi - 1)], -1)
+            on = there >= 0
+            parts.append((np.flatnonzero(on), there[on], np.ones(int(on.sum()))))
+    return (
+        np.concatenate([p[0] for p in parts]),
+        np.concatenate([p[1] for p in parts]),
+        np.concatenate([p[2] for p in parts]),
+    )
 
 
-def _left(time_limit: float | None, start: float) -> float | None:
-    """What is left of ``time_limit`` [s] since ``start``; None for no limit."""
-    if time_limit is None:
-        return None
-    return max(time_limit - (time.perf_counter() - start), 1e-3)
-
-
-def _diagonal(values: np.ndarray) -> sp.csc_matrix:
-    n = len(values)
-    index = np.arange(n + 1, dtype=np.int64)
-    return sp.csc_matrix((values, index[:-1], index), shape=(n, n))
-
-
-def _constraint_matrix(G: sp.csc_matrix, extra_rows: list[np.ndarray]) -> sp.csc_matrix:
-    """``[G; extra_rows; I; -I]`` in CSC, assembled column by column with numpy.
-
-    scipy's ``vstack`` and ``identity`` cost several times the solve on programs this small.
-    """
-    G = G.tocsc()
-    m, n = G.shape
-    per_col = np.diff(G.indptr)
-    cols = [np.repeat(np.arange(n), per_col)]
-    rows = [G.indices.astype(np.int64)]
-    vals = [G.data.astype(float)]
-    height = m
-    for extra in extra_rows:
-        nz = np.flatnonzero(extra)
-        cols.append(nz)
-        rows.append(np.full(len(nz), height, dtype=np.int64))
-        vals.append(extra[nz].astype(float))
-        height += 1
-    diagonal = np.arange(n)
-    cols += [diagonal, diagonal]
-    rows += [height + diagonal, height + n + diagonal]
-    vals += [np.ones(n), -np.ones(n)]
-    col, row, val = np.concatenate(cols), np.concatenate(rows), np.concatenate(vals)
+def csc_of(
+    row: np.ndarray, col: np.ndarray, val: np.ndarray, shape: tuple[int, int]
+) -> sp.csc_matrix:
+    """The CSC matrix of these entries (no two at one place), sorted with numpy: scipy's
+    ``coo`` route costs more than the solve on programs this small."""
     order = np.lexsort((row, col))
-    indptr = np.concatenate(([0], np.cumsum(np.bincount(col, minlength=n)))).astype(np.int64)
-    return sp.csc_matrix((val[order], row[order], indptr), shape=(height + 2 * n, n))
-
-
-def _solve(
-    P: sp.csc_matrix,
-    q: np.ndarray,
-    G: sp.csc_matrix,
-    h: np.ndarray,
-    lp: LinearProgram,
-    start: float,
-    extra_rows: list[np.ndarray] | None = None,
-    extra_bounds: list[float] | None = None,
-    time_limit: float | None = None,
-    columns: np.ndarray | None = None,
-    qp_solver: str = DEFAULT_QP_SOLVER,
-) -> LPSolution:
-    """Solve ``min x'Px/2 + q'x`` s.t. ``G x <= h``, ``lb <= x <= ub`` by :func:`solve_qp`.
-
-    ``extra_rows`` are more rows of ``G``, ``extra_bounds`` their bounds; ``P`` is diagonal
-    or zero. The bounds go to the solver as rows of ``G`` too: assembled here at once, they
-    cost less than qpsolvers' conversion (scipy's ``vstack`` and ``eye``), and every backend
-    takes them. ``columns`` (a mask of ``lp``'s columns) says which of them ``G`` holds, for
-    their bounds; by default all. The solution's ``value`` is then over those columns only.
-    """
-    lb, ub, c = lp.lb, lp.ub, lp.c
-    if columns is not None:
-        lb, ub, c = lb[columns], ub[columns], c[columns]
-    A = _constraint_matrix(G, list(extra_rows or []))
-    b = np.concatenate((h, np.asarray(extra_bounds or [], dtype=float), ub, -lb))
-    found = solve_qp(P, q, A, b, qp_solver, time_limit)
-    seconds = time.perf_counter() - start
-    if found.x is None:
-        return LPSolution("infeasible", None, float("inf"), seconds, found.solver_seconds)
-    x = np.clip(found.x, lb, ub)
-    return LPSolution("optimal", x, float(c @ x), seconds, found.solver_seconds)
+    indptr = np.zeros(shape[1] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(col, minlength=shape[1]), out=indptr[1:])
+    # int32 indices: scipy would check int64 ones for whether they fit, at a cost
+    return sp.csc_matrix((val[order], row[order].astype(np.int32), indptr), shape=shape)
