@@ -71,14 +71,12 @@ from agvcoord.solve.options import DEFAULT_ZONE_MODEL
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from model import PLACEMENTS, Layout  # the placements of the model benchmark
 from stream_figures import (
-    TARGET_RATES,
     Line,
     Run,
     Stats,
-    done_when,
+    done_when_report,
     header,
-    heuristic_figures,
-    ms,
+    heuristic_report,
     parse_line,
     pooled_stats,
     row,
@@ -351,43 +349,8 @@ def main(argv: list[str] | None = None) -> None:
         )
         print("\n".join(stages))
     print()
-    if args.heuristic:
-        print("The heuristic (issue 18): exact and heuristic on the same lines, all samples")
-        for n, placement, (exact, heur) in pooled:
-            fig = heuristic_figures(exact.lines, heur.lines)
-            checks = fig.checks()
-            print(
-                f"{n:>3} AGVs, {placement}: {'PASS' if all(c.passed for c in checks) else 'FAIL'}"
-                f"; median solve exact {ms(fig.median_exact, 0)} ms, heuristic "
-                f"{ms(fig.median_heuristic, 0)} ms; median search exact "
-                f"{ms(fig.search_exact, 0)} ms, heuristic {ms(fig.search_heuristic, 0)} ms; "
-                f"{fig.both} snapshots both schedule, {fig.covered} of the {fig.exact_schedules} "
-                "exact schedules have a heuristic one"
-            )
-            print("      " + "; ".join(map(str, checks)))
-        return
-    print(f"Done when (issue 18), {labels[-1]}, all samples:")
-    verdicts = []
-    for n, placement, stats in pooled:
-        checks = done_when(n, stats[-1])
-        passed = all(c.passed for c in checks)
-        if n in TARGET_RATES:
-            verdicts.append(passed)
-        print(
-            f"{n:>3} AGVs, {placement}: {'PASS' if passed else 'FAIL'}; "
-            + "; ".join(map(str, checks))
-        )
-    missing = [n for n in TARGET_RATES if n not in counts]
-    print(
-        "Done when: "
-        + (
-            "not measured at " + ", ".join(map(str, missing)) + " AGVs"
-            if missing
-            else "PASS"
-            if all(verdicts)
-            else "FAIL"
-        )
-    )
+    report = heuristic_report if args.heuristic else done_when_report
+    print("\n".join(report(pooled)))
 
 
 if __name__ == "__main__":

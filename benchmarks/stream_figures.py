@@ -176,7 +176,7 @@ class Check:
     def __str__(self) -> str:
         def show(x: float) -> str:
             if self.unit == "%":
-                return f"{100 * x:.1f}%"
+                return f"{100 * x:.2f}%"
             return f"{x:.1f}{self.unit}" if self.unit == "/s" else f"{x:.2f}{self.unit}"
 
         sign = "<=" if self.at_most else ">="
@@ -249,6 +249,49 @@ def heuristic_figures(exact: list[Line], heuristic: list[Line]) -> HeuristicFigu
         exact_schedules=len(with_exact),
         covered=sum(h.schedule for h in with_exact),
     )
+
+
+def _verdict(checks: list[Check]) -> str:
+    return "PASS" if all(c.passed for c in checks) else "FAIL"
+
+
+def done_when_report(pooled: list[tuple[int, str, list[Stats]]]) -> list[str]:
+    """The "Done when" lines of the last variant (this checkout): one per AGV count and
+    placement of ``pooled`` (its "all samples" rows), and the whole verdict, which needs every
+    AGV count the issue sets a throughput for."""
+    lines = ["Done when (issue 18), all samples:"]
+    passed = {n: True for n in TARGET_RATES}
+    for n, placement, stats in pooled:
+        checks = done_when(n, stats[-1])
+        lines.append(
+            f"{n:>3} AGVs, {placement}: {_verdict(checks)}; " + "; ".join(map(str, checks))
+        )
+        if n in passed:
+            passed[n] = passed[n] and all(c.passed for c in checks)
+    missing = sorted(set(TARGET_RATES) - {n for n, _, _ in pooled})
+    if missing:
+        lines.append(f"Done when: not measured at {', '.join(map(str, missing))} AGVs")
+    else:
+        lines.append(f"Done when: {'PASS' if all(passed.values()) else 'FAIL'}")
+    return lines
+
+
+def heuristic_report(pooled: list[tuple[int, str, list[Stats]]]) -> list[str]:
+    """The heuristic's lines, one pair per AGV count and placement of ``pooled`` (its "all
+    samples" rows, exact first, then the heuristic)."""
+    lines = ["The heuristic (issue 18): exact and heuristic on the same lines, all samples"]
+    for n, placement, (exact, heur) in pooled:
+        fig = heuristic_figures(exact.lines, heur.lines)
+        checks = fig.checks()
+        lines.append(
+            f"{n:>3} AGVs, {placement}: {_verdict(checks)}; median solve exact "
+            f"{ms(fig.median_exact, 0)} ms, heuristic {ms(fig.median_heuristic, 0)} ms; median "
+            f"search exact {ms(fig.search_exact, 0)} ms, heuristic "
+            f"{ms(fig.search_heuristic, 0)} ms; {fig.both} snapshots both schedule, "
+            f"{fig.covered} of the {fig.exact_schedules} exact schedules have a heuristic one"
+        )
+        lines.append("      " + "; ".join(map(str, checks)))
+    return lines
 
 
 # --- the table (pure) ------------------------------------------------------------------------
