@@ -39,9 +39,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from agvcoord.deadline import Deadline
-from agvcoord.geometry.capsule import POSITION_TOL, Pieces, blocks, capsule_ranges
-from agvcoord.model.roadmap import Roadmap
+from agvcoord.geometry.capsule import POSITION_TOL, blocks, capsule_ranges
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.capsule_table import CapsuleTable, capsule_table
 
 #: Rows per ``delta`` of path: the follower keeps ``delta`` plus at most a row behind [-].
 ROWS_PER_DELTA = 8
@@ -59,40 +59,36 @@ Edges = list[tuple[int, int]]
 ZoneRow = tuple[int, int, int, int, float, float, float, float, float, float, float, float]
 
 
-_PIECES: dict[str, Pieces] = {}
-
-
-def _pieces_of(roadmap: Roadmap) -> Pieces:
-    found = _PIECES.get(roadmap.content_hash)
-    if found is None:
-        if len(_PIECES) >= 8:
-            _PIECES.pop(next(iter(_PIECES)))
-        found = _PIECES[roadmap.content_hash] = Pieces(roadmap)
-    return found
-
-
 class _Table:
     """Straight pieces of the (vehicle, path position)s that may collide, in path coordinates
-    (metres from where the vehicle stands), and the rows cut from them."""
+    (metres from where the vehicle stands), and the rows cut from them.
 
-    def __init__(self, snapshot: Snapshot, needed: list[tuple[int, int]], width: float) -> None:
-        lib = _pieces_of(snapshot.roadmap)
+    A ``plain`` (vehicle, position) is a whole segment past the vehicle's start: its pieces
+    and rows are the segment's in ``lib`` (:class:`CapsuleTable`), in the same order.
+    """
+
+    def __init__(
+        self, snapshot: Snapshot, needed: list[tuple[int, int]], width: float, lib: CapsuleTable
+    ) -> None:
         vehicles = snapshot.vehicles
         self.boundaries = [np.concatenate(([0.0], np.cumsum(v.d))) for v in vehicles]
-        seg = np.array([lib.index[vehicles[i].path[k]] for i, k in needed], dtype=int)
+        seg = np.array([lib.pieces.index[vehicles[i].path[k]] for i, k in needed], dtype=int)
         offset = np.array([vehicles[i].offset if k == 0 else 0.0 for i, k in needed])
         base = np.array([self.boundaries[i][k] for i, k in needed])
-        count = lib.first[seg + 1] - lib.first[seg]
+        self.segment = seg
+        self.plain = np.array([k > 0 for _, k in needed], dtype=bool) & (base > POSITION_TOL)
+        pieces = lib.pieces
+        count = pieces.first[seg + 1] - pieces.first[seg]
         owner = np.repeat(np.arange(len(needed)), count)
         local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-        j = lib.first[seg][owner] + local
-        lo = np.maximum(lib.at[j], offset[owner])
-        hi = lib.at[j] + lib.length[j]
+        j = pieces.first[seg][owner] + local
+        lo = np.maximum(pieces.at[j], offset[owner])
+        hi = pieces.at[j] + pieces.length[j]
         keep = hi - lo > POSITION_TOL
         owner, j, lo, hi = owner[keep], j[keep], lo[keep], hi[keep]
         # pieces: start point, direction, path coordinate of the start, length, owner
-        self.unit = lib.unit[j]
-        self.start = lib.start[j] + self.unit * (lo - lib.at[j])[:, None]
+        self.unit = pieces.unit[j]
+        self.start = pieces.start[j] + self.unit * (lo - pieces.at[j])[:, None]
         self.coord = base[owner] + (lo - offset[owner])
         self.length = hi - lo
         self.owner = owner
@@ -157,7 +153,9 @@ def rectangles(
         | {(int(b), int(m)) for _, b, _, m in edge_list}
     )
     slot = {key: n for n, key in enumerate(needed)}
-    table = _Table(snapshot, needed, delta / ROWS_PER_DELTA)
+    width = delta / ROWS_PER_DELTA
+    lib = capsule_table(snapshot.roadmap, width)
+    table = _Table(snapshot, needed, width, lib)
     if deadline is not None:
         deadline.require("zones")
     pair_keys = sorted(pairs)
@@ -165,12 +163,27 @@ def rectangles(
     edge_pair = np.array([pair_of[int(a), int(b)] for a, b, _, _ in edge_list], dtype=int)
     sa = np.array([slot[int(a), int(k)] for a, _, k, _ in edge_list], dtype=int)
     sb = np.array([slot[int(b), int(m)] for _, b, _, m in edge_list], dtype=int)
+    # Whole segments on both sides: the ranges of the roadmap's table, but for touches; the
+    # others (an AGV's first segment, cut where it stands) and the touches computed here.
+    plain = table.plain[sa] & table.plain[sb]
+    known = np.flatnonzero(plain)
+    ka, kb = sa[known], sb[known]
+    found = lib.hits(zip(table.segment[ka].tolist(), table.segment[kb].tolist(), strict=True))
+    each = np.repeat(np.arange(len(known)), [len(h) for h in found])
+    cached = np.concatenate(found) if found else np.zeros((0, 5))
+    k_ri = table.row_range[ka][each] + cached[:, 0].astype(int)
+    k_pi = table.piece_range[kb][each] + cached[:, 1].astype(int)
+    touch = cached[:, 4] > 0
+    fresh = np.flatnonzero(~plain)
     ri, pi, block = blocks(
-        table.row_range[sa],
-        table.row_range[sa + 1] - table.row_range[sa],
-        table.piece_range[sb],
-        table.piece_range[sb + 1] - table.piece_range[sb],
+        table.row_range[sa[fresh]],
+        table.row_range[sa[fresh] + 1] - table.row_range[sa[fresh]],
+        table.piece_range[sb[fresh]],
+        table.piece_range[sb[fresh] + 1] - table.piece_range[sb[fresh]],
     )
+    ri = np.concatenate((ri, k_ri[touch]))
+    pi = np.concatenate((pi, k_pi[touch]))
+    edge = np.concatenate((fresh[block], known[each[touch]]))
     t_lo, t_hi = capsule_ranges(
         table.row_start[ri],
         table.row_unit[ri],
@@ -181,10 +194,16 @@ def rectangles(
         delta,
     )
     hit = t_lo <= t_hi
-    if not hit.any():
+    whole = ~touch
+    ri = np.concatenate((ri[hit], k_ri[whole]))
+    pi = np.concatenate((pi[hit], k_pi[whole]))
+    edge = np.concatenate((edge[hit], known[each[whole]]))
+    t_lo = np.concatenate((t_lo[hit], cached[whole, 2]))
+    t_hi = np.concatenate((t_hi[hit], cached[whole, 3]))
+    if not len(ri):
         return None
-    ri, pi, pair = ri[hit], pi[hit], edge_pair[block[hit]]
-    q1, q2 = table.coord[pi] + t_lo[hit], table.coord[pi] + t_hi[hit]
+    pair = edge_pair[edge]
+    q1, q2 = table.coord[pi] + t_lo, table.coord[pi] + t_hi
     if deadline is not None:
         deadline.require("zones")
     # Per pair and row, the ranges in order along b's path, merged where they touch: a
