@@ -47,24 +47,26 @@ class Pieces:
 
 
 def _interval(
-    lo: np.ndarray, hi: np.ndarray, f0: np.ndarray, f1: np.ndarray
+    lo: np.ndarray | float, hi: np.ndarray | float, f0: np.ndarray, f1: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ``t`` with ``lo <= f0 + t f1 <= hi``, as ``[t_lo, t_hi]`` (empty: ``t_lo > t_hi``)."""
     flat = np.abs(f1) < 1e-12
     safe = np.where(flat, 1.0, f1)
     a, b = (lo - f0) / safe, (hi - f0) / safe
     t_lo, t_hi = np.minimum(a, b), np.maximum(a, b)
-    inside = (f0 >= lo) & (f0 <= hi)
-    t_lo = np.where(flat, np.where(inside, -np.inf, np.inf), t_lo)
-    t_hi = np.where(flat, np.where(inside, np.inf, -np.inf), t_hi)
+    if flat.any():
+        inside = (f0 >= lo) & (f0 <= hi)
+        t_lo[flat] = np.where(inside, -np.inf, np.inf)[flat]
+        t_hi[flat] = np.where(inside, np.inf, -np.inf)[flat]
     return t_lo, t_hi
 
 
-def _disc(d: np.ndarray, v: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
-    """The ``t`` with ``|d + t v| <= r`` for unit ``v``."""
-    beta = np.einsum("ij,ij->i", v, d)
-    c = np.einsum("ij,ij->i", d, d) - r * r
-    disc = beta * beta - c
+def _disc(
+    dx: np.ndarray, dy: np.ndarray, vx: np.ndarray, vy: np.ndarray, r: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``t`` with ``|d + t v| <= r`` for unit ``v``, empty as ``(inf, -inf)``."""
+    beta = vx * dx + vy * dy
+    disc = beta * beta - ((dx * dx + dy * dy) - r * r)
     root = np.sqrt(np.maximum(disc, 0.0))
     ok = disc >= 0
     return np.where(ok, -beta - root, np.inf), np.where(ok, -beta + root, -np.inf)
@@ -85,29 +87,24 @@ def capsule_ranges(
     discs), which is convex, so a line meets it in one interval: the hull of where it meets
     the two end discs and the rectangle. Empty where ``t_lo > t_hi``.
     """
-    d1 = b_start - a_start
-    a_end = a_start + a_unit * a_len[:, None]
-    lo1, hi1 = _disc(d1, b_unit, r)
-    lo2, hi2 = _disc(b_start - a_end, b_unit, r)
-    normal = np.stack((-a_unit[:, 1], a_unit[:, 0]), axis=1)
-    x_lo, x_hi = _interval(
-        np.zeros(len(a_len)),
-        a_len,
-        np.einsum("ij,ij->i", a_unit, d1),
-        np.einsum("ij,ij->i", a_unit, b_unit),
+    ux, uy = a_unit[:, 0], a_unit[:, 1]
+    vx, vy = b_unit[:, 0], b_unit[:, 1]
+    dx, dy = b_start[:, 0] - a_start[:, 0], b_start[:, 1] - a_start[:, 1]
+    lo1, hi1 = _disc(dx, dy, vx, vy, r)
+    ex, ey = (
+        b_start[:, 0] - (a_start[:, 0] + ux * a_len),
+        b_start[:, 1] - (a_start[:, 1] + uy * a_len),
     )
-    y_lo, y_hi = _interval(
-        np.full(len(a_len), -r),
-        np.full(len(a_len), r),
-        np.einsum("ij,ij->i", normal, d1),
-        np.einsum("ij,ij->i", normal, b_unit),
-    )
+    lo2, hi2 = _disc(ex, ey, vx, vy, r)
+    x_lo, x_hi = _interval(0.0, a_len, ux * dx + uy * dy, ux * vx + uy * vy)
+    y_lo, y_hi = _interval(-r, r, -uy * dx + ux * dy, -uy * vx + ux * vy)
     s_lo, s_hi = np.maximum(x_lo, y_lo), np.minimum(x_hi, y_hi)
-    lows = np.stack((lo1, lo2, s_lo))
-    highs = np.stack((hi1, hi2, s_hi))
-    empty = lows > highs
-    t_lo = np.where(empty, np.inf, lows).min(axis=0)
-    t_hi = np.where(empty, -np.inf, highs).max(axis=0)
+    # the hull of the three, each left out where it is empty
+    t_lo = np.minimum(lo1, lo2)  # an empty disc is (inf, -inf) already
+    t_hi = np.maximum(hi1, hi2)
+    side = s_lo <= s_hi
+    t_lo = np.where(side, np.minimum(t_lo, s_lo), t_lo)
+    t_hi = np.where(side, np.maximum(t_hi, s_hi), t_hi)
     return np.maximum(t_lo, 0.0), np.minimum(t_hi, b_len)
 
 

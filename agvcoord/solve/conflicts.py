@@ -35,7 +35,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from agvcoord.deadline import Deadline
@@ -68,18 +68,29 @@ class _Table:
     """
 
     def __init__(
-        self, snapshot: Snapshot, needed: list[tuple[int, int]], width: float, lib: CapsuleTable
+        self,
+        snapshot: Snapshot,
+        vehicle: np.ndarray,
+        position: np.ndarray,
+        width: float,
+        lib: CapsuleTable,
     ) -> None:
         vehicles = snapshot.vehicles
         self.boundaries = [np.concatenate(([0.0], np.cumsum(v.d))) for v in vehicles]
-        seg = np.array([lib.pieces.index[vehicles[i].path[k]] for i, k in needed], dtype=int)
-        offset = np.array([vehicles[i].offset if k == 0 else 0.0 for i, k in needed])
-        base = np.array([self.boundaries[i][k] for i, k in needed])
+        # every vehicle's path positions in one flat array, the vehicles one after the other
+        index = lib.pieces.index
+        first = np.cumsum([0] + [len(v.path) for v in vehicles])[:-1]
+        flat = first[vehicle] + position
+        seg = np.fromiter((index[sid] for v in vehicles for sid in v.path), dtype=int)[flat]
+        start_of = np.concatenate([bd[:-1] for bd in self.boundaries])
+        base = start_of[flat]
+        offset = np.where(position == 0, np.array([v.offset for v in vehicles])[vehicle], 0.0)
         self.segment = seg
-        self.plain = np.array([k > 0 for _, k in needed], dtype=bool) & (base > POSITION_TOL)
+        self.plain = (position > 0) & (base > POSITION_TOL)
+        n = len(vehicle)
         pieces = lib.pieces
         count = pieces.first[seg + 1] - pieces.first[seg]
-        owner = np.repeat(np.arange(len(needed)), count)
+        owner = np.repeat(np.arange(n), count)
         local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
         j = pieces.first[seg][owner] + local
         lo = np.maximum(pieces.at[j], offset[owner])
@@ -92,7 +103,7 @@ class _Table:
         self.coord = base[owner] + (lo - offset[owner])
         self.length = hi - lo
         self.owner = owner
-        self.piece_range = np.searchsorted(owner, np.arange(len(needed) + 1))
+        self.piece_range = np.searchsorted(owner, np.arange(n + 1))
         # rows: pieces cut into equal parts no wider than ``width``, the first part of a
         # vehicle's path cut again into halves towards its start
         parts = np.maximum(1, np.ceil(self.length / width - 1e-9).astype(int))
@@ -105,13 +116,14 @@ class _Table:
             halves = 2.0 ** -np.arange(START_REFINEMENT, -1, -1)  # 1/32 ... 1/2, 1
             extra_piece = np.repeat(piece[at_start], len(halves))
             extra_hi = (e2[at_start][:, None] * halves[None, :]).ravel()
-            extra_lo = np.concatenate(
-                [np.concatenate(([0.0], row[:-1])) for row in extra_hi.reshape(-1, len(halves))]
-            )
+            by_row = extra_hi.reshape(-1, len(halves))
+            extra_lo = np.column_stack((np.zeros(len(by_row)), by_row[:, :-1])).ravel()
             piece = np.concatenate((piece[~at_start], extra_piece))
             e1 = np.concatenate((e1[~at_start], extra_lo))
             e2 = np.concatenate((e2[~at_start], extra_hi))
-            order = np.lexsort((e1, piece))
+            # by piece, then along it: the halves come before the piece's other parts
+            later = np.concatenate((np.ones(int((~at_start).sum()), dtype=int), 0 * extra_piece))
+            order = np.argsort(2 * piece + later, kind="stable")
             piece, e1, e2 = piece[order], e1[order], e2[order]
         self.row_piece = piece
         self.row_start = self.start[piece] + self.unit[piece] * e1[:, None]
@@ -119,9 +131,9 @@ class _Table:
         self.row_p1 = self.coord[piece] + e1
         self.row_p2 = self.coord[piece] + e2
         self.row_owner = owner[piece]
-        self.row_range = np.searchsorted(self.row_owner, np.arange(len(needed) + 1))
-        self.position = np.array([k for _, k in needed], dtype=int)
-        self.vehicle = np.array([i for i, _ in needed], dtype=int)
+        self.row_range = np.searchsorted(self.row_owner, np.arange(n + 1))
+        self.position = position
+        self.vehicle = vehicle
 
 
 Rectangles = tuple[
@@ -145,24 +157,23 @@ def rectangles(
     per row (ranges of consecutive pieces that touch are one) and the connected parts.
     """
     delta = snapshot.roadmap.delta
-    edge_list = [(a, b, k, m) for (a, b), edges in sorted(pairs.items()) for k, m in edges]
-    if not edge_list:
+    pair_keys = sorted(pairs)
+    counts = [len(pairs[key]) for key in pair_keys]
+    if not sum(counts):
         return None
-    needed = sorted(
-        {(int(a), int(k)) for a, _, k, _ in edge_list}
-        | {(int(b), int(m)) for _, b, _, m in edge_list}
-    )
-    slot = {key: n for n, key in enumerate(needed)}
+    km = np.array([e for key in pair_keys for e in pairs[key]], dtype=int)
+    edge_pair = np.repeat(np.arange(len(pair_keys)), counts)
+    ab = np.array(pair_keys, dtype=int)[edge_pair]
+    # (vehicle, position)s by number, in the order of vehicle, then position
+    size = max(len(v.path) for v in snapshot.vehicles)
+    fa, fb = ab[:, 0] * size + km[:, 0], ab[:, 1] * size + km[:, 1]
+    needed = np.unique(np.concatenate((fa, fb)))
+    sa, sb = np.searchsorted(needed, fa), np.searchsorted(needed, fb)
     width = delta / ROWS_PER_DELTA
     lib = capsule_table(snapshot.roadmap, width)
-    table = _Table(snapshot, needed, width, lib)
+    table = _Table(snapshot, needed // size, needed % size, width, lib)
     if deadline is not None:
         deadline.require("zones")
-    pair_keys = sorted(pairs)
-    pair_of = {key: n for n, key in enumerate(pair_keys)}
-    edge_pair = np.array([pair_of[int(a), int(b)] for a, b, _, _ in edge_list], dtype=int)
-    sa = np.array([slot[int(a), int(k)] for a, _, k, _ in edge_list], dtype=int)
-    sb = np.array([slot[int(b), int(m)] for _, b, _, m in edge_list], dtype=int)
     # Whole segments on both sides: the ranges of the roadmap's table, but for touches; the
     # others (an AGV's first segment, cut where it stands) and the touches computed here.
     plain = table.plain[sa] & table.plain[sb]
@@ -212,7 +223,8 @@ def rectangles(
     # MERGE_TOL are merged, which only makes a rectangle cover a little more).
     n_rows = len(table.row_p1)
     cell = pair.astype(np.int64) * n_rows + ri
-    order = np.lexsort((q2, q1, cell))
+    # in a row, b's ranges lie in the order of its pieces
+    order = np.argsort(cell * len(table.length) + pi, kind="stable")
     cell, q1, q2, ri, pair = cell[order], q1[order], q2[order], ri[order], pair[order]
     first_of_cell = np.concatenate(([True], cell[1:] != cell[:-1]))
     rank = np.cumsum(first_of_cell) - 1
@@ -242,7 +254,9 @@ def rectangles(
     )
     touch = (i_q1[dst] <= i_q2[src] + POSITION_TOL) & (i_q1[src] <= i_q2[dst] + POSITION_TOL)
     src, dst = src[touch], dst[touch]
-    graph = coo_matrix((np.ones(len(src)), (src, dst)), shape=(count, count))
+    graph = csr_matrix(
+        (np.ones(len(src)), dst, np.searchsorted(src, np.arange(count + 1))), shape=(count, count)
+    )
     _, group = connected_components(graph, directed=False)
     return table, pair_keys, i_pair, i_row, i_q1, i_q2, group
 
@@ -327,11 +341,7 @@ def zone_rows(
         least(relax_a[order], starts),
         least(relax_b[order], starts),
     )
-    rows = list(zip(*(f.tolist() for f in fields), strict=True))
-    return [
-        (int(x), int(y), row)
-        for x, y, row in sorted(
-            zip(out_a.tolist(), out_b.tolist(), rows, strict=True),
-            key=lambda r: (r[0], r[1], r[2][0], r[2][1], r[2][2], r[2][3]),
-        )
-    ]
+    # in the order of the pair, then of the row's first four fields
+    last = np.lexsort((*fields[3::-1], out_b, out_a))
+    rows = zip(*(f[last].tolist() for f in fields), strict=True)
+    return list(zip(out_a[last].tolist(), out_b[last].tolist(), rows, strict=True))

@@ -171,6 +171,26 @@ class PrecedenceGraph:
             if self.potential[dst] < self.potential[src] + w:
                 self._raise(dst, self.potential[src] + w)
 
+    def adds(self, src: int, dst: int, weight: float) -> bool:
+        """Add an order arc unless it closes a cycle longer than zero (:meth:`closes_cycle`
+        and :meth:`add` in one step); whether it was added."""
+        if self.weighted:
+            potential = self.potential
+            if potential[dst] >= potential[src] + weight:
+                self.succ[src].append(dst)
+                self.weights[src].append(weight)
+                return True
+            if self._longest(dst, src) + weight > CYCLE_TOL:
+                return False
+            self.succ[src].append(dst)
+            self.weights[src].append(weight)
+            self._raise(dst, potential[src] + weight)
+            return True
+        if self.closes_cycle(src, dst):
+            return False
+        self.succ[src].append(dst)
+        return True
+
     def _raise(self, node: int, value: float) -> None:
         """Raise the potential of ``node`` and what depends on it until every arc holds."""
         potential, travel, last, succ, weights = (
@@ -206,36 +226,37 @@ def precedence_graph(snapshot: Snapshot, zones: list[Zone], time_margin: float) 
     return PrecedenceGraph(sizes, time_margin)
 
 
-def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]:
-    """``((first, exit boundary), (second, enter boundary))`` of a zone order."""
-    second = zone.other(first)
-    return (first, zone.exit_boundary(first)), (second, zone.enter_boundary(second))
-
-
-def creates_cycle(graph: PrecedenceGraph, zone: Zone, first: int) -> bool:
-    """Whether this order would close a cycle of precedences that no schedule satisfies."""
-    (f, fb), (s, sb) = order_arc(zone, first)
-    return graph.closes_cycle(
-        graph.node(f, fb), graph.node(s, sb), graph.time_margin - zone.slack(first)
-    )
-
-
-def add_order(graph: PrecedenceGraph, zone: Zone, first: int) -> None:
-    """Add this zone order's arc to the graph."""
-    (f, fb), (s, sb) = order_arc(zone, first)
-    graph.add(graph.node(f, fb), graph.node(s, sb), graph.time_margin - zone.slack(first))
-
-
 def is_acyclic(
     snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int], time_margin: float = 0.0
 ) -> bool:
     """Whether these orders are free of cycles longer than zero (see :class:`PrecedenceGraph`)."""
     graph = precedence_graph(snapshot, zones, time_margin)
+    arcs = order_arcs(graph, zones)
     for zi, first in orders.items():
-        if creates_cycle(graph, zones[zi], first):
+        src, dst, w = arcs[zi][0] if first == zones[zi].a else arcs[zi][1]
+        if not graph.adds(src, dst, w):
             return False
-        add_order(graph, zones[zi], first)
     return True
+
+
+Arc = tuple[int, int, float]
+
+
+def order_arcs(graph: PrecedenceGraph, zones: list[Zone]) -> list[tuple[Arc, Arc]]:
+    """Per zone (by position in ``zones``), the arcs ``(src, dst, weight)`` of ``graph`` of
+    its two orders, ``a`` first and ``b`` first: from the first one's exit boundary to the
+    second one's enter boundary, the margin less the first one's slack long."""
+    base, margin = graph.base, graph.time_margin
+    out = []
+    for z in zones:
+        a_in, a_out, b_in, b_out = z._ends
+        out.append(
+            (
+                (base[z.a] + a_out, base[z.b] + b_in, margin - z.slack_a),
+                (base[z.b] + b_out, base[z.a] + a_in, margin - z.slack_b),
+            )
+        )
+    return out
 
 
 def zone_window(
@@ -380,12 +401,13 @@ def repair_orders(
         z.index: a
         for z, a in zip(zones, np.minimum(windows[:, 0], windows[:, 2]).tolist(), strict=True)
     }
+    zones_by_index = {z.index: z for z in zones}
     graph = precedence_graph(snapshot, zones, time_margin)
+    arcs = dict(zip((z.index for z in zones), order_arcs(graph, zones), strict=True))
     out: Orders = {}
     # The zones of one group (geometry) share one order: decided together, at the arrival
     # of the group's first zone, arc by arc; when one arc of a group closes a cycle, the
     # graph is built again without the group and the other order is tried.
-    by_index = {z.index: z for z in zones}
     units: dict[tuple[str, int], list[Zone]] = {}
     for z in zones:
         units.setdefault(("group", z.group) if z.group >= 0 else ("zone", z.index), []).append(z)
@@ -405,9 +427,8 @@ def repair_orders(
         for first in choices:
             added = 0
             for z in members:
-                if creates_cycle(graph, z, first):
+                if not graph.adds(*arcs[z.index][0 if first == z.a else 1]):
                     break
-                add_order(graph, z, first)
                 added += 1
             if added == len(members):
                 out.update({z.index: first for z in members})
@@ -415,7 +436,7 @@ def repair_orders(
             if added:  # take the group's arcs out again
                 graph = precedence_graph(snapshot, zones, time_margin)
                 for zi, f in out.items():
-                    add_order(graph, by_index[zi], f)
+                    graph.add(*arcs[zi][0 if f == zones_by_index[zi].a else 1])
         else:
             return None
     return out

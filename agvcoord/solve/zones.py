@@ -90,6 +90,42 @@ class Zone:
         return self.b if vehicle == self.a else self.a
 
 
+def _zone(
+    index: int,
+    a: int,
+    b: int,
+    a_positions: tuple[int, ...],
+    b_positions: tuple[int, ...],
+    slack_a: float,
+    slack_b: float,
+    a_span: tuple[float, float] | None,
+    b_span: tuple[float, float] | None,
+    group: int,
+    relax: tuple[float, float] | None,
+    bounds: tuple[int, int, int, int] | None = None,
+) -> Zone:
+    """``Zone(...)`` with every field given, without the dataclass's ``__init__``: a frozen
+    dataclass sets each field through ``object.__setattr__``, which takes three times as
+    long, and a solve builds hundreds of zones (and the relaxation as many again)."""
+    zone = object.__new__(Zone)
+    zone.__dict__.update(
+        index=index,
+        a=a,
+        b=b,
+        a_positions=a_positions,
+        b_positions=b_positions,
+        slack_a=slack_a,
+        slack_b=slack_b,
+        a_span=a_span,
+        b_span=b_span,
+        group=group,
+        relax=relax,
+        bounds=bounds,
+        _ends=bounds or (a_positions[0], a_positions[-1] + 1, b_positions[0], b_positions[-1] + 1),
+    )
+    return zone
+
+
 def zone_name(zone: Zone) -> str:
     """The zone's name in results: ``z1``, ``z2``, ..."""
     return f"z{zone.index + 1}"
@@ -250,7 +286,7 @@ def build_geometry(
         for a, b, row in zone_rows(snapshot, *rects):
             group, pos, lo, hi, s_a, s_b, p1, p2, q1, q2, r_a, r_b = row
             geometric.append(
-                Zone(
+                _zone(
                     len(geometric),
                     a,
                     b,
@@ -284,8 +320,8 @@ def relaxed(zones: list[Zone]) -> list[Zone]:
             raise ValueError("only geometry zones have a relaxation")
         seg = z.a_positions[0]
         k_lo, k_hi = z.b_positions[0], z.b_positions[-1]
-        out.append(  # built directly: dataclasses.replace costs more than the search here
-            Zone(
+        out.append(
+            _zone(
                 z.index,
                 z.a,
                 z.b,
