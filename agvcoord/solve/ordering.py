@@ -123,7 +123,7 @@ class PrecedenceGraph:
             w = self.time_margin if weight is None else weight
             if self.potential[dst] >= self.potential[src] + w:
                 return False
-            return self._longest(dst, src) + w > CYCLE_TOL
+            return self._longest(dst, src, w) + w > CYCLE_TOL
         start = (dst, self.strict_orders)
         seen = {start}
         stack = [start]
@@ -140,13 +140,24 @@ class PrecedenceGraph:
                     stack.append(state)
         return False
 
-    def _longest(self, start: int, goal: int) -> float:
+    def _longest(self, start: int, goal: int, weight: float | None = None) -> float:
         """The longest path from ``start`` to ``goal`` (``-inf`` if none); the graph holds no
-        cycle longer than zero, which the callers keep so."""
+        cycle longer than zero, which the callers keep so.
+
+        With ``weight`` (of an arc ``goal -> start``), only as far as the answer to
+        :meth:`closes_cycle` needs: a node from which no path could reach ``goal`` long
+        enough for a cycle longer than zero is not searched past, and then a path that
+        makes no such cycle may come out shorter than it is. Past node ``x`` a path to
+        ``goal`` is at most ``potential[goal] - potential[x]`` long (plus the round-off
+        the potentials keep, :data:`PRUNE_TOL` at most).
+        """
         best = {start: 0.0}
         queue = deque([start])
         queued = {start}
         travel, last, succ, weights = self.travel, self.last, self.succ, self.weights
+        potential = self.potential
+        # x is searched past while best[x] - potential[x] > floor
+        floor = -np.inf if weight is None else -PRUNE_TOL - weight - potential[goal]
         while queue:
             cur = queue.popleft()
             queued.discard(cur)
@@ -158,7 +169,7 @@ class PrecedenceGraph:
                 value = here + w
                 if value > best.get(nxt, -np.inf) + CYCLE_TOL:
                     best[nxt] = value
-                    if nxt not in queued:
+                    if nxt not in queued and value - potential[nxt] > floor:
                         queued.add(nxt)
                         queue.append(nxt)
         return best.get(goal, -np.inf)
@@ -180,7 +191,7 @@ class PrecedenceGraph:
                 self.succ[src].append(dst)
                 self.weights[src].append(weight)
                 return True
-            if self._longest(dst, src) + weight > CYCLE_TOL:
+            if self._longest(dst, src, weight) + weight > CYCLE_TOL:
                 return False
             self.succ[src].append(dst)
             self.weights[src].append(weight)
@@ -216,6 +227,9 @@ class PrecedenceGraph:
 
 #: Length of a cycle of precedences [s] under which it is round-off, not a contradiction.
 CYCLE_TOL = 1e-9
+#: What the potentials may be short of a path's length [s]: :data:`CYCLE_TOL` per arc, on
+#: paths of up to a thousand arcs.
+PRUNE_TOL = 1e-6
 
 
 def precedence_graph(snapshot: Snapshot, zones: list[Zone], time_margin: float) -> PrecedenceGraph:
@@ -346,35 +360,45 @@ def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
     return tuple(rank)
 
 
-def fcfs_orders(snapshot: Snapshot, zones: list[Zone], forced: Orders | None = None) -> Orders:
+def fcfs_orders(
+    snapshot: Snapshot,
+    zones: list[Zone],
+    forced: Orders | None = None,
+    windows: np.ndarray | None = None,
+) -> Orders:
     """First come, first served: in each zone, who would enter first at top speed goes first.
 
     Ties go to the one that would leave first, then to the vehicle listed first. Forced
     orders are kept (``forced``: the zones' :func:`forced_orders`, when the caller has them).
     Zones of one group all take the order of the group's forced zone, or else of its zone
-    entered first. The result may be cyclic; see :func:`repair_orders`.
+    entered first. The result may be cyclic; see :func:`repair_orders`. ``windows``: the
+    zones' :func:`zone_windows` at top speed, when the caller has them.
     """
     if forced is None:
         forced, _ = forced_orders(zones)
-    windows = zone_windows(snapshot, zones, free_flow_times(snapshot)).tolist()
-    orders: Orders = {}
-    for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
-        if z.index in forced:
-            orders[z.index] = forced[z.index]
-            continue
-        orders[z.index] = z.a if (a_in, a_out, z.a) <= (b_in, b_out, z.b) else z.b
-    first_of: dict[int, tuple[float, int]] = {}
-    for z, w in zip(zones, windows, strict=True):
-        if z.group < 0:
-            continue
-        arrival = -np.inf if z.index in forced else min(w[0], w[2])
-        best = first_of.get(z.group)
-        if best is None or arrival < best[0]:
-            first_of[z.group] = (arrival, orders[z.index])
-    for z in zones:
-        if z.group >= 0:
-            orders[z.index] = first_of[z.group][1]
-    return orders
+    if not zones:
+        return {}
+    if windows is None:
+        windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
+    index, a, b, group = np.array([(z.index, z.a, z.b, z.group) for z in zones]).T
+    a_in, a_out, b_in, b_out = windows.T
+    a_first = (a_in < b_in) | (
+        (a_in == b_in) & ((a_out < b_out) | ((a_out == b_out) & (a <= b)))
+    )
+    first = np.where(a_first, a, b)
+    pinned = np.array([z.index in forced for z in zones])
+    if pinned.any():
+        first[pinned] = [forced[z.index] for z in zones if z.index in forced]
+    # a group takes the order of its forced zone, or else of the zone entered first (the
+    # first of those in the list on a tie)
+    grouped = np.flatnonzero(group >= 0)
+    if len(grouped):
+        arrival = np.where(pinned, -np.inf, np.minimum(a_in, b_in))[grouped]
+        by_group = grouped[np.lexsort((grouped, arrival, group[grouped]))]
+        g = group[by_group]
+        lead = by_group[np.concatenate(([True], g[1:] != g[:-1]))]
+        first[grouped] = first[lead][np.searchsorted(group[lead], group[grouped])]
+    return dict(zip(index.tolist(), first.tolist(), strict=True))
 
 
 def repair_orders(
@@ -383,6 +407,7 @@ def repair_orders(
     preferred: Orders,
     time_margin: float = 0.0,
     forced: Orders | None = None,
+    windows: np.ndarray | None = None,
 ) -> Orders | None:
     """A cycle-free choice of orders as close to ``preferred`` as a greedy pass gets.
 
@@ -390,13 +415,15 @@ def repair_orders(
     arrive at top speed, each in its preferred direction unless that closes a cycle, in
     which case the other way round. Returns None when some zone fits neither way, which
     happens only when the forced orders already leave no room. ``forced``: the zones'
-    :func:`forced_orders` when the caller has them (and no conflict at time 0).
+    :func:`forced_orders` when the caller has them (and no conflict at time 0), ``windows``
+    their :func:`zone_windows` at top speed.
     """
     if forced is None:
         forced, conflicts = forced_orders(zones)
         if conflicts:
             return None
-    windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
+    if windows is None:
+        windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
     arrival = {
         z.index: a
         for z, a in zip(zones, np.minimum(windows[:, 0], windows[:, 2]).tolist(), strict=True)

@@ -31,6 +31,7 @@ from agvcoord.solve.ordering import (
     is_acyclic,
     repair_orders,
     zone_classes,
+    zone_windows,
 )
 from agvcoord.solve.problem import Variables, build_variables, waitable_positions
 from agvcoord.solve.timing import ConstraintGraph
@@ -189,7 +190,9 @@ def prepare(
     deadline.require("zones")
     variables = build_variables(snapshot, zones, options.allow_wait, options.time_margin)
     forced, conflicts = forced_orders(zones)
-    fcfs = fcfs_orders(snapshot, zones, forced)
+    times = free_flow_times(snapshot)
+    windows = zone_windows(snapshot, zones, times)
+    fcfs = fcfs_orders(snapshot, zones, forced, windows)
     deadline.require("zones")
     report: dict[str, Any] = {
         "vehicles": len(snapshot.vehicles),
@@ -201,9 +204,14 @@ def prepare(
     )
     state.conflicts = conflicts
     state.rects = rects
+    state.__dict__["free_flow_times"] = times  # found once, here (SolveState.free_flow_times)
     # Repairing keeps every first-come order unless it would close a cycle, so the repaired
-    # orders differ from the first-come ones exactly when those are cyclic.
-    repaired = state.repaired
+    # orders differ from the first-come ones exactly when those are cyclic. Found here with
+    # the windows at hand, as SolveState.repaired would find them.
+    repaired = None
+    if not conflicts:
+        repaired = repair_orders(snapshot, zones, fcfs, options.time_margin, forced, windows)
+    state.__dict__["repaired"] = repaired
     report["fcfs_cyclic"] = (
         repaired != fcfs
         if repaired is not None
