@@ -311,7 +311,8 @@ def zone_rows(
     relax_a = -(np.maximum(p2 - s_a0, 0.0) / va + np.maximum(s_b_lo_end - q1, 0.0) / vb_lo)
     relax_b = -(np.maximum(q2 - s_b_hi_start, 0.0) / vb_hi + np.maximum(s_a1 - p1, 0.0) / va)
     # merge rectangles of one part, a segment and b segments
-    order = np.lexsort((k_hi, k_lo, seg, group))
+    size = int(max(len(v.d) for v in vehicles)) + 1
+    order = np.argsort(((group * size + seg) * size + k_lo) * size + k_hi, kind="stable")
     g, seg, k_lo, k_hi = group[order], seg[order], k_lo[order], k_hi[order]
     starts = np.flatnonzero(
         np.concatenate(
@@ -341,7 +342,7 @@ def zone_rows(
         least(relax_a[order], starts),
         least(relax_b[order], starts),
     )
-    # in the order of the pair, then of the row's first four fields
-    last = np.lexsort((*fields[3::-1], out_b, out_a))
-    rows = zip(*(f[last].tolist() for f in fields), strict=True)
-    return list(zip(out_a[last].tolist(), out_b[last].tolist(), rows, strict=True))
+    # in the order of the pair, then of the row's first four fields: the groups are numbered
+    # by their first rectangle, and rectangles are in the order of their pair
+    rows = zip(*(f.tolist() for f in fields), strict=True)
+    return list(zip(out_a.tolist(), out_b.tolist(), rows, strict=True))

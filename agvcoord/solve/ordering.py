@@ -334,15 +334,18 @@ def zone_windows(
                 times[z.b][z.exit_boundary(z.b)],
             )
         return out
-    spans = np.array([(*z.a_span, *z.b_span) for z in zones if z.a_span and z.b_span])
+    spans = np.array([z.a_span + z.b_span for z in zones if z.a_span and z.b_span])
     owners = np.array([(z.a, z.b) for z in zones], dtype=int)
+    # every span end of one vehicle at once: its entries of (zone, column), by vehicle
+    owner = np.repeat(owners, 2, axis=1).ravel()
+    by_vehicle = np.argsort(owner, kind="stable")
+    cut = np.searchsorted(owner[by_vehicle], np.arange(len(snapshot.vehicles) + 1))
+    flat_spans, flat_out = spans.ravel(), out.ravel()
     for i, v in enumerate(snapshot.vehicles):
-        at = np.concatenate(([0.0], np.cumsum(v.d)))
-        for side in (0, 1):
-            mine = owners[:, side] == i
-            if mine.any():
-                cols = slice(2 * side, 2 * side + 2)
-                out[mine, cols] = np.interp(spans[mine, cols], at, times[i])
+        mine = by_vehicle[cut[i] : cut[i + 1]]
+        if len(mine):
+            at = np.concatenate(([0.0], np.cumsum(v.d)))
+            flat_out[mine] = np.interp(flat_spans[mine], at, times[i])
     return out
 
 
@@ -382,9 +385,7 @@ def fcfs_orders(
         windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
     index, a, b, group = np.array([(z.index, z.a, z.b, z.group) for z in zones]).T
     a_in, a_out, b_in, b_out = windows.T
-    a_first = (a_in < b_in) | (
-        (a_in == b_in) & ((a_out < b_out) | ((a_out == b_out) & (a <= b)))
-    )
+    a_first = (a_in < b_in) | ((a_in == b_in) & ((a_out < b_out) | ((a_out == b_out) & (a <= b))))
     first = np.where(a_first, a, b)
     pinned = np.array([z.index in forced for z in zones])
     if pinned.any():
