@@ -77,10 +77,11 @@ class CapsuleTable:
         not asked for before computed now, all in one pass."""
         pairs = list(pairs)
         known = self._hits
-        missing = sorted({p for p in pairs if p not in known})
-        if missing:
-            self._compute(missing)
-        return [known[p] for p in pairs]
+        try:
+            return [known[p] for p in pairs]
+        except KeyError:  # the first snapshots of a roadmap
+            self._compute(sorted({p for p in pairs if p not in known}))
+            return [known[p] for p in pairs]
 
     def _compute(self, missing: list[tuple[int, int]]) -> None:
         s = np.array([p[0] for p in missing], dtype=int)

@@ -35,8 +35,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 from agvcoord.deadline import Deadline
 from agvcoord.geometry.capsule import POSITION_TOL, blocks, capsule_ranges
@@ -134,6 +132,31 @@ class _Table:
         self.row_range = np.searchsorted(self.row_owner, np.arange(n + 1))
         self.position = position
         self.vehicle = vehicle
+
+
+def components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """The connected part of each of ``n`` nodes joined by the edges ``src[e] - dst[e]``,
+    numbered in the order of their first node (as scipy's ``connected_components``).
+
+    Every node takes the least label of its neighbours, then the label of its label until
+    that is its own, and again until no label changes: each part ends up labelled by its
+    first node. Rectangles touch only their neighbours in the next row, so it takes a few
+    rounds, without building a sparse matrix.
+    """
+    label = np.arange(n)
+    while True:
+        least = np.minimum(label[src], label[dst])
+        new = label.copy()
+        np.minimum.at(new, src, least)
+        np.minimum.at(new, dst, least)
+        jumped = new[new]
+        while not np.array_equal(jumped, new):
+            new, jumped = jumped, jumped[jumped]
+        if np.array_equal(new, label):
+            break
+        label = new
+    first = label == np.arange(n)
+    return (np.cumsum(first) - 1)[label]
 
 
 Rectangles = tuple[
@@ -253,11 +276,7 @@ def rectangles(
         np.arange(int(span.sum())) - np.repeat(np.cumsum(span) - span, span)
     )
     touch = (i_q1[dst] <= i_q2[src] + POSITION_TOL) & (i_q1[src] <= i_q2[dst] + POSITION_TOL)
-    src, dst = src[touch], dst[touch]
-    graph = csr_matrix(
-        (np.ones(len(src)), dst, np.searchsorted(src, np.arange(count + 1))), shape=(count, count)
-    )
-    _, group = connected_components(graph, directed=False)
+    group = components(count, src[touch], dst[touch])
     return table, pair_keys, i_pair, i_row, i_q1, i_q2, group
 
 
