@@ -18,13 +18,13 @@ from agvcoord.solve.capsule_table import TABLES_KEPT, capsule_table
 from agvcoord.solve.conflicts import ROWS_PER_DELTA, rectangles
 from agvcoord.solve.free_flow import free_flow_times
 from agvcoord.solve.ordering import (
-    PrecedenceGraph,
     fcfs_orders,
     forced_orders,
     is_acyclic,
     repair_orders,
     zone_windows,
 )
+from agvcoord.solve.precedence import PrecedenceGraph
 from agvcoord.solve.zones import build_geometry, colliding_positions
 
 ROADMAPS = ("plain-crossing", "crossing-turns", "t-junction", "double-lane")

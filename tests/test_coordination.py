@@ -434,7 +434,7 @@ def test_the_default_model_lets_v1_pass_b2_before_v2_comes_down():
 
 
 def test_precedence_cycles_are_contradictions_only_when_longer_than_zero():
-    from agvcoord.solve.ordering import PrecedenceGraph
+    from agvcoord.solve.precedence import PrecedenceGraph
 
     # two AGVs of two segments each; nodes 0..2 are AGV 0's boundaries, 3..5 AGV 1's
     graph = PrecedenceGraph([2, 2])
