@@ -35,13 +35,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from agvcoord.deadline import Deadline
-from agvcoord.geometry.capsule import POSITION_TOL, Pieces, blocks, capsule_ranges
-from agvcoord.model.roadmap import Roadmap
+from agvcoord.geometry.capsule import POSITION_TOL, blocks, capsule_ranges
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.capsule_table import CapsuleTable, capsule_table
 
 #: Rows per ``delta`` of path: the follower keeps ``delta`` plus at most a row behind [-].
 ROWS_PER_DELTA = 8
@@ -59,44 +57,51 @@ Edges = list[tuple[int, int]]
 ZoneRow = tuple[int, int, int, int, float, float, float, float, float, float, float, float]
 
 
-_PIECES: dict[str, Pieces] = {}
-
-
-def _pieces_of(roadmap: Roadmap) -> Pieces:
-    found = _PIECES.get(roadmap.content_hash)
-    if found is None:
-        if len(_PIECES) >= 8:
-            _PIECES.pop(next(iter(_PIECES)))
-        found = _PIECES[roadmap.content_hash] = Pieces(roadmap)
-    return found
-
-
 class _Table:
     """Straight pieces of the (vehicle, path position)s that may collide, in path coordinates
-    (metres from where the vehicle stands), and the rows cut from them."""
+    (metres from where the vehicle stands), and the rows cut from them.
 
-    def __init__(self, snapshot: Snapshot, needed: list[tuple[int, int]], width: float) -> None:
-        lib = _pieces_of(snapshot.roadmap)
+    A ``plain`` (vehicle, position) is a whole segment past the vehicle's start: its pieces
+    and rows are the segment's in ``lib`` (:class:`CapsuleTable`), in the same order.
+    """
+
+    def __init__(
+        self,
+        snapshot: Snapshot,
+        vehicle: np.ndarray,
+        position: np.ndarray,
+        width: float,
+        lib: CapsuleTable,
+    ) -> None:
         vehicles = snapshot.vehicles
         self.boundaries = [np.concatenate(([0.0], np.cumsum(v.d))) for v in vehicles]
-        seg = np.array([lib.index[vehicles[i].path[k]] for i, k in needed], dtype=int)
-        offset = np.array([vehicles[i].offset if k == 0 else 0.0 for i, k in needed])
-        base = np.array([self.boundaries[i][k] for i, k in needed])
-        count = lib.first[seg + 1] - lib.first[seg]
-        owner = np.repeat(np.arange(len(needed)), count)
+        # every vehicle's path positions in one flat array, the vehicles one after the other
+        index = lib.pieces.index
+        first = np.cumsum([0] + [len(v.path) for v in vehicles])[:-1]
+        flat = first[vehicle] + position
+        seg = np.fromiter((index[sid] for v in vehicles for sid in v.path), dtype=int)[flat]
+        start_of = np.concatenate([bd[:-1] for bd in self.boundaries])
+        base = start_of[flat]
+        offset = np.where(position == 0, np.array([v.offset for v in vehicles])[vehicle], 0.0)
+        self.segment = seg
+        self.plain = (position > 0) & (base > POSITION_TOL)
+        n = len(vehicle)
+        pieces = lib.pieces
+        count = pieces.first[seg + 1] - pieces.first[seg]
+        owner = np.repeat(np.arange(n), count)
         local = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-        j = lib.first[seg][owner] + local
-        lo = np.maximum(lib.at[j], offset[owner])
-        hi = lib.at[j] + lib.length[j]
+        j = pieces.first[seg][owner] + local
+        lo = np.maximum(pieces.at[j], offset[owner])
+        hi = pieces.at[j] + pieces.length[j]
         keep = hi - lo > POSITION_TOL
         owner, j, lo, hi = owner[keep], j[keep], lo[keep], hi[keep]
         # pieces: start point, direction, path coordinate of the start, length, owner
-        self.unit = lib.unit[j]
-        self.start = lib.start[j] + self.unit * (lo - lib.at[j])[:, None]
+        self.unit = pieces.unit[j]
+        self.start = pieces.start[j] + self.unit * (lo - pieces.at[j])[:, None]
         self.coord = base[owner] + (lo - offset[owner])
         self.length = hi - lo
         self.owner = owner
-        self.piece_range = np.searchsorted(owner, np.arange(len(needed) + 1))
+        self.piece_range = np.searchsorted(owner, np.arange(n + 1))
         # rows: pieces cut into equal parts no wider than ``width``, the first part of a
         # vehicle's path cut again into halves towards its start
         parts = np.maximum(1, np.ceil(self.length / width - 1e-9).astype(int))
@@ -109,13 +114,14 @@ class _Table:
             halves = 2.0 ** -np.arange(START_REFINEMENT, -1, -1)  # 1/32 ... 1/2, 1
             extra_piece = np.repeat(piece[at_start], len(halves))
             extra_hi = (e2[at_start][:, None] * halves[None, :]).ravel()
-            extra_lo = np.concatenate(
-                [np.concatenate(([0.0], row[:-1])) for row in extra_hi.reshape(-1, len(halves))]
-            )
+            by_row = extra_hi.reshape(-1, len(halves))
+            extra_lo = np.column_stack((np.zeros(len(by_row)), by_row[:, :-1])).ravel()
             piece = np.concatenate((piece[~at_start], extra_piece))
             e1 = np.concatenate((e1[~at_start], extra_lo))
             e2 = np.concatenate((e2[~at_start], extra_hi))
-            order = np.lexsort((e1, piece))
+            # by piece, then along it: the halves come before the piece's other parts
+            later = np.concatenate((np.ones(int((~at_start).sum()), dtype=int), 0 * extra_piece))
+            order = np.argsort(2 * piece + later, kind="stable")
             piece, e1, e2 = piece[order], e1[order], e2[order]
         self.row_piece = piece
         self.row_start = self.start[piece] + self.unit[piece] * e1[:, None]
@@ -123,9 +129,34 @@ class _Table:
         self.row_p1 = self.coord[piece] + e1
         self.row_p2 = self.coord[piece] + e2
         self.row_owner = owner[piece]
-        self.row_range = np.searchsorted(self.row_owner, np.arange(len(needed) + 1))
-        self.position = np.array([k for _, k in needed], dtype=int)
-        self.vehicle = np.array([i for i, _ in needed], dtype=int)
+        self.row_range = np.searchsorted(self.row_owner, np.arange(n + 1))
+        self.position = position
+        self.vehicle = vehicle
+
+
+def components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """The connected part of each of ``n`` nodes joined by the edges ``src[e] - dst[e]``,
+    numbered in the order of their first node (as scipy's ``connected_components``).
+
+    Every node takes the least label of its neighbours, then the label of its label until
+    that is its own, and again until no label changes: each part ends up labelled by its
+    first node. Rectangles touch only their neighbours in the next row, so it takes a few
+    rounds, without building a sparse matrix.
+    """
+    label = np.arange(n)
+    while True:
+        least = np.minimum(label[src], label[dst])
+        new = label.copy()
+        np.minimum.at(new, src, least)
+        np.minimum.at(new, dst, least)
+        jumped = new[new]
+        while not np.array_equal(jumped, new):
+            new, jumped = jumped, jumped[jumped]
+        if np.array_equal(new, label):
+            break
+        label = new
+    first = label == np.arange(n)
+    return (np.cumsum(first) - 1)[label]
 
 
 Rectangles = tuple[
@@ -149,28 +180,44 @@ def rectangles(
     per row (ranges of consecutive pieces that touch are one) and the connected parts.
     """
     delta = snapshot.roadmap.delta
-    edge_list = [(a, b, k, m) for (a, b), edges in sorted(pairs.items()) for k, m in edges]
-    if not edge_list:
+    pair_keys = sorted(pairs)
+    counts = [len(pairs[key]) for key in pair_keys]
+    if not sum(counts):
         return None
-    needed = sorted(
-        {(int(a), int(k)) for a, _, k, _ in edge_list}
-        | {(int(b), int(m)) for _, b, _, m in edge_list}
-    )
-    slot = {key: n for n, key in enumerate(needed)}
-    table = _Table(snapshot, needed, delta / ROWS_PER_DELTA)
+    km = np.array([e for key in pair_keys for e in pairs[key]], dtype=int)
+    edge_pair = np.repeat(np.arange(len(pair_keys)), counts)
+    ab = np.array(pair_keys, dtype=int)[edge_pair]
+    # (vehicle, position)s by number, in the order of vehicle, then position
+    size = max(len(v.path) for v in snapshot.vehicles)
+    fa, fb = ab[:, 0] * size + km[:, 0], ab[:, 1] * size + km[:, 1]
+    needed = np.unique(np.concatenate((fa, fb)))
+    sa, sb = np.searchsorted(needed, fa), np.searchsorted(needed, fb)
+    width = delta / ROWS_PER_DELTA
+    lib = capsule_table(snapshot.roadmap, width)
+    table = _Table(snapshot, needed // size, needed % size, width, lib)
     if deadline is not None:
         deadline.require("zones")
-    pair_keys = sorted(pairs)
-    pair_of = {key: n for n, key in enumerate(pair_keys)}
-    edge_pair = np.array([pair_of[int(a), int(b)] for a, b, _, _ in edge_list], dtype=int)
-    sa = np.array([slot[int(a), int(k)] for a, _, k, _ in edge_list], dtype=int)
-    sb = np.array([slot[int(b), int(m)] for _, b, _, m in edge_list], dtype=int)
+    # Whole segments on both sides: the ranges of the roadmap's table, but for touches; the
+    # others (an AGV's first segment, cut where it stands) and the touches computed here.
+    plain = table.plain[sa] & table.plain[sb]
+    known = np.flatnonzero(plain)
+    ka, kb = sa[known], sb[known]
+    found = lib.hits(zip(table.segment[ka].tolist(), table.segment[kb].tolist(), strict=True))
+    each = np.repeat(np.arange(len(known)), [len(h) for h in found])
+    cached = np.concatenate(found) if found else np.zeros((0, 5))
+    k_ri = table.row_range[ka][each] + cached[:, 0].astype(int)
+    k_pi = table.piece_range[kb][each] + cached[:, 1].astype(int)
+    touch = cached[:, 4] > 0
+    fresh = np.flatnonzero(~plain)
     ri, pi, block = blocks(
-        table.row_range[sa],
-        table.row_range[sa + 1] - table.row_range[sa],
-        table.piece_range[sb],
-        table.piece_range[sb + 1] - table.piece_range[sb],
+        table.row_range[sa[fresh]],
+        table.row_range[sa[fresh] + 1] - table.row_range[sa[fresh]],
+        table.piece_range[sb[fresh]],
+        table.piece_range[sb[fresh] + 1] - table.piece_range[sb[fresh]],
     )
+    ri = np.concatenate((ri, k_ri[touch]))
+    pi = np.concatenate((pi, k_pi[touch]))
+    edge = np.concatenate((fresh[block], known[each[touch]]))
     t_lo, t_hi = capsule_ranges(
         table.row_start[ri],
         table.row_unit[ri],
@@ -181,10 +228,16 @@ def rectangles(
         delta,
     )
     hit = t_lo <= t_hi
-    if not hit.any():
+    whole = ~touch
+    ri = np.concatenate((ri[hit], k_ri[whole]))
+    pi = np.concatenate((pi[hit], k_pi[whole]))
+    edge = np.concatenate((edge[hit], known[each[whole]]))
+    t_lo = np.concatenate((t_lo[hit], cached[whole, 2]))
+    t_hi = np.concatenate((t_hi[hit], cached[whole, 3]))
+    if not len(ri):
         return None
-    ri, pi, pair = ri[hit], pi[hit], edge_pair[block[hit]]
-    q1, q2 = table.coord[pi] + t_lo[hit], table.coord[pi] + t_hi[hit]
+    pair = edge_pair[edge]
+    q1, q2 = table.coord[pi] + t_lo, table.coord[pi] + t_hi
     if deadline is not None:
         deadline.require("zones")
     # Per pair and row, the ranges in order along b's path, merged where they touch: a
@@ -193,7 +246,8 @@ def rectangles(
     # MERGE_TOL are merged, which only makes a rectangle cover a little more).
     n_rows = len(table.row_p1)
     cell = pair.astype(np.int64) * n_rows + ri
-    order = np.lexsort((q2, q1, cell))
+    # in a row, b's ranges lie in the order of its pieces
+    order = np.argsort(cell * len(table.length) + pi, kind="stable")
     cell, q1, q2, ri, pair = cell[order], q1[order], q2[order], ri[order], pair[order]
     first_of_cell = np.concatenate(([True], cell[1:] != cell[:-1]))
     rank = np.cumsum(first_of_cell) - 1
@@ -222,9 +276,7 @@ def rectangles(
         np.arange(int(span.sum())) - np.repeat(np.cumsum(span) - span, span)
     )
     touch = (i_q1[dst] <= i_q2[src] + POSITION_TOL) & (i_q1[src] <= i_q2[dst] + POSITION_TOL)
-    src, dst = src[touch], dst[touch]
-    graph = coo_matrix((np.ones(len(src)), (src, dst)), shape=(count, count))
-    _, group = connected_components(graph, directed=False)
+    group = components(count, src[touch], dst[touch])
     return table, pair_keys, i_pair, i_row, i_q1, i_q2, group
 
 
@@ -278,7 +330,8 @@ def zone_rows(
     relax_a = -(np.maximum(p2 - s_a0, 0.0) / va + np.maximum(s_b_lo_end - q1, 0.0) / vb_lo)
     relax_b = -(np.maximum(q2 - s_b_hi_start, 0.0) / vb_hi + np.maximum(s_a1 - p1, 0.0) / va)
     # merge rectangles of one part, a segment and b segments
-    order = np.lexsort((k_hi, k_lo, seg, group))
+    size = int(max(len(v.d) for v in vehicles)) + 1
+    order = np.argsort(((group * size + seg) * size + k_lo) * size + k_hi, kind="stable")
     g, seg, k_lo, k_hi = group[order], seg[order], k_lo[order], k_hi[order]
     starts = np.flatnonzero(
         np.concatenate(
@@ -308,11 +361,7 @@ def zone_rows(
         least(relax_a[order], starts),
         least(relax_b[order], starts),
     )
-    rows = list(zip(*(f.tolist() for f in fields), strict=True))
-    return [
-        (int(x), int(y), row)
-        for x, y, row in sorted(
-            zip(out_a.tolist(), out_b.tolist(), rows, strict=True),
-            key=lambda r: (r[0], r[1], r[2][0], r[2][1], r[2][2], r[2][3]),
-        )
-    ]
+    # in the order of the pair, then of the row's first four fields: the groups are numbered
+    # by their first rectangle, and rectangles are in the order of their pair
+    rows = zip(*(f.tolist() for f in fields), strict=True)
+    return list(zip(out_a.tolist(), out_b.tolist(), rows, strict=True))

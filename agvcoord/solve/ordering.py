@@ -9,7 +9,6 @@ means ``t < t`` and has no schedule.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -17,6 +16,7 @@ import numpy as np
 
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.free_flow import free_flow_times
+from agvcoord.solve.precedence import order_arcs, precedence_graph
 from agvcoord.solve.zones import Zone
 
 #: zone index -> index of the vehicle that goes first
@@ -64,177 +64,17 @@ def forced_orders(zones: Iterable[Zone]) -> tuple[Orders, list[TimeZeroConflict]
     return forced, conflicts
 
 
-class PrecedenceGraph:
-    """Boundary times of every AGV as nodes; arcs ``u -> v`` mean ``t(u) + w <= t(v)``.
-
-    Node ``(i, b)`` is the time AGV ``i`` passes boundary ``b`` of its path (``b = 0`` is now,
-    ``b = k`` the end of path segment ``k - 1``). Consecutive boundaries of one AGV are linked
-    by a *travel* arc, which is strict: a segment takes a positive time at a finite top speed.
-    Zone orders add arcs of length ``margin``, which are strict only when the margin is.
-
-    A cycle of precedences is a contradiction only when it is longer than zero: one that
-    holds a travel arc, or any one when the margin is positive. A cycle of order arcs alone
-    says that some boundary times are equal, which a schedule can do (two AGVs each leaving a
-    zone at the instant the other enters it).
-
-    With ``durations`` (each AGV's segment times at top speed), order arcs may be shorter
-    than the margin (the ``geometry`` model's slack, :attr:`Zone.slack`), a travel arc is as
-    long as its segment at top speed, and a cycle is weighed: it is a contradiction when its
-    length is positive.
-    """
-
-    def __init__(
-        self, sizes: list[int], time_margin: float = 0.0, durations: list[np.ndarray] | None = None
-    ) -> None:
-        self.base = np.concatenate(([0], np.cumsum([m + 1 for m in sizes]))).astype(int).tolist()
-        n = self.base[-1]
-        self.strict_orders = time_margin > 0
-        self.time_margin = time_margin
-        # travel arcs (i, b) -> (i, b + 1) are implicit: every node but an AGV's last has one
-        self.last = np.zeros(n, dtype=bool)
-        self.last[np.asarray(self.base[1:], dtype=int) - 1] = True
-        self.succ: list[list[int]] = [[] for _ in range(n)]
-        self.weighted = durations is not None
-        if durations is not None:
-            travel = np.zeros(n)
-            potential = np.zeros(n)
-            for i, d in enumerate(durations):
-                travel[self.base[i] : self.base[i] + len(d)] = d
-                potential[self.base[i] : self.base[i] + len(d) + 1] = np.concatenate(
-                    ([0.0], np.cumsum(d))
-                )
-            self.travel = travel.tolist()
-            self.weights: list[list[float]] = [[] for _ in range(n)]
-            # Times that every arc so far keeps (t(v) >= t(u) + w): an arc they keep too
-            # cannot close a positive cycle, and needs no search.
-            self.potential = potential.tolist()
-
-    def node(self, vehicle: int, boundary: int) -> int:
-        return self.base[vehicle] + boundary
-
-    def closes_cycle(self, src: int, dst: int, weight: float | None = None) -> bool:
-        """Whether an order arc ``src -> dst`` would close a cycle longer than zero.
-
-        A search over (node, whether a strict arc was passed) from ``dst`` back to ``src``;
-        in a weighted graph, the longest path from ``dst`` to ``src`` plus the arc's
-        ``weight`` (the margin less the zone's slack).
-        """
-        if self.weighted:
-            w = self.time_margin if weight is None else weight
-            if self.potential[dst] >= self.potential[src] + w:
-                return False
-            return self._longest(dst, src) + w > CYCLE_TOL
-        start = (dst, self.strict_orders)
-        seen = {start}
-        stack = [start]
-        while stack:
-            cur, strict = stack.pop()
-            if cur == src and strict:
-                return True
-            steps = [(nxt, strict or self.strict_orders) for nxt in self.succ[cur]]
-            if not self.last[cur]:
-                steps.append((cur + 1, True))
-            for state in steps:
-                if state not in seen:
-                    seen.add(state)
-                    stack.append(state)
-        return False
-
-    def _longest(self, start: int, goal: int) -> float:
-        """The longest path from ``start`` to ``goal`` (``-inf`` if none); the graph holds no
-        cycle longer than zero, which the callers keep so."""
-        best = {start: 0.0}
-        queue = deque([start])
-        queued = {start}
-        travel, last, succ, weights = self.travel, self.last, self.succ, self.weights
-        while queue:
-            cur = queue.popleft()
-            queued.discard(cur)
-            here = best[cur]
-            steps = list(zip(succ[cur], weights[cur], strict=True))
-            if not last[cur]:
-                steps.append((cur + 1, travel[cur]))
-            for nxt, w in steps:
-                value = here + w
-                if value > best.get(nxt, -np.inf) + CYCLE_TOL:
-                    best[nxt] = value
-                    if nxt not in queued:
-                        queued.add(nxt)
-                        queue.append(nxt)
-        return best.get(goal, -np.inf)
-
-    def add(self, src: int, dst: int, weight: float | None = None) -> None:
-        self.succ[src].append(dst)
-        if self.weighted:
-            w = self.time_margin if weight is None else weight
-            self.weights[src].append(w)
-            if self.potential[dst] < self.potential[src] + w:
-                self._raise(dst, self.potential[src] + w)
-
-    def _raise(self, node: int, value: float) -> None:
-        """Raise the potential of ``node`` and what depends on it until every arc holds."""
-        potential, travel, last, succ, weights = (
-            self.potential,
-            self.travel,
-            self.last,
-            self.succ,
-            self.weights,
-        )
-        potential[node] = value
-        queue = deque([node])
-        while queue:
-            cur = queue.popleft()
-            here = potential[cur]
-            steps = list(zip(succ[cur], weights[cur], strict=True))
-            if not last[cur]:
-                steps.append((cur + 1, travel[cur]))
-            for nxt, w in steps:
-                if potential[nxt] < here + w - CYCLE_TOL:
-                    potential[nxt] = here + w
-                    queue.append(nxt)
-
-
-#: Length of a cycle of precedences [s] under which it is round-off, not a contradiction.
-CYCLE_TOL = 1e-9
-
-
-def precedence_graph(snapshot: Snapshot, zones: list[Zone], time_margin: float) -> PrecedenceGraph:
-    """The empty precedence graph of a snapshot: weighted when some zone has slack."""
-    sizes = [len(v.path) for v in snapshot.vehicles]
-    if any(z.slack_a or z.slack_b for z in zones):
-        return PrecedenceGraph(sizes, time_margin, [v.d / v.v_max for v in snapshot.vehicles])
-    return PrecedenceGraph(sizes, time_margin)
-
-
-def order_arc(zone: Zone, first: int) -> tuple[tuple[int, int], tuple[int, int]]:
-    """``((first, exit boundary), (second, enter boundary))`` of a zone order."""
-    second = zone.other(first)
-    return (first, zone.exit_boundary(first)), (second, zone.enter_boundary(second))
-
-
-def creates_cycle(graph: PrecedenceGraph, zone: Zone, first: int) -> bool:
-    """Whether this order would close a cycle of precedences that no schedule satisfies."""
-    (f, fb), (s, sb) = order_arc(zone, first)
-    return graph.closes_cycle(
-        graph.node(f, fb), graph.node(s, sb), graph.time_margin - zone.slack(first)
-    )
-
-
-def add_order(graph: PrecedenceGraph, zone: Zone, first: int) -> None:
-    """Add this zone order's arc to the graph."""
-    (f, fb), (s, sb) = order_arc(zone, first)
-    graph.add(graph.node(f, fb), graph.node(s, sb), graph.time_margin - zone.slack(first))
-
-
 def is_acyclic(
     snapshot: Snapshot, zones: list[Zone], orders: Mapping[int, int], time_margin: float = 0.0
 ) -> bool:
-    """Whether these orders are free of cycles longer than zero (see :class:`PrecedenceGraph`)."""
+    """Whether these orders are free of cycles longer than zero (see
+    :class:`~agvcoord.solve.precedence.PrecedenceGraph`)."""
     graph = precedence_graph(snapshot, zones, time_margin)
+    arcs = order_arcs(graph, zones)
     for zi, first in orders.items():
-        if creates_cycle(graph, zones[zi], first):
+        src, dst, w = arcs[zi][0] if first == zones[zi].a else arcs[zi][1]
+        if not graph.adds(src, dst, w):
             return False
-        add_order(graph, zones[zi], first)
     return True
 
 
@@ -299,15 +139,18 @@ def zone_windows(
                 times[z.b][z.exit_boundary(z.b)],
             )
         return out
-    spans = np.array([(*z.a_span, *z.b_span) for z in zones if z.a_span and z.b_span])
+    spans = np.array([z.a_span + z.b_span for z in zones if z.a_span and z.b_span])
     owners = np.array([(z.a, z.b) for z in zones], dtype=int)
+    # every span end of one vehicle at once: its entries of (zone, column), by vehicle
+    owner = np.repeat(owners, 2, axis=1).ravel()
+    by_vehicle = np.argsort(owner, kind="stable")
+    cut = np.searchsorted(owner[by_vehicle], np.arange(len(snapshot.vehicles) + 1))
+    flat_spans, flat_out = spans.ravel(), out.ravel()
     for i, v in enumerate(snapshot.vehicles):
-        at = np.concatenate(([0.0], np.cumsum(v.d)))
-        for side in (0, 1):
-            mine = owners[:, side] == i
-            if mine.any():
-                cols = slice(2 * side, 2 * side + 2)
-                out[mine, cols] = np.interp(spans[mine, cols], at, times[i])
+        mine = by_vehicle[cut[i] : cut[i + 1]]
+        if len(mine):
+            at = np.concatenate(([0.0], np.cumsum(v.d)))
+            flat_out[mine] = np.interp(flat_spans[mine], at, times[i])
     return out
 
 
@@ -325,35 +168,43 @@ def arrival_rank(snapshot: Snapshot, zones: list[Zone]) -> tuple[int, ...]:
     return tuple(rank)
 
 
-def fcfs_orders(snapshot: Snapshot, zones: list[Zone], forced: Orders | None = None) -> Orders:
+def fcfs_orders(
+    snapshot: Snapshot,
+    zones: list[Zone],
+    forced: Orders | None = None,
+    windows: np.ndarray | None = None,
+) -> Orders:
     """First come, first served: in each zone, who would enter first at top speed goes first.
 
     Ties go to the one that would leave first, then to the vehicle listed first. Forced
     orders are kept (``forced``: the zones' :func:`forced_orders`, when the caller has them).
     Zones of one group all take the order of the group's forced zone, or else of its zone
-    entered first. The result may be cyclic; see :func:`repair_orders`.
+    entered first. The result may be cyclic; see :func:`repair_orders`. ``windows``: the
+    zones' :func:`zone_windows` at top speed, when the caller has them.
     """
     if forced is None:
         forced, _ = forced_orders(zones)
-    windows = zone_windows(snapshot, zones, free_flow_times(snapshot)).tolist()
-    orders: Orders = {}
-    for z, (a_in, a_out, b_in, b_out) in zip(zones, windows, strict=True):
-        if z.index in forced:
-            orders[z.index] = forced[z.index]
-            continue
-        orders[z.index] = z.a if (a_in, a_out, z.a) <= (b_in, b_out, z.b) else z.b
-    first_of: dict[int, tuple[float, int]] = {}
-    for z, w in zip(zones, windows, strict=True):
-        if z.group < 0:
-            continue
-        arrival = -np.inf if z.index in forced else min(w[0], w[2])
-        best = first_of.get(z.group)
-        if best is None or arrival < best[0]:
-            first_of[z.group] = (arrival, orders[z.index])
-    for z in zones:
-        if z.group >= 0:
-            orders[z.index] = first_of[z.group][1]
-    return orders
+    if not zones:
+        return {}
+    if windows is None:
+        windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
+    index, a, b, group = np.array([(z.index, z.a, z.b, z.group) for z in zones]).T
+    a_in, a_out, b_in, b_out = windows.T
+    a_first = (a_in < b_in) | ((a_in == b_in) & ((a_out < b_out) | ((a_out == b_out) & (a <= b))))
+    first = np.where(a_first, a, b)
+    pinned = np.array([z.index in forced for z in zones])
+    if pinned.any():
+        first[pinned] = [forced[z.index] for z in zones if z.index in forced]
+    # a group takes the order of its forced zone, or else of the zone entered first (the
+    # first of those in the list on a tie)
+    grouped = np.flatnonzero(group >= 0)
+    if len(grouped):
+        arrival = np.where(pinned, -np.inf, np.minimum(a_in, b_in))[grouped]
+        by_group = grouped[np.lexsort((grouped, arrival, group[grouped]))]
+        g = group[by_group]
+        lead = by_group[np.concatenate(([True], g[1:] != g[:-1]))]
+        first[grouped] = first[lead][np.searchsorted(group[lead], group[grouped])]
+    return dict(zip(index.tolist(), first.tolist(), strict=True))
 
 
 def repair_orders(
@@ -362,6 +213,7 @@ def repair_orders(
     preferred: Orders,
     time_margin: float = 0.0,
     forced: Orders | None = None,
+    windows: np.ndarray | None = None,
 ) -> Orders | None:
     """A cycle-free choice of orders as close to ``preferred`` as a greedy pass gets.
 
@@ -369,23 +221,26 @@ def repair_orders(
     arrive at top speed, each in its preferred direction unless that closes a cycle, in
     which case the other way round. Returns None when some zone fits neither way, which
     happens only when the forced orders already leave no room. ``forced``: the zones'
-    :func:`forced_orders` when the caller has them (and no conflict at time 0).
+    :func:`forced_orders` when the caller has them (and no conflict at time 0), ``windows``
+    their :func:`zone_windows` at top speed.
     """
     if forced is None:
         forced, conflicts = forced_orders(zones)
         if conflicts:
             return None
-    windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
+    if windows is None:
+        windows = zone_windows(snapshot, zones, free_flow_times(snapshot))
     arrival = {
         z.index: a
         for z, a in zip(zones, np.minimum(windows[:, 0], windows[:, 2]).tolist(), strict=True)
     }
+    zones_by_index = {z.index: z for z in zones}
     graph = precedence_graph(snapshot, zones, time_margin)
+    arcs = dict(zip((z.index for z in zones), order_arcs(graph, zones), strict=True))
     out: Orders = {}
     # The zones of one group (geometry) share one order: decided together, at the arrival
     # of the group's first zone, arc by arc; when one arc of a group closes a cycle, the
     # graph is built again without the group and the other order is tried.
-    by_index = {z.index: z for z in zones}
     units: dict[tuple[str, int], list[Zone]] = {}
     for z in zones:
         units.setdefault(("group", z.group) if z.group >= 0 else ("zone", z.index), []).append(z)
@@ -405,9 +260,8 @@ def repair_orders(
         for first in choices:
             added = 0
             for z in members:
-                if creates_cycle(graph, z, first):
+                if not graph.adds(*arcs[z.index][0 if first == z.a else 1]):
                     break
-                add_order(graph, z, first)
                 added += 1
             if added == len(members):
                 out.update({z.index: first for z in members})
@@ -415,7 +269,7 @@ def repair_orders(
             if added:  # take the group's arcs out again
                 graph = precedence_graph(snapshot, zones, time_margin)
                 for zi, f in out.items():
-                    add_order(graph, by_index[zi], f)
+                    graph.add(*arcs[zi][0 if f == zones_by_index[zi].a else 1])
         else:
             return None
     return out
