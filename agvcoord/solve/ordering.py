@@ -394,15 +394,24 @@ def zone_classes(zones: list[Zone], forced: Orders) -> ZoneClasses | None:
     n = len(zones)
     if n == 0:
         return ZoneClasses([], [], [])
-    arcs = [(z2.index, z1.index) for z2, z1 in pairs]
-    previous: dict[int, int] = {}
-    for z in zones:  # one group, one order: a cycle through its zones
-        if z.group >= 0:
-            if z.group in previous:
-                arcs.append((previous[z.group], z.index))
-                arcs.append((z.index, previous[z.group]))
-            previous[z.group] = z.index
-    count, label = strong_components(n, arcs)
+    if pairs:
+        arcs = [(z2.index, z1.index) for z2, z1 in pairs]
+        previous: dict[int, int] = {}
+        for z in zones:  # one group, one order: a cycle through its zones
+            if z.group >= 0:
+                if z.group in previous:
+                    arcs.append((previous[z.group], z.index))
+                    arcs.append((z.index, previous[z.group]))
+                previous[z.group] = z.index
+        count, label = strong_components(n, arcs)
+    else:
+        # No implications (geometry zones): the classes are the groups, numbered as
+        # strong_components numbers them, in the order of their first zone.
+        first: dict[int, int] = {}
+        label = [
+            first.setdefault(z.group if z.group >= 0 else -1 - z.index, len(first)) for z in zones
+        ]
+        count = len(first)
     fixed: list[int | None] = [None] * count
     for zi, first in forced.items():
         value = 1 if first == zones[zi].a else 0
