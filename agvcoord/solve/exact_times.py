@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agvcoord.deadline import Deadline
+from agvcoord.errors import SolverError
 from agvcoord.solve.conflicts import POSITION_TOL, Rectangles
 from agvcoord.solve.ordering import Orders, ZoneClasses
 from agvcoord.solve.outcome import SearchOutcome
@@ -250,13 +251,9 @@ class _Program:
         ys = np.fromiter(decided.values(), dtype=int, count=len(decided))
         while True:
             self._enforce(enforce)
-            self.solves += 1
-            self.highs.run()
-            status = self.highs.getModelStatus()
+            status = self._run()
             if status == self.infeasible:
                 return None
-            if status != self.optimal:
-                raise RuntimeError(f"HiGHS: {self.highs.modelStatusToString(status)}")
             t = np.asarray(self.highs.getSolution().col_value, dtype=float)
             over_a, over_b = self.rows.overlaps(t, self.margin)
             fails = np.where(ys == 1, over_a[keys], over_b[keys]) > OVERLAP_TOL
@@ -264,6 +261,23 @@ class _Program:
             if not more:
                 return float(self.highs.getInfo().objective_function_value), t
             enforce.update({c: decided[c] for c in more})
+
+    def _run(self) -> object:
+        """Solve from the last basis; when that ends neither optimal nor infeasible (HiGHS
+        says "Unknown" where a warm start of an infeasible program loses its way), once
+        more from scratch."""
+        for cold in (False, True):
+            if cold:
+                self.highs.clearSolver()
+            self.solves += 1
+            self.highs.run()
+            status = self.highs.getModelStatus()
+            if status in (self.optimal, self.infeasible):
+                return status
+        raise SolverError(
+            "HiGHS could not solve a linear program of the search with exact times: "
+            + self.highs.modelStatusToString(status)
+        )
 
     def _enforce(self, enforce: dict[int, int]) -> None:
         """Bound the rows of exactly these classes' orders; free every other row."""

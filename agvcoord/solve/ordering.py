@@ -407,11 +407,11 @@ def zone_classes(zones: list[Zone], forced: Orders) -> ZoneClasses | None:
     else:
         # No implications (geometry zones): the classes are the groups, numbered as
         # strong_components numbers them, in the order of their first zone.
-        first: dict[int, int] = {}
+        number: dict[int, int] = {}
         label = [
-            first.setdefault(z.group if z.group >= 0 else -1 - z.index, len(first)) for z in zones
+            number.setdefault(z.group if z.group >= 0 else -1 - z.index, len(number)) for z in zones
         ]
-        count = len(first)
+        count = len(number)
     fixed: list[int | None] = [None] * count
     for zi, first in forced.items():
         value = 1 if first == zones[zi].a else 0
