@@ -9,12 +9,13 @@ is exact, not sampled.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from agvcoord.deadline import Deadline
-from agvcoord.model.result import Result
+from agvcoord.model.result import Result, VehicleSchedule
 from agvcoord.model.snapshot import Snapshot, Vehicle
 
 #: Times in a result may differ from lengths/speeds by this much [s], relative to the time.
@@ -44,20 +45,100 @@ class Motion:
 
     def bounding_box(self) -> np.ndarray:
         """``[xmin, ymin, xmax, ymax]`` of every position the motion takes [m]."""
-        if len(self.t0) == 0:
-            return np.array([np.inf, np.inf, -np.inf, -np.inf])
-        pts = np.concatenate((self.p0, self.p1))
-        return np.concatenate((pts.min(axis=0), pts.max(axis=0)))
+        return Motions.of([self]).bounding_boxes()[0]
 
     def positions(self, times: np.ndarray) -> np.ndarray:
         """Positions at many times, shape ``(len(times), 2)``; clamped outside the motion."""
-        if len(self.t0) == 0:
-            return np.zeros((len(times), 2))
-        knots_t = np.concatenate((self.t0[:1], self.t1))
-        knots = np.concatenate((self.p0[:1], self.p1))
-        return np.column_stack(
-            (np.interp(times, knots_t, knots[:, 0]), np.interp(times, knots_t, knots[:, 1]))
+        times = np.asarray(times, dtype=float)
+        return Motions.of([self]).positions(np.zeros(len(times), dtype=np.int64), times)
+
+
+@dataclass
+class Motions:
+    """Many :class:`Motion` in flat arrays: motion ``i`` is the pieces
+    ``bounds[i]:bounds[i + 1]``, so that the separation check runs on all at once."""
+
+    t0: np.ndarray
+    t1: np.ndarray
+    p0: np.ndarray
+    p1: np.ndarray
+    bounds: np.ndarray
+
+    @classmethod
+    def of(cls, motions: list[Motion]) -> Motions:
+        sizes = [len(m.t0) for m in motions]
+        empty = np.zeros(0)
+        return cls(
+            np.concatenate([empty, *(np.asarray(m.t0, dtype=float) for m in motions)]),
+            np.concatenate([empty, *(np.asarray(m.t1, dtype=float) for m in motions)]),
+            np.concatenate([np.asarray(m.p0, dtype=float).reshape(-1, 2) for m in motions])
+            if motions
+            else np.zeros((0, 2)),
+            np.concatenate([np.asarray(m.p1, dtype=float).reshape(-1, 2) for m in motions])
+            if motions
+            else np.zeros((0, 2)),
+            np.concatenate(([0], np.cumsum(sizes))).astype(np.int64),
         )
+
+    def __len__(self) -> int:
+        return len(self.bounds) - 1
+
+    def motion(self, i: int) -> Motion:
+        lo, hi = self.bounds[i], self.bounds[i + 1]
+        return Motion(self.t0[lo:hi], self.t1[lo:hi], self.p0[lo:hi], self.p1[lo:hi])
+
+    def end_times(self) -> np.ndarray:
+        """:meth:`Motion.end_time` of each [s]."""
+        lo, hi = self.bounds[:-1], self.bounds[1:]
+        ends = np.zeros(len(self))
+        some = hi > lo
+        ends[some] = self.t1[hi[some] - 1]
+        return ends
+
+    def bounding_boxes(self) -> np.ndarray:
+        """:meth:`Motion.bounding_box` of each, shape ``(n, 4)`` [m]."""
+        boxes = np.tile([np.inf, np.inf, -np.inf, -np.inf], (len(self), 1))
+        lo, hi = self.bounds[:-1], self.bounds[1:]
+        some = hi > lo
+        if some.any():
+            starts = lo[some]
+            low = np.minimum(self.p0, self.p1)
+            high = np.maximum(self.p0, self.p1)
+            boxes[some, :2] = np.minimum.reduceat(low, starts, axis=0)
+            boxes[some, 2:] = np.maximum.reduceat(high, starts, axis=0)
+        return boxes
+
+    @functools.cached_property
+    def breakpoints(self) -> tuple[np.ndarray, np.ndarray]:
+        """The times where a piece of each starts or ends, sorted and without repeats, and
+        their bounds (motion ``i``'s are ``times[bounds[i]:bounds[i + 1]]``) [s]."""
+        owner = np.repeat(np.arange(len(self)), np.diff(self.bounds))
+        times = np.concatenate((self.t0, self.t1))
+        owner = np.concatenate((owner, owner))
+        order = np.lexsort((times, owner))
+        times, owner = times[order], owner[order]
+        new = np.ones(len(times), dtype=bool)
+        new[1:] = (owner[1:] != owner[:-1]) | (times[1:] != times[:-1])
+        times, owner = times[new], owner[new]
+        return times, np.searchsorted(owner, np.arange(len(self) + 1))
+
+    def positions(self, owner: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The position of motion ``owner[k]`` at ``times[k]`` for every ``k``, shape
+        ``(len(times), 2)``; clamped outside the motion, ``(0, 0)`` for a motion without
+        pieces [m]."""
+        out = np.zeros((len(times), 2))
+        order = np.argsort(owner, kind="stable")
+        cuts = np.searchsorted(owner[order], np.arange(len(self) + 1))
+        for i in np.flatnonzero(np.diff(cuts)).tolist():
+            lo, hi = self.bounds[i], self.bounds[i + 1]
+            if hi == lo:
+                continue
+            knots_t = np.concatenate((self.t0[lo : lo + 1], self.t1[lo:hi]))
+            knots = np.concatenate((self.p0[lo : lo + 1], self.p1[lo:hi]))
+            at = order[cuts[i] : cuts[i + 1]]
+            out[at, 0] = np.interp(times[at], knots_t, knots[:, 0])
+            out[at, 1] = np.interp(times[at], knots_t, knots[:, 1])
+        return out
 
 
 @dataclass
@@ -94,35 +175,74 @@ def motion_of(
     snapshot: Snapshot, vehicle: Vehicle, enter: np.ndarray, wait: np.ndarray, exit_: np.ndarray
 ) -> Motion:
     """Motion of one AGV from its stated per-segment times (waits at the segment start)."""
-    t0: list[float] = []
-    t1: list[float] = []
-    p0: list[np.ndarray] = []
-    p1: list[np.ndarray] = []
-    for k, sid in enumerate(vehicle.path):
-        seg = snapshot.roadmap.segments[sid]
-        s_start = vehicle.offset if k == 0 else 0.0
-        start_point = seg.point_at(s_start)
-        move_start = enter[k] + wait[k]
-        if wait[k] > 0:
-            t0.append(enter[k])
-            t1.append(move_start)
-            p0.append(start_point)
-            p1.append(start_point)
-        length = seg.length - s_start
-        duration = exit_[k] - move_start
-        # Arc lengths of the vertices still ahead, and the piece boundaries between them.
-        ahead = seg.cumulative > s_start
-        s_knots = np.concatenate(([s_start], seg.cumulative[ahead]))
-        pts = [start_point, *seg.points[ahead]]  # the vertices ahead are where they are
-        for a in range(len(s_knots) - 1):
-            ta = move_start + duration * (s_knots[a] - s_start) / length
-            tb = move_start + duration * (s_knots[a + 1] - s_start) / length
-            t0.append(ta)
-            t1.append(tb)
-            p0.append(pts[a])
-            p1.append(pts[a + 1])
-    return Motion(
-        np.array(t0), np.array(t1), np.array(p0).reshape(-1, 2), np.array(p1).reshape(-1, 2)
+    return motions_of(snapshot, [vehicle], enter, wait, exit_).motion(0)
+
+
+def motions_of(
+    snapshot: Snapshot,
+    vehicles: list[Vehicle],
+    enter: np.ndarray,
+    wait: np.ndarray,
+    exit_: np.ndarray,
+) -> Motions:
+    """The motions of many AGVs from their stated per-segment times, computed at once:
+    ``enter``, ``wait`` and ``exit_`` hold those of every segment of the first AGV's path,
+    then of the second's, ... [s].
+
+    On each segment an AGV stands at its start for its wait, then drives at constant speed
+    through the vertices still ahead of it: one piece per wait and per straight stretch.
+    """
+    segments = snapshot.roadmap.segments
+    arcs: list[np.ndarray] = []  # arc length of each vertex ahead, per segment [m]
+    points: list[np.ndarray] = []
+    lengths: list[float] = []
+    starts: list[float] = []  # where each segment's motion starts [m]
+    for vehicle in vehicles:
+        path = [segments[sid] for sid in vehicle.path]
+        first = path[0]
+        s0 = vehicle.offset
+        if s0 == 0.0:
+            # every vertex is ahead (the arc lengths of a segment start at 0 and grow)
+            arcs.append(first.cumulative)
+            points.append(first.points)
+        else:
+            ahead = first.cumulative > s0
+            arcs.append(np.concatenate(([s0], first.cumulative[ahead])))
+            points.append(np.concatenate((first.point_at(s0)[None], first.points[ahead])))
+        starts.append(s0)
+        lengths.append(first.length)
+        for seg in path[1:]:
+            arcs.append(seg.cumulative)
+            points.append(seg.points)
+            starts.append(0.0)
+            lengths.append(seg.length)
+    counts = np.array([len(s) for s in arcs])
+    s_start = np.array(starts)
+    length = np.array(lengths) - s_start
+    move_start = enter + wait
+    duration = exit_ - move_start
+    times = np.repeat(move_start, counts) + np.repeat(duration, counts) * (
+        np.concatenate(arcs) - np.repeat(s_start, counts)
+    ) / np.repeat(length, counts)
+    knots = np.concatenate(points)
+    # A wait is a piece that stands at the segment's start, from its enter to its drive-off.
+    waits = wait > 0
+    first_knot = np.cumsum(counts) - counts
+    at = first_knot[waits]
+    times = np.insert(times, at, enter[waits])
+    knots = np.insert(knots, at, knots[at], axis=0)
+    counts = counts + waits
+    # Pieces join consecutive knots of one segment.
+    starts_piece = np.ones(len(times), dtype=bool)
+    starts_piece[np.cumsum(counts) - 1] = False
+    i0 = np.flatnonzero(starts_piece)
+    per_vehicle = np.add.reduceat(counts - 1, np.cumsum([0, *(len(v.path) for v in vehicles)])[:-1])
+    return Motions(
+        times[i0],
+        times[i0 + 1],
+        knots[i0],
+        knots[i0 + 1],
+        np.concatenate(([0], np.cumsum(per_vehicle))).astype(np.int64),
     )
 
 
@@ -131,42 +251,123 @@ def motion_of(
 MAX_MOTION_TIME = 1e12
 
 
-def _is_motion(enter: np.ndarray, wait: np.ndarray, exit_: np.ndarray) -> bool:
-    """Whether stated times describe a motion: finite, not too large, never going back.
+def _stated_checks(
+    vehicles: list[Vehicle],
+    bounds: np.ndarray,
+    stated: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    allow_wait: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each AGV (its segments ``bounds[i]:bounds[i + 1]`` of the stated velocity,
+    enter, wait and exit times): whether :func:`_segment_problems` finds nothing, and
+    whether the times describe a motion; every AGV at once.
 
-    A schedule whose speeds or totals are wrong still has a motion whose separation is worth
-    reporting; one whose clock runs backwards or overflows has none (an exit at -1 s left no
-    instant to compare and crashed the check).
+    Times describe a motion when they are finite, not too large and never go back. A
+    schedule whose speeds or totals are wrong still has a motion whose separation is worth
+    reporting; one whose clock runs backwards or overflows has none (an exit at -1 s left
+    no instant to compare and crashed the check).
     """
-    with np.errstate(over="ignore", invalid="ignore"):  # 1e308 + 1e308 is no motion either
+    v, enter, wait, exit_ = stated
+    starts = bounds[:-1]
+    v_min = np.concatenate([veh.v_min for veh in vehicles])
+    v_max = np.concatenate([veh.v_max for veh in vehicles])
+    d = np.concatenate([veh.d for veh in vehicles])
+    # Absurd times (1e308 s) overflow to infinity, which fails the checks; fmax is the
+    # max of Python, which takes 1 over a NaN.
+    with np.errstate(all="ignore"):
+        bad = ~((v_min * (1 - SPEED_RTOL) <= v) & (v <= v_max * (1 + SPEED_RTOL)))
+        if not allow_wait:
+            bad |= wait > 0
+        expected = np.empty_like(exit_)
+        expected[1:] = exit_[:-1]
+        expected[starts] = 0.0
+        bad |= np.abs(enter - expected) > TIME_TOL * np.fmax(1.0, np.abs(expected))
+        travel = d / v
+        bad |= np.abs(exit_ - enter - wait - travel) > TIME_TOL * np.fmax(1.0, travel)
+        passes = ~np.logical_or.reduceat(bad, starts)
         times = np.stack((enter, enter + wait, exit_), axis=1).ravel()
-    return bool(
-        np.all(np.abs(times) <= MAX_MOTION_TIME)
-        and np.all(wait >= 0)
-        and np.all(np.diff(times) >= -TIME_TOL * np.maximum(1.0, np.abs(times[1:])))
-    )
+        fine = np.abs(times) <= MAX_MOTION_TIME
+        forward = np.ones(len(times), dtype=bool)
+        forward[:-1] = np.diff(times) >= -TIME_TOL * np.maximum(1.0, np.abs(times[1:]))
+        forward[3 * bounds[1:] - 1] = True  # from one AGV's last time to the next one's first
+        ok = fine.reshape(-1, 3).all(axis=1) & forward.reshape(-1, 3).all(axis=1) & (wait >= 0)
+        moves = np.logical_and.reduceat(ok, starts)
+    return passes, moves
 
 
 def min_distance(a: Motion, b: Motion) -> tuple[float, float]:
-    """Smallest distance of two motions while both exist, and when it happens [m], [s].
+    """Smallest distance of two motions while both exist, and when it happens [m], [s]
+    (:func:`min_distances`)."""
+    gaps, when = min_distances(Motions.of([a, b]), np.array([[0, 1]]))
+    return float(gaps[0]), float(when[0])
+
+
+def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """``concatenate([arange(s, s + c) for s, c in zip(starts, counts)])``."""
+    total = int(counts.sum())
+    shift = np.repeat(starts - (np.cumsum(counts) - counts), counts)
+    return shift + np.arange(total)
+
+
+def min_distances(motions: Motions, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest distance of the motions ``a`` and ``b`` of each row of ``pairs`` while both
+    exist, and when it happens [m], [s]; every pair at once.
 
     Between consecutive breakpoints of either motion both move linearly, so the relative
     position is ``r0 + w u`` for ``u`` in ``[0, 1]`` and its smallest norm is at
-    ``u = clip(-r0.w / w.w)``: exact, and vectorised over all intervals.
+    ``u = clip(-r0.w / w.w)``: exact, and vectorised over all intervals of all pairs. Of
+    equally close instants of a pair the first counts.
     """
-    horizon = min(a.end_time(), b.end_time())
-    times = np.unique(np.concatenate(([0.0, horizon], a.t0, a.t1, b.t0, b.t1)))
-    times = times[(times >= 0.0) & (times <= horizon)]
-    r = a.positions(times) - b.positions(times)
-    if len(times) == 1:
-        return float(np.linalg.norm(r[0])), 0.0
-    r0, w = r[:-1], r[1:] - r[:-1]
+    n = len(pairs)
+    gaps, when = np.full(n, np.inf), np.zeros(n)
+    if n == 0:
+        return gaps, when
+    a, b = pairs[:, 0], pairs[:, 1]
+    horizon = np.minimum(*motions.end_times()[pairs].T)
+    breaks, bounds = motions.breakpoints
+    count_a, count_b = bounds[a + 1] - bounds[a], bounds[b + 1] - bounds[b]
+    index = np.arange(n)
+    # Every pair's instants: 0, its horizon and the breakpoints of both, within [0, horizon].
+    times = np.concatenate(
+        (
+            np.zeros(n),
+            horizon,
+            breaks[_ranges(bounds[a], count_a)],
+            breaks[_ranges(bounds[b], count_b)],
+        )
+    )
+    pair = np.concatenate((index, index, np.repeat(index, count_a), np.repeat(index, count_b)))
+    keep = (times >= 0.0) & (times <= horizon[pair])
+    times, pair = times[keep], pair[keep]
+    order = np.lexsort((times, pair))
+    times, pair = times[order], pair[order]
+    new = np.ones(len(times), dtype=bool)
+    new[1:] = (pair[1:] != pair[:-1]) | (times[1:] != times[:-1])
+    times, pair = times[new], pair[new]
+    r = motions.positions(np.concatenate((a[pair], b[pair])), np.concatenate((times, times)))
+    r = r[: len(times)] - r[len(times) :]
+    # An instant alone: both exist at time 0 only.
+    alone = np.flatnonzero(np.bincount(pair, minlength=n) == 1)
+    for p in alone.tolist():
+        gaps[p] = float(np.linalg.norm(r[np.searchsorted(pair, p)]))
+    j = np.flatnonzero(pair[1:] == pair[:-1])  # the intervals [times[j], times[j + 1]]
+    if len(j) == 0:
+        return gaps, when
+    r0, w = r[j], r[j + 1] - r[j]
     ww = np.einsum("ij,ij->i", w, w)
     rw = np.einsum("ij,ij->i", r0, w)
     u = np.where(ww > 0, np.clip(-rw / np.where(ww > 0, ww, 1.0), 0.0, 1.0), 0.0)
-    gaps = np.linalg.norm(r0 + w * u[:, None], axis=1)
-    k = int(np.argmin(gaps))
-    return float(gaps[k]), float(times[k] + (times[k + 1] - times[k]) * u[k])
+    near = np.linalg.norm(r0 + w * u[:, None], axis=1)
+    # The first smallest of each pair's intervals (a NaN first, as argmin has it).
+    owner = pair[j]
+    key = np.where(np.isnan(near), -np.inf, near)
+    first = np.flatnonzero(np.concatenate(([True], owner[1:] != owner[:-1])))
+    least = np.repeat(np.minimum.reduceat(key, first), np.diff(np.append(first, len(j))))
+    hits = np.flatnonzero(key == least)
+    hits = hits[np.concatenate(([True], owner[hits[1:]] != owner[hits[:-1]]))]
+    k, p = j[hits], owner[hits]
+    gaps[p] = near[hits]
+    when[p] = times[k] + (times[k + 1] - times[k]) * u[hits]
+    return gaps, when
 
 
 def _box_gaps(boxes: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -226,27 +427,28 @@ def close_pairs(
 
 
 #: Exact distances of pairs computed between two looks at the clock.
-CHECK_EVERY = 32
+CHECK_EVERY = 256
 
 Closest = tuple[float | None, tuple[str, str] | None, float | None]
 
 
 def _separation(
-    ids: list[str], motions: dict[str, Motion], delta: float, deadline: Deadline | None
+    ids: list[str], motions: Motions, delta: float, deadline: Deadline | None
 ) -> tuple[list[tuple[tuple[str, str], tuple[float, float]]], Closest] | None:
     """The exact distance of every two AGVs that can come within ``2 delta``, and the
     closest two AGVs of all: ``([((a, b), (gap, when)), ...], (gap, pair, when))``.
 
-    Two AGVs whose motions stay in boxes farther apart than ``reach`` are never closer
-    than that (the box gap is a lower bound of their distance), so only the pairs of
-    :func:`close_pairs` need :func:`min_distance`, first with ``reach = 2 delta``. When the
-    closest of those is farther apart than ``reach`` (or there are none), ``reach`` grows
-    until it is not: the closest pair is then exact too. Pairs come in the order ``a < b``
-    of ``ids``; of equally close pairs the first is the closest. None when ``deadline``
-    passes before every needed pair was checked.
+    ``motions`` are those of ``ids``, in that order. Two AGVs whose motions stay in boxes
+    farther apart than ``reach`` are never closer than that (the box gap is a lower bound
+    of their distance), so only the pairs of :func:`close_pairs` need
+    :func:`min_distances`, first with ``reach = 2 delta``. When the closest of those is
+    farther apart than ``reach`` (or there are none), ``reach`` grows until it is not: the
+    closest pair is then exact too. Pairs come in the order ``a < b`` of ``ids``; of
+    equally close pairs the first is the closest. None when ``deadline`` passes before
+    every needed pair was checked.
     """
     n = len(ids)
-    boxes = np.array([motions[vid].bounding_box() for vid in ids]).reshape(-1, 4)
+    boxes = motions.bounding_boxes()
     done: dict[tuple[int, int], tuple[float, float]] = {}
     reach = 2 * delta
     total = n * (n - 1) // 2
@@ -254,12 +456,13 @@ def _separation(
         pairs = close_pairs(boxes, reach, deadline)
         if pairs is None:
             return None
-        for count, (a, b) in enumerate(pairs.tolist()):
-            if (a, b) in done:
-                continue
-            if count % CHECK_EVERY == 0 and deadline is not None and deadline.check("verification"):
+        fresh = [(a, b) for a, b in pairs.tolist() if (a, b) not in done]
+        for first in range(0, len(fresh), CHECK_EVERY):
+            if deadline is not None and deadline.check("verification"):
                 return None
-            done[a, b] = min_distance(motions[ids[a]], motions[ids[b]])
+            part = fresh[first : first + CHECK_EVERY]
+            gaps, when = min_distances(motions, np.array(part, dtype=np.int64))
+            done.update(zip(part, zip(gaps.tolist(), when.tolist(), strict=True), strict=True))
         nearest = min((g for g, _ in done.values()), default=np.inf)
         if nearest <= reach or len(done) >= total:
             break
@@ -276,6 +479,46 @@ def _separation(
             best, closest = gap, (gap, (ids[a], ids[b]), when)
     near = [((ids[a], ids[b]), gw) for (a, b), gw in ordered if gw[0] <= 2 * delta]
     return near, closest
+
+
+def _segment_problems(
+    vehicle: Vehicle,
+    v: np.ndarray,
+    enter: np.ndarray,
+    wait: np.ndarray,
+    exit_: np.ndarray,
+    allow_wait: bool,
+) -> list[str]:
+    """What is wrong with the stated speed and times of each segment of one AGV's path."""
+    problems: list[str] = []
+    veh = vehicle
+    # Absurd times (1e308 s) overflow to infinity, which fails the checks below.
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k, sid in enumerate(veh.path):
+            where = f"vehicle {veh.id!r} segment {sid!r}"
+            in_bounds = veh.v_min[k] * (1 - SPEED_RTOL) <= v[k] <= veh.v_max[k] * (1 + SPEED_RTOL)
+            if not in_bounds:
+                problems.append(
+                    f"{where}: velocity {v[k]:.9g} outside [{veh.v_min[k]:.9g}, "
+                    f"{veh.v_max[k]:.9g}] m/s"
+                )
+            if wait[k] > 0 and not allow_wait:
+                problems.append(f"{where}: waits {wait[k]:.9g} s, but waiting was not allowed")
+            expected_enter = 0.0 if k == 0 else exit_[k - 1]
+            if abs(enter[k] - expected_enter) > TIME_TOL * max(1.0, abs(expected_enter)):
+                problems.append(
+                    f"{where}: enters at {enter[k]:.9g} s, expected {expected_enter:.9g} s"
+                )
+            if not in_bounds:
+                continue  # its travel time means nothing (d / v overflows at 1e-308 m/s)
+            travel = veh.d[k] / v[k]
+            stated = exit_[k] - enter[k] - wait[k]
+            if abs(stated - travel) > TIME_TOL * max(1.0, travel):
+                problems.append(
+                    f"{where}: {veh.d[k]:.9g} m at {v[k]:.9g} m/s take {travel:.9g} s, "
+                    f"the result says {stated:.9g} s"
+                )
+    return problems
 
 
 def verify_result(
@@ -314,8 +557,8 @@ def verify_result(
     for vid in sorted(by_id.keys() - expected):
         problems.append(f"vehicle {vid!r} is not in the snapshot")
 
-    motions: dict[str, Motion] = {}
-    completions: list[float] = []
+    # The schedules that follow their AGV's path, or what is wrong with the path, in order.
+    rows: list[tuple[Vehicle, VehicleSchedule] | str] = []
     for n, veh in enumerate(snapshot.vehicles):
         if n % 64 == 0 and deadline is not None and deadline.check("verification"):
             return Verification(
@@ -328,53 +571,49 @@ def verify_result(
         sched = result.vehicles[by_id[veh.id]]
         ids = [s.id for s in sched.segments]
         if ids != list(veh.path):
-            problems.append(
+            rows.append(
                 f"vehicle {veh.id!r}: segments {ids} differ from the snapshot path {list(veh.path)}"
             )
             continue
-        v = np.array([s.velocity for s in sched.segments])
-        enter = np.array([s.enter for s in sched.segments])
-        exit_ = np.array([s.exit for s in sched.segments])
-        wait = np.array([s.wait for s in sched.segments])
+        rows.append((veh, sched))
+    followed = [row for row in rows if not isinstance(row, str)]
+    vehicles = [veh for veh, _ in followed]
+    bounds = np.cumsum([0, *(len(veh.path) for veh in vehicles)])
+    table = np.array(
+        [(s.velocity, s.enter, s.wait, s.exit) for _, sched in followed for s in sched.segments]
+    ).reshape(-1, 4)
+    v, enter, wait, exit_ = stated = tuple(np.ascontiguousarray(c) for c in table.T)
+    passes, moves = _stated_checks(vehicles, bounds, stated, allow_wait) if followed else ([], [])
+    completions: list[float] = []
+    moving: list[int] = []
+    i = 0
+    for row in rows:
+        if isinstance(row, str):
+            problems.append(row)
+            continue
+        veh, sched = row
+        lo, hi = bounds[i], bounds[i + 1]
         found = len(problems)
-        # Absurd times (1e308 s) overflow to infinity, which fails the checks below.
-        with np.errstate(over="ignore", invalid="ignore"):
-            for k, sid in enumerate(veh.path):
-                where = f"vehicle {veh.id!r} segment {sid!r}"
-                in_bounds = (
-                    veh.v_min[k] * (1 - SPEED_RTOL) <= v[k] <= veh.v_max[k] * (1 + SPEED_RTOL)
-                )
-                if not in_bounds:
-                    problems.append(
-                        f"{where}: velocity {v[k]:.9g} outside [{veh.v_min[k]:.9g}, "
-                        f"{veh.v_max[k]:.9g}] m/s"
-                    )
-                if wait[k] > 0 and not allow_wait:
-                    problems.append(f"{where}: waits {wait[k]:.9g} s, but waiting was not allowed")
-                expected_enter = 0.0 if k == 0 else exit_[k - 1]
-                if abs(enter[k] - expected_enter) > TIME_TOL * max(1.0, abs(expected_enter)):
-                    problems.append(
-                        f"{where}: enters at {enter[k]:.9g} s, expected {expected_enter:.9g} s"
-                    )
-                if not in_bounds:
-                    continue  # its travel time means nothing (d / v overflows at 1e-308 m/s)
-                travel = veh.d[k] / v[k]
-                stated = exit_[k] - enter[k] - wait[k]
-                if abs(stated - travel) > TIME_TOL * max(1.0, travel):
-                    problems.append(
-                        f"{where}: {veh.d[k]:.9g} m at {v[k]:.9g} m/s take {travel:.9g} s, "
-                        f"the result says {stated:.9g} s"
-                    )
-        if abs(sched.completion_time - exit_[-1]) > TIME_TOL * max(1.0, exit_[-1]):
+        if not passes[i]:
+            problems += _segment_problems(
+                veh, v[lo:hi], enter[lo:hi], wait[lo:hi], exit_[lo:hi], allow_wait
+            )
+        last = exit_[hi - 1]
+        if abs(sched.completion_time - last) > TIME_TOL * max(1.0, last):
             problems.append(
                 f"vehicle {veh.id!r}: completion_time {sched.completion_time:.9g} s is "
-                f"not the exit of its last segment, {exit_[-1]:.9g} s"
+                f"not the exit of its last segment, {last:.9g} s"
             )
-        completions.append(float(exit_[-1]))
-        if _is_motion(enter, wait, exit_):
-            motions[veh.id] = motion_of(snapshot, veh, enter, wait, exit_)
+        completions.append(float(last))
+        if moves[i]:
+            moving.append(i)
         elif len(problems) == found:
             problems.append(f"vehicle {veh.id!r}: its times do not describe a motion")
+        i += 1
+    if len(moving) < len(followed):
+        at = np.array(moving, dtype=np.int64)
+        rows_of = _ranges(bounds[at], bounds[at + 1] - bounds[at])
+        enter, wait, exit_ = enter[rows_of], wait[rows_of], exit_[rows_of]
 
     if completions and len(completions) == len(snapshot.vehicles):
         total, last = sum(completions), max(completions)
@@ -392,8 +631,9 @@ def verify_result(
 
     delta = snapshot.roadmap.delta
     out = Verification(passed=False, problems=problems)
-    ids = list(motions)
-    separation = _separation(ids, motions, delta, deadline)
+    movers = [vehicles[i] for i in moving]
+    motions = motions_of(snapshot, movers, enter, wait, exit_) if movers else Motions.of([])
+    separation = _separation([veh.id for veh in movers], motions, delta, deadline)
     if separation is None:
         out.complete = False
         problems.append(NOT_VERIFIED)
