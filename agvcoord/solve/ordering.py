@@ -283,7 +283,8 @@ def zone_windows(
     out = np.zeros((len(zones), 4))
     if not zones:
         return out
-    if waits is not None and any(np.any(w) for w in waits):
+    waiting = waits is not None and any(np.any(w) for w in waits)
+    if waiting and zones[0].a_span is None:
         for n, z in enumerate(zones):
             out[n] = (
                 *zone_window(z, z.a, times, snapshot, waits),
@@ -303,11 +304,23 @@ def zone_windows(
     owners = np.array([(z.a, z.b) for z in zones], dtype=int)
     for i, v in enumerate(snapshot.vehicles):
         at = np.concatenate(([0.0], np.cumsum(v.d)))
+        w = waits[i] if waits is not None and waiting else None
         for side in (0, 1):
             mine = owners[:, side] == i
-            if mine.any():
-                cols = slice(2 * side, 2 * side + 2)
+            if not mine.any():
+                continue
+            cols = slice(2 * side, 2 * side + 2)
+            if w is None or not np.any(w):
                 out[mine, cols] = np.interp(spans[mine, cols], at, times[i])
+                continue
+            # zone_window's drive after the wait, for all of this AGV's zones at once
+            t, last = times[i], len(at) - 2
+            p_in, p_out = spans[mine, 2 * side], spans[mine, 2 * side + 1]
+            k_in = np.clip(np.searchsorted(at, p_in, side="right") - 1, 0, last)
+            k_out = np.clip(np.searchsorted(at, p_out, side="left") - 1, 0, last)
+            for col, k, p in ((2 * side, k_in, p_in), (2 * side + 1, k_out, p_out)):
+                off = t[k] + w[k]  # drives off from the segment's start
+                out[mine, col] = off + (p - at[k]) / (at[k + 1] - at[k]) * (t[k + 1] - off)
     return out
 
 

@@ -152,32 +152,33 @@ def schedule_draft(state: SolveState, orders: Orders, x: np.ndarray, status: str
     wait_cols = slice(n_phi, variables.n)
     x[wait_cols] = np.where(x[wait_cols] < WAIT_TOL, 0.0, x[wait_cols])  # solver dust, not a wait
     times = variables.times(x)
-    phi = x[:n_phi]
+    all_waits = [variables.waits(x, i) for i in range(len(snapshot.vehicles))]
+    velocities = 1.0 / x[:n_phi]
+    v_max = np.concatenate([v.v_max for v in snapshot.vehicles])
+    v_min = np.concatenate([v.v_min for v in snapshot.vehicles])
+    # np.isclose(velocity, bound, rtol=SNAP_RTOL, atol=0), for every segment at once
+    at_max = np.abs(velocities - v_max) <= SNAP_RTOL * np.abs(v_max)
+    at_min = np.abs(velocities - v_min) <= SNAP_RTOL * np.abs(v_min)
+    bounds = np.where(at_max, "v_max", np.where(at_min, "v_min", "")).tolist()
+    speeds = velocities.tolist()
     vehicles = []
     for i, v in enumerate(snapshot.vehicles):
         base = int(variables.offsets[i])
-        waits = variables.waits(x, i)
+        t, w = times[i].tolist(), all_waits[i].tolist()
         segs = []
-        velocities = 1.0 / phi[base : base + len(v.path)]
-        # np.isclose(velocity, bound, rtol=SNAP_RTOL, atol=0), for the whole path at once
-        at_max = np.abs(velocities - v.v_max) <= SNAP_RTOL * np.abs(v.v_max)
-        at_min = np.abs(velocities - v.v_min) <= SNAP_RTOL * np.abs(v.v_min)
         for k, sid in enumerate(v.path):
-            velocity = float(velocities[k])
-            bound = "v_max" if at_max[k] else "v_min" if at_min[k] else None
             seg: dict[str, Any] = {
                 "id": sid,
-                "velocity": velocity,
-                "enter": float(times[i][k]),
-                "exit": float(times[i][k + 1]),
-                "wait": float(waits[k]),
+                "velocity": speeds[base + k],
+                "enter": t[k],
+                "exit": t[k + 1],
+                "wait": w[k],
             }
-            if bound:
-                seg["bound"] = bound
+            if bounds[base + k]:
+                seg["bound"] = bounds[base + k]
             segs.append(seg)
-        vehicles.append({"id": v.id, "completion_time": float(times[i][-1]), "segments": segs})
-    all_waits = [variables.waits(x, i) for i in range(len(snapshot.vehicles))]
-    windows = zone_windows(snapshot, zones, times, all_waits).tolist()
+        vehicles.append({"id": v.id, "completion_time": t[-1], "segments": segs})
+    windows = zone_windows(snapshot, zones, times, all_waits)
     return draft(status, vehicles, _conflicts(state, orders, times, all_waits, windows))
 
 
@@ -186,67 +187,85 @@ def _conflicts(
     orders: Orders,
     times: list[np.ndarray],
     waits: list[np.ndarray],
-    windows: list[list[float]],
+    windows: np.ndarray,
 ) -> list[dict[str, Any]]:
     """The result's conflicts: one per zone, or per connected part of ``geometry`` zones (the
-    hull of its zones)."""
-    snapshot, names = state.snapshot, state.names
-    conflicts: list[dict[str, Any]] = []
-    hull: dict[int, list[Any]] = {}
-    for z, w in zip(state.zones, windows, strict=True):
-        if z.group < 0 or z.a_span is None or z.b_span is None:
-            first = orders[z.index]
-            second = z.other(first)
-            slack = float(
-                times[second][z.enter_boundary(second)]
-                + waits[second][z.enter_boundary(second)]  # drives off after its wait
-                - times[first][z.exit_boundary(first)]
-                + z.slack(first)
-            )
-            conflicts.append(
-                {
-                    "zone": zone_name(z),
-                    "vehicles": [names[z.a], names[z.b]],
-                    "first": names[first],
-                    "windows": {names[z.a]: w[:2], names[z.b]: w[2:]},
-                    "segments": {
-                        names[z.a]: zone_segments(snapshot, z, z.a),
-                        names[z.b]: zone_segments(snapshot, z, z.b),
-                    },
-                    "slack": slack,
-                    "forced": z.index in state.forced,
-                }
-            )
+    hull of its zones), in the order of their first zone."""
+    snapshot, names, zones = state.snapshot, state.names, state.zones
+    rows = windows.tolist()
+    groups = [
+        z.group if z.group >= 0 and z.a_span is not None and z.b_span is not None else -1
+        for z in zones
+    ]
+    parts: dict[int, list[int]] = {}  # group -> its zones, in order
+    found: list[tuple[int, dict[str, Any]]] = []  # (first zone, conflict)
+    for n, (z, group) in enumerate(zip(zones, groups, strict=True)):
+        if group >= 0:
+            members = parts.get(group)
+            if members is None:
+                parts[group] = [n]
+            else:
+                members.append(n)
             continue
-        found = hull.get(z.group)
-        if found is None:
-            # a geometry conflict has no one slack: its windows may overlap (a follower)
-            entry = {
-                "zone": zone_name(z),
-                "vehicles": [names[z.a], names[z.b]],
-                "first": names[orders[z.index]],
-                "forced": False,
-            }
-            conflicts.append(entry)
-            found = hull[z.group] = [entry, z, [*w], [*z.a_span, *z.b_span], set(), set()]
-        entry, lead, win, span, seg_a, seg_b = found
-        win[0], win[1] = min(win[0], w[0]), max(win[1], w[1])
-        win[2], win[3] = min(win[2], w[2]), max(win[3], w[3])
-        span[0], span[1] = min(span[0], z.a_span[0]), max(span[1], z.a_span[1])
-        span[2], span[3] = min(span[2], z.b_span[0]), max(span[3], z.b_span[1])
-        seg_a.update(z.a_positions)
-        seg_b.update(z.b_positions)
-        entry["forced"] = entry["forced"] or z.index in state.forced
-    for entry, lead, win, span, seg_a, seg_b in hull.values():
+        w = rows[n]
+        first = orders[z.index]
+        second = z.other(first)
+        slack = float(
+            times[second][z.enter_boundary(second)]
+            + waits[second][z.enter_boundary(second)]  # drives off after its wait
+            - times[first][z.exit_boundary(first)]
+            + z.slack(first)
+        )
+        conflict = {
+            "zone": zone_name(z),
+            "vehicles": [names[z.a], names[z.b]],
+            "first": names[first],
+            "windows": {names[z.a]: w[:2], names[z.b]: w[2:]},
+            "segments": {
+                names[z.a]: zone_segments(snapshot, z, z.a),
+                names[z.b]: zone_segments(snapshot, z, z.b),
+            },
+            "slack": slack,
+            "forced": z.index in state.forced,
+        }
+        found.append((n, conflict))
+    if parts:
+        found += _hulls(state, orders, windows, list(parts.values()))
+        found.sort(key=lambda item: item[0])
+    return [conflict for _, conflict in found]
+
+
+def _hulls(
+    state: SolveState, orders: Orders, windows: np.ndarray, parts: list[list[int]]
+) -> list[tuple[int, dict[str, Any]]]:
+    """The conflict of each connected part of ``geometry`` zones (their zones' indices, the
+    first leading), with its first zone: the hull of their windows, intervals and segments.
+    A geometry conflict has no one slack: its windows may overlap (a follower)."""
+    snapshot, names, zones = state.snapshot, state.names, state.zones
+    members = np.concatenate(parts)
+    starts = np.cumsum([0, *(len(p) for p in parts)])[:-1]
+    spans = np.array([(*zones[n].a_span, *zones[n].b_span) for n in members])  # type: ignore[misc]
+    both = np.concatenate((windows[members], spans), axis=1)
+    low = np.minimum.reduceat(both, starts, axis=0).tolist()
+    high = np.maximum.reduceat(both, starts, axis=0).tolist()
+    out = []
+    for part, lo, hi in zip(parts, low, high, strict=True):
+        lead = zones[part[0]]
         a, b = names[lead.a], names[lead.b]
         path_a, path_b = snapshot.vehicles[lead.a].path, snapshot.vehicles[lead.b].path
-        entry["windows"] = {a: win[:2], b: win[2:]}
-        entry["segments"] = {
-            a: [path_a[k] for k in sorted(seg_a)],
-            b: [path_b[k] for k in sorted(seg_b)],
+        seg_a = sorted({k for n in part for k in zones[n].a_positions})
+        seg_b = sorted({k for n in part for k in zones[n].b_positions})
+        conflict = {
+            "zone": zone_name(lead),
+            "vehicles": [a, b],
+            "first": names[orders[lead.index]],
+            "forced": any(zones[n].index in state.forced for n in part),
+            "windows": {a: [lo[0], hi[1]], b: [lo[2], hi[3]]},
+            "segments": {a: [path_a[k] for k in seg_a], b: [path_b[k] for k in seg_b]},
+            "intervals": {a: [lo[4], hi[5]], b: [lo[6], hi[7]]},
         }
-        entry["intervals"] = {a: span[:2], b: span[2:]}
-    return conflicts
+        out.append((part[0], conflict))
+    return out
 
 
 def finish(state: SolveState, result: dict[str, Any]) -> Result:
