@@ -24,9 +24,10 @@ from agvcoord.methods.negotiated import search_priorities
 from agvcoord.methods.paper import solve_paper
 from agvcoord.model.result import Result
 from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.solve.motion import min_distance, motion_of
 from agvcoord.solve.options import METHODS, SolveOptions
 from agvcoord.solve.problem import build_variables
-from agvcoord.solve.verification import min_distance, motion_of, verify_result
+from agvcoord.solve.verification import verify_result
 from agvcoord.solve.zones import Zone, build_zones, pair_zones, segment_zones
 
 

@@ -11,7 +11,8 @@ from conftest import SAMPLES
 from agvcoord.io.files import read_job
 from agvcoord.model.result import Result
 from agvcoord.solve.coordination import solve_snapshot
-from agvcoord.solve.verification import Motion, min_distance, verify_result
+from agvcoord.solve.motion import Motion, min_distance
+from agvcoord.solve.verification import verify_result
 
 
 def motion(points, times):

@@ -24,11 +24,12 @@ from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.free_flow import free_flow_result
 from agvcoord.solve.infeasibility import infeasible, longer_time_limit, time_limit_text
+from agvcoord.solve.motion import min_distances, motions_of
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import Orders, zone_windows
 from agvcoord.solve.problem import build_problem, smooth_problem
 from agvcoord.solve.state import SolveState
-from agvcoord.solve.verification import Verification, verify_result
+from agvcoord.solve.verification import SEPARATION_RTOL, Verification, verify_result
 from agvcoord.solve.zones import zone_name, zone_segments
 
 #: Relative distance to a speed bound under which a speed is put on the bound.
@@ -244,7 +245,7 @@ def _hulls(
     snapshot, names, zones = state.snapshot, state.names, state.zones
     members = np.concatenate(parts)
     starts = np.cumsum([0, *(len(p) for p in parts)])[:-1]
-    spans = np.array([(*zones[n].a_span, *zones[n].b_span) for n in members])  # type: ignore[misc]
+    spans = np.array([(*zones[n].a_span, *zones[n].b_span) for n in members])
     both = np.concatenate((windows[members], spans), axis=1)
     low = np.minimum.reduceat(both, starts, axis=0).tolist()
     high = np.maximum.reduceat(both, starts, axis=0).tolist()
@@ -426,14 +427,16 @@ def _free_flow_collides(
     """Whether two of these AGVs come closer than ``delta`` at their top speeds (``times``,
     :func:`~agvcoord.solve.free_flow.free_flow_times`): the exact distance of the doubtful pairs only, before the
     whole verification."""
-    from agvcoord.solve.verification import SEPARATION_RTOL, min_distance, motion_of
-
-    motions = {}
-    for i in {i for pair in pairs for i in pair}:
-        t = times[i]
-        motions[i] = motion_of(snapshot, snapshot.vehicles[i], t[:-1], np.zeros(len(t) - 1), t[1:])
-    delta = snapshot.roadmap.delta
-    return any(
-        min_distance(motions[a], motions[b])[0] < delta * (1 - SEPARATION_RTOL)
-        for a, b in sorted(pairs)
+    if not pairs:
+        return False
+    movers = sorted({i for pair in pairs for i in pair})
+    at = {i: n for n, i in enumerate(movers)}
+    motions = motions_of(
+        snapshot,
+        [snapshot.vehicles[i] for i in movers],
+        np.concatenate([times[i][:-1] for i in movers]),
+        np.concatenate([np.zeros(len(times[i]) - 1) for i in movers]),
+        np.concatenate([times[i][1:] for i in movers]),
     )
+    gaps, _ = min_distances(motions, np.array([(at[a], at[b]) for a, b in sorted(pairs)]))
+    return bool(np.any(gaps < snapshot.roadmap.delta * (1 - SEPARATION_RTOL)))
