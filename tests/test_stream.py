@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from agvcoord.cli import app
 from agvcoord.errors import MAX_PROBLEMS
 from agvcoord.io.files import read_job
-from agvcoord.model.result import Result
+from agvcoord.model.result import Result, result_json, result_to_dict
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 from agvcoord.solve.verification import verify_result
 
@@ -341,3 +341,28 @@ def test_a_bug_on_one_line_is_an_internal_error_line_and_the_stream_goes_on(cros
     assert error["message"].startswith("internal error (RuntimeError: boom); this is a bug")
     assert "this line and the roadmap" in error["message"]
     assert second["status"] == "optimal"
+
+
+@pytest.mark.parametrize("snapshot", ["two-crossing", "too-slow-close"])
+def test_a_result_line_is_the_json_of_the_result(load_job, snapshot):
+    """The result's JSON of a stream line holds what ``json.dumps`` of its dict holds, the
+    unset agv_time of an infeasible result included, and a number that is not finite is
+    null in both."""
+    job = load_job("crossing-4way", snapshot)
+    result = solve_snapshot(job.snapshot, job.pre.css)
+    text = result_json(result)
+    assert json.loads(text) == result_to_dict(result)
+    assert list(json.loads(text)) == list(result_to_dict(result))  # in the same order
+    result.model_extra["report"]["broken"] = float("nan")  # type: ignore[index]
+    assert json.loads(result_json(result)) == result_to_dict(result)
+    assert result_to_dict(result)["report"]["broken"] is None
+
+
+def test_the_served_roadmap_name_is_resolved_once(crossing, monkeypatch):
+    from agvcoord.io.stream import open_served
+
+    monkeypatch.chdir(crossing)
+    served = open_served(crossing / "roadmap.agvcache.json")
+    assert served.is_named_by("roadmap.yaml") and "roadmap.yaml" in served.named
+    assert not served.is_named_by("elsewhere/roadmap.yaml")
+    assert served.named == {"roadmap.yaml"}

@@ -52,7 +52,7 @@ from agvcoord.errors import (
 from agvcoord.geometry.precompute import Precomputed
 from agvcoord.io.text import parse_text
 from agvcoord.model.document import Document
-from agvcoord.model.result import result_to_dict
+from agvcoord.model.result import result_json
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import build_snapshot, parse_stream_snapshot, readable_line_id
 from agvcoord.solve.coordination import solve_snapshot
@@ -89,6 +89,8 @@ class Served:
     pre: Precomputed
     sector_ids: frozenset[str] = frozenset()
     resolved: Path | None = None  # roadmap_path, absolute and without symbolic links
+    #: The names lines gave that are the served file: resolved once, not on every line.
+    named: set[str] = field(default_factory=set, compare=False)
 
     @classmethod
     def of(cls, roadmap: Roadmap, roadmap_path: Path, pre: Precomputed) -> Served:
@@ -97,7 +99,19 @@ class Served:
         return cls(roadmap, roadmap_path, pre, sector_ids, roadmap_path.resolve())
 
     def is_named_by(self, named: str) -> bool:
-        """Whether the path ``named`` (relative to the current directory) is the served file."""
+        """Whether the path ``named`` (relative to the current directory) is the served file.
+
+        A name found to be the served file is remembered for the rest of the stream: the
+        lines of one stream name the same file, and resolving it is system calls.
+        """
+        if named in self.named:
+            return True
+        if self._names(named):
+            self.named.add(named)
+            return True
+        return False
+
+    def _names(self, named: str) -> bool:
         try:
             path = Path(named)
             if path.resolve() == (self.resolved or self.roadmap_path.resolve()):
@@ -107,8 +121,9 @@ class Served:
             return False
 
 
-def solve_line(text: str, number: int, served: Served, options: SolveOptions) -> dict[str, Any]:
-    """The result line (as a dict) for one input line; never raises for bad input."""
+def solve_line(text: str, number: int, served: Served, options: SolveOptions) -> tuple[str, str]:
+    """The result line (compact JSON, without the newline) for one input line, and its
+    status; never raises for bad input."""
     source = f"<stdin>:{number}"
     ident = None
     try:
@@ -129,7 +144,6 @@ def solve_line(text: str, number: int, served: Served, options: SolveOptions) ->
     except Exception as exc:  # a bug must not take the rest of the stream down with it
         message = internal_error(exc, "this line and the roadmap", " on stderr")
         return _error(number, ident, [Problem(source, "", message)])
-    data = result_to_dict(result)
     code = EXIT_INFEASIBLE if result.status == "infeasible" else EXIT_OK
     head: dict[str, Any] = {"line": number}
     if ident is not None:
@@ -137,7 +151,12 @@ def solve_line(text: str, number: int, served: Served, options: SolveOptions) ->
     head["exit_code"] = code
     if snapshot.sector is not None:
         head["sector"] = snapshot.sector
-    return {**head, **data}
+    # the head's fields, then the result's: its JSON object without the opening brace
+    return _dumps(head)[:-1] + "," + result_json(result)[1:], result.status
+
+
+def _dumps(data: dict[str, Any]) -> str:
+    return json.dumps(data, separators=(",", ":"), allow_nan=False)
 
 
 def _check_roadmap(named: str | None, doc: Document, served: Served) -> None:
@@ -157,11 +176,13 @@ def _check_roadmap(named: str | None, doc: Document, served: Served) -> None:
     )
 
 
-def _error(number: int, ident: str | int | float | None, problems: list[Problem]) -> dict[str, Any]:
+def _error(
+    number: int, ident: str | int | float | None, problems: list[Problem]
+) -> tuple[str, str]:
     head: dict[str, Any] = {"line": number}
     if ident is not None:
         head["id"] = ident
-    return {
+    line = {
         **head,
         "status": "error",
         "exit_code": EXIT_ERROR,
@@ -170,6 +191,7 @@ def _error(number: int, ident: str | int | float | None, problems: list[Problem]
             for p in bounded(problems)
         ],
     }
+    return _dumps(line), "error"
 
 
 def numbered(lines: Iterable[str]) -> Iterator[tuple[int, str]]:
@@ -219,12 +241,12 @@ def run_stream(
     stats = StreamStats()
     for number, text in numbered(lines):
         started = time.perf_counter()
-        data = solve_line(text, number, served, options)
-        out.write(json.dumps(data, separators=(",", ":"), allow_nan=False) + "\n")
+        line, status = solve_line(text, number, served, options)
+        out.write(line + "\n")
         out.flush()
         stats.seconds += time.perf_counter() - started
         stats.lines = number
-        stats.statuses[str(data["status"])] += 1
+        stats.statuses[status] += 1
     return stats
 
 

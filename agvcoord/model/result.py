@@ -7,6 +7,7 @@ checked. Parsing allows unknown keys so that ``verify`` reads results of newer v
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Annotated, Any, Literal
 
@@ -192,6 +193,19 @@ def result_to_dict(result: Result) -> dict[str, object]:
     for key in ("agv_time", "clearing_time"):
         data.setdefault(key, None)
     return data
+
+
+def result_json(result: Result) -> str:
+    """:func:`result_to_dict` as compact JSON text (``,`` and ``:`` without spaces), written
+    by pydantic's serializer in one pass: the same JSON value as ``json.dumps`` of the dict,
+    several times faster (numbers may be spelled ``1e-6`` for ``1e-06``, and characters
+    beyond ASCII are written as UTF-8 rather than escaped). A number that is not finite is
+    ``null`` in both.
+    """
+    if result.agv_time is None or result.clearing_time is None:
+        # result_to_dict puts the unset required fields last
+        return json.dumps(result_to_dict(result), separators=(",", ":"), allow_nan=False)
+    return result.model_dump_json(exclude_none=True)
 
 
 #: Characters of a stream line's ``id``: it comes back on the result line, which stays small.
