@@ -123,7 +123,8 @@ def zone_windows(
     out = np.zeros((len(zones), 4))
     if not zones:
         return out
-    if waits is not None and any(np.any(w) for w in waits):
+    waiting = waits is not None and any(np.any(w) for w in waits)
+    if waiting and zones[0].a_span is None:
         for n, z in enumerate(zones):
             out[n] = (
                 *zone_window(z, z.a, times, snapshot, waits),
@@ -148,9 +149,26 @@ def zone_windows(
     flat_spans, flat_out = spans.ravel(), out.ravel()
     for i, v in enumerate(snapshot.vehicles):
         mine = by_vehicle[cut[i] : cut[i + 1]]
-        if len(mine):
-            at = np.concatenate(([0.0], np.cumsum(v.d)))
+        if not len(mine):
+            continue
+        at = np.concatenate(([0.0], np.cumsum(v.d)))
+        w = waits[i] if waits is not None and waiting else None
+        if w is None or not np.any(w):
             flat_out[mine] = np.interp(flat_spans[mine], at, times[i])
+            continue
+        # zone_window's drive after the wait, for all of this AGV's span ends at once: the
+        # even columns are entries (after the wait at the segment's start), the odd exits
+        t, last = times[i], len(at) - 2
+        p = flat_spans[mine]
+        entering = mine % 2 == 0
+        k = np.where(
+            entering,
+            np.searchsorted(at, p, side="right") - 1,
+            np.searchsorted(at, p, side="left") - 1,
+        )
+        k = np.clip(k, 0, last)
+        off = t[k] + w[k]  # drives off from the segment's start
+        flat_out[mine] = off + (p - at[k]) / (at[k + 1] - at[k]) * (t[k + 1] - off)
     return out
 
 
