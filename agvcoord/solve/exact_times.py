@@ -15,7 +15,8 @@ a node with some classes decided:
    class whose rectangles overlap both ways is branched on. When nothing overlaps, the
    times are a schedule of the model at the node's bound: the node's optimum.
 3. Only when the decided orders themselves are broken in exact times (the relaxation
-   forgave them) is the node's linear program solved (HiGHS, warm-started from the last
+   forgave them) and no open class overlaps, or once the tree has grown past
+   :data:`EAGER_AFTER` nodes per open class, is the node's linear program solved (HiGHS, warm-started from the last
    basis: only row bounds change between nodes; the rows of a decided order join it only
    once its optimum breaks them, and rows another implies never). Its optimum is a sharper
    bound, and a schedule when it keeps the open classes apart; else the worst of them is
@@ -48,6 +49,12 @@ from agvcoord.solve.zones import Zone
 #: Windows that overlap by less than this count as apart [s] (the verification allows far
 #: more; the linear program keeps its rows to 1e-9).
 OVERLAP_TOL = 1e-7
+#: Nodes per open class after which a node whose decided orders break in exact times gets
+#: its linear program even while some open class still overlaps [-]. Before, the
+#: relaxation's bounds alone are cheaper; on a queued eleven-AGV snapshot where they are
+#: weak (168.9 against an optimum of 181.6) they let the tree grow past 22,000 nodes, and
+#: the programs' bounds end it within 430.
+EAGER_AFTER = 4
 #: Relative improvement under which a value is no better than the incumbent.
 PRUNE_RTOL = 1e-9
 
@@ -384,6 +391,7 @@ def exact_branch_and_bound(
         (root_bound, next(counter), root, None)
     ]
     stopped = False
+    eager_after = EAGER_AFTER * sum(y is None for y in classes.fixed)
     while heap:
         bound, _, decided, below = heapq.heappop(heap)
         if worse(bound):
@@ -407,7 +415,7 @@ def exact_branch_and_bound(
             open_[np.fromiter(decided, dtype=int)] = False
         apart = np.where(open_ & (need > OVERLAP_TOL), need, -np.inf)
         times = t
-        if not np.isfinite(apart).any():
+        if nodes > eager_after or not np.isfinite(apart).any():
             keys = np.fromiter(decided, dtype=int, count=len(decided))
             ys = np.fromiter(decided.values(), dtype=int, count=len(decided))
             broken = np.where(ys == 1, over_a[keys], over_b[keys]) > OVERLAP_TOL
