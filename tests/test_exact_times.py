@@ -72,6 +72,13 @@ def test_exact_times_search_proves_what_highs_proves():
         searches = exact.model_extra["solver"]["searches"]
         assert searches[-1]["status"] == "optimal"
         assert searches[-1]["bound"] == pytest.approx(exact.agv_time, rel=1e-9)
+        # below the restriction's optimum the schedule is the search's own, else the
+        # restriction's orders smoothed
+        schedule = exact.model_extra["solver"]["schedule"]
+        if searches[-1]["value"] < searches[0]["value"] * (1 - 1e-9):
+            assert schedule.startswith("the search with exact times")
+        else:
+            assert "smoothed among the optima" in schedule
 
 
 def test_exact_times_search_stopped_by_its_node_limit_is_honest():

@@ -216,7 +216,12 @@ def search_result(state: SolveState, outcome: SearchOutcome) -> Result:
         state.report.update({"bound": outcome.bound, "gap": outcome.gap})
     if outcome.x is not None:
         x = outcome.x
-        state.schedule_by = "the program with exact times (HiGHS), not smoothed"
+        state.schedule_by = (
+            "the search with exact times (least times by longest paths, or a node's linear "
+            "program by HiGHS), not smoothed"
+            if outcome.detail.startswith("exact times:")
+            else "the program with exact times (HiGHS), not smoothed"
+        )
     elif outcome.method == "heuristic":
         x = least_schedule(state, outcome.orders)
         state.schedule_by = (
