@@ -284,12 +284,7 @@ def build_face(
     t = np.zeros(graph.size)
     t[head] = steps - before[owner]
     top = t[ends] if objective == "agv-time" else np.full(len(m), t[ends].max(initial=0.0))
-    zi = np.fromiter(orders.keys(), dtype=int, count=len(orders))
-    first = np.fromiter(orders.values(), dtype=int, count=len(orders))
-    a_first = first == graph.ends[zi, 0]
-    src = np.where(a_first, graph.ends[zi, 2], graph.ends[zi, 3])  # the first's exit
-    dst = np.where(a_first, graph.ends[zi, 5], graph.ends[zi, 4])  # the second's enter
-    w = graph.order_weights(zi, a_first, time_margin)
+    src, dst, w = graph.order_arcs(*graph.as_arrays(orders), time_margin)
     u = greatest_times(offsets, lo, hi, top, src, dst, w)
     u = np.maximum(u, t)
     tol = FACE_RTOL * np.maximum(1.0, np.abs(t))

@@ -20,6 +20,7 @@ it at distance ``delta``, and the waits inside a window count in its exit.)
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -160,7 +161,7 @@ class ConstraintGraph:
         The second value is 0 for feasible orders; otherwise the total time by which AGVs
         would have had to start before now (infinite when the orders close a cycle).
         """
-        return self.earliest_of(*self._as_arrays(orders), time_margin)
+        return self.earliest_of(*self.as_arrays(orders), time_margin)
 
     def least_times(
         self, orders: Orders, time_margin: float = 0.0
@@ -171,13 +172,23 @@ class ConstraintGraph:
         "infeasible" because AGVs would have had to start early, these are the times the
         orders would need: an order arc with slack in them does not make them infeasible.
         """
-        return self.earliest_of(*self._as_arrays(orders), time_margin, late_ok=True)
+        return self.earliest_of(*self.as_arrays(orders), time_margin, late_ok=True)
 
-    def _as_arrays(self, orders: Orders) -> tuple[np.ndarray, np.ndarray]:
+    def as_arrays(self, orders: Mapping[int, int]) -> tuple[np.ndarray, np.ndarray]:
         """Orders as :meth:`earliest_of` takes them: zone indices, whether ``a`` goes first."""
         zi = np.fromiter(orders.keys(), dtype=int, count=len(orders))
         first = np.fromiter(orders.values(), dtype=int, count=len(orders))
         return zi, first == self.ends[zi, 0]
+
+    def order_arcs(
+        self, zi: np.ndarray, a_first: np.ndarray, time_margin: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The order arcs of these zone orders: the first's exit node, the second's enter
+        node, and the arc's length (:meth:`order_weights`)."""
+        ends = self.ends
+        src = np.where(a_first, ends[zi, 2], ends[zi, 3])
+        dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
+        return src, dst, self.order_weights(zi, a_first, time_margin)
 
     def earliest_of(
         self,
@@ -198,11 +209,7 @@ class ConstraintGraph:
         of a subset of these orders (more constraints only push the least times up), so
         that the passes only carry what the new orders change.
         """
-        ends = self.ends
-        # (exit node of the first, enter node of the second) for each ordered zone
-        extra_src = np.where(a_first, ends[zi, 2], ends[zi, 3])
-        extra_dst = np.where(a_first, ends[zi, 5], ends[zi, 4])
-        extra_w = self.order_weights(zi, a_first, time_margin)
+        extra_src, extra_dst, extra_w = self.order_arcs(zi, a_first, time_margin)
         if self.chains is not None:
             found = self.chains.earliest(extra_src, extra_dst, extra_w, below, late_ok)
             if found is not None:
