@@ -112,13 +112,23 @@ class SolveState:
         if self.conflicts:
             return None
         return repair_orders(
-            self.snapshot, self.zones, self.fcfs, self.options.time_margin, self.forced
+            self.snapshot,
+            self.zones,
+            self.fcfs,
+            self.options.time_margin,
+            self.forced,
+            self.free_flow_windows,
         )
 
     @functools.cached_property
     def free_flow_times(self) -> list[np.ndarray]:
         """Every AGV's boundary times at its top speed (:func:`free_flow_times`), found once."""
         return free_flow_times(self.snapshot)
+
+    @functools.cached_property
+    def free_flow_windows(self) -> np.ndarray:
+        """The zones' windows at top speed (:func:`zone_windows`), found once."""
+        return zone_windows(self.snapshot, self.zones, self.free_flow_times)
 
     @functools.cached_property
     def free_flow_value(self) -> float:
@@ -206,14 +216,12 @@ def prepare(
     )
     state.conflicts = conflicts
     state.rects = rects
-    state.__dict__["free_flow_times"] = times  # found once, here (SolveState.free_flow_times)
+    # found once, here, for the first-come orders
+    state.__dict__["free_flow_times"] = times
+    state.__dict__["free_flow_windows"] = windows
     # Repairing keeps every first-come order unless it would close a cycle, so the repaired
-    # orders differ from the first-come ones exactly when those are cyclic. Found here with
-    # the windows at hand, as SolveState.repaired would find them.
-    repaired = None
-    if not conflicts:
-        repaired = repair_orders(snapshot, zones, fcfs, options.time_margin, forced, windows)
-    state.__dict__["repaired"] = repaired
+    # orders differ from the first-come ones exactly when those are cyclic.
+    repaired = state.repaired
     report["fcfs_cyclic"] = (
         repaired != fcfs
         if repaired is not None
