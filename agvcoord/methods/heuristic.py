@@ -21,7 +21,6 @@ from agvcoord.deadline import Deadline
 from agvcoord.methods.exact import solve_branch_and_bound
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
-from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import (
     Orders,
     TimeZeroConflict,
@@ -63,7 +62,7 @@ def order_search(
         deadline=deadline,
         graph=state.graph,
         classes=state.classes,
-        starts=[state.repaired],
+        start_orders=state.repaired,
         forced=state.forced,
     )
 
@@ -84,15 +83,15 @@ def solve_heuristic(
     deadline: Deadline | None = None,
     graph: ConstraintGraph | None = None,
     classes: ZoneClasses | None = None,
-    starts: list[Orders | None] | None = None,
+    start_orders: Orders | None = None,
     forced: Orders | None = None,
 ) -> SearchOutcome:
-    """The best of a few starting orders, improved by a short depth-first branch and bound.
+    """Starting orders improved by a short depth-first branch and bound.
 
     ``deadline``, when given, replaces ``time_limit`` [s] from now. ``graph`` and
     ``classes`` are the zones' :class:`ConstraintGraph` and :func:`zone_classes`, when the
-    caller has them; ``starts`` the starting orders (by default the repaired first-come
-    ones) and ``forced`` the orders the start positions force (by default found here).
+    caller has them; ``start_orders`` the incumbent (by default the repaired first-come
+    orders) and ``forced`` the orders the start positions force (by default found here).
     """
     start = time.perf_counter()
     deadline = Deadline.coerce(deadline, time_limit)
@@ -121,19 +120,10 @@ def solve_heuristic(
                     out[z.index] = z.a if fixed == 1 else z.b
         return out
 
-    best: Orders | None = None
-    best_value = np.inf
-    if starts is None:
-        starts = [repair_orders(snapshot, zones, fcfs_orders(snapshot, zones), time_margin)]
-    for cand in starts:
-        if cand is None:
-            continue
-        cand = consistent(cand)
-        t, _ = graph.earliest(cand, time_margin)
-        if t is not None:
-            value = objective_value((float(s[-1]) for s in graph.times(t, snapshot)), objective)
-            if value < best_value:
-                best, best_value = cand, value
+    if start_orders is None:
+        start_orders = repair_orders(snapshot, zones, fcfs_orders(snapshot, zones), time_margin)
+    # the branch and bound scores it, and keeps it only when it has a schedule
+    incumbent = consistent(start_orders) if start_orders is not None else None
     out = solve_branch_and_bound(
         snapshot,
         zones,
@@ -142,7 +132,7 @@ def solve_heuristic(
         objective=objective,
         time_margin=time_margin,
         node_limit=NODE_BUDGET,
-        incumbent=best,
+        incumbent=incumbent,
         graph=graph,
         deadline=deadline,
         classes=classes,
