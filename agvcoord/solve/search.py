@@ -108,7 +108,7 @@ def search(
             return dataclasses.replace(upper, status="feasible")
         # The restriction's "no schedule" is no proof: the model may still have one, and
         # the search with exact times finds many within a few nodes (AGVs queued close).
-        if o.objective != "agv-time" or state.variables.wait_cols:
+        if not _branch_and_bound_times(state):
             return dataclasses.replace(upper, status="unknown")  # only a whole program
         found = exact_search(state, budget, upper, floor, HEURISTIC_EXACT_NODES)
         if found.orders is None:
@@ -159,7 +159,7 @@ def exact_search(
     otherwise the mixed-integer program (:func:`agvcoord.methods.milp.exact_times`).
     """
     o = state.options
-    if o.objective != "agv-time" or state.variables.wait_cols:
+    if not _branch_and_bound_times(state):
         from agvcoord.methods.milp import exact_times
 
         return exact_times(state, budget, "exact")
@@ -193,6 +193,12 @@ def exact_search(
         out = dataclasses.replace(out, x=x)
     state.searches.append(out.summary())
     return out
+
+
+def _branch_and_bound_times(state: SolveState) -> bool:
+    """Whether :mod:`agvcoord.solve.exact_times` can time this state's orders: the AGV-Time,
+    no waiting (else only the mixed-integer program can)."""
+    return state.options.objective == "agv-time" and not state.variables.wait_cols
 
 
 def search_result(state: SolveState, outcome: SearchOutcome) -> Result:
