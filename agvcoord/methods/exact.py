@@ -25,7 +25,7 @@ from agvcoord.methods import Traits
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.objective import objective_value
-from agvcoord.solve.ordering import Orders, ZoneClasses, zone_classes
+from agvcoord.solve.ordering import Orders, ZoneClasses, class_orders, zone_classes
 from agvcoord.solve.outcome import SearchOutcome
 from agvcoord.solve.problem import Variables, waitable_positions
 from agvcoord.solve.search import search, search_result
@@ -116,11 +116,9 @@ def solve_branch_and_bound(
     if graph is None:
         waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
         graph = ConstraintGraph.of(snapshot, zones, waitable)
-    members: dict[int, list[Zone]] = {}
-    for z in zones:
-        members.setdefault(classes.label[z.index], []).append(z)
+    members = classes.members(zones)
     n_classes = len(classes.fixed)
-    label = np.asarray(classes.label, dtype=int).reshape(-1)
+    label = classes.labels
     # Zones grouped by class, so that per-class maxima are one reduceat each.
     by_class = np.argsort(label, kind="stable")
     class_start = np.searchsorted(label[by_class], np.arange(n_classes))
@@ -135,10 +133,6 @@ def solve_branch_and_bound(
     )
     nodes = 0
 
-    def orders_of(decided: dict[int, int]) -> Orders:
-        """Zone orders of decided classes (1: each zone's ``a`` first, 0: its ``b``)."""
-        return {z.index: (z.a if y == 1 else z.b) for c, y in decided.items() for z in members[c]}
-
     def value_of(t: np.ndarray) -> float:
         return objective_value(t[last].tolist(), objective)
 
@@ -148,14 +142,7 @@ def solve_branch_and_bound(
         """The node's bound and least times; ``below``, its parent's times, warm-starts them."""
         nonlocal nodes
         nodes += 1
-        choice = np.full(n_classes, -1)
-        if decided:
-            choice[np.fromiter(decided.keys(), dtype=int)] = np.fromiter(
-                decided.values(), dtype=int
-            )
-        per_zone = choice[label]
-        zi = np.flatnonzero(per_zone >= 0)
-        t, _ = graph.earliest_of(zi, per_zone[zi] == 1, time_margin, below)
+        t, _ = graph.earliest_of(*classes.decided_zones(decided), time_margin, below)
         if t is None:
             return None
         return value_of(t), t
@@ -211,7 +198,7 @@ def solve_branch_and_bound(
             implied = {
                 int(c): 1 if overlap_a[c] <= overlap_b[c] else 0 for c in np.flatnonzero(undecided)
             }
-            best_value, best_orders = value, orders_of({**decided, **implied})
+            best_value, best_orders = value, class_orders({**decided, **implied}, members)
             continue
         children = []
         for y in (1, 0):

@@ -107,9 +107,7 @@ def solve_heuristic(
     if graph is None:
         waitable = waitable_positions(snapshot, zones) if variables.wait_cols else None
         graph = ConstraintGraph.of(snapshot, zones, waitable)
-    members: dict[int, list[Zone]] = {}
-    for z in zones:
-        members.setdefault(classes.label[z.index], []).append(z)
+    members = classes.members(zones)
 
     def consistent(orders: Orders) -> Orders:
         """Give every zone the order its class's fixed value demands."""

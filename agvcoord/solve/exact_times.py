@@ -41,7 +41,7 @@ import numpy as np
 from agvcoord.deadline import Deadline
 from agvcoord.errors import SolverError
 from agvcoord.solve.conflicts import POSITION_TOL, Rectangles
-from agvcoord.solve.ordering import Orders, ZoneClasses
+from agvcoord.solve.ordering import Orders, ZoneClasses, class_orders
 from agvcoord.solve.outcome import SearchOutcome
 from agvcoord.solve.timing import ConstraintGraph
 from agvcoord.solve.zones import Zone
@@ -356,25 +356,14 @@ def exact_branch_and_bound(
     """
     start = time.perf_counter()
     n_classes = len(classes.fixed)
-    label = np.asarray(classes.label, dtype=int).reshape(-1)
-    members: dict[int, list[Zone]] = {}
-    for z in relaxed_zones:
-        members.setdefault(int(label[z.index]), []).append(z)
+    members = classes.members(relaxed_zones)
     last = np.array([relaxation.base[i] + len(x) for i, x in enumerate(lo)], dtype=int)
     program: _Program | None = None
     nodes = 0
 
     def relaxed_times(decided: dict[int, int], below: np.ndarray | None) -> np.ndarray | None:
-        choice = np.full(n_classes, -1)
-        if decided:
-            choice[np.fromiter(decided, dtype=int)] = np.fromiter(decided.values(), dtype=int)
-        per_zone = choice[label]
-        zi = np.flatnonzero(per_zone >= 0)
-        t, _ = relaxation.earliest_of(zi, per_zone[zi] == 1, margin, below)
+        t, _ = relaxation.earliest_of(*classes.decided_zones(decided), margin, below)
         return t
-
-    def orders_of(decided: dict[int, int]) -> Orders:
-        return {z.index: (z.a if y == 1 else z.b) for c, y in decided.items() for z in members[c]}
 
     best_value = incumbent[0] if incumbent is not None else np.inf
     best_orders = dict(incumbent[1]) if incumbent is not None else None
@@ -434,7 +423,11 @@ def exact_branch_and_bound(
                 apart = np.where(open_ & (need > OVERLAP_TOL), need, -np.inf)
         if not np.isfinite(apart).any():
             implied = {int(c): 1 if over_a[c] <= over_b[c] else 0 for c in np.flatnonzero(open_)}
-            best_value, best_orders, best_times = bound, orders_of({**decided, **implied}), times
+            best_value, best_orders, best_times = (
+                bound,
+                class_orders({**decided, **implied}, members),
+                times,
+            )
             continue
         pick = int(np.argmax(apart))
         for y in (1, 0):

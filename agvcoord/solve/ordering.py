@@ -9,6 +9,7 @@ means ``t < t`` and has no schedule.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -399,6 +400,38 @@ class ZoneClasses:
     label: list[int]
     fixed: list[int | None]
     edges: list[tuple[int, int]]
+
+    @functools.cached_property
+    def labels(self) -> np.ndarray:
+        """``label`` as an integer array."""
+        return np.asarray(self.label, dtype=int).reshape(-1)
+
+    def members(self, zones: list[Zone]) -> dict[int, list[Zone]]:
+        """The zones of each class."""
+        out: dict[int, list[Zone]] = {}
+        for z in zones:
+            out.setdefault(self.label[z.index], []).append(z)
+        return out
+
+    def decided_zones(self, decided: Mapping[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """The zones of the decided classes (1: each zone's ``a`` first, 0: its ``b``), as
+        :meth:`~agvcoord.solve.timing.ConstraintGraph.earliest_of` takes them: zone indices
+        and whether ``a`` goes first."""
+        choice = np.full(len(self.fixed), -1)
+        if decided:
+            count = len(decided)
+            choice[np.fromiter(decided.keys(), dtype=int, count=count)] = np.fromiter(
+                decided.values(), dtype=int, count=count
+            )
+        per_zone = choice[self.labels]
+        zi = np.flatnonzero(per_zone >= 0)
+        return zi, per_zone[zi] == 1
+
+
+def class_orders(decided: Mapping[int, int], members: Mapping[int, list[Zone]]) -> Orders:
+    """The zone orders of decided classes (1: each zone's ``a`` first, 0: its ``b``);
+    ``members``: :meth:`ZoneClasses.members`."""
+    return {z.index: (z.a if y == 1 else z.b) for c, y in decided.items() for z in members[c]}
 
 
 def zone_classes(zones: list[Zone], forced: Orders) -> ZoneClasses | None:
