@@ -79,11 +79,13 @@ def snapshot(
         ),
     ] = None,
     schema: Annotated[
-        Path | None,
+        str | None,
         typer.Option(
             "--schema",
-            help="With --vda5050: the official state.schema JSON file to validate every "
-            "message against.",
+            metavar="VERSION|FILE",
+            help="With --vda5050: validate every message against the official state schema "
+            "of VDA 5050 2.1.0 or 3.0.0 (shipped with agvcoord), or against a state.schema "
+            "file (write ./2.1.0 for a file of that name).",
         ),
     ] = None,
     output: Annotated[
@@ -124,6 +126,7 @@ def snapshot(
     from agvcoord.io.disk import check_outputs, write_atomic
     from agvcoord.io.files import load_or_compute, read_roadmap
     from agvcoord.io.text import dumps_json
+    from agvcoord.io.vda5050.official import schema_file
     from agvcoord.model.placement import (
         RouteRequest,
         checked_snapshot,
@@ -140,9 +143,15 @@ def snapshot(
         )
     if schema is not None and vda5050 is None:
         raise AgvcoordError("--schema validates the messages of --vda5050; give --vda5050 STATES")
+    schema_path = None if schema is None else schema_file(schema, "state")
     check_outputs(
         {"snapshot (--output)": output},
-        {"roadmap": roadmap, "states (--vda5050)": vda5050, "schema": schema, "cache": cache},
+        {
+            "roadmap": roadmap,
+            "states (--vda5050)": vda5050,
+            "schema": schema_path,
+            "cache": cache,
+        },
     )
     rm = read_roadmap(roadmap)
     tolerance = rm.delta / 2 if snap_tolerance is None else snap_tolerance
@@ -156,7 +165,7 @@ def snapshot(
         from agvcoord.io.vda5050_state import read_states
 
         assert vda5050 is not None
-        orders, notes = read_states(vda5050, schema)
+        orders, notes = read_states(vda5050, schema_path)
         placements = place_orders(rm, orders, tolerance)
         placements.notes[:0] = notes
     if not placements.vehicles:
