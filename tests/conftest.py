@@ -5,12 +5,33 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from agvcoord.io.files import Job, read_job
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
 SHARED_DATA = ROOT.parent / "shared" / "data"
+
+# Hypothesis profiles (`--hypothesis-profile NAME`):
+# - "ci", the default: the same examples on every run (derandomized, no example database), at
+#   most 20 per test, so that the test command is quick and a failure reproduces anywhere;
+# - "thorough", the slow suite's: still derandomized, each test's own full count;
+# - "explore", for hunting bugs by hand: new random examples every run, each test's full count.
+_HYPOTHESIS_COMMON = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
+settings.register_profile(
+    "ci", max_examples=20, derandomize=True, database=None, **_HYPOTHESIS_COMMON
+)
+settings.register_profile(
+    "thorough", max_examples=1000, derandomize=True, database=None, **_HYPOTHESIS_COMMON
+)
+settings.register_profile("explore", max_examples=1000, **_HYPOTHESIS_COMMON)
+settings.load_profile("ci")
+
+
+def examples(count: int) -> int:
+    """A hypothesis test's number of examples: ``count``, capped by the profile in force."""
+    return min(count, settings.default.max_examples)
 
 
 def sample_snapshots() -> list[Path]:
@@ -68,21 +89,21 @@ def geometry_margins(snapshot, css, result) -> float:
     return least
 
 
-#: The folders of the official VDA 5050 schemas in ../shared/data/vda5050, per version.
-VDA5050_SCHEMA_DIRS = {"2.1.0": "2.1.0", "3.0.0": "3.0.0-main"}
+#: The openTCS demo plant shipped in samples/ (CC-BY-4.0, The openTCS Authors).
+DEMO01 = SAMPLES / "opentcs-demo01" / "Demo-01.xml"
 
 
 def vda5050_validator(version: str, message: str = "order"):
-    """A jsonschema validator of the official VDA 5050 schema of ``message`` (``order``,
-    ``instantActions``, ``state``) of ``version``, with format checks; skips the test when
-    jsonschema or the shared schemas are missing."""
+    """A jsonschema validator, with format checks, of the official VDA 5050 schema of
+    ``message`` (``order``, ``instantActions``, ``state``) of ``version``, as shipped with
+    agvcoord: no test of a message against the standard skips on a clone."""
     import json
 
-    jsonschema = pytest.importorskip("jsonschema")
-    path = SHARED_DATA / "vda5050" / VDA5050_SCHEMA_DIRS[version] / f"{message}.schema"
-    if not path.is_file():
-        pytest.skip(f"the VDA 5050 schemas are not in {path.parent.parent}")
-    schema = json.loads(path.read_text(encoding="utf-8"))
+    import jsonschema
+
+    from agvcoord.io.vda5050.official import shipped_schema
+
+    schema = json.loads(shipped_schema(version, message).read_text(encoding="utf-8"))
     cls = jsonschema.validators.validator_for(schema)
     cls.check_schema(schema)
     return cls(schema, format_checker=cls.FORMAT_CHECKER)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DEMO01, examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -36,7 +37,9 @@ VEHICLE = (
 
 
 def shared(name: str) -> Path:
-    path = OPENTCS / name
+    """A file of ``../shared/data/opentcs``; Demo-01 from its copy in samples/, so that the
+    tests of the demo plant run on a clone."""
+    path = DEMO01 if name == DEMO01.name else OPENTCS / name
     if not path.is_file():
         pytest.skip(f"{path} is not here (the shared data folder is absent)")
     return path
@@ -499,7 +502,7 @@ def test_no_usable_path(tmp_path: Path) -> None:
     assert "no path can become a segment (1 paths with no allowed direction)" in message
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200))
 @given(
     data=st.binary(max_size=300)
     | st.builds(

@@ -7,14 +7,14 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import SHARED_DATA
+from conftest import DEMO01
 from test_import_opentcs import model, path, point
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
 from agvcoord.model.fleet import FleetFile
 
-DEMO = SHARED_DATA / "opentcs" / "Demo-01.xml"
+DEMO = DEMO01
 runner = CliRunner()
 
 

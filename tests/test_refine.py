@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import ROOT, SHARED_DATA
+from conftest import DEMO01, ROOT, SHARED_DATA
 from test_parts import make_roadmap, two_junctions
 from typer.testing import CliRunner
 
@@ -180,7 +180,7 @@ def test_reach_bounds_a_sector_to_its_lanes_near_the_area() -> None:
 
 # --- real plants ------------------------------------------------------------------------
 
-DEMO = SHARED_DATA / "opentcs" / "Demo-01.xml"
+DEMO = DEMO01
 CASES = ROOT.parent / "shared" / "cases"
 
 

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA
+from conftest import DEMO01, SHARED_DATA, vda5050_validator
 
 from agvcoord.geometry.precompute import precompute
 from agvcoord.io.vda5050.orders import check_order
@@ -19,25 +18,20 @@ from agvcoord.solve.coordination import solve_snapshot
 from agvcoord.solve.verification import verify_result
 
 OPENTCS = SHARED_DATA / "opentcs"
-VDA = SHARED_DATA / "vda5050"
 
 
 def order_validator(version: str):
-    jsonschema = pytest.importorskip("jsonschema")
-    folder = VDA / ("2.1.0" if version.startswith("2") else "3.0.0-main")
-    schema = json.loads((folder / "order.schema").read_text())
-    cls = jsonschema.validators.validator_for(schema)
-    cls.check_schema(schema)
-    return cls(schema)
+    return vda5050_validator("2.1.0" if version.startswith("2") else "3.0.0")
 
 
 @pytest.mark.parametrize("model", ["Demo-01.xml", "PlantModelV7.sample.xml"])
 def test_opentcs_to_vda5050_round_trip(model: str, tmp_path: Path):
-    if not (OPENTCS / model).is_file() or not VDA.is_dir():
+    source = DEMO01 if model == DEMO01.name else OPENTCS / model
+    if not source.is_file():
         pytest.skip("the shared data folder is not here")
     from agvcoord.io.importers.opentcs import import_opentcs
 
-    imported = import_opentcs(OPENTCS / model)
+    imported = import_opentcs(source)
     roadmap = load_roadmap(Document(imported.roadmap, model))
     pre = precompute(roadmap)
     solved = 0

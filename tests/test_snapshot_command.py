@@ -10,19 +10,17 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from conftest import DEMO01
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
 from agvcoord.io.files import read_job, read_roadmap
+from agvcoord.io.vda5050.official import shipped_schema
 from agvcoord.model.tasks import Router
 
 runner = CliRunner()
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
-VDA5050 = SHARED / "vda5050"
-SCHEMA_DIRS = {"2.1.0": "2.1.0", "3.0.0": "3.0.0-main"}
 
 #: A - L (split at L@4 into L#1, L#2) - B, a two-way lane B <-> C, C -> D; E -> F apart.
 ROADMAP = """\
@@ -393,10 +391,7 @@ def test_a_line_that_is_no_json_is_an_error_at_its_line(roadmap, tmp_path):
 
 
 def official_schema(version):
-    path = VDA5050 / SCHEMA_DIRS[version] / "state.schema"
-    if not path.is_file():
-        pytest.skip(f"the VDA 5050 schemas are not in {VDA5050}")
-    return path
+    return shipped_schema(version, "state")
 
 
 def check_against(schema_path, message):
@@ -484,9 +479,7 @@ DEMO_AGVS = [
 
 @pytest.fixture(scope="module")
 def demo01(tmp_path_factory):
-    plant = SHARED / "opentcs" / "Demo-01.xml"
-    if not plant.is_file():
-        pytest.skip(f"{plant} is not here (the shared data folder is absent)")
+    plant = DEMO01
     folder = tmp_path_factory.mktemp("demo01")
     roadmap = folder / "demo01.yaml"
     result = run("import", "opentcs", plant, "-o", roadmap)
@@ -559,3 +552,25 @@ def test_demo01_states_valid_by_the_official_schema_give_the_agv_snapshot(
     )
     assert got == wanted
     assert got["vehicles"][0]["path"][0] == first[1]
+
+
+@pytest.mark.parametrize("version", ["2.1.0", "3.0.0"])
+def test_the_schema_option_names_a_shipped_version(roadmap, tmp_path, version):
+    good = state_message(version, "V1", [("CD", "D")], last_node="C")
+    ok, _ = from_states(roadmap, write_states(tmp_path / "ok.jsonl", good), "--schema", version)
+    assert paths(ok) == {"V1": (["CD"], 0.0)}
+    bad = dict(good, operatingMode="DANCING")
+    states = write_states(tmp_path / "bad.jsonl", good, bad)
+    result = run("snapshot", roadmap, "--vda5050", states, "--schema", version)
+    assert result.exit_code == 1
+    assert "not a valid state message: 'DANCING' is not one of" in result.stderr
+
+
+def test_a_version_of_which_no_schema_is_shipped_is_refused_with_the_choices(roadmap, tmp_path):
+    good = state_message("2.1.0", "V1", [("CD", "D")], last_node="C")
+    states = write_states(tmp_path / "ok.jsonl", good)
+    result = run("snapshot", roadmap, "--vda5050", states, "--schema", "2.0.0")
+    assert result.exit_code == 1
+    assert result.stderr.startswith(
+        "error: no VDA 5050 schemas of version '2.0.0' are shipped; choose 2.1.0 or 3.0.0"
+    ), result.stderr

@@ -25,9 +25,6 @@ from agvcoord.solve.coordination import SolveOptions, solve_snapshot
 jsonschema = pytest.importorskip("jsonschema")
 
 ROOT = Path(__file__).resolve().parents[1]
-VDA5050 = Path(__file__).resolve().parents[2] / "shared" / "data" / "vda5050"
-#: Folder of the official schemas of each version written.
-SCHEMA_DIRS = {"2.1.0": "2.1.0", "3.0.0": "3.0.0-main"}
 SAMPLES = [
     "crossing-4way/two-crossing",
     "crossing-4way/four-cyclic",
@@ -45,17 +42,13 @@ def solved(sample: str, method: str = "auto") -> tuple[Snapshot, Result]:
     return job.snapshot, solve_snapshot(job.snapshot, job.pre.css, SolveOptions(method=method))
 
 
-def have_schemas() -> bool:
-    return all((VDA5050 / d / "order.schema").is_file() for d in SCHEMA_DIRS.values())
-
-
 @cache
 def validator(version: str):
     return vda5050_validator(version)
 
 
 def schema_errors(order: dict, version: str) -> list[str]:
-    """The official schema's complaints about an order; skips the test without the schemas."""
+    """The official schema's complaints about an order."""
     return [
         f"{'/'.join(map(str, e.absolute_path))}: {e.message}"
         for e in validator(version).iter_errors(order)
@@ -264,7 +257,7 @@ def orders_21() -> list[dict]:
 def test_check_order_catches_a_gap_in_sequence_ids(orders_21):
     order = copy.deepcopy(orders_21[0])
     order["nodes"][2]["sequenceId"] = 6
-    assert not have_schemas() or schema_errors(order, "2.1.0") == []
+    assert schema_errors(order, "2.1.0") == []
     problems = check_order(order, "2.1.0")
     assert problems and "nodes[2].sequenceId is 6, expected 4" in problems[0]
 
@@ -272,7 +265,7 @@ def test_check_order_catches_a_gap_in_sequence_ids(orders_21):
 def test_check_order_catches_a_wrong_edge_count(orders_21):
     order = copy.deepcopy(orders_21[0])
     del order["edges"][-1]
-    assert not have_schemas() or schema_errors(order, "2.1.0") == []
+    assert schema_errors(order, "2.1.0") == []
     assert any("6 nodes need 5 edges between them, not 4" in p for p in check_order(order, "2.1.0"))
 
 
@@ -291,7 +284,7 @@ def test_check_order_catches_the_other_versions_names(orders_21):
     # A 2.1.0 order sent as 3.0.0 passes the 3.0 schema, whose AGV would ignore maxSpeed.
     order = copy.deepcopy(orders_21[0])
     order["version"] = "3.0.0"
-    assert not have_schemas() or schema_errors(order, "3.0.0") == []
+    assert schema_errors(order, "3.0.0") == []
     problems = check_order(order, "3.0.0")
     assert any("'maxSpeed', which VDA 5050 3.0.0 does not know" in p for p in problems)
     assert any("'startNodeId'" in p for p in problems)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, SHARED_DATA, vda5050_validator
+from conftest import DEMO01, ROOT, vda5050_validator
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
@@ -22,7 +22,7 @@ from agvcoord.model.result import Result
 jsonschema = pytest.importorskip("jsonschema")
 
 CASES = ROOT.parent / "shared" / "cases"
-DEMO = SHARED_DATA / "opentcs" / "Demo-01.xml"
+DEMO = DEMO01
 SCHEMA_DIRS = {"2.1.0": "2.1.0", "3.0.0": "3.0.0-main"}
 VERSIONS = tuple(SCHEMA_DIRS)
 
