@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from conftest import examples
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agvcoord.geometry.collision import collision_pairs, collision_sets
@@ -314,7 +315,7 @@ def random_roadmaps(draw: st.DrawFn) -> Roadmap:
     return make_roadmap(nodes, segments, delta)
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(80))
 @given(random_roadmaps())
 def test_random_roadmaps_strtree_equals_brute_force(roadmap: Roadmap) -> None:
     pairs = collision_pairs(roadmap)

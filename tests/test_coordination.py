@@ -182,7 +182,7 @@ def test_fcfs_is_cyclic_at_the_four_way_crossing(load_job):
     ("sample", "snapshot"),
     [
         ("crossing-4way", "two-crossing"),
-        ("crossing-4way", "four-cyclic"),
+        pytest.param("crossing-4way", "four-cyclic", marks=pytest.mark.slow),
         ("tjunction", "left-turn-and-straight"),
         ("tjunction", "three-movements"),
         ("merge", "simultaneous"),
@@ -199,7 +199,8 @@ def test_search_matches_brute_force(load_job, sample, snapshot, objective):
     assert value == pytest.approx(best, rel=1e-7)
 
 
-def test_random_offsets_match_brute_force(load_job):
+@pytest.mark.parametrize("draws", [1, pytest.param(12, marks=pytest.mark.slow)])
+def test_random_offsets_match_brute_force(load_job, draws):
     """Shift the four AGVs of the crossing randomly; the search must find the true optimum.
 
     That is the model's optimum (brute force over its orders), or free flow when every AGV
@@ -209,7 +210,7 @@ def test_random_offsets_match_brute_force(load_job):
     job = load_job("crossing-4way", "four-cyclic")
     rng = np.random.default_rng(7)
     base = job.snapshot
-    for _ in range(12):
+    for _ in range(draws):
         vehicles = []
         for v in base.vehicles:
             offset = float(rng.uniform(0.0, 7.5))

@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from conftest import examples
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agvcoord.errors import InputError
@@ -299,7 +300,7 @@ def _clamped_nurbs(draw: st.DrawFn) -> tuple[int, np.ndarray, np.ndarray, np.nda
     return degree, knots, ctrl, weights
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150))
 @given(_clamped_nurbs())
 def test_clamped_nurbs_ends_at_its_end_points_and_stays_in_the_hull(
     curve: tuple[int, np.ndarray, np.ndarray, np.ndarray],
@@ -592,7 +593,7 @@ def _paths(data: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
     return out
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(300))
 @given(st.data())
 def test_damaged_files_raise_input_errors_or_import(data: st.DataObject) -> None:
     """Whatever is broken in a LIF file, the importer says so or writes a valid roadmap."""

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -89,8 +90,8 @@ def test_real_map_counts(stem):
     # Its time is measured by benchmarks/precompute.py, not asserted here (shared machines).
     result = import_movingai(path, aisle_width=1)  # every link; the default: test_aisles
     assert result.read == {
-        "height": height,
-        "width": width,
+        "rows": height,
+        "columns": width,
         "free cells": n_free,
         "obstacle cells": height * width - n_free,
     }
@@ -129,7 +130,7 @@ def test_smallest_real_map_loads_and_precomputes():
 def test_ring_node_by_node_and_segment_by_segment(tmp_path):
     result = import_movingai(write(tmp_path, RING, "ring.map"))
     assert result.roadmap["name"] == "ring"
-    assert result.read == {"height": 3, "width": 3, "free cells": 8, "obstacle cells": 1}
+    assert result.read == {"rows": 3, "columns": 3, "free cells": 8, "obstacle cells": 1}
     assert result.skipped == {}
     # Centres, first row at the top: row 0 has y = 2.5, row 2 has y = 0.5.
     assert result.roadmap["nodes"] == [
@@ -378,7 +379,7 @@ def test_missing_file_and_directory(tmp_path):
 # --- random grids ------------------------------------------------------------------------
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60))
 @given(
     st.integers(1, 7).flatmap(
         lambda w: st.lists(
@@ -409,7 +410,7 @@ def test_random_grid(rows, cell):
     assert all(seg.length == pytest.approx(cell) for seg in roadmap.segments.values())
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100))
 @given(st.text(alphabet="typeoctilhgwdma 0123456789.@T\n\rx", max_size=80))
 def test_random_text_raises_only_input_errors(text):
     try:

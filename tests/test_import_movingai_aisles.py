@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse import coo_matrix
@@ -231,7 +232,7 @@ def test_an_aisle_width_that_is_not_a_whole_number_of_cells_is_one_input_error(b
     assert "aisle width must be a whole number of cells, at least 1" in problem.message
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80))
 @given(
     st.integers(1, 9).flatmap(
         lambda w: st.lists(st.text(alphabet="..@", min_size=w, max_size=w), min_size=1, max_size=9)

@@ -7,7 +7,8 @@ from typing import Any
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from conftest import examples
+from hypothesis import given, settings
 from test_precompute_scale import random_roadmaps
 
 from agvcoord.geometry.collision import collision_pairs, segment_geometries
@@ -86,7 +87,7 @@ def test_a_shallow_merge_has_a_long_part() -> None:
     assert 10.0 - lo > 1.0 / np.sin(angle) * 0.95
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(60))
 @given(random_roadmaps())
 def test_parts_hold_every_close_pair_of_points_of_two_lanes_in_one_area(
     roadmap: Roadmap,

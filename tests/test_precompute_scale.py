@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from conftest import examples
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from rich.console import Console
 from typer.testing import CliRunner
@@ -218,7 +219,7 @@ def random_roadmaps(draw: st.DrawFn) -> Roadmap:
     return make_roadmap(nodes, segments, draw(st.sampled_from([0.25, 1.0, 2.0])))
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(60))
 @given(random_roadmaps())
 def test_random_roadmaps_give_the_same_lanes_areas_and_sectors(roadmap: Roadmap) -> None:
     assert_like_reference(roadmap)

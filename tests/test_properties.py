@@ -48,8 +48,8 @@ from functools import cache
 
 import numpy as np
 import pytest
-from conftest import SAMPLES
-from hypothesis import HealthCheck, given, settings
+from conftest import SAMPLES, examples
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agvcoord.errors import AgvcoordError
@@ -628,7 +628,7 @@ def check_snapshot(snapshot: Snapshot, pre, zones: str, seed: int, tally: Counte
     check_proofs(snapshot, pre.css, zones, results, free_flow.agv_time, seed, tally)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(60))
 @given(
     seed=st.integers(0, 10**6),
     n_lanes=st.integers(2, 4),
@@ -643,17 +643,23 @@ def test_random_cases(
     check_case(seed, n_lanes, n_agvs, bent, zones, Counter(), placement=placement)
 
 
-def test_swaps_are_never_proven_infeasible_falsely() -> None:
+@pytest.mark.parametrize("cases", [30, pytest.param(150, marks=pytest.mark.slow)])
+def test_swaps_are_never_proven_infeasible_falsely(cases: int) -> None:
     tally: Counter = Counter()
-    for seed in range(150):
+    for seed in range(cases):
         check_swap(seed, ("geometry", "pair", "segment")[seed % 3], tally)
     # the seeds hold both kinds of answer, and the check ran on most of them
-    assert tally["geometry exact optimal"] >= 10 and tally["proofs checked"] >= 100, tally
+    assert tally["geometry exact optimal"] >= 10 * cases // 150, tally
+    assert tally["proofs checked"] >= 100 * cases // 150, tally
 
 
-def test_a_few_hundred_seeded_cases() -> None:
+@pytest.mark.parametrize(
+    ("cases", "least_solved", "least_proofs"),
+    [(40, 5, 15), pytest.param(200, 30, 100, marks=pytest.mark.slow)],
+)
+def test_a_few_hundred_seeded_cases(cases: int, least_solved: int, least_proofs: int) -> None:
     tally: Counter = Counter()
-    for seed in range(200):
+    for seed in range(cases):
         check_case(
             seed,
             2 + seed % 3,
@@ -663,14 +669,16 @@ def test_a_few_hundred_seeded_cases() -> None:
             tally,
             start_inside=seed // 3 % 3 == 1,
         )
-    assert tally["geometry exact optimal"] + tally["geometry exact infeasible"] >= 30, tally
-    assert tally["proofs checked"] >= 100, tally
+    solved = tally["geometry exact optimal"] + tally["geometry exact infeasible"]
+    assert solved >= least_solved, tally
+    assert tally["proofs checked"] >= least_proofs, tally
 
 
-def test_queued_merging_and_curved_placements_on_geometry() -> None:
+@pytest.mark.parametrize("cases", [3, pytest.param(60, marks=pytest.mark.slow)])
+def test_queued_merging_and_curved_placements_on_geometry(cases: int) -> None:
     """Queues 1.5 delta apart, merges, polyline turns and AGVs mid-segment, on the default."""
     tally: Counter = Counter()
-    for seed in range(60):
+    for seed in range(cases):
         check_case(
             seed, 2 + seed % 3, 2 + seed % 4, seed % 2 == 0, "geometry", tally, placement="queued"
         )
@@ -678,12 +686,13 @@ def test_queued_merging_and_curved_placements_on_geometry() -> None:
         name = CURVED_SAMPLES[seed % 2]
         placement = ("queued", "merge", "inside")[seed % 3]
         check_sample(seed, name, placement, 2 + seed % 3, "geometry", tally)
-    assert tally["placement queued"] >= 50 and tally["placement merge"] >= 50, tally
-    assert tally["placement inside"] >= 5, tally
-    assert tally["AGVs mid-segment"] >= 100, tally
+    assert tally["placement queued"] >= 50 * cases // 60, tally
+    assert tally["placement merge"] >= 50 * cases // 60, tally
+    assert tally["placement inside"] >= 5 * cases // 60, tally
+    assert tally["AGVs mid-segment"] >= 100 * cases // 60, tally
     # free flow is often safe for queued AGVs, and not always
     assert 0 < tally["geometry free flow safe"] < tally["geometry snapshots"], tally
-    assert tally["proofs checked"] >= 60, tally
+    assert tally["proofs checked"] >= 60 * cases // 60, tally
 
 
 #: Two AGVs on the two branches of a merge (a campaign case, seed 11 of check_merge, cut

@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from conftest import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -79,7 +80,7 @@ def graphs(draw: st.DrawFn) -> tuple[Roadmap, str, str]:
 
 
 @given(graphs())
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60))
 def test_routes_are_shortest_and_connected(case: tuple[Roadmap, str, str]) -> None:
     rm, source, target = case
     # Bellman-Ford, independent of the Router.

@@ -6,7 +6,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from conftest import examples
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agvcoord.errors import RoadmapError
@@ -418,7 +419,7 @@ def random_roadmaps(draw: st.DrawFn) -> Roadmap:
     return make_roadmap(nodes, segments, delta)
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(80))
 @given(random_roadmaps())
 def test_random_roadmaps_partition_passes_check(roadmap: Roadmap) -> None:
     pairs = collision_pairs(roadmap)

@@ -469,7 +469,13 @@ def test_agvs_crossing_inside_an_area_do_not_lock_each_other(warehouse):
 
 
 @pytest.mark.parametrize(
-    ("seed", "zones"), [(3, "segment"), (4, "segment"), (1, "geometry"), (4, "geometry")]
+    ("seed", "zones"),
+    [
+        pytest.param(3, "segment", marks=pytest.mark.slow),
+        (4, "segment"),
+        pytest.param(1, "geometry", marks=pytest.mark.slow),
+        pytest.param(4, "geometry", marks=pytest.mark.slow),
+    ],
 )
 def test_forty_random_tasks_finish_under_the_optimized_strategy(seed, zones, tmp_path):
     # geometry plans are made with the guard's clearance (and its collision sets); without
