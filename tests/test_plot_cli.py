@@ -9,6 +9,8 @@ from conftest import SAMPLES
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
+from agvcoord.draw.schedule import clipped_window
+from agvcoord.model.result import Result
 
 runner = CliRunner()
 PNG, GIF = b"\x89PNG\r\n\x1a\n", b"GIF8"
@@ -211,8 +213,13 @@ def test_an_absurd_conflict_window_is_drawn_within_the_schedule(solved, tmp_path
         )
         assert result.exit_code == 0, result.stderr
         assert result.stderr.startswith(f"wrote {picture}"), result.stderr
-        seconds = float(result.stderr.split("(")[1].split(" s)")[0])
-        assert seconds < 10
+        # how long it takes: benchmarks/refusals.py (half a minute once, before the clip)
+    result = Result.model_validate(data)
+    end = max(v.completion_time for v in result.vehicles)
+    for c in result.conflicts:
+        for vid in c.windows:
+            w0, w1 = clipped_window(c, vid, end)
+            assert 0.0 <= w0 <= end and 0.0 <= w1 <= end
 
 
 @pytest.mark.filterwarnings("error")  # a warning is what a user would see on stderr
