@@ -20,15 +20,17 @@ def run_tool(*args: str) -> subprocess.CompletedProcess[str]:
 # `python -m ruff` needs the module, not a `ruff` on PATH (a venv used without activating it)
 @pytest.mark.skipif(importlib.util.find_spec("ruff") is None, reason="ruff is in the test extra")
 def test_ruff_lint():
-    proc = run_tool("ruff", "check", "agvcoord", "tests")
+    proc = run_tool("ruff", "check", "agvcoord", "tests", "benchmarks", "tools")
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
 # `python -m ruff` needs the module, not a `ruff` on PATH (a venv used without activating it)
 @pytest.mark.skipif(importlib.util.find_spec("ruff") is None, reason="ruff is in the test extra")
 def test_ruff_format():
-    proc = run_tool("ruff", "format", "--check", "agvcoord", "tests")
-    assert proc.returncode == 0, "run `ruff format agvcoord tests`:\n" + proc.stdout
+    proc = run_tool("ruff", "format", "--check", "agvcoord", "tests", "benchmarks", "tools")
+    assert proc.returncode == 0, (
+        "run `ruff format agvcoord tests benchmarks tools`:\n" + proc.stdout
+    )
 
 
 def test_mypy():

@@ -35,9 +35,14 @@ def rotate(p: tuple[float, float], quarter: int) -> tuple[float, float]:
     return (round(x, 6) + 0.0, round(y, 6) + 0.0)
 
 
-def arc(center: tuple[float, float], radius: float, a0: float, a1: float, pieces: int) -> list[tuple[float, float]]:
+def arc(
+    center: tuple[float, float], radius: float, a0: float, a1: float, pieces: int
+) -> list[tuple[float, float]]:
     return [
-        (center[0] + radius * math.cos(a0 + (a1 - a0) * k / pieces), center[1] + radius * math.sin(a0 + (a1 - a0) * k / pieces))
+        (
+            center[0] + radius * math.cos(a0 + (a1 - a0) * k / pieces),
+            center[1] + radius * math.sin(a0 + (a1 - a0) * k / pieces),
+        )
         for k in range(pieces + 1)
     ]
 
@@ -51,19 +56,28 @@ class Builder:
     def node(self, p: tuple[float, float], name: str) -> str:
         return self.nodes.setdefault(p, name)
 
-    def seg(self, sid: str, pts: list[tuple[float, float]], quarter: int, names: tuple[str, str]) -> None:
+    def seg(
+        self, sid: str, pts: list[tuple[float, float]], quarter: int, names: tuple[str, str]
+    ) -> None:
         rp = [rotate(p, quarter) for p in pts]
         a, b = self.node(rp[0], names[0]), self.node(rp[-1], names[1])
         via = ", ".join(f"[{x:.4f}, {y:.4f}]" for x, y in rp[1:-1])
         extra = f", via: [{via}]" if via else ""
         self.segments.append(f"  - {{id: {sid}, from: {a}, to: {b}{extra}}}")
 
-    def lane(self, prefix: str, y: float, x0: float, x1: float, quarter: int, tag: str) -> tuple[str, str]:
+    def lane(
+        self, prefix: str, y: float, x0: float, x1: float, quarter: int, tag: str
+    ) -> tuple[str, str]:
         """A straight lane at height ``y`` from ``x0`` to ``x1`` in 2 m segments."""
         steps = round(abs(x1 - x0) / STEP)
         xs = [x0 + (x1 - x0) * k / steps for k in range(steps + 1)]
         for k in range(steps):
-            self.seg(f"{prefix}{k + 1}", [(xs[k], y), (xs[k + 1], y)], quarter, (f"{tag}{k}", f"{tag}{k + 1}"))
+            self.seg(
+                f"{prefix}{k + 1}",
+                [(xs[k], y), (xs[k + 1], y)],
+                quarter,
+                (f"{tag}{k}", f"{tag}{k + 1}"),
+            )
         return f"{tag}0", f"{tag}{steps}"
 
     def write(self, name: str, comment: list[str]) -> None:
@@ -95,10 +109,19 @@ def single_lane(name: str, arms: list[str], moves: dict[str, set[str]], comment:
         if "straight" in moves[arm]:
             cuts = [-box, -1.0, 1.0, box]
             for k in range(3):
-                b.seg(f"{arm}_straight{k + 1}", [(cuts[k], -off), (cuts[k + 1], -off)], q,
-                      (entry if k == 0 else f"{arm.upper()}S{k}", f"{arm.upper()}S{k + 1}"))
+                b.seg(
+                    f"{arm}_straight{k + 1}",
+                    [(cuts[k], -off), (cuts[k + 1], -off)],
+                    q,
+                    (entry if k == 0 else f"{arm.upper()}S{k}", f"{arm.upper()}S{k + 1}"),
+                )
         if "right" in moves[arm]:
-            b.seg(f"{arm}_right", arc((-box, -box), box - off, math.pi / 2, 0.0, 6), q, (entry, f"{arm.upper()}R"))
+            b.seg(
+                f"{arm}_right",
+                arc((-box, -box), box - off, math.pi / 2, 0.0, 6),
+                q,
+                (entry, f"{arm.upper()}R"),
+            )
         if "left" in moves[arm]:
             left = arc((-box, box), box + off, -math.pi / 2, 0.0, 8)
             b.seg(f"{arm}_left1", left[:5], q, (entry, f"{arm.upper()}L1"))
@@ -120,34 +143,64 @@ def double_lane() -> None:
             entry = f"{arm.upper()}{k + 1}I{round((REACH - box) / STEP)}"
             cuts = [-box, -2.75, 0.0, 2.75, box]
             for m in range(4):
-                b.seg(f"{arm}{k + 1}_straight{m + 1}", [(cuts[m], -off), (cuts[m + 1], -off)], q,
-                      (entry if m == 0 else f"{arm.upper()}{k + 1}S{m}", f"{arm.upper()}{k + 1}S{m + 1}"))
-            b.lane(f"{arm}{k + 1}_out", -off, box, REACH, (q + 2) % 4, f"{ARMS[(q + 2) % 4].upper()}{k + 1}O")
-    b.write("double-lane", [
-        "Double-lane crossing, written by tools/make_intersections.py: two one-way lanes each",
-        "way per arm (1.5 m and 4 m off the axis), straight through a box of 12 m.",
-    ])
+                b.seg(
+                    f"{arm}{k + 1}_straight{m + 1}",
+                    [(cuts[m], -off), (cuts[m + 1], -off)],
+                    q,
+                    (
+                        entry if m == 0 else f"{arm.upper()}{k + 1}S{m}",
+                        f"{arm.upper()}{k + 1}S{m + 1}",
+                    ),
+                )
+            b.lane(
+                f"{arm}{k + 1}_out",
+                -off,
+                box,
+                REACH,
+                (q + 2) % 4,
+                f"{ARMS[(q + 2) % 4].upper()}{k + 1}O",
+            )
+    b.write(
+        "double-lane",
+        [
+            "Double-lane crossing, written by tools/make_intersections.py: two one-way lanes each",
+            "way per arm (1.5 m and 4 m off the axis), straight through a box of 12 m.",
+        ],
+    )
 
 
 def main() -> None:
     everything = {"straight", "right", "left"}
-    single_lane("plain-crossing", ARMS, {a: {"straight"} for a in ARMS}, [
-        "Plain four-way crossing, written by tools/make_intersections.py: one-way lanes, straight",
-        "through only; inbound <arm>_in1..8, through <arm>_straight1..3, outbound <arm>_out1..8.",
-    ])
-    single_lane("crossing-turns", ARMS, {a: everything for a in ARMS}, [
-        "Four-way crossing with turning lanes, written by tools/make_intersections.py.",
-        "Inbound lanes <arm>_in1..8 (2 m each), through the box straight (three segments),",
-        "right (one) or left (two); outbound lanes <arm>_out1..8. Arms: w, s, e, n.",
-    ])
-    single_lane("t-junction", ["w", "s", "e"], {"w": {"straight", "right"}, "s": {"right", "left"}, "e": {"straight", "left"}}, [
-        "T-junction with merge and diverge, written by tools/make_intersections.py: a main road",
-        "west-east and a stem to the south; every movement that does not lead north.",
-    ])
+    single_lane(
+        "plain-crossing",
+        ARMS,
+        {a: {"straight"} for a in ARMS},
+        [
+            "Plain four-way crossing, written by tools/make_intersections.py: one-way lanes, straight",
+            "through only; inbound <arm>_in1..8, through <arm>_straight1..3, outbound <arm>_out1..8.",
+        ],
+    )
+    single_lane(
+        "crossing-turns",
+        ARMS,
+        {a: everything for a in ARMS},
+        [
+            "Four-way crossing with turning lanes, written by tools/make_intersections.py.",
+            "Inbound lanes <arm>_in1..8 (2 m each), through the box straight (three segments),",
+            "right (one) or left (two); outbound lanes <arm>_out1..8. Arms: w, s, e, n.",
+        ],
+    )
+    single_lane(
+        "t-junction",
+        ["w", "s", "e"],
+        {"w": {"straight", "right"}, "s": {"right", "left"}, "e": {"straight", "left"}},
+        [
+            "T-junction with merge and diverge, written by tools/make_intersections.py: a main road",
+            "west-east and a stem to the south; every movement that does not lead north.",
+        ],
+    )
     double_lane()
     warehouse()
-
-
 
 
 def warehouse() -> None:
@@ -167,7 +220,9 @@ def warehouse() -> None:
     def seg(sid: str, pts: list[tuple[float, float]], names: tuple[str, str]) -> None:
         a, z = b.node(pts[0], names[0]), b.node(pts[-1], names[1])
         via = ", ".join(f"[{x:.4f}, {y:.4f}]" for x, y in pts[1:-1])
-        b.segments.append(f"  - {{id: {sid}, from: {a}, to: {z}" + (f", via: [{via}]" if via else "") + "}")
+        b.segments.append(
+            f"  - {{id: {sid}, from: {a}, to: {z}" + (f", via: [{via}]" if via else "") + "}"
+        )
 
     def arms_of(i: int, j: int) -> set[str]:
         arms = set()
@@ -193,16 +248,32 @@ def warehouse() -> None:
                 if straight in arms:
                     cuts = [-box, -1.0, 1.0, box]
                     for k in range(3):
-                        seg(f"{jid}_{arm}_straight{k + 1}", [world((cuts[k], -off), q, c), world((cuts[k + 1], -off), q, c)],
-                            (entry if k == 0 else f"{jid}{arm.upper()}S{k}",
-                             f"{jid}{arm.upper()}S{k + 1}" if k < 2 else f"{jid}{straight.upper()}O"))
+                        seg(
+                            f"{jid}_{arm}_straight{k + 1}",
+                            [world((cuts[k], -off), q, c), world((cuts[k + 1], -off), q, c)],
+                            (
+                                entry if k == 0 else f"{jid}{arm.upper()}S{k}",
+                                f"{jid}{arm.upper()}S{k + 1}"
+                                if k < 2
+                                else f"{jid}{straight.upper()}O",
+                            ),
+                        )
                 if right in arms:
-                    seg(f"{jid}_{arm}_right", [world(p, q, c) for p in arc((-box, -box), box - off, math.pi / 2, 0.0, 6)],
-                        (entry, f"{jid}{right.upper()}O"))
+                    seg(
+                        f"{jid}_{arm}_right",
+                        [world(p, q, c) for p in arc((-box, -box), box - off, math.pi / 2, 0.0, 6)],
+                        (entry, f"{jid}{right.upper()}O"),
+                    )
                 if left in arms:
-                    pts = [world(p, q, c) for p in arc((-box, box), box + off, -math.pi / 2, 0.0, 8)]
+                    pts = [
+                        world(p, q, c) for p in arc((-box, box), box + off, -math.pi / 2, 0.0, 8)
+                    ]
                     seg(f"{jid}_{arm}_left1", pts[:5], (entry, f"{jid}{arm.upper()}L1"))
-                    seg(f"{jid}_{arm}_left2", pts[4:], (f"{jid}{arm.upper()}L1", f"{jid}{left.upper()}O"))
+                    seg(
+                        f"{jid}_{arm}_left2",
+                        pts[4:],
+                        (f"{jid}{arm.upper()}L1", f"{jid}{left.upper()}O"),
+                    )
     # Lanes between neighbouring junctions, in 2 m segments, named after their two junctions.
     for i in range(3):
         for j in range(3):
@@ -218,9 +289,19 @@ def warehouse() -> None:
                     p1 = (dst[0] - dx * box + nx * off, dst[1] - dy * box + ny * off)
                     length = abs(p1[0] - p0[0]) + abs(p1[1] - p0[1])
                     steps = round(length / STEP)
-                    pts = [(round(p0[0] + (p1[0] - p0[0]) * k / steps, 6) + 0.0, round(p0[1] + (p1[1] - p0[1]) * k / steps, 6) + 0.0) for k in range(steps + 1)]
+                    pts = [
+                        (
+                            round(p0[0] + (p1[0] - p0[0]) * k / steps, 6) + 0.0,
+                            round(p0[1] + (p1[1] - p0[1]) * k / steps, 6) + 0.0,
+                        )
+                        for k in range(steps + 1)
+                    ]
                     for k in range(steps):
-                        seg(f"{sa}{sz}_{k + 1}", [pts[k], pts[k + 1]], (f"{sa}{sz}N{k}", f"{sa}{sz}N{k + 1}"))
+                        seg(
+                            f"{sa}{sz}_{k + 1}",
+                            [pts[k], pts[k + 1]],
+                            (f"{sa}{sz}N{k}", f"{sa}{sz}N{k + 1}"),
+                        )
     # Nine sectors, one around each junction: every segment joins the junction nearest to
     # its midpoint, so the lanes between two junctions are cut halfway.
     coords = {v: k for k, v in b.nodes.items()}
@@ -233,14 +314,19 @@ def warehouse() -> None:
         i = min(range(3), key=lambda k: abs(xs[k] - mx))
         j = min(range(3), key=lambda k: abs(ys[k] - my))
         cells.setdefault(f"S{i + 1}{j + 1}", []).append(sid)
-    b.sectors = [f"  - {{id: {name}, segments: [{', '.join(ids)}]}}" for name, ids in sorted(cells.items())]
-    b.write("warehouse", [
-        "A warehouse like the paper's Fig. 6, written by tools/make_intersections.py: four racks",
-        "between a 3 x 3 grid of junctions J11..J33 (x 0, 30, 60 m; y 0, 24, 48 m), every road two",
-        "one-way lanes 3 m apart in 2 m segments <from><to>_<k>, junction movements",
-        "J<ij>_<arm>_straight1..3, _right, _left1..2; nine sectors S11..S33, one per junction",
-        "(the corner ones hold no intersection area: their two turns do not meet).",
-    ])
+    b.sectors = [
+        f"  - {{id: {name}, segments: [{', '.join(ids)}]}}" for name, ids in sorted(cells.items())
+    ]
+    b.write(
+        "warehouse",
+        [
+            "A warehouse like the paper's Fig. 6, written by tools/make_intersections.py: four racks",
+            "between a 3 x 3 grid of junctions J11..J33 (x 0, 30, 60 m; y 0, 24, 48 m), every road two",
+            "one-way lanes 3 m apart in 2 m segments <from><to>_<k>, junction movements",
+            "J<ij>_<arm>_straight1..3, _right, _left1..2; nine sectors S11..S33, one per junction",
+            "(the corner ones hold no intersection area: their two turns do not meet).",
+        ],
+    )
 
 
 if __name__ == "__main__":

@@ -10,23 +10,29 @@ import io
 import time
 from pathlib import Path
 
-from agvcoord.solve.coordination import solve_snapshot
+from agvcoord.draw import (
+    plot_coordination,
+    plot_roadmap,
+    plot_schedule,
+    plot_trace_frame,
+    save_figure,
+)
+from agvcoord.geometry.precompute import precompute
 from agvcoord.io.disk import read_document
 from agvcoord.io.files import read_job, read_roadmap
-from agvcoord.draw import plot_coordination, plot_roadmap, plot_schedule, plot_trace_frame, save_figure
-from agvcoord.geometry.precompute import precompute
-from agvcoord.sim.simulation import simulate_warehouse
-from agvcoord.model.tasks import load_tasks
-from agvcoord.io.traces import read_frames
 from agvcoord.io.layout import import_layout
+from agvcoord.io.traces import read_frames
 from agvcoord.model.document import Document
 from agvcoord.model.roadmap import load_roadmap
+from agvcoord.model.tasks import load_tasks
+from agvcoord.sim.simulation import simulate_warehouse
+from agvcoord.solve.coordination import solve_snapshot
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "pictures"
 
 
-def timed(name: str, make) -> None:  # noqa: ANN001 - a small script
+def timed(name: str, make) -> None:
     start = time.perf_counter()
     fig = make()
     save_figure(fig, OUT / name)
@@ -40,13 +46,18 @@ def main() -> None:
     warehouse_pre = precompute(warehouse)
     timed("warehouse-roadmap.png", lambda: plot_roadmap(warehouse, warehouse_pre))
     turns = read_roadmap(samples / "crossing-turns" / "roadmap.yaml")
-    timed("crossing-turns-css.png", lambda: plot_roadmap(turns, precompute(turns), segment="w_left1"))
+    timed(
+        "crossing-turns-css.png", lambda: plot_roadmap(turns, precompute(turns), segment="w_left1")
+    )
     job = read_job(samples / "crossing-4way" / "four-crossing.json")
     result = solve_snapshot(job.snapshot, job.pre.css)
     timed("four-crossing-schedule.png", lambda: plot_schedule(job.snapshot, result))
     pair = read_job(samples / "crossing-4way" / "simultaneous.json")
     pair_result = solve_snapshot(pair.snapshot, pair.pre.css)
-    timed("simultaneous-coordination.png", lambda: plot_coordination(pair.snapshot, pair_result, "east", "north"))
+    timed(
+        "simultaneous-coordination.png",
+        lambda: plot_coordination(pair.snapshot, pair_result, "east", "north"),
+    )
     tasks = load_tasks(read_document(samples / "warehouse" / "tasks.yaml"), warehouse)
     buffer = io.StringIO()
     simulate_warehouse(warehouse, warehouse_pre, tasks, "optimized", trace=buffer)

@@ -212,8 +212,8 @@ def parse_movingai(
     return ImportResult(
         roadmap=roadmap,
         read={
-            "height": height,
-            "width": width,
+            "rows": height,
+            "columns": width,
             "free cells": n_free,
             "obstacle cells": height * width - n_free,
         },
