@@ -574,3 +574,24 @@ def test_a_version_of_which_no_schema_is_shipped_is_refused_with_the_choices(roa
     assert result.stderr.startswith(
         "error: no VDA 5050 schemas of version '2.0.0' are shipped; choose 2.1.0 or 3.0.0"
     ), result.stderr
+
+
+def test_an_offset_on_a_cut_of_a_split_path_stands_on_the_next_piece(demo01, tmp_path):
+    """Point-0001 --- Point-0002 is cut at 3.205179 and 4.088418 m: an AGV given exactly at a
+    cut (as the roadmap writes it) stands at the start of the next piece, not at the end of
+    the one before (which was refused: its offset rounded to the piece's length)."""
+    path = "Point-0001 --- Point-0002"
+    for offset, piece, along in [
+        ("4.088418", "#3", 0.0),
+        ("3.205179", "#2", 0.0),
+        ("4.0884", "#2", 0.8832),
+        ("0", "#1", 0.0),
+    ]:
+        snap = tmp_path / f"cut-{offset}.json"
+        made = run("snapshot", demo01, "--agv", "V1", f"{path}@{offset}", "Point-0020", "-o", snap)
+        assert made.exit_code == 0, made.stderr
+        vehicle = json.loads(snap.read_text())["vehicles"][0]
+        assert vehicle["path"][0] == path + piece
+        assert vehicle["offset"] == pytest.approx(along, abs=1e-4)
+        solved = run("solve", snap, "-o", tmp_path / "r.json", "-q")
+        assert solved.exit_code == 0, solved.stderr

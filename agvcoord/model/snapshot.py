@@ -8,7 +8,7 @@ each path segment (the first one shortened by ``offset``) and the effective spee
 from __future__ import annotations
 
 import difflib
-from collections.abc import Collection, Iterable
+from collections.abc import Collection, Iterable, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from typing import Any
@@ -282,14 +282,43 @@ def as_pieces(roadmap: Roadmap, path: list[str], offset: float) -> tuple[list[st
             out.append(sid)
             continue
         if k == 0:
-            # Skip the pieces behind the AGV: the offset lands on the one it stands on.
-            kept = list(pieces)
-            while len(kept) > 1 and offset >= roadmap.segments[kept[0]].length:
-                offset -= roadmap.segments[kept.pop(0)].length
+            kept, offset = _piece_at(roadmap, pieces, offset)
             out += kept
         else:
             out += pieces
     return out, offset
+
+
+#: An offset this close to a cut between two pieces [m] is on the cut: it belongs to the
+#: next piece (the cuts are written to the micrometre).
+CUT_TOL = 1e-6
+
+
+def _piece_at(roadmap: Roadmap, pieces: Sequence[str], offset: float) -> tuple[list[str], float]:
+    """The pieces from the one that ``offset`` (metres along the split segment) falls on, and
+    the offset along that piece.
+
+    The pieces' ``part_of`` spans say where the cuts are on the segment; a point on a cut
+    belongs to the next piece. Along a piece, the offset is taken in proportion to its span,
+    so that it stays inside the piece whose written coordinates made its length differ from
+    its span by rounding.
+    """
+    kept = list(pieces)
+    while len(kept) > 1:
+        part = roadmap.segments[kept[0]].part_of
+        end = part[2] if part is not None else roadmap.segments[kept[0]].length
+        if offset < end - CUT_TOL:
+            break
+        if part is None:
+            offset -= end
+        kept.pop(0)
+    first = roadmap.segments[kept[0]]
+    part = first.part_of
+    if part is None:
+        return kept, offset
+    span = part[2] - part[1]
+    along = min(max(offset - part[1], 0.0), span)
+    return kept, along / span * first.length if span > 0 else 0.0
 
 
 @dataclass(frozen=True)
