@@ -1235,3 +1235,35 @@ def test_a_picture_of_the_snapshots_own_result_is_drawn(crossing: Path) -> None:
     )  # fmt: skip
     assert done.exit_code == 0, done.stderr
     assert output.stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("diameter", "far", "length", "times"),
+    [("1.0e-12", "4.0", "4 m", "4e+12"), ("1.0", "1.0e+12", "1e+12 m", "1e+12")],
+    ids=["tiny-delta", "huge-segment"],
+)
+def test_a_segment_too_long_for_the_cover_is_refused_with_the_limit(
+    tmp_path, diameter, far, length, times
+):
+    """The rows of the geometry model grow with length over delta: a 4 m segment at a delta
+    of 1e-12 m passed precompute and asked `solve` for 466 TiB (an internal MemoryError)."""
+    roadmap = tmp_path / "roadmap.yaml"
+    roadmap.write_text(
+        f"vehicle: {{diameter: {diameter}, v_min: 0.2, v_max: 1.5}}\n"
+        f"nodes:\n  - {{id: A, x: 0.0, y: 0.0}}\n  - {{id: B, x: {far}, y: 0.0}}\n"
+        "segments:\n  - {id: ab, from: A, to: B}\n"
+    )
+    snapshot = tmp_path / "snap.json"
+    snapshot.write_text(
+        '{"roadmap": "roadmap.yaml", "vehicles": [{"id": "a", "path": ["ab"], "offset": 0}]}'
+    )
+    for args in (["precompute", str(roadmap)], ["solve", str(snapshot)]):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 1, result.stderr
+        assert result.stdout == ""
+        (line,) = result.stderr.splitlines()
+        assert line.startswith(
+            f"error: {roadmap}: segments[0] (line 6): segment 'ab' is {length} long"
+        )
+        assert f"{times} times the vehicle diameter" in line
+        assert "at most 20,000 diameters" in line and "internal error" not in line

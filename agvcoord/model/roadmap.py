@@ -251,6 +251,7 @@ def build_roadmap(
         nodes[node.id] = (node.x, node.y)
 
     segments = _build_segments(spec.segments, nodes, doc, problems)
+    problems += _too_long(spec.segments, segments, vehicle.diameter, doc)
     pieces = _pieces(spec.segments, segments, doc, problems)
 
     sectors = None
@@ -293,6 +294,53 @@ def build_roadmap(
         source=doc.source,
         pieces=pieces,
     )
+
+
+def _too_long(
+    specs: list[SegmentSpec], segments: dict[str, Segment], delta: float, doc: Document
+) -> list[Problem]:
+    """Segments longer than :data:`MAX_SEGMENT_DELTAS` times ``delta``, the first few each
+    a problem, then one that counts the rest.
+
+    The geometry model cuts a colliding stretch into rows a fraction of ``delta`` wide, so
+    its memory grows with length over ``delta``: a 4 m segment at a ``delta`` of 1e-12 m
+    asked for hundreds of TiB. Such a roadmap is almost always one in the wrong unit.
+    """
+    limit = MAX_SEGMENT_DELTAS * delta
+    long = [
+        (i, seg.id)
+        for i, seg in enumerate(specs)
+        if seg.id in segments and segments[seg.id].length > limit
+    ]
+    found = [
+        doc.problem(
+            ("segments", i),
+            (
+                f"segment {sid!r} is {segments[sid].length:.6g} m long, "
+                f"{segments[sid].length / delta:.3g} times the vehicle diameter {delta:g} m; "
+                f"agvcoord takes segments of at most {MAX_SEGMENT_DELTAS:,} diameters "
+                f"({limit:.6g} m here): cut it into shorter segments, or check the units of "
+                "vehicle.diameter and of the coordinates (metres)"
+            ),
+        )
+        for i, sid in long[:MAX_LISTED]
+    ]
+    if len(long) > MAX_LISTED:
+        found.append(
+            doc.problem(
+                ("segments",),
+                f"... and {len(long) - MAX_LISTED} more segments over {limit:.6g} m",
+            )
+        )
+    return found
+
+
+#: The longest segment taken, in vehicle diameters: the geometry model's rows of a segment
+#: of this length take about 150 MB in a solve of two crossing AGVs (a 4 m segment at
+#: ``delta`` 2e-4 m).
+MAX_SEGMENT_DELTAS = 20_000
+#: How many too-long segments are listed one by one.
+MAX_LISTED = 5
 
 
 #: How far the pieces of a split segment may miss each other's ends [m].
