@@ -595,3 +595,36 @@ def test_an_offset_on_a_cut_of_a_split_path_stands_on_the_next_piece(demo01, tmp
         assert vehicle["offset"] == pytest.approx(along, abs=1e-4)
         solved = run("solve", snap, "-o", tmp_path / "r.json", "-q")
         assert solved.exit_code == 0, solved.stderr
+
+
+@pytest.mark.parametrize("states", ["edgeStates", "nodeStates"])
+def test_a_negative_sequence_id_is_refused(roadmap, tmp_path, states):
+    msg = state_message("2.1.0", "V1", [("CD", "D")], last_node="C")
+    msg[states][0]["sequenceId"] = -1
+    result = run("snapshot", roadmap, "--vda5050", write_states(tmp_path / "s.jsonl", msg))
+    assert result.exit_code == 1
+    assert f"{states}[0].sequenceId" in result.stderr
+    assert "greater than or equal to 0" in result.stderr, result.stderr
+
+
+def test_a_point_near_the_largest_float_is_refused_without_a_warning(demo01):
+    """A whole process, as a user runs it: numpy's overflow warning reached stderr."""
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "agvcoord",
+            "snapshot",
+            str(demo01),
+            "--agv",
+            "V1",
+            "1e308,1e308",
+            "Point-0020",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 1
+    assert done.stderr.startswith("error: --agv V1: FROM: (1e+308, 1e+308) is 1.41e+308 m")
+    assert "Warning" not in done.stderr, done.stderr

@@ -54,13 +54,14 @@ class Position(BaseModel):
 class NodeState(BaseModel):
     model_config = _READ
     nodeId: str
-    sequenceId: int
+    #: VDA 5050 counts sequence ids up from 0 along an order (its schema says only integer).
+    sequenceId: int = Field(ge=0)
 
 
 class EdgeState(BaseModel):
     model_config = _READ
     edgeId: str
-    sequenceId: int
+    sequenceId: int = Field(ge=0)
 
 
 class StateMessage(BaseModel):

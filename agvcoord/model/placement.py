@@ -93,9 +93,10 @@ def snap_point(
     p = np.asarray(point, dtype=float)
     ab = b - a
     length2 = np.einsum("ij,ij->i", ab, ab)
-    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
-    nearest = a + t[:, None] * ab
-    gaps = np.hypot(*(p - nearest).T)
+    with np.errstate(over="ignore", invalid="ignore"):  # a point near 1e308: an inf gap
+        t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
+        nearest = a + t[:, None] * ab
+        gaps = np.hypot(*(p - nearest).T)
     best = gaps.min()
     out: list[Snap] = []
     for k in np.flatnonzero(gaps <= best + SNAP_TIE):
