@@ -5,13 +5,12 @@ node, and continue across exports of one session."""
 from __future__ import annotations
 
 import json
-import shutil
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DEMO01, ROOT, vda5050_validator
+from conftest import DEMO01, vda5050_validator
 from typer.testing import CliRunner
 
 from agvcoord.cli import app
@@ -21,12 +20,59 @@ from agvcoord.model.result import Result
 
 jsonschema = pytest.importorskip("jsonschema")
 
-CASES = ROOT.parent / "shared" / "cases"
 DEMO = DEMO01
 SCHEMA_DIRS = {"2.1.0": "2.1.0", "3.0.0": "3.0.0-main"}
 VERSIONS = tuple(SCHEMA_DIRS)
 
 runner = CliRunner()
+
+#: Four AGVs through the crossovers around Point-0016/0019/0022 of Demo-01 (the snapshot
+#: ``demo01-crossover.json`` of the shared cases), written here so that these tests of
+#: timelines against the official schemas run on a clone.
+CROSSOVER = {
+    "roadmap": "demo01.yaml",
+    "vehicles": [
+        {
+            "id": "Vehicle-01",
+            "path": [
+                "Point-0011 --- Point-0013",
+                "Point-0013 --- Point-0018",
+                "Point-0018 --- Point-0019",
+                "Point-0019 --- Point-0017",
+                "Point-0017 --- Point-0020",
+            ],
+            "offset": 0.0,
+        },
+        {
+            "id": "Vehicle-02",
+            "path": [
+                "Point-0053 --- Point-0045",
+                "Point-0045 --- Point-0016",
+                "Point-0016 --- Point-0022",
+                "Point-0022 --- Point-0056",
+            ],
+            "offset": 0.0,
+        },
+        {
+            "id": "Vehicle-03",
+            "path": [
+                "Point-0018 --- Point-0019",
+                "Point-0019 --- Point-0022",
+                "Point-0022 --- Point-0056",
+            ],
+            "offset": 2.0,
+        },
+        {
+            "id": "Vehicle-04",
+            "path": [
+                "Point-0015 --- Point-0016",
+                "Point-0016 --- Point-0046",
+                "Point-0046 --- Point-0054",
+            ],
+            "offset": 1.0,
+        },
+    ],
+}
 
 
 def run(*args):
@@ -41,12 +87,10 @@ def validator(version: str):
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory) -> Path:
     """Imported Demo-01 with the shared 4-AGV case, solved, and a variant that waits."""
-    if not DEMO.is_file() or not (CASES / "demo01-crossover.json").is_file():
-        pytest.skip("the shared data (../shared) is not here")
     folder = tmp_path_factory.mktemp("demo01")
     done = run("import", "opentcs", DEMO, "-o", folder / "demo01.yaml")
     assert done.exit_code == 0, done.stderr
-    shutil.copy(CASES / "demo01-crossover.json", folder / "case.json")
+    (folder / "case.json").write_text(json.dumps(CROSSOVER))
     # AGVs closer together: Vehicle-02 one segment further on, Vehicle-04 at its node.
     case = json.loads((folder / "case.json").read_text())
     case["vehicles"][1]["path"] = case["vehicles"][1]["path"][1:]
