@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 from pathlib import Path
 
 import pytest
@@ -38,10 +40,18 @@ def sample_snapshots() -> list[Path]:
     return sorted(SAMPLES.glob("*/*.json"))
 
 
-@pytest.fixture
+@functools.cache
+def _read_sample_job(sample: str, snapshot: str) -> Job:
+    return read_job(SAMPLES / sample / f"{snapshot}.json")
+
+
+@pytest.fixture(scope="session")
 def load_job():
+    """A sample's job, read and precomputed once per session; each test gets its own copy,
+    so that no test sees another's changes."""
+
     def load(sample: str, snapshot: str) -> Job:
-        return read_job(SAMPLES / sample / f"{snapshot}.json")
+        return copy.deepcopy(_read_sample_job(sample, snapshot))
 
     return load
 

@@ -336,7 +336,10 @@ ROADMAP_CASES = [
             "{id: B, x: 4.0",
             "{id: B, x: 1.0e+308",
         ),
-        [("segments[0] (line 10)", "length that overflows")],
+        [
+            ("segments[0] (line 10)", "length that overflows"),
+            ("segments[1] (line 11)", "at most 20,000 diameters"),
+        ],
         id="overflowing-length",
     ),
     # sectors given in the roadmap: references checked while loading
