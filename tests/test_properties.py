@@ -81,6 +81,16 @@ PLACEMENTS: dict[str, Callable[[Roadmap, Precomputed, int, np.random.Generator],
         r, p, n, rng, max_tries=20, queues=1 + int(rng.integers(min(n, 3)))
     ),
     "merge": lambda r, p, n, rng: merge_snapshot(r, p, n, rng, max_tries=20),
+    # close followers: queued just over delta apart, where the rows at a start matter most
+    "close": lambda r, p, n, rng: queued_snapshot(
+        r,
+        p,
+        n,
+        rng,
+        max_tries=20,
+        queues=1 + int(rng.integers(min(n, 3))),
+        spacing=r.delta * float(rng.uniform(1.0005, 1.2)),
+    ),
 }
 #: Samples with polyline turns (``via``) and merges.
 CURVED_SAMPLES = ("tjunction", "merge")
@@ -635,7 +645,7 @@ def check_snapshot(snapshot: Snapshot, pre, zones: str, seed: int, tally: Counte
     n_agvs=st.integers(2, 5),
     bent=st.booleans(),
     zones=st.sampled_from(["geometry", "pair", "segment"]),
-    placement=st.sampled_from(["random", "inside", "queued"]),
+    placement=st.sampled_from(["random", "inside", "queued", "close"]),
 )
 def test_random_cases(
     seed: int, n_lanes: int, n_agvs: int, bent: bool, zones: str, placement: str
@@ -676,17 +686,22 @@ def test_a_few_hundred_seeded_cases(cases: int, least_solved: int, least_proofs:
 
 @pytest.mark.parametrize("cases", [3, pytest.param(60, marks=pytest.mark.slow)])
 def test_queued_merging_and_curved_placements_on_geometry(cases: int) -> None:
-    """Queues 1.5 delta apart, merges, polyline turns and AGVs mid-segment, on the default."""
+    """Queues 1.5 delta apart and just over delta apart, merges, polyline turns and AGVs
+    mid-segment, on the default."""
     tally: Counter = Counter()
     for seed in range(cases):
         check_case(
             seed, 2 + seed % 3, 2 + seed % 4, seed % 2 == 0, "geometry", tally, placement="queued"
+        )
+        check_case(
+            seed, 2 + seed % 3, 2 + seed % 4, seed % 2 == 1, "geometry", tally, placement="close"
         )
         check_merge(seed, 2 + seed % 3, seed % 2 == 1, "geometry", tally)
         name = CURVED_SAMPLES[seed % 2]
         placement = ("queued", "merge", "inside")[seed % 3]
         check_sample(seed, name, placement, 2 + seed % 3, "geometry", tally)
     assert tally["placement queued"] >= 50 * cases // 60, tally
+    assert tally["placement close"] >= 45 * cases // 60, tally
     assert tally["placement merge"] >= 50 * cases // 60, tally
     assert tally["placement inside"] >= 5 * cases // 60, tally
     assert tally["AGVs mid-segment"] >= 100 * cases // 60, tally

@@ -7,8 +7,9 @@ passed at one instant, so over a connected part of the colliding set the sign of
 ``T_b(q) - T_a(p)`` cannot change: one of the two goes first over all of it.
 
 The set is covered by rectangles: ``a``'s colliding stretch is cut into rows no wider than
-``delta / ROWS_PER_DELTA`` (never across a segment boundary or a polyline vertex, and finer
-right at ``a``'s start), and each row gets the exact range of ``q`` that comes within
+``delta / ROWS_PER_DELTA`` (never across a segment boundary or a polyline vertex, finer
+right at ``a``'s start, and graded from it where ``a`` stands just beyond ``delta`` of
+another AGV or its path: :func:`_graded`), and each row gets the exact range of ``q`` that comes within
 ``delta`` of it (a line through a capsule). Rectangles that touch are one conflict (a
 *group*, one decision). ``a`` first over a rectangle ``[p1, p2] x [q1, q2]`` means
 ``T_a(p2) + margin <= T_b(q1)``, ``b`` first ``T_b(q2) + margin <= T_a(p1)``: the follower
@@ -47,6 +48,14 @@ ROWS_PER_DELTA = 8
 #: ``delta / (ROWS_PER_DELTA * 2**START_REFINEMENT)``: an AGV counts as inside a conflict at
 #: time 0 only when it stands within ``delta`` plus that of the other's path.
 START_REFINEMENT = 5
+#: Rows are graded from the start of an AGV that stands less than this many rows beyond
+#: ``delta`` of another AGV or its path (:func:`_graded`) [-].
+CLOSE_ROWS = 2.0
+#: How fast graded rows widen along the path: a row at ``x`` metres from the start is
+#: ``excess / 2 + GRADE * x`` wide [-].
+GRADE = 1.0 / 16
+#: The narrowest graded row [m]: an AGV 1e-9 m beyond ``delta`` still gets a few hundred rows.
+MIN_ROW = 1e-9
 #: Ranges of one row closer than this are merged into one [m].
 MERGE_TOL = 1e-6
 
@@ -72,8 +81,14 @@ class _Table:
         position: np.ndarray,
         width: float,
         lib: CapsuleTable,
+        excess: np.ndarray | None = None,
     ) -> None:
         vehicles = snapshot.vehicles
+        # how far each vehicle's rows are graded from its start (path coordinate [m]; 0: not)
+        graded_to = np.zeros(len(vehicles))
+        if excess is not None:
+            close = excess < width * CLOSE_ROWS
+            graded_to[close] = (width - excess[close] / 2) / GRADE
         self.boundaries = [np.concatenate(([0.0], np.cumsum(v.d))) for v in vehicles]
         # every vehicle's path positions in one flat array, the vehicles one after the other
         index = lib.pieces.index
@@ -84,7 +99,8 @@ class _Table:
         base = start_of[flat]
         offset = np.where(position == 0, np.array([v.offset for v in vehicles])[vehicle], 0.0)
         self.segment = seg
-        self.plain = (position > 0) & (base > POSITION_TOL)
+        # a graded stretch has rows of its own, not the roadmap table's
+        self.plain = (position > 0) & (base > POSITION_TOL) & (base >= graded_to[vehicle])
         n = len(vehicle)
         pieces = lib.pieces
         count = pieces.first[seg + 1] - pieces.first[seg]
@@ -109,7 +125,14 @@ class _Table:
         part = np.arange(int(parts.sum())) - np.repeat(np.cumsum(parts) - parts, parts)
         e1 = self.length[piece] * part / parts[piece]
         e2 = self.length[piece] * (part + 1) / parts[piece]
-        at_start = (self.coord[piece] <= POSITION_TOL) & (part == 0)
+        graded = self.coord[piece] < graded_to[vehicle[owner[piece]]]
+        if graded.any():
+            assert excess is not None
+            piece, e1, e2 = _graded(
+                piece, e1, e2, graded, self.coord, self.length, excess[vehicle[owner]], width
+            )
+            graded = self.coord[piece] < graded_to[vehicle[owner[piece]]]
+        at_start = (self.coord[piece] <= POSITION_TOL) & (e1 <= POSITION_TOL) & ~graded
         if at_start.any():
             halves = 2.0 ** -np.arange(START_REFINEMENT, -1, -1)  # 1/32 ... 1/2, 1
             extra_piece = np.repeat(piece[at_start], len(halves))
@@ -132,6 +155,95 @@ class _Table:
         self.row_range = np.searchsorted(self.row_owner, np.arange(n + 1))
         self.position = position
         self.vehicle = vehicle
+
+
+def _graded(
+    piece: np.ndarray,
+    e1: np.ndarray,
+    e2: np.ndarray,
+    graded: np.ndarray,
+    coord: np.ndarray,
+    length: np.ndarray,
+    excess: np.ndarray,
+    width: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rows of the pieces marked ``graded`` cut anew from their vehicle's start: at path
+    coordinate ``x`` a row is ``excess / 2 + GRADE * x`` wide, up to ``width``, then the rest
+    of the piece in equal parts of at most ``width``.
+
+    Why: a row ``[p1, p2]`` of an AGV next to another AGV ``excess`` metres beyond ``delta``
+    (a queue, a merge) asks the one ahead to have passed the row's far end before the other
+    reaches the near one. A first row wider than ``excess`` made two AGVs just over ``delta``
+    apart "in each other's way at time 0" (no schedule, claimed proven), and rows of
+    ``delta / 8`` close to the start let a follower drive its first segment at about half its
+    leader's speed. With these rows the first row never reaches the other AGV, and a follower
+    may keep ``1 / (1 + GRADE)`` of its leader's speed; past ``(width - excess / 2) / GRADE``
+    the rows are the usual ones.
+    """
+    keep = ~graded
+    new_piece, new_e1, new_e2 = [piece[keep]], [e1[keep]], [e2[keep]]
+    for pc in np.unique(piece[graded]).tolist():
+        start, end = float(coord[pc]), float(coord[pc] + length[pc])
+        first = max(float(excess[pc]) / 2, MIN_ROW)
+        cuts = [start]
+        x = start
+        while x < end - POSITION_TOL:
+            w = first + GRADE * x
+            if w >= width:  # graded far enough: the rest in equal parts
+                parts = max(1, int(np.ceil((end - x) / width - 1e-9)))
+                cuts += list(x + (end - x) * np.arange(1, parts + 1) / parts)
+                break
+            x = min(x + w, end)
+            cuts.append(x)
+        cuts[-1] = end
+        edges = np.asarray(cuts) - start
+        new_piece.append(np.full(len(edges) - 1, pc))
+        new_e1.append(edges[:-1])
+        new_e2.append(edges[1:])
+    piece, e1, e2 = np.concatenate(new_piece), np.concatenate(new_e1), np.concatenate(new_e2)
+    order = np.lexsort((e1, piece))
+    return piece[order], e1[order], e2[order]
+
+
+def start_excess(snapshot: Snapshot) -> np.ndarray:
+    """How far beyond ``delta`` each AGV stands from the nearest other AGV or from the nearest
+    remaining path of another that does not already come within ``delta`` of it [m] (inf for
+    an AGV alone).
+
+    An AGV whose position is within ``delta`` of another's path is in that path's way at
+    time 0 (a true conflict, decided by the zones); one just beyond ``delta`` of it, or of the
+    other AGV itself, needs its rows graded (:func:`_graded`).
+    """
+    vehicles = snapshot.vehicles
+    delta = snapshot.roadmap.delta
+    n = len(vehicles)
+    out = np.full(n, np.inf)
+    if n < 2:
+        return out
+    segments = snapshot.roadmap.segments
+    here = np.array([segments[v.path[0]].point_at(v.offset) for v in vehicles])
+    gaps = np.hypot(*(here[:, None, :] - here[None, :, :]).transpose(2, 0, 1))
+    np.fill_diagonal(gaps, np.inf)
+    nearest = gaps.min(axis=1) - delta
+    for b, v in enumerate(vehicles):
+        # b's remaining path as straight pieces, the first cut where b stands
+        points = [here[b]]
+        first = segments[v.path[0]]
+        points += [p for p, s in zip(first.points, first.cumulative, strict=True) if s > v.offset]
+        for sid in v.path[1:]:
+            points += list(segments[sid].points[1:])
+        pts = np.asarray(points, dtype=float)
+        a0, a1 = pts[:-1], pts[1:]
+        ab = a1 - a0
+        length2 = np.einsum("ij,ij->i", ab, ab)
+        rel = here[:, None, :] - a0[None, :, :]
+        t = np.clip(np.einsum("kij,ij->ki", rel, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
+        near = a0[None, :, :] + t[:, :, None] * ab[None, :, :]
+        clearance = np.hypot(*(here[:, None, :] - near).transpose(2, 0, 1)).min(axis=1) - delta
+        clearance[b] = np.inf
+        beyond = clearance > POSITION_TOL
+        out[beyond] = np.minimum(out[beyond], clearance[beyond])
+    return np.minimum(out, np.where(nearest > 0, nearest, np.inf))
 
 
 def components(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -194,7 +306,7 @@ def rectangles(
     sa, sb = np.searchsorted(needed, fa), np.searchsorted(needed, fb)
     width = delta / ROWS_PER_DELTA
     lib = capsule_table(snapshot.roadmap, width)
-    table = _Table(snapshot, needed // size, needed % size, width, lib)
+    table = _Table(snapshot, needed // size, needed % size, width, lib, start_excess(snapshot))
     if deadline is not None:
         deadline.require("zones")
     # Whole segments on both sides: the ranges of the roadmap's table, but for touches; the
