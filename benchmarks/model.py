@@ -7,7 +7,7 @@ Usage:
 
 For every layout (the junction samples plain-crossing, crossing-turns, t-junction and
 double-lane, the warehouse sample, and the openTCS plant Demo-01 imported from
-``../shared/data/opentcs``, skipped with a note when that folder is absent) and every
+``samples/opentcs-demo01``) and every
 placement, ``--runs`` snapshots of 2 to 8 AGVs (``2 + run % 7``) are drawn, seeded by
 ``(seed, layout, placement, run)``:
 
@@ -16,7 +16,12 @@ placement, ``--runs`` snapshots of 2 to 8 AGVs (``2 + run % 7``) are drawn, seed
 - ``queued``: one queue, or from 4 AGVs on two on different approaches, AGVs 1.5 delta apart
   along the lane (:func:`agvcoord.sim.scenarios.queued_snapshot`);
 - ``merge``: AGVs on both branches of a merge, within 10 delta of it, where the layout has
-  merges (:func:`agvcoord.sim.scenarios.merge_snapshot`).
+  merges (:func:`agvcoord.sim.scenarios.merge_snapshot`);
+- ``queued-1.0``, ``queued-1.05``, ``queued-1.1``, ``queued-1.2`` (named in
+  ``--placements``): as ``queued``, the AGVs 1.001, 1.05, 1.1 or 1.2 delta apart.
+
+Besides the models' answers, every AGV at one speed (the least top speed of all) is a
+schedule that uses no cover; where it passes verification, it counts for the best too.
 
 On Demo-01 the intersection area holds most of the sector, so there AGVs may start inside
 it (``start_inside``). Snapshots that cannot be placed are counted and left out. The
@@ -61,6 +66,7 @@ import numpy as np
 from agvcoord.errors import AgvcoordError
 from agvcoord.geometry.precompute import Precomputed, precompute
 from agvcoord.io.files import read_job, read_roadmap
+from agvcoord.model.result import Result
 from agvcoord.model.roadmap import Roadmap
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.sim.scenarios import merge_nodes, merge_snapshot, queued_snapshot, random_snapshot
@@ -74,11 +80,11 @@ SAMPLES = ROOT / "samples"
 #: The conflict models compared, by name: the options of ``solve_snapshot`` that select
 #: each. A new model is one more entry (and its name in ``--models``).
 MODELS: dict[str, dict[str, Any]] = {
-    "geometry": {"zones": "geometry"},
-    "pair": {"zones": "pair"},
-    "segment": {"zones": "segment"},
+    "geometry": {"zone_model": "geometry"},
+    "pair": {"zone_model": "pair"},
+    "segment": {"zone_model": "segment"},
     # not in the default --models: waiting changes the problem, not the model
-    "geometry+wait": {"zones": "geometry", "allow_wait": True},
+    "geometry+wait": {"zone_model": "geometry", "allow_wait": True},
 }
 #: The models ``--models`` compares unless told otherwise.
 DEFAULT_MODELS = ("geometry", "pair", "segment")
@@ -106,6 +112,24 @@ def place_queued(layout: Layout, n: int, rng: np.random.Generator) -> Snapshot:
     )
 
 
+def place_close(spacing: float) -> Callable[[Layout, int, np.random.Generator], Snapshot]:
+    """Queues as ``queued``, the AGVs ``spacing`` delta apart (close followers)."""
+
+    def place(layout: Layout, n: int, rng: np.random.Generator) -> Snapshot:
+        queues = 1 + int(rng.integers(2)) if n >= 4 else 1
+        return queued_snapshot(
+            layout.roadmap,
+            layout.pre,
+            n,
+            rng,
+            queues=queues,
+            start_inside=layout.start_inside,
+            spacing=spacing * layout.roadmap.delta,
+        )
+
+    return place
+
+
 def place_merge(layout: Layout, n: int, rng: np.random.Generator) -> Snapshot:
     return merge_snapshot(layout.roadmap, layout.pre, n, rng)
 
@@ -114,6 +138,11 @@ PLACEMENTS: dict[str, Callable[[Layout, int, np.random.Generator], Snapshot]] = 
     "random": place_random,
     "queued": place_queued,
     "merge": place_merge,
+    # close followers; "1.0" is 1.001 delta (the discs may not touch)
+    "queued-1.0": place_close(1.001),
+    "queued-1.05": place_close(1.05),
+    "queued-1.1": place_close(1.1),
+    "queued-1.2": place_close(1.2),
 }
 
 
@@ -147,13 +176,43 @@ class Case:
     closest_delta: float | None
     answers: dict[str, Answer] = field(default_factory=dict)
 
+    #: AGV-Time of every AGV at one speed, the least top speed of all (a schedule that uses
+    #: no cover: queues keep their gaps), where it passes verification, else None.
+    one_speed: float | None = None
+
     @property
     def best(self) -> float | None:
         """The least AGV-Time of a verified schedule of this snapshot, or None."""
         times = [a.agv_time for a in self.answers.values() if a.agv_time is not None]
         if self.safe:
             times.append(self.free_flow)
+        if self.one_speed is not None:
+            times.append(self.one_speed)
         return min(times) if times else None
+
+
+def one_speed_result(snapshot: Snapshot) -> Result:
+    """Every AGV at the least top speed of any AGV on any of its segments, the whole way."""
+    speed = float(min(v.v_max.min() for v in snapshot.vehicles))
+    vehicles = []
+    for v in snapshot.vehicles:
+        exits = np.cumsum(v.d) / speed
+        enters = np.concatenate(([0.0], exits[:-1]))
+        segments = [
+            {"id": sid, "velocity": speed, "enter": float(a), "exit": float(b)}
+            for sid, a, b in zip(v.path, enters, exits, strict=True)
+        ]
+        vehicles.append({"id": v.id, "completion_time": float(exits[-1]), "segments": segments})
+    times = [x["completion_time"] for x in vehicles]
+    return Result.model_validate(
+        {
+            "status": "feasible",
+            "agv_time": sum(times),
+            "clearing_time": max(times),
+            "vehicles": vehicles,
+            "conflicts": [],
+        }
+    )
 
 
 def measure(
@@ -171,6 +230,9 @@ def measure(
         check.passed,
         check.min_separation_delta,
     )
+    slow = one_speed_result(snapshot)
+    if verify_result(snapshot, slow).passed:
+        case.one_speed = slow.agv_time
     for name, extra in MODELS.items():
         if name not in options["models"]:
             continue
@@ -199,10 +261,7 @@ def load_layouts(
             roadmap = read_roadmap(SAMPLES / name / "roadmap.yaml")
             layouts.append(Layout(name, roadmap, precompute(roadmap)))
             continue
-        plant = shared / "data" / "opentcs" / "Demo-01.xml"
-        if not plant.is_file():
-            notes.append(f"demo01 skipped: {plant} is absent (give --shared DIR)")
-            continue
+        plant = SAMPLES / "opentcs-demo01" / "Demo-01.xml"
         target = work / "demo01.yaml"
         subprocess.run(
             [sys.executable, "-m", "agvcoord", "import", "opentcs", str(plant), "-o", str(target)],
@@ -336,7 +395,7 @@ def main() -> None:
         "--layouts",
         default="plain-crossing,crossing-turns,t-junction,double-lane,warehouse,demo01",
     )
-    parser.add_argument("--placements", default=",".join(PLACEMENTS))
+    parser.add_argument("--placements", default="random,queued,merge")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--time-limit", type=float, default=10.0)
     parser.add_argument(
