@@ -47,20 +47,16 @@ def timed(action: Callable[[], None], repeat: int) -> tuple[float, float]:
     return statistics.median(times), max(times)
 
 
-def refuse(args: list[str]) -> Callable[[], None]:
+def invoke(args: list[str], exit_code: int) -> Callable[[], None]:
+    """A run of ``agvcoord ARGS`` that must exit with ``exit_code`` (1: refused, 0: drawn)."""
+
     def action() -> None:
         result = runner.invoke(app, args)
-        if result.exit_code != 1:
-            raise SystemExit(f"agvcoord {' '.join(args)} exited {result.exit_code}, not 1")
-
-    return action
-
-
-def draw(args: list[str]) -> Callable[[], None]:
-    def action() -> None:
-        result = runner.invoke(app, args)
-        if result.exit_code != 0:
-            raise SystemExit(f"agvcoord {' '.join(args)} failed: {result.stderr}")
+        if result.exit_code != exit_code:
+            raise SystemExit(
+                f"agvcoord {' '.join(args)} exited {result.exit_code}, not {exit_code}: "
+                f"{result.stderr}"
+            )
 
     return action
 
@@ -72,11 +68,11 @@ def cases(folder: Path) -> list[tuple[str, Callable[[], None], float]]:
             args = ["precompute", str(path), "-o", str(folder / f"{path.name}.cache.json")]
         else:
             args = ["solve", str(path), "-o", "/dev/null"]
-        found.append((f"corpus {path.name}", refuse(args), 10.0))
+        found.append((f"corpus {path.name}", invoke(args, 1), 10.0))
     big = folder / "big.json"
     with big.open("wb") as handle:
         handle.truncate(100 * 1024 * 1024)  # sparse: no 100 MB written to disk
-    found.append(("a 100 MB snapshot", refuse(["solve", str(big)]), 5.0))
+    found.append(("a 100 MB snapshot", invoke(["solve", str(big)], 1), 5.0))
 
     snapshot = SAMPLES / "crossing-4way" / "simultaneous.json"
     solved = folder / "solved.json"
@@ -91,7 +87,7 @@ def cases(folder: Path) -> list[tuple[str, Callable[[], None], float]]:
         path.write_text(json.dumps(odd))
         for kind, extra in (("schedule", []), ("coordination", ["--pair", *conflict["vehicles"]])):
             args = ["plot", kind, str(snapshot), str(path), *extra, "-o", str(folder / "p.png")]
-            found.append((f"plot {kind}, window {window}", draw(args), 10.0))
+            found.append((f"plot {kind}, window {window}", invoke(args, 0), 10.0))
     return found
 
 

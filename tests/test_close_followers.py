@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pytest
 from conftest import SAMPLES
+from test_properties import schedule_of
 
 from agvcoord.io.files import read_job
 from agvcoord.model.result import Result
@@ -54,23 +55,8 @@ def queue_on_the_lane(tmp_path, gaps: list[float], lead_v_max: float, leader_fir
 
 def at_one_speed(job, speed: float) -> Result:
     """Every AGV at ``speed`` the whole way: a schedule written by hand."""
-    vehicles = []
-    for v in job.snapshot.vehicles:
-        t, segments = 0.0, []
-        for sid, d in zip(v.path, v.d, strict=True):
-            segments.append({"id": sid, "velocity": speed, "enter": t, "exit": t + d / speed})
-            t += d / speed
-        vehicles.append({"id": v.id, "completion_time": t, "segments": segments})
-    total = sum(x["completion_time"] for x in vehicles)
-    clearing = max(x["completion_time"] for x in vehicles)
-    return Result.model_validate(
-        {
-            "status": "feasible",
-            "agv_time": total,
-            "clearing_time": clearing,
-            "vehicles": vehicles,
-            "conflicts": [],
-        }
+    return schedule_of(
+        job.snapshot, np.full(sum(len(v.path) for v in job.snapshot.vehicles), 1 / speed)
     )
 
 

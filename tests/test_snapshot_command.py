@@ -405,13 +405,15 @@ def check_against(schema_path, message):
     assert set(schema["required"]) <= set(message)
 
 
+@pytest.mark.parametrize("named_by", ["file", "version"])
 @pytest.mark.parametrize("version", ["2.1.0", "3.0.0"])
 def test_the_schema_option_refuses_a_message_the_official_schema_refuses(
-    roadmap, tmp_path, version
+    roadmap, tmp_path, version, named_by
 ):
-    schema = official_schema(version)
+    """``--schema`` names the official schema by its file, or by its version (shipped)."""
     good = state_message(version, "V1", [("CD", "D")], last_node="C")
-    check_against(schema, good)
+    check_against(official_schema(version), good)
+    schema = official_schema(version) if named_by == "file" else version
     ok, _ = from_states(roadmap, write_states(tmp_path / "ok.jsonl", good), "--schema", schema)
     assert paths(ok) == {"V1": (["CD"], 0.0)}
     bad = dict(good, operatingMode="DANCING")
@@ -552,18 +554,6 @@ def test_demo01_states_valid_by_the_official_schema_give_the_agv_snapshot(
     )
     assert got == wanted
     assert got["vehicles"][0]["path"][0] == first[1]
-
-
-@pytest.mark.parametrize("version", ["2.1.0", "3.0.0"])
-def test_the_schema_option_names_a_shipped_version(roadmap, tmp_path, version):
-    good = state_message(version, "V1", [("CD", "D")], last_node="C")
-    ok, _ = from_states(roadmap, write_states(tmp_path / "ok.jsonl", good), "--schema", version)
-    assert paths(ok) == {"V1": (["CD"], 0.0)}
-    bad = dict(good, operatingMode="DANCING")
-    states = write_states(tmp_path / "bad.jsonl", good, bad)
-    result = run("snapshot", roadmap, "--vda5050", states, "--schema", version)
-    assert result.exit_code == 1
-    assert "not a valid state message: 'DANCING' is not one of" in result.stderr
 
 
 def test_a_version_of_which_no_schema_is_shipped_is_refused_with_the_choices(roadmap, tmp_path):
