@@ -13,11 +13,12 @@ import json
 
 import numpy as np
 import pytest
-from conftest import SAMPLES
+from conftest import DEMO01, SAMPLES
 from test_properties import schedule_of
 
 from agvcoord.io.files import read_job
 from agvcoord.model.result import Result
+from agvcoord.sim.scenarios import queued_snapshot
 from agvcoord.solve.capsule_table import capsule_table
 from agvcoord.solve.conflicts import GRADE, ROWS_PER_DELTA, _Table, start_excess
 from agvcoord.solve.coordination import SolveOptions, solve_snapshot
@@ -122,3 +123,37 @@ def test_graded_rows_start_within_the_excess_and_widen_slowly(tmp_path):
         # each row at most excess / 2 + GRADE * (its start) wide, so a follower may keep
         # 1 / (1 + GRADE) of its leader's speed
         assert np.all(w <= excess[k] / 2 + GRADE * p1 + 1e-12)
+
+
+@pytest.fixture(scope="module")
+def demo01(tmp_path_factory):
+    """openTCS Demo-01 imported with the defaults, precomputed."""
+    from agvcoord.geometry.precompute import precompute
+    from agvcoord.io.layout import import_layout
+    from agvcoord.model.document import Document
+    from agvcoord.model.roadmap import load_roadmap
+
+    result = import_layout("opentcs", DEMO01)
+    roadmap = load_roadmap(Document(result.roadmap, "demo01.yaml"))
+    return roadmap, precompute(roadmap)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_two_agvs_queued_on_demo01_are_never_worse_than_a_follower_at_nine_tenths(demo01, seed):
+    """The issue's plant case, adapted: two AGVs queued 1.029 delta apart on Demo-01 were
+    `optimal` at 132.169 s, the follower at 0.162 m/s on its first segment, where a verified
+    schedule took 103.984 s. Here the schedule by hand is the leader at its top speeds and the
+    follower at 0.9 of its own (its gap grows; verified below, as on Demo-01's bends the arc
+    gap is not the distance); an `optimal` answer is no worse. Before the graded rows, four of
+    these six seeds were (by up to 20%: 30.10 s against 25.07 s)."""
+    roadmap, pre = demo01
+    snapshot = queued_snapshot(
+        roadmap, pre, 2, np.random.default_rng(seed), spacing=1.029 * roadmap.delta
+    )
+    lead, follow = snapshot.vehicles
+    by_hand = schedule_of(snapshot, np.concatenate([1 / lead.v_max, 1 / (0.9 * follow.v_max)]))
+    assert verify_result(snapshot, by_hand).passed
+    result = solve_snapshot(snapshot, pre.css, SolveOptions(diagnose=False))
+    assert result.status == "optimal", result.reason
+    assert verify_result(snapshot, result).passed
+    assert result.agv_time <= by_hand.agv_time * (1 + 1e-9)
