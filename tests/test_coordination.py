@@ -309,7 +309,7 @@ def test_speed_bounds_make_it_infeasible_on_the_default_model_too(load_job):
     assert free.status == "optimal" and free.model_extra["report"]["free_flow"] is True
 
 
-def test_windows_never_overlap_in_any_sample_result(load_job):
+def test_windows_never_overlap_in_a_schedule_of_the_model(load_job):
     for sample, snap in [
         ("crossing-4way", "four-cyclic"),
         ("tjunction", "three-movements"),
@@ -320,11 +320,22 @@ def test_windows_never_overlap_in_any_sample_result(load_job):
         # geometry conflicts' windows may overlap (the two are at different ends of one):
         # in every rectangle the second comes after the first has left
         assert geometry_margins(job.snapshot, job.pre.css, result) >= -1e-6
-        pair = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
+        # A schedule of the pair model keeps its whole-segment windows apart ...
+        options = SolveOptions(zone_model="pair", free_flow_first=False)
+        pair = solve_snapshot(job.snapshot, job.pre.css, options)
+        assert pair.conflicts
         for c in pair.conflicts:
             second = next(v for v in c.vehicles if v != c.first)
             assert c.windows[c.first][1] <= c.windows[second][0] + 1e-9
             assert c.slack >= -1e-9
+        # ... free flow, safe by the exact distances, need not: its conflicts say by how much
+        free = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(zone_model="pair"))
+        assert free.model_extra["report"]["free_flow"] is True
+        assert len(free.conflicts) == len(pair.conflicts)
+        for c in free.conflicts:
+            second = next(v for v in c.vehicles if v != c.first)
+            gap = c.windows[second][0] - c.windows[c.first][1]
+            assert c.slack == pytest.approx(gap, abs=1e-9)
 
 
 def test_boundary_times_are_cumulative(load_job):

@@ -32,10 +32,10 @@ from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.infeasibility import infeasible
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import Orders, arrival_rank, forced_orders
-from agvcoord.solve.schedule import WAIT_TOL, draft, finish, verified
+from agvcoord.solve.schedule import WAIT_TOL, draft, finish, result_conflicts, verified
 from agvcoord.solve.state import SolveState
 from agvcoord.solve.verification import Verification
-from agvcoord.solve.zones import Zone, zone_name, zone_segments
+from agvcoord.solve.zones import Zone
 
 #: It searches priorities, not orders: free flow is checked for every zone before it runs.
 TRAITS = Traits(searches_free_flow=False)
@@ -85,7 +85,8 @@ def solve(state: SolveState) -> Result:
         "worst": float(max(float(w.sum()) for w in waits)),
         "per_vehicle": {names[i]: float(w.sum()) for i, w in enumerate(waits)},
     }
-    result = draft("feasible", _vehicles(snapshot, run), _conflicts(state, run))
+    conflicts = result_conflicts(state, run.arrive, waits, run.orders)
+    result = draft("feasible", _vehicles(snapshot, run), conflicts)
     return verified(state, result, _failed)
 
 
@@ -112,39 +113,6 @@ def _vehicles(snapshot: Snapshot, run: NegotiatedRun) -> list[dict[str, Any]]:
             )
         vehicles.append({"id": v.id, "completion_time": float(run.arrive[i][-1]), "segments": segs})
     return vehicles
-
-
-def _conflicts(state: SolveState, run: NegotiatedRun) -> list[dict[str, Any]]:
-    """The result's conflicts: per zone, who went first and when each occupied it, from
-    driving in (after any wait at its entrance) to leaving."""
-    snapshot, names = state.snapshot, state.names
-    conflicts = []
-    for z in state.zones:
-        first = run.orders[z.index]
-        second = z.other(first)
-
-        def occupied(i: int, z: Zone = z) -> list[float]:
-            return [
-                float(run.depart[i][z.enter_boundary(i)]),
-                float(run.arrive[i][z.exit_boundary(i)]),
-            ]
-
-        w_first, w_second = occupied(first), occupied(second)
-        conflicts.append(
-            {
-                "zone": zone_name(z),
-                "vehicles": [names[z.a], names[z.b]],
-                "first": names[first],
-                "windows": {names[first]: w_first, names[second]: w_second},
-                "segments": {
-                    names[z.a]: zone_segments(snapshot, z, z.a),
-                    names[z.b]: zone_segments(snapshot, z, z.b),
-                },
-                "slack": w_second[0] - w_first[1],
-                "forced": z.index in state.forced,
-            }
-        )
-    return conflicts
 
 
 @dataclass(frozen=True)

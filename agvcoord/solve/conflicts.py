@@ -365,3 +365,59 @@ def zone_rows(
     # by their first rectangle, and rectangles are in the order of their pair
     rows = zip(*(f.tolist() for f in fields), strict=True)
     return list(zip(out_a.tolist(), out_b.tolist(), rows, strict=True))
+
+
+def passing_times(
+    snapshot: Snapshot,
+    who: np.ndarray,
+    p: np.ndarray,
+    times: list[np.ndarray],
+    waits: list[np.ndarray],
+    leaving: bool,
+) -> np.ndarray:
+    """When AGV ``who[n]`` passes position ``p[n]`` of its path in a schedule [s].
+
+    ``times`` are each AGV's boundary times, ``waits`` its waits at each segment's start [s].
+    Inside a segment the time is linear in its one speed and the drive starts after the
+    wait: ``T(p) = T(k) + w_k + (p - start) (T(k+1) - T(k) - w_k) / d_k``. As in the
+    program with exact times (:func:`agvcoord.methods.milp.solve_geometry_milp`), a point
+    is left (``leaving``) when the AGV drives past it, and reached when it first gets there:
+    a segment's start is reached at its boundary time, before any wait.
+    """
+    vehicles = snapshot.vehicles
+    out = np.zeros(len(p))
+    for i in np.unique(who).tolist():
+        mine = np.flatnonzero(who == i)
+        d, t = vehicles[i].d, times[i]
+        w = np.asarray(waits[i], dtype=float)
+        at = np.concatenate(([0.0], np.cumsum(d)))
+        pi = p[mine]
+        tol = -POSITION_TOL if leaving else POSITION_TOL
+        k = np.clip(np.searchsorted(at, pi + tol, side="right") - 1, 0, len(d) - 1)
+        inside = np.maximum(pi - at[k], 0.0)
+        drive = (t[k + 1] - t[k] - w[k]) / d[k]
+        waited = w[k] if leaving else np.where(inside > POSITION_TOL, w[k], 0.0)
+        out[mine] = t[k] + waited + inside * drive
+    return out
+
+
+def row_slacks(
+    snapshot: Snapshot, rects: Rectangles, times: list[np.ndarray], waits: list[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per rectangle ``[p1, p2] x [q1, q2]`` of :func:`rectangles`, the time from the first
+    leaving its side to the second reaching its own, with ``a`` first (``T_b(q1) -
+    T_a(p2)``) and with ``b`` first (``T_a(p1) - T_b(q2)``) [s]: how late the first may run
+    before the order binds (:func:`passing_times`). A schedule of the model keeps the order's
+    one at least the time margin; the other way round is then negative.
+    """
+    table, pair_keys, i_pair, i_row, q1, q2, _ = rects
+    keys = np.asarray(pair_keys, dtype=int).reshape(-1, 2)
+    a, b = keys[i_pair, 0], keys[i_pair, 1]
+    p1, p2 = table.row_p1[i_row], table.row_p2[i_row]
+    a_first = passing_times(snapshot, b, q1, times, waits, False) - passing_times(
+        snapshot, a, p2, times, waits, True
+    )
+    b_first = passing_times(snapshot, a, p1, times, waits, False) - passing_times(
+        snapshot, b, q2, times, waits, True
+    )
+    return a_first, b_first

@@ -23,6 +23,7 @@ import numpy as np
 from agvcoord.errors import SolverError
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
+from agvcoord.solve.conflicts import row_slacks
 from agvcoord.solve.free_flow import free_flow_result
 from agvcoord.solve.infeasibility import infeasible, longer_time_limit, time_limit_text
 from agvcoord.solve.motion import min_distances, motions_of
@@ -32,7 +33,7 @@ from agvcoord.solve.problem import build_problem
 from agvcoord.solve.smoothing import LPSolution, build_face, smooth_face, smooth_problem
 from agvcoord.solve.state import SolveState
 from agvcoord.solve.verification import SEPARATION_RTOL, Verification, verify_result
-from agvcoord.solve.zones import zone_name, zone_segments
+from agvcoord.solve.zones import build_geometry, zone_name
 
 #: Relative distance to a speed bound under which a speed is put on the bound.
 SNAP_RTOL = 1e-8
@@ -163,7 +164,7 @@ def draft(
 
 def schedule_draft(state: SolveState, orders: Orders, x: np.ndarray, status: str) -> dict[str, Any]:
     """The draft result of the columns ``x`` for these orders: vehicles and conflicts."""
-    snapshot, zones, variables = state.snapshot, state.zones, state.variables
+    snapshot, variables = state.snapshot, state.variables
     x = x.copy()
     n_phi = variables.n_phi
     x[:n_phi] = snap_to_bounds(x[:n_phi], variables.lb[:n_phi], variables.ub[:n_phi])
@@ -196,94 +197,112 @@ def schedule_draft(state: SolveState, orders: Orders, x: np.ndarray, status: str
                 seg["bound"] = bounds[base + k]
             segs.append(seg)
         vehicles.append({"id": v.id, "completion_time": t[-1], "segments": segs})
-    windows = zone_windows(snapshot, zones, times, all_waits)
-    return draft(status, vehicles, _conflicts(state, orders, times, all_waits, windows))
+    return draft(status, vehicles, result_conflicts(state, times, all_waits, orders))
 
 
-def _conflicts(
+#: Slacks of the two orders of a conflict closer than this are a tie [s]: the order the
+#: solve chose, if any, stands.
+ORDER_TIE = 1e-9
+
+
+def result_conflicts(
     state: SolveState,
-    orders: Orders,
     times: list[np.ndarray],
     waits: list[np.ndarray],
-    windows: np.ndarray,
+    orders: Orders | None = None,
 ) -> list[dict[str, Any]]:
-    """The result's conflicts: one per zone, or per connected part of ``geometry`` zones (the
-    hull of its zones), in the order of their first zone."""
-    snapshot, names, zones = state.snapshot, state.names, state.zones
-    rows = windows.tolist()
-    groups = [
-        z.group if z.group >= 0 and z.a_span is not None and z.b_span is not None else -1
-        for z in zones
-    ]
-    parts: dict[int, list[int]] = {}  # group -> its zones, in order
-    found: list[tuple[int, dict[str, Any]]] = []  # (first zone, conflict)
-    for n, (z, group) in enumerate(zip(zones, groups, strict=True)):
-        if group >= 0:
-            members = parts.get(group)
-            if members is None:
-                parts[group] = [n]
-            else:
-                members.append(n)
-            continue
-        w = rows[n]
-        first = orders[z.index]
-        second = z.other(first)
-        slack = float(
-            times[second][z.enter_boundary(second)]
-            + waits[second][z.enter_boundary(second)]  # drives off after its wait
-            - times[first][z.exit_boundary(first)]
-            + z.slack(first)
-        )
-        conflict = {
-            "zone": zone_name(z),
-            "vehicles": [names[z.a], names[z.b]],
-            "first": names[first],
-            "windows": {names[z.a]: w[:2], names[z.b]: w[2:]},
-            "segments": {
-                names[z.a]: zone_segments(snapshot, z, z.a),
-                names[z.b]: zone_segments(snapshot, z, z.b),
-            },
-            "slack": slack,
-            "forced": z.index in state.forced,
-        }
-        found.append((n, conflict))
-    if parts:
-        found += _hulls(state, orders, windows, list(parts.values()))
-        found.sort(key=lambda item: item[0])
-    return [conflict for _, conflict in found]
+    """Every conflict of a schedule, for the result: one per zone of a whole-segment model,
+    one per connected conflict (group) of ``geometry`` zones, in the order of their first
+    zone, whatever found the schedule (free flow included).
 
-
-def _hulls(
-    state: SolveState, orders: Orders, windows: np.ndarray, parts: list[list[int]]
-) -> list[tuple[int, dict[str, Any]]]:
-    """The conflict of each connected part of ``geometry`` zones (their zones' indices, the
-    first leading), with its first zone: the hull of their windows, intervals and segments.
-    A geometry conflict has no one slack: its windows may overlap (a follower)."""
+    ``times`` are each AGV's boundary times, ``waits`` its waits at each segment's start [s].
+    ``first`` is the order the schedule realizes, read from these times; ``slack`` is the
+    least, over the conflict's rows (the rectangles of :func:`~agvcoord.solve.conflicts.
+    rectangles`, or a whole-segment zone's window ends), of the second's time at its side
+    (reaching it) minus the first's at its own (leaving it): how late the first may run
+    before the order binds (:func:`conflict_slacks`). A schedule of the model keeps it at
+    least the time margin. ``orders`` (the solve's, when it has them) only break ties.
+    """
     snapshot, names, zones = state.snapshot, state.names, state.zones
-    members = np.concatenate(parts)
-    starts = np.cumsum([0, *(len(p) for p in parts)])[:-1]
-    spans = np.array([(*zones[n].a_span, *zones[n].b_span) for n in members])
-    both = np.concatenate((windows[members], spans), axis=1)
-    low = np.minimum.reduceat(both, starts, axis=0).tolist()
-    high = np.maximum.reduceat(both, starts, axis=0).tolist()
+    if not zones:
+        return []
+    windows = zone_windows(snapshot, zones, times, waits).tolist()
+    slack_a, slack_b = conflict_slacks(state, times, waits)
+    parts: dict[int, list[int]] = {}  # conflict -> its zones, in order
+    for n, z in enumerate(zones):
+        parts.setdefault(z.group if z.group >= 0 else -1 - n, []).append(n)
     out = []
-    for part, lo, hi in zip(parts, low, high, strict=True):
+    for key, part in parts.items():
         lead = zones[part[0]]
         a, b = names[lead.a], names[lead.b]
+        s_a, s_b = slack_a[key], slack_b[key]
+        chosen = None if orders is None else orders.get(lead.index)
+        if abs(s_a - s_b) <= ORDER_TIE and chosen is not None:
+            first = chosen
+        else:
+            first = lead.a if s_a >= s_b else lead.b
+        w = np.array([windows[n] for n in part])
         path_a, path_b = snapshot.vehicles[lead.a].path, snapshot.vehicles[lead.b].path
         seg_a = sorted({k for n in part for k in zones[n].a_positions})
         seg_b = sorted({k for n in part for k in zones[n].b_positions})
-        conflict = {
+        conflict: dict[str, Any] = {
             "zone": zone_name(lead),
             "vehicles": [a, b],
-            "first": names[orders[lead.index]],
-            "forced": any(zones[n].index in state.forced for n in part),
-            "windows": {a: [lo[0], hi[1]], b: [lo[2], hi[3]]},
+            "first": names[first],
+            "windows": {
+                a: [float(w[:, 0].min()), float(w[:, 1].max())],
+                b: [float(w[:, 2].min()), float(w[:, 3].max())],
+            },
             "segments": {a: [path_a[k] for k in seg_a], b: [path_b[k] for k in seg_b]},
-            "intervals": {a: [lo[4], hi[5]], b: [lo[6], hi[7]]},
+            "slack": (s_a if first == lead.a else s_b) + 0.0,  # no -0.0
+            "forced": any(zones[n].index in state.forced for n in part),
         }
-        out.append((part[0], conflict))
+        spans = np.array([(*(zones[n].a_span or ()), *(zones[n].b_span or ())) for n in part])
+        if spans.shape[1] == 4:  # geometry: where on each path
+            conflict["intervals"] = {
+                a: [float(spans[:, 0].min()), float(spans[:, 1].max())],
+                b: [float(spans[:, 2].min()), float(spans[:, 3].max())],
+            }
+        out.append(conflict)
     return out
+
+
+def conflict_slacks(
+    state: SolveState, times: list[np.ndarray], waits: list[np.ndarray]
+) -> tuple[dict[int, float], dict[int, float]]:
+    """Per conflict, its slack with ``a`` first and with ``b`` first [s]: the least over its
+    rows of the second's time reaching its side minus the first's leaving its own.
+
+    A ``geometry`` conflict (keyed by its group) has the rectangles of its group as rows
+    (:func:`~agvcoord.solve.conflicts.row_slacks`); a whole-segment zone ``n`` (keyed
+    ``-1 - n``) has one, its window: the second drives into the zone after any wait at its
+    entrance, the first leaves it at its exit boundary.
+    """
+    zones = state.zones
+    slack_a: dict[int, float] = {}
+    slack_b: dict[int, float] = {}
+    for n, z in enumerate(zones):
+        if z.group >= 0:
+            continue
+        a_in, a_out = z.enter_boundary(z.a), z.exit_boundary(z.a)
+        b_in, b_out = z.enter_boundary(z.b), z.exit_boundary(z.b)
+        slack_a[-1 - n] = float(times[z.b][b_in] + waits[z.b][b_in] - times[z.a][a_out])
+        slack_b[-1 - n] = float(times[z.a][a_in] + waits[z.a][a_in] - times[z.b][b_out])
+    groups = {z.group for z in zones if z.group >= 0}
+    if groups:
+        rects = state.rects
+        if rects is None:  # a state built without them: the zones' own rectangles
+            rects = build_geometry(state.snapshot, state.css)[1]
+        group = rects[6]
+        row_a, row_b = row_slacks(state.snapshot, rects, times, waits)
+        n_groups = int(group.max()) + 1
+        least_a = np.full(n_groups, np.inf)
+        least_b = np.full(n_groups, np.inf)
+        np.minimum.at(least_a, group, row_a)
+        np.minimum.at(least_b, group, row_b)
+        for g in groups:
+            slack_a[g], slack_b[g] = float(least_a[g]), float(least_b[g])
+    return slack_a, slack_b
 
 
 def finish(state: SolveState, result: dict[str, Any]) -> Result:
@@ -374,7 +393,8 @@ def free_flow_answer(state: SolveState, searches_free_flow: bool = True) -> Resu
 
     Each completion time is then the least it can be, so the free-flow AGV-Time (and
     clearing time) bounds every schedule from below and this one attains it: ``optimal``,
-    whatever the zone model would have said. None when it is not safe, or when the time
+    whatever the zone model would have said. Its conflicts are those of every schedule
+    (:func:`result_conflicts`), with the orders top speed realizes. None when it is not safe, or when the time
     limit stopped the check, or when no zone's order is in doubt and the method's own
     search (``searches_free_flow``) finds it as its optimum, naming the zones' orders.
     """
@@ -389,6 +409,9 @@ def free_flow_answer(state: SolveState, searches_free_flow: bool = True) -> Resu
         return None
     answer = free_flow_result(state.snapshot).model_dump(exclude_none=True)
     answer.pop("solver", None)
+    # No order was needed to build it, but an executor needs the order it realizes.
+    times = state.free_flow_times
+    answer["conflicts"] = result_conflicts(state, times, [np.zeros(len(t) - 1) for t in times])
     answer["report"] = {
         "free_flow": True,
         "bound": answer["agv_time"]
