@@ -55,7 +55,7 @@ Window = Annotated[list[float], Field(min_length=2, max_length=2)]
 class Conflict(BaseModel):
     model_config = _OPEN
     vehicles: list[str] = Field(min_length=2, max_length=2)
-    first: str
+    first: str = Field(description="The AGV the schedule has pass the conflict first.")
     windows: dict[str, Window] = Field(description="[enter, exit] of each AGV [s].")
     zone: str | None = None
     segments: dict[str, list[str]] | None = Field(
@@ -64,9 +64,14 @@ class Conflict(BaseModel):
     slack: float | None = Field(
         default=None,
         description=(
-            "How much later the second could arrive without breaking the order [s]: the "
-            "second's enter minus the first's exit for whole-segment zones; through the order "
-            "arc of the tightest rectangle for geometry conflicts."
+            "How late the first may run before the order binds [s]: the least, over the "
+            "conflict's rows, of the second's planned time at its side (when it reaches it) "
+            "minus the first's planned time at its side (when it leaves it). A geometry row "
+            "is a rectangle [p1, p2] x [q1, q2] of arc lengths within delta (first on p: "
+            "the second reaches q1, the first leaves p2); a whole-segment zone's one row is "
+            "its window (the second drives in after any wait, the first leaves). At least "
+            "the time margin for a schedule of the model; a free-flow answer, checked "
+            "against the exact distances only, may have it negative."
         ),
     )
     intervals: dict[str, Window] | None = Field(

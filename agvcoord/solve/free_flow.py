@@ -28,7 +28,9 @@ def free_flow_result(snapshot: Snapshot) -> Result:
 
     The result says ``optimal``, which it is exactly when it is collision-free: check it
     with :func:`agvcoord.solve.verification.verify_result` before using it as an answer. It names
-    no conflicts, since no zone was ordered to build it.
+    no conflicts, since it knows no zones; the driver's free-flow answer
+    (:func:`agvcoord.solve.schedule.free_flow_answer`) lists them with the orders top speed
+    realizes.
     """
     vehicles: list[dict[str, Any]] = []
     for v, times in zip(snapshot.vehicles, free_flow_times(snapshot), strict=True):
