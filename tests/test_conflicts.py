@@ -236,3 +236,19 @@ def test_every_pair_that_comes_within_delta_is_listed(load_job, sample, snapshot
         assert listed == sampled
     else:
         assert set(sampled) <= set(listed)
+
+
+@pytest.mark.parametrize("method", ["auto", "milp"])
+@pytest.mark.parametrize("snapshot", ["blocked", "too-slow-close"])
+def test_slack_of_a_schedule_with_waits(load_job, snapshot, method):
+    """AGVs too slow to clear the crossing in time wait (--allow-wait): the slack counts the
+    drive after each wait, and is still the model's (>= 0)."""
+    job = load_job("crossing-4way", snapshot)
+    result = solve_snapshot(job.snapshot, job.pre.css, SolveOptions(allow_wait=True, method=method))
+    assert result.status == "optimal"
+    assert sum(s.wait for v in result.vehicles for s in v.segments) > 1.0
+    by_hand = slacks_by_hand(job.snapshot, job.pre.css, result)
+    for c in result.conflicts:
+        assert c.slack == pytest.approx(by_hand[c.zone], abs=1e-7)
+        assert c.slack >= -1e-7
+    assert verify_result(job.snapshot, result).passed
