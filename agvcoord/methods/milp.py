@@ -14,6 +14,7 @@ limit stops it first, the best orders found and the dual bound are returned.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,7 @@ from agvcoord.solve.search import search, search_result
 from agvcoord.solve.state import SolveState
 from agvcoord.solve.zones import Zone
 
-TRAITS = Traits(preload=("scipy.optimize",))
+TRAITS = Traits(preload=("scipy.optimize", "highspy"))
 
 #: Relative gap at which HiGHS may call a solution optimal.
 MIP_REL_GAP = 1e-7
@@ -121,6 +122,18 @@ def _pareto(rows: list[tuple[int, int, float, Zone]]) -> list[Zone]:
     return out
 
 
+@dataclass(frozen=True)
+class MipAnswer:
+    """What one HiGHS run of a program gives, in the terms of ``scipy.optimize.milp``:
+    ``status`` 0 optimal, 1 stopped by the time limit, 2 infeasible, 4 another end; ``x``
+    and ``fun`` the best solution found (HiGHS's incumbent when the limit stopped it)."""
+
+    status: int
+    x: np.ndarray | None
+    fun: float
+    message: str
+
+
 def _highs(
     c: np.ndarray,
     integrality: np.ndarray,
@@ -128,39 +141,85 @@ def _highs(
     ub: np.ndarray,
     constraints: list[Any],
     deadline: Deadline,
-) -> tuple[Any, float]:
-    """HiGHS on one program within the deadline: its result and proven dual bound.
+) -> tuple[MipAnswer, float]:
+    """HiGHS on one program within the deadline: its answer and proven dual bound.
 
-    A HiGHS solve error (seen on rare random instances) gets one more try without
-    presolve, which is where such errors arise; a time limit is noted on the deadline.
+    HiGHS gets the deadline's remaining time as its own time limit and a callback that
+    interrupts it when the deadline passes (the deadline's clock, which HiGHS's timer is
+    not); where either stops it with an incumbent, the incumbent is the answer. Its
+    feasibility-jump heuristic is off: it looks at neither (measured on 24 AGVs of Demo-01
+    with waiting: 1.7 s past a time limit of 0.5 s, finding nothing). A HiGHS solve error
+    (seen on rare random instances) gets one more try without presolve, where such errors
+    arise, in what is left of the deadline; a time limit is noted on the deadline.
     """
-    from scipy.optimize import Bounds, milp
+    import highspy
 
-    options = {
-        "time_limit": max(deadline.remaining(), 1e-3),
-        "mip_rel_gap": MIP_REL_GAP,
-        "disp": False,
+    A = sp.vstack([k.A for k in constraints]).tocsr() if constraints else None
+    h = highspy.Highs()
+    lp = highspy.HighsLp()
+    lp.num_col_ = len(c)
+    lp.col_cost_ = np.asarray(c, dtype=float)
+    lp.col_lower_ = np.maximum(lb, -highspy.kHighsInf)
+    lp.col_upper_ = np.minimum(ub, highspy.kHighsInf)
+    if A is not None:
+        low = np.concatenate([np.broadcast_to(k.lb, k.A.shape[0]) for k in constraints])
+        high = np.concatenate([np.broadcast_to(k.ub, k.A.shape[0]) for k in constraints])
+        lp.num_row_ = A.shape[0]
+        lp.row_lower_ = np.maximum(low, -highspy.kHighsInf)
+        lp.row_upper_ = np.minimum(high, highspy.kHighsInf)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
+        lp.a_matrix_.num_col_ = len(c)
+        lp.a_matrix_.num_row_ = A.shape[0]
+        lp.a_matrix_.start_ = A.indptr
+        lp.a_matrix_.index_ = A.indices
+        lp.a_matrix_.value_ = A.data
+    kinds = highspy.HighsVarType
+    lp.integrality_ = [kinds.kInteger if v else kinds.kContinuous for v in integrality]
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("mip_rel_gap", MIP_REL_GAP)
+    # absent before HiGHS 1.10, which does not run it; setting an unknown option is harmless
+    h.setOptionValue("mip_heuristic_run_feasibility_jump", False)
+
+    def interrupt(event: Any) -> None:
+        if deadline.expired():
+            event.interrupt()
+
+    if hasattr(h, "cbMipInterrupt"):  # highspy >= 1.8
+        h.cbMipInterrupt.subscribe(interrupt)
+    h.passModel(lp)
+    stopped = {
+        highspy.HighsModelStatus.kTimeLimit,
+        highspy.HighsModelStatus.kInterrupt,
+        highspy.HighsModelStatus.kIterationLimit,
+        highspy.HighsModelStatus.kSolutionLimit,
     }
     with native_stdout_silenced():
-        res = milp(
-            c,
-            integrality=integrality,
-            bounds=Bounds(lb, ub),
-            constraints=constraints,
-            options=options,
-        )
-        if res.status not in (0, 1, 2):
-            res = milp(
-                c,
-                integrality=integrality,
-                bounds=Bounds(lb, ub),
-                constraints=constraints,
-                options={**options, "presolve": False},
-            )
-    if res.status == 1:  # HiGHS: time limit (or iteration limit) reached
+        for presolve in ("choose", "off"):
+            h.setOptionValue("presolve", presolve)
+            h.setOptionValue("time_limit", max(deadline.remaining(), 1e-3))
+            h.run()
+            model = h.getModelStatus()
+            if model == highspy.HighsModelStatus.kOptimal:
+                status = 0
+            elif model == highspy.HighsModelStatus.kInfeasible:
+                status = 2
+            elif model in stopped or deadline.expired():
+                status = 1
+            else:
+                status = 4
+                continue
+            break
+    info = h.getInfo()
+    message = h.modelStatusToString(model)
+    x, fun = None, np.inf
+    if status in (0, 1) and info.primal_solution_status == 2:  # kSolutionStatusFeasible
+        x = np.asarray(h.getSolution().col_value, dtype=float)
+        fun = float(info.objective_function_value)
+    if status == 1:
         deadline.note("search")
-    bound = getattr(res, "mip_dual_bound", None)
-    return res, float(bound) if bound is not None and np.isfinite(bound) else -np.inf
+    bound = float(info.mip_dual_bound) if status in (0, 1) else -np.inf
+    answer = MipAnswer(status, x, fun, message)
+    return answer, bound if np.isfinite(bound) else -np.inf
 
 
 def _outcome(
