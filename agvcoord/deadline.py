@@ -5,6 +5,10 @@ verifying the answer, not each stage on its own: :func:`agvcoord.solve.coordinat
 makes one :class:`Deadline` and hands it, or a share of what is left of it, to each stage.
 A stage that stops early because of it says so with :meth:`Deadline.note`; the result then
 reports ``time_limit_reached`` and which stages were cut.
+
+A share may ``keep`` time back for what must follow it (the search keeps the verification
+reserve of :func:`agvcoord.solve.state.verification_reserve`): a schedule found is always
+built and verified, so its verification must fit before the deadline, not after it.
 """
 
 from __future__ import annotations
@@ -55,17 +59,23 @@ class Deadline:
     def expired(self) -> bool:
         return self.clock() >= self.end
 
-    def share(self, fraction: float, stage: str | None = None) -> Deadline:
+    def share(
+        self, fraction: float, stage: str | None = None, keep: float = 0.0, least: float = 0.0
+    ) -> Deadline:
         """A deadline ``fraction`` of the remaining time from now, noting into this one.
 
         The share never ends after this deadline, so stages given shares of one deadline
         cannot add up to more than it. ``stage`` names every stage the share notes (e.g. the
         searches a diagnosis runs are the diagnosis); by default this deadline's name.
+        ``keep`` [s] is left over after the share for what follows it, as far as the share
+        keeps at least ``least`` of the remaining time: a search with no time finds nothing,
+        so where the reserve does not fit, what follows overruns instead.
         """
         out = Deadline.__new__(Deadline)
         out.clock = self.clock
         out.start = self.clock()
-        out.end = min(self.end, out.start + fraction * max(0.0, self.end - out.start))
+        left = max(0.0, self.end - out.start)
+        out.end = out.start + max(min(fraction * left, left - keep), least * left)
         out.cut = self.cut
         out.stage = stage if stage is not None else self.stage
         return out

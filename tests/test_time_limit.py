@@ -6,27 +6,40 @@ result must say so honestly. Speed itself is measured by benchmarks/time_limit.p
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SAMPLES, sample_snapshots
+from conftest import DEMO01, SAMPLES, sample_snapshots
 from typer.testing import CliRunner
 
 import agvcoord.methods.exact
 import agvcoord.methods.heuristic
+import agvcoord.methods.milp as milp
 import agvcoord.solve.schedule as schedule
 import agvcoord.solve.search as search
 from agvcoord.cli import app
 from agvcoord.deadline import Deadline, TimeLimitReached
-from agvcoord.io.files import read_job
+from agvcoord.geometry.precompute import precompute
+from agvcoord.io.files import read_job, read_roadmap
 from agvcoord.methods.negotiated import search_priorities
 from agvcoord.methods.paper import solve_paper
+from agvcoord.model.document import Document
 from agvcoord.model.result import Result
+from agvcoord.model.snapshot import SnapshotFile, build_snapshot
 from agvcoord.solve.coordination import solve_snapshot
 from agvcoord.solve.motion import min_distance, motion_of
 from agvcoord.solve.options import METHODS, SolveOptions
 from agvcoord.solve.problem import build_variables
+from agvcoord.solve.state import (
+    SEARCH_LEAST_SHARE,
+    SEARCH_SHARE,
+    SolveState,
+    verification_reserve,
+)
 from agvcoord.solve.verification import verify_result
 from agvcoord.solve.zones import Zone, build_zones, pair_zones, segment_zones
 
@@ -120,7 +133,8 @@ def test_verification_cut_short_does_not_pass():
 
 
 @pytest.mark.parametrize("method", ["exact", "paper", "negotiated"])
-def test_a_schedule_whose_verification_was_cut_is_not_reported(monkeypatch, method):
+def test_a_schedule_verified_past_the_limit_is_reported_with_the_overrun(monkeypatch, method):
+    """Issue 26: a schedule found is verified to the end, never dropped for lack of time."""
     clock = Clock()
     real = schedule.verify_result
 
@@ -133,13 +147,105 @@ def test_a_schedule_whose_verification_was_cut_is_not_reported(monkeypatch, meth
     result = solve_snapshot(
         job.snapshot, job.pre.css, SolveOptions(method=method), Deadline(10.0, clock)
     )
-    assert result.status == "infeasible" and result.vehicles == []
-    assert report(result)["infeasibility_proven"] is False
-    assert report(result)["time_limit_reached"] is True
-    assert "verification" in report(result)["time_limit_stages"]
-    assert report(result)["verification"]["complete"] is False
-    assert "verifying" in (result.reason or "")
-    assert report(result)["suggestions"] == [{"option": "time_limit", "change": "raise"}]
+    assert result.status in ("optimal", "feasible") and result.vehicles
+    assert verify_result(job.snapshot, result).passed
+    rep = report(result)
+    assert rep["verification"]["complete"] is True and rep["verification"]["passed"] is True
+    assert rep["time_limit_overrun"] == pytest.approx(90.0)
+    # the negotiated method checks free flow first (verification too), then negotiates
+    first = "free_flow" if method == "negotiated" else "verification"
+    assert rep["time_limit_overrun_stage"] == first
+
+
+def test_a_solve_in_time_reports_no_overrun():
+    _, result = solved()
+    assert "time_limit_overrun" not in report(result)
+    assert "time_limit_overrun_stage" not in report(result)
+
+
+def test_a_share_keeps_the_reserve_but_never_all_of_the_time():
+    clock = Clock()
+    deadline = Deadline(1.0, clock)
+    assert deadline.share(0.8, keep=0.1).end == pytest.approx(0.8)
+    assert deadline.share(0.8, keep=0.5).end == pytest.approx(0.5)
+    assert deadline.share(0.8, keep=0.9, least=0.25).end == pytest.approx(0.25)
+    assert deadline.share(0.8, keep=2.0).end == pytest.approx(0.0)
+
+
+def test_the_search_budget_keeps_the_verification_reserve():
+    """The search's share of a limit ends the snapshot's reserve before the deadline where
+    that is sooner than its usual share, and never before its least share."""
+    job = job_of("merge", "three")
+    zones = build_zones(job.snapshot, job.pre.css, "geometry")
+    reserve = verification_reserve(job.snapshot, zones)
+    assert reserve > 0
+    for limit, expected in (
+        (3 * reserve, 2 * reserve),  # the reserve binds: 3r - r < 0.8 * 3r
+        (10 * reserve, 10 * reserve * SEARCH_SHARE),  # the usual share binds
+        (reserve, reserve * SEARCH_LEAST_SHARE),  # no room for the reserve: the least share
+    ):
+        state = SolveState(
+            job.snapshot,
+            job.pre.css,
+            SolveOptions(allow_wait=True),
+            zones,
+            build_variables(job.snapshot, zones, True, 0.0),
+            {},
+            {},
+            0.0,
+            deadline=Deadline(limit, Clock()),
+        )
+        assert state.reserve == pytest.approx(reserve)
+        assert state.search_budget().end == pytest.approx(expected)
+
+
+def campaign_vehicles():
+    """The benchmark's generator of campaign snapshots (benchmarks/time_limit.py)."""
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "time_limit.py"
+    spec = importlib.util.spec_from_file_location("time_limit_benchmark", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.campaign_vehicles
+
+
+def test_allow_wait_of_many_agvs_past_the_limit_gives_the_verified_schedule(tmp_path, monkeypatch):
+    """Issue 26: 16 AGVs on Demo-01 with waiting, the deadline passing while HiGHS solves
+    the program with exact times: the restriction's schedule is verified and returned as
+    ``feasible``, not thrown away as "infeasible, reached while verifying"."""
+    roadmap_file = tmp_path / "demo01.yaml"
+    imported = CliRunner().invoke(
+        app, ["import", "opentcs", str(DEMO01), "-o", str(roadmap_file), "-q"]
+    )
+    assert imported.exit_code == 0, imported.stderr
+    roadmap = read_roadmap(roadmap_file)
+    vehicles = campaign_vehicles()(roadmap, 16, np.random.default_rng(2))
+    assert vehicles is not None
+    spec = SnapshotFile.model_validate({"roadmap": str(roadmap_file), "vehicles": vehicles})
+    snapshot = build_snapshot(spec, Document(spec.model_dump(), "<test>"), roadmap)
+    clock = Clock()
+    real = milp._highs
+    calls = []
+
+    def highs_late(*args, **kwargs):
+        calls.append(args[-1].remaining())
+        clock.now = 100.0  # the deadline passes as HiGHS starts
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(milp, "_highs", highs_late)
+    result = solve_snapshot(
+        snapshot, precompute(roadmap).css, SolveOptions(allow_wait=True), Deadline(10.0, clock)
+    )
+    assert calls, "the snapshot no longer reaches the program with exact times"
+    assert result.status == "feasible" and len(result.vehicles) == 16
+    assert verify_result(snapshot, result).passed
+    rep = report(result)
+    assert rep["verification"]["passed"] is True
+    assert "search" in rep["time_limit_stages"]
+    assert rep["time_limit_overrun_stage"] == "search"
+    assert rep["time_limit_overrun"] > 0
+    assert "reason" not in result.model_dump(exclude_none=True)
 
 
 def brute_force_closest(snapshot, result):

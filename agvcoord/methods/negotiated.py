@@ -65,6 +65,7 @@ def solve(state: SolveState) -> Result:
         }
     )
     state.timings["search"] = found.seconds
+    state.mark("search")
     run = found.best
     if not run.finished:
         stuck = [names[i] for i in run.deadlock]

@@ -76,6 +76,7 @@ def solve(state: SolveState) -> Result:
         }
     )
     state.timings["search"] = out.seconds
+    state.mark("search")
     if out.x is None:
         why = (
             f"{time_limit_text(o)} stopped it after {out.iterations} iteration(s), before any "

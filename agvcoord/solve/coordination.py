@@ -82,13 +82,16 @@ def solve_snapshot(
     except TimeLimitReached as stop:
         state = empty_state(snapshot, css, options, deadline, started)
         state.timings["zones"] = time.perf_counter() - started
+        state.mark("zones")
         return finish(state, zones_cut_short(state, stop.stage))
+    state.mark("zones")
     # Verification checks distances, not the time margin between windows that a positive
     # time margin asks for: free flow is the answer only without one.
     if chosen.traits.free_flow_first and options.time_margin == 0 and options.free_flow_first:
         answer = free_flow_answer(state, chosen.traits.searches_free_flow)
         if answer is not None:
             return answer
+        state.mark("free_flow")
     if state.conflicts:
         return finish(state, conflict_at_start(state))
     if not is_acyclic(snapshot, state.zones, state.forced, options.time_margin):

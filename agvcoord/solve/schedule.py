@@ -24,7 +24,6 @@ from agvcoord.errors import SolverError
 from agvcoord.model.result import Result
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.free_flow import free_flow_result
-from agvcoord.solve.infeasibility import infeasible, longer_time_limit, time_limit_text
 from agvcoord.solve.motion import min_distances, motions_of
 from agvcoord.solve.objective import objective_value
 from agvcoord.solve.ordering import Orders, zone_windows
@@ -100,8 +99,9 @@ def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
     value = columns_value(state, x)
     if o.objective == "agv-time" and state.at_free_flow(value):
         return x  # every AGV at its top speed: the only schedule of that AGV-Time
-    # Smoothing is a nicety: when there is no time for it, the optimal schedule stands as is.
-    smoothing = state.deadline.share(SMOOTH_SHARE)
+    # Smoothing is a nicety: when there is no time for it, the optimal schedule stands as is;
+    # it never takes the time kept back for verification.
+    smoothing = state.deadline.share(SMOOTH_SHARE, keep=state.reserve)
     if smoothing.check("smoothing"):
         return x
     started = time.perf_counter()
@@ -129,6 +129,7 @@ def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
         return x  # smoothing is a nicety; the optimal schedule stands without it
     finally:
         state.add_time("smoothing", time.perf_counter() - built)
+        state.mark("smoothing")
     state.lp_solves += found.solves
     state.add_time("solver", found.solver_seconds)
     if found.status != "optimal" or found.x is None:
@@ -291,6 +292,7 @@ def finish(state: SolveState, result: dict[str, Any]) -> Result:
     report = result.setdefault("report", {})
     report.update(state.report)
     report.update(state.time_limit_report())
+    report.update(state.overrun_report("result"))
     # What coordination costs: every AGV alone at its top speed is a lower bound.
     free_flow = state.free_flow_value
     report["free_flow_agv_time"] = free_flow
@@ -322,33 +324,21 @@ def verified(
     state: SolveState, result: dict[str, Any], failed: Callable[[Verification], Result]
 ) -> Result:
     """The finished result with its verification attached; ``failed(check)`` answers when the
-    schedule does not pass (it raises, or returns a result without a schedule)."""
+    schedule does not pass (it raises, or returns a result without a schedule).
+
+    The verification always runs to its end, past the deadline if it must: a schedule found
+    is never thrown away for lack of time (the search kept :attr:`SolveState.reserve` for
+    it). A late result says so in ``report.time_limit_overrun`` and names the stage that
+    ended past the deadline first.
+    """
+    state.mark("result")
     out = finish(state, result)
     started = time.perf_counter()
-    check = verify_result(state.snapshot, out, deadline=state.deadline)
-    if not check.complete:
-        return unverified(state, out, check, time.perf_counter() - started)
+    check = verify_result(state.snapshot, out)
+    seconds = time.perf_counter() - started
     if not check.passed:
         return failed(check)
-    return with_verification(state, out, check, time.perf_counter() - started)
-
-
-def unverified(state: SolveState, out: Result, check: Verification, seconds: float) -> Result:
-    """What is left when the time limit stopped verification: no schedule can be claimed."""
-    value = f"{out.agv_time:.6g} s" if out.agv_time is not None else "unknown"
-    answer = finish(
-        state,
-        infeasible(
-            f"{time_limit_text(state.options)} was reached while verifying the schedule found "
-            f"(AGV-Time {value}); a schedule that did not pass the whole verification is not "
-            "reported, and infeasibility is not proven",
-            state.names,
-            [],
-            proven=False,
-            extra=longer_time_limit(),
-        ),
-    )
-    return with_verification(state, answer, check, seconds)
+    return with_verification(state, out, check, seconds)
 
 
 def with_verification(
@@ -358,6 +348,7 @@ def with_verification(
     more = extra(out)
     more["report"]["verification"] = check.to_dict()
     more["report"].update(state.time_limit_report())
+    more["report"].update(state.overrun_report("verification"))
     more["timings"]["verification"] = seconds
     more["timings"]["total"] = time.perf_counter() - state.started
     return out

@@ -208,12 +208,14 @@ def search_result(state: SolveState, outcome: SearchOutcome) -> Result:
     least one of the heuristic's orders, or else the smoothed optimum of the orders.
     """
     state.timings["search"] = time.perf_counter() - state.started - state.timings["zones"]
+    state.mark("search")
     if outcome.orders is None:
         explaining = time.perf_counter()
         # geometry: what the relaxation cannot satisfy is what no schedule can
         explained = state.relaxation if state.rects is not None else state
         why = explain_infeasible(explained, outcome, explained.repaired or state.fcfs)
         state.add_time("explanation", time.perf_counter() - explaining)
+        state.mark("explanation")
         return finish(state, why)
     status = "optimal" if outcome.status == "optimal" else "feasible"
     if state.options.objective == "agv-time" and state.at_free_flow(outcome.value):

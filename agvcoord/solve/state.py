@@ -41,6 +41,18 @@ from agvcoord.solve.zones import Zone, build_geometry, build_zones, relaxed
 # stages together never take longer than the limit). The search leaves a fifth for the
 # schedule and its verification, or for the explanation of an infeasible snapshot.
 SEARCH_SHARE = 0.8
+#: The least share of the time left the search gets, whatever the verification reserve: with
+#: no time it finds nothing, and a schedule verified late beats none.
+SEARCH_LEAST_SHARE = 0.25
+# The verification reserve (:func:`verification_reserve`) [s]: a constant, per path segment
+# and per conflict zone. Calibrated by `python benchmarks/time_limit.py --calibrate` (building
+# the result and verifying it, on the campaign's 48 solves of 15-40 AGVs on Demo-01 and the
+# warehouse sample, load 1.4-2.3 on 2 cores): 0.005-0.18 s, e.g. 0.095 s for 40 AGVs, 555
+# path segments and 6,286 zones (reserve 0.110 s), 0.005-0.010 s for 15 AGVs, 210 segments
+# and 300 zones (0.014 s); the reserve covered 36 of 41 measured, the rest by at most 2.4x.
+RESERVE_BASE = 0.005
+RESERVE_PER_SEGMENT = 2e-5
+RESERVE_PER_ZONE = 1.5e-5
 #: Relative excess over the free-flow AGV-Time still taken as free flow (float dust).
 FREE_FLOW_RTOL = 1e-12
 
@@ -76,6 +88,8 @@ class SolveState:
     rects: Any = None
     #: True for :attr:`relaxation`: its zones bound the exact times from below
     relaxed: bool = False
+    #: The first stage found ending past the deadline (:meth:`mark`), None while in time.
+    overrun_stage: str | None = None
 
     def __post_init__(self) -> None:
         if not self.schedule_by:
@@ -147,9 +161,22 @@ class SolveState:
     def add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
 
+    @functools.cached_property
+    def reserve(self) -> float:
+        """Time kept back from the search to build and verify its schedule [s]
+        (:func:`verification_reserve`)."""
+        return verification_reserve(self.snapshot, self.zones)
+
     def search_budget(self) -> Deadline:
-        """The share of the time left that a method's search may take."""
-        return self.deadline.share(SEARCH_SHARE)
+        """The share of the time left that a method's search may take: :data:`SEARCH_SHARE`
+        of it, less the :attr:`reserve` (but at least :data:`SEARCH_LEAST_SHARE` of it)."""
+        return self.deadline.share(SEARCH_SHARE, keep=self.reserve, least=SEARCH_LEAST_SHARE)
+
+    def mark(self, stage: str) -> None:
+        """Note that ``stage`` has ended: the first to end past the deadline is the one
+        the result's ``report.time_limit_overrun_stage`` names."""
+        if self.overrun_stage is None and self.deadline.expired():
+            self.overrun_stage = stage
 
     def time_limit_report(self) -> dict[str, Any]:
         """``time_limit_reached`` and, when it was, the stages it cut short."""
@@ -157,6 +184,27 @@ class SolveState:
         if self.deadline.reached:
             out["time_limit_stages"] = list(self.deadline.cut)
         return out
+
+    def overrun_report(self, stage: str) -> dict[str, Any]:
+        """``time_limit_overrun`` (seconds past the deadline, now) and the stage that ended
+        past it first (``stage``, the one ending now, if none did before), when the solve is
+        late: a schedule found is verified even then, never dropped."""
+        self.mark(stage)
+        if self.overrun_stage is None:
+            return {}
+        late = self.deadline.clock() - self.deadline.end
+        return {
+            "time_limit_overrun": max(late, 0.0),
+            "time_limit_overrun_stage": self.overrun_stage,
+        }
+
+
+def verification_reserve(snapshot: Snapshot, zones: list[Zone]) -> float:
+    """Time to keep back from the search for building and verifying the schedule it finds
+    [s], from the snapshot's size: ``RESERVE_BASE + RESERVE_PER_SEGMENT * (path segments)
+    + RESERVE_PER_ZONE * (zones)`` (the measurement is beside the constants)."""
+    segments = sum(len(v.path) for v in snapshot.vehicles)
+    return RESERVE_BASE + RESERVE_PER_SEGMENT * segments + RESERVE_PER_ZONE * len(zones)
 
 
 def empty_state(
