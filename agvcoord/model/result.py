@@ -125,13 +125,23 @@ class Report(BaseModel):
     model_config = ConfigDict(extra="allow", title="Report")
     time_limit_reached: bool = Field(
         description="True when --time-limit cut a stage of the solve short. The answer is "
-        "then the best verified schedule found in time (optimal only if proven), or "
-        "infeasible: proven only when a search proved it before the limit."
+        "then the best schedule found, verified (optimal only if proven), or infeasible: "
+        "proven only when a search proved it before the limit."
     )
     time_limit_stages: list[str] | None = Field(
         default=None,
         description="When time_limit_reached, the stages it cut short: zones, search, "
         "smoothing, verification, explanation, diagnosis, hint.",
+    )
+    time_limit_overrun: float | None = Field(
+        default=None,
+        description="Present when the result was finished past the time limit: by how much "
+        "[s]. A schedule found is verified to the end even then, never thrown away.",
+    )
+    time_limit_overrun_stage: str | None = Field(
+        default=None,
+        description="With time_limit_overrun: the first stage that ended past the limit "
+        "(zones, free_flow, search, smoothing, explanation, result, verification).",
     )
     infeasibility_proven: bool | None = Field(
         default=None, description="For an infeasible result: whether no schedule exists."
