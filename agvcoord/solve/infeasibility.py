@@ -80,6 +80,22 @@ def zones_cut_short(state: SolveState, stage: str) -> dict[str, Any]:
     )
 
 
+def search_cut_short(state: SolveState) -> dict[str, Any]:
+    """The time limit passed before the search found a schedule or proved there is none.
+
+    No explanation is looked for then: on 40 AGVs of Demo-01 it took 0.07 s more after a
+    0.2 s limit had passed, to explain a search that was only stopped.
+    """
+    return infeasible(
+        f"{time_limit_text(state.options)} was reached before the search found a schedule; "
+        "infeasibility is not proven",
+        state.names,
+        [],
+        proven=False,
+        extra=longer_time_limit(),
+    )
+
+
 def conflict_at_start(state: SolveState) -> dict[str, Any]:
     """Two AGVs already in each other's way at time 0 (``state.conflicts``): proven."""
     names, snapshot, conflicts = state.names, state.snapshot, state.conflicts

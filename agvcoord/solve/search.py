@@ -18,7 +18,7 @@ import numpy as np
 from agvcoord.deadline import Deadline
 from agvcoord.errors import SolverError
 from agvcoord.model.result import Result
-from agvcoord.solve.infeasibility import explain_infeasible
+from agvcoord.solve.infeasibility import explain_infeasible, search_cut_short
 from agvcoord.solve.outcome import SearchOutcome
 from agvcoord.solve.schedule import (
     finish,
@@ -209,6 +209,8 @@ def search_result(state: SolveState, outcome: SearchOutcome) -> Result:
     """
     state.timings["search"] = time.perf_counter() - state.started - state.timings["zones"]
     state.mark("search")
+    if outcome.orders is None and outcome.status != "infeasible" and state.deadline.expired():
+        return finish(state, search_cut_short(state))
     if outcome.orders is None:
         explaining = time.perf_counter()
         # geometry: what the relaxation cannot satisfy is what no schedule can
