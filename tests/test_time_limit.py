@@ -394,3 +394,36 @@ def test_cli_result_reports_the_time_limit(tmp_path):
     result = CliRunner().invoke(app, ["solve", str(snapshot), "-o", str(out), "-q"])
     assert result.exit_code == 0, result.stderr
     assert json.loads(out.read_text())["report"]["time_limit_reached"] is False
+
+
+def test_a_search_stopped_by_the_limit_is_not_explained(monkeypatch):
+    """The deadline passes as the search hands over, with nothing found and nothing proven:
+    the answer says so and spends no time explaining a search that was only stopped."""
+    import dataclasses
+    import math
+
+    import agvcoord.methods.exact as exact
+    import agvcoord.solve.search as search
+
+    job = job_of("crossing-4way", "four-cyclic-close")
+    clock = Clock()
+    explained = []
+    monkeypatch.setattr(search, "explain_infeasible", lambda *args: explained.append(args) or {})
+
+    def late(state, outcome):
+        clock.now = 100.0  # the limit has passed when the search hands over
+        stopped = dataclasses.replace(outcome, status="unknown", orders=None, value=math.inf)
+        return search.search_result(state, stopped)
+
+    monkeypatch.setattr(exact, "search_result", late)
+    result = solve_snapshot(
+        job.snapshot,
+        job.pre.css,
+        SolveOptions(method="exact", diagnose=False, free_flow_first=False),
+        Deadline(10.0, clock),
+    )
+    assert result.status == "infeasible"
+    assert "reached before the search found a schedule" in (result.reason or "")
+    assert report(result)["infeasibility_proven"] is False
+    assert report(result)["suggestions"] == [{"option": "time_limit", "change": "raise"}]
+    assert explained == []
