@@ -5,7 +5,7 @@ Usage:
     python benchmarks/time_limit.py --campaign [--limits 0.2,1] [--runs 2] [--seed 1]
     python benchmarks/time_limit.py --calibrate [--runs 2] [--seed 1]
 
-``--campaign`` (issue 26): 15 to 40 AGVs (every 5) on Demo-01 (imported from
+``--campaign``: 15 to 40 AGVs (every 5) on Demo-01 (imported from
 ``samples/opentcs-demo01``) and on ``samples/warehouse``, ``--runs`` seeded snapshots of each,
 built at run time by :func:`campaign_vehicles` (random routes over the whole roadmap, a third
 of the AGVs queued 1.0-1.5 delta apart on lanes, a sixth just before merges, the rest spread
