@@ -427,3 +427,21 @@ def test_a_search_stopped_by_the_limit_is_not_explained(monkeypatch):
     assert report(result)["infeasibility_proven"] is False
     assert report(result)["suggestions"] == [{"option": "time_limit", "change": "raise"}]
     assert explained == []
+
+
+def test_a_smoothing_with_waits_that_would_not_end_in_time_is_not_started(monkeypatch):
+    """The smoothing with waits costs about 20 us a nonzero of its program (0.17-4.5 s on the
+    campaign's 40-AGV snapshots): where less time is left, the optimal schedule stands as
+    found, verified, and the result says the limit cut the smoothing."""
+    import agvcoord.solve.schedule as schedule
+
+    job = job_of("crossing-4way", "blocked")
+    options = SolveOptions(allow_wait=True, diagnose=False)
+    smoothed = solve_snapshot(job.snapshot, job.pre.css, options)
+    assert "smoothing" in smoothed.model_extra["timings"]
+    monkeypatch.setattr(schedule, "SMOOTH_SECONDS_PER_NONZERO", 1e6)  # never enough time
+    result = solve_snapshot(job.snapshot, job.pre.css, options)
+    assert result.status == smoothed.status and result.agv_time == pytest.approx(smoothed.agv_time)
+    assert verify_result(job.snapshot, result, allow_wait=True).passed
+    assert "smoothing" not in result.model_extra["timings"]
+    assert "smoothing" in report(result)["time_limit_stages"]

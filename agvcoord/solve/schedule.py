@@ -38,6 +38,11 @@ from agvcoord.solve.zones import build_geometry, zone_name
 SNAP_RTOL = 1e-8
 #: Waits shorter than this are taken as none [s].
 WAIT_TOL = 1e-7
+#: What the smoothing program with waits costs per nonzero of its constraint matrix [s]: the
+#: median of the 15-40 AGV campaign (`benchmarks/time_limit.py --campaign` at a 10 s limit:
+#: 6 programs of 13,562 to 55,922 nonzeros, 0.17 to 4.5 s, 20 to 80 us a nonzero). Where
+#: the time left is less, it is not started: clarabel stops only between its iterations.
+SMOOTH_SECONDS_PER_NONZERO = 20e-6
 #: The smoothing takes at most this share of what the search left, verification the rest.
 SMOOTH_SHARE = 0.5
 
@@ -111,6 +116,10 @@ def smoothed_schedule(state: SolveState, orders: Orders) -> np.ndarray:
         lp = build_problem(
             state.snapshot, state.zones, orders, o.objective, o.time_margin, state.variables
         )
+        if smoothing.remaining() < SMOOTH_SECONDS_PER_NONZERO * lp.G.nnz:
+            smoothing.note("smoothing")  # it would not end in time: the schedule stands
+            state.add_time("build", time.perf_counter() - started)
+            return x
         smooth = functools.partial(smooth_problem, lp, value)
     else:
         try:
