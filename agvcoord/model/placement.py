@@ -26,7 +26,7 @@ import numpy as np
 
 from agvcoord.errors import Problem, SnapshotError, quote
 from agvcoord.model.document import Document, Location
-from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH, Roadmap, path_in_sector
+from agvcoord.model.roadmap import MIN_SEGMENT_LENGTH, Roadmap, nearest_on_pieces, path_in_sector
 from agvcoord.model.snapshot import (
     Snapshot,
     Suggestions,
@@ -90,13 +90,9 @@ def snap_point(
     at = np.concatenate([s.cumulative[:-1] for s in segs])
     counts = np.array([len(s.points) - 1 for s in segs])
     owner = np.repeat(np.arange(len(segs)), counts)
-    p = np.asarray(point, dtype=float)
-    ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    with np.errstate(over="ignore", invalid="ignore"):  # a point near 1e308: an inf gap
-        t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
-        nearest = a + t[:, None] * ab
-        gaps = np.hypot(*(p - nearest).T)
+    along, apart = nearest_on_pieces(np.asarray([point], dtype=float), a, b)
+    t, gaps = along[0], apart[0]
+    length2 = np.einsum("ij,ij->i", b - a, b - a)
     best = gaps.min()
     out: list[Snap] = []
     for k in np.flatnonzero(gaps <= best + SNAP_TIE):

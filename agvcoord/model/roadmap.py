@@ -148,6 +148,24 @@ class Sector:
     segments: tuple[str, ...]
 
 
+def nearest_on_pieces(
+    points: np.ndarray, a: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """For every point (rows of ``points``) and every straight piece from ``a[k]`` to
+    ``b[k]``: where on the piece its nearest point lies, as a fraction of the piece in [0, 1],
+    and how far it is [m]; both of shape (points, pieces). A point near the largest float
+    is an infinite distance, without numpy's overflow warning.
+    """
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    rel = points[:, None, :] - a[None, :, :]
+    with np.errstate(over="ignore", invalid="ignore"):
+        t = np.clip(np.einsum("kij,ij->ki", rel, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
+        near = a[None, :, :] + t[:, :, None] * ab[None, :, :]
+        gaps = np.hypot(*(points[:, None, :] - near).transpose(2, 0, 1))
+    return t, gaps
+
+
 def path_in_sector(
     path: Iterable[str], sector_of: Mapping[str, str], sector: str | None
 ) -> list[str]:

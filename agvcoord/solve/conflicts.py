@@ -39,6 +39,7 @@ import numpy as np
 
 from agvcoord.deadline import Deadline
 from agvcoord.geometry.capsule import POSITION_TOL, blocks, capsule_ranges
+from agvcoord.model.roadmap import nearest_on_pieces
 from agvcoord.model.snapshot import Snapshot
 from agvcoord.solve.capsule_table import CapsuleTable, capsule_table
 
@@ -233,13 +234,7 @@ def start_excess(snapshot: Snapshot) -> np.ndarray:
         for sid in v.path[1:]:
             points += list(segments[sid].points[1:])
         pts = np.asarray(points, dtype=float)
-        a0, a1 = pts[:-1], pts[1:]
-        ab = a1 - a0
-        length2 = np.einsum("ij,ij->i", ab, ab)
-        rel = here[:, None, :] - a0[None, :, :]
-        t = np.clip(np.einsum("kij,ij->ki", rel, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
-        near = a0[None, :, :] + t[:, :, None] * ab[None, :, :]
-        clearance = np.hypot(*(here[:, None, :] - near).transpose(2, 0, 1)).min(axis=1) - delta
+        clearance = nearest_on_pieces(here, pts[:-1], pts[1:])[1].min(axis=1) - delta
         clearance[b] = np.inf
         beyond = clearance > POSITION_TOL
         out[beyond] = np.minimum(out[beyond], clearance[beyond])
