@@ -303,22 +303,18 @@ def _piece_at(roadmap: Roadmap, pieces: Sequence[str], offset: float) -> tuple[l
     so that it stays inside the piece whose written coordinates made its length differ from
     its span by rounding.
     """
+
+    def span(sid: str) -> tuple[float, float]:
+        part = roadmap.segments[sid].part_of
+        assert part is not None  # a split segment's pieces are each part_of it
+        return part[1], part[2]
+
     kept = list(pieces)
-    while len(kept) > 1:
-        part = roadmap.segments[kept[0]].part_of
-        end = part[2] if part is not None else roadmap.segments[kept[0]].length
-        if offset < end - CUT_TOL:
-            break
-        if part is None:
-            offset -= end
+    while len(kept) > 1 and offset >= span(kept[0])[1] - CUT_TOL:
         kept.pop(0)
-    first = roadmap.segments[kept[0]]
-    part = first.part_of
-    if part is None:
-        return kept, offset
-    span = part[2] - part[1]
-    along = min(max(offset - part[1], 0.0), span)
-    return kept, along / span * first.length if span > 0 else 0.0
+    lo, hi = span(kept[0])
+    along = min(max(offset - lo, 0.0), hi - lo)
+    return kept, along / (hi - lo) * roadmap.segments[kept[0]].length if hi > lo else 0.0
 
 
 @dataclass(frozen=True)

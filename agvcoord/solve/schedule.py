@@ -359,7 +359,6 @@ def verified(
     it). A late result says so in ``report.time_limit_overrun`` and names the stage that
     ended past the deadline first.
     """
-    state.mark("result")
     out = finish(state, result)
     started = time.perf_counter()
     check = verify_result(state.snapshot, out)
